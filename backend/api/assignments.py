@@ -1,0 +1,5 @@
+"""Routes: assignments (placeholder until built)."""
+
+from fastapi import APIRouter
+
+router = APIRouter(tags=["assignments"])

@@ -1,0 +1,117 @@
+"""FastAPI dependencies: the database session, the current user, and course-scoped roles.
+
+Authentication: ``Authorization: Bearer <token>`` (API clients), or the HttpOnly cookie
+``vdlab_session`` set by the browser login. Cookie-authenticated requests that change state must
+send the login's CSRF secret in the ``X-CSRF-Token`` header (double submit: the secret is also in
+the readable ``vdlab_csrf`` cookie). Bearer requests need no CSRF token: a browser never attaches
+them by itself.
+"""
+
+from __future__ import annotations
+
+from typing import Annotated, Iterator
+
+from fastapi import Depends, Request
+from sqlalchemy import select
+from sqlalchemy.orm import Session
+
+from backend.config import Settings
+from backend.db.tables import Assignment, Course, Membership, Token, User
+from backend.errors import ApiError
+from backend.security import csrf_matches, lookup_token
+
+SESSION_COOKIE = "vdlab_session"
+CSRF_COOKIE = "vdlab_csrf"
+CSRF_HEADER = "X-CSRF-Token"
+SAFE_METHODS = {"GET", "HEAD", "OPTIONS"}
+
+
+def get_settings_dep(request: Request) -> Settings:
+    return request.app.state.settings
+
+
+def get_db(request: Request) -> Iterator[Session]:
+    db = request.app.state.sessionmaker()
+    try:
+        yield db
+        db.commit()
+    except BaseException:
+        db.rollback()
+        raise
+    finally:
+        db.close()
+
+
+DB = Annotated[Session, Depends(get_db)]
+SettingsDep = Annotated[Settings, Depends(get_settings_dep)]
+
+
+def bearer_token(request: Request) -> str | None:
+    header = request.headers.get("authorization", "")
+    scheme, _, value = header.partition(" ")
+    return value.strip() if scheme.lower() == "bearer" and value.strip() else None
+
+
+def current_login(request: Request, db: DB) -> Token:
+    token = bearer_token(request)
+    via_cookie = False
+    if token is None:
+        token = request.cookies.get(SESSION_COOKIE)
+        via_cookie = token is not None
+    if not token:
+        raise ApiError(401, "sign in first: send 'Authorization: Bearer <token>' from POST /api/v1/auth/token",
+                       headers={"WWW-Authenticate": "Bearer"})
+    row = lookup_token(db, token)
+    if row is None:
+        raise ApiError(401, "your session has expired or was signed out; sign in again",
+                       headers={"WWW-Authenticate": "Bearer"})
+    if via_cookie and request.method not in SAFE_METHODS and not csrf_matches(row, request.headers.get(CSRF_HEADER)):
+        raise ApiError(403, f"missing or wrong {CSRF_HEADER} header (copy it from the {CSRF_COOKIE} cookie)",
+                       code="csrf")
+    request.state.login = row
+    return row
+
+
+def current_user(login: Annotated[Token, Depends(current_login)]) -> User:
+    return login.user
+
+
+CurrentUser = Annotated[User, Depends(current_user)]
+
+
+def require_global_role(user: User, *roles: str) -> None:
+    if user.role not in roles:
+        raise ApiError(403, f"this needs the role {' or '.join(roles)}; you are {user.role}")
+
+
+def course_role(db: Session, user: User, course_id: int) -> str | None:
+    """'admin', 'teacher', 'student' or None (not a member) for this user in this course."""
+    if user.role == "admin":
+        return "admin"
+    return db.scalar(select(Membership.role).where(Membership.course_id == course_id, Membership.user_id == user.id))
+
+
+def get_course_for(db: Session, user: User, course_id: int, *roles: str) -> Course:
+    """The course when the user holds one of ``roles`` in it (admin always); 404 when not a member."""
+    course = db.get(Course, course_id)
+    role = course_role(db, user, course_id) if course else None
+    if course is None or role is None:
+        raise ApiError(404, f"no course {course_id} that you are a member of")
+    if role != "admin" and roles and role not in roles:
+        raise ApiError(403, f"this needs the course role {' or '.join(roles)}; you are {role} here")
+    return course
+
+
+def get_assignment_for(db: Session, user: User, assignment_id: int, *roles: str) -> tuple[Assignment, str]:
+    """The assignment and the user's role in its course; 404 when the user is not in the course."""
+    assignment = db.get(Assignment, assignment_id)
+    role = course_role(db, user, assignment.course_id) if assignment else None
+    if assignment is None or role is None:
+        raise ApiError(404, f"no assignment {assignment_id} in a course of yours")
+    if role != "admin" and roles and role not in roles:
+        raise ApiError(403, f"this needs the course role {' or '.join(roles)}; you are {role} here")
+    return assignment, role
+
+
+def is_staff(role: str | None) -> bool:
+    return role in ("admin", "teacher")
