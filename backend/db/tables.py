@@ -168,6 +168,8 @@ class Submission(Base):
     student_id: Mapped[int] = mapped_column(ForeignKey("users.id", ondelete="CASCADE"), index=True)
     parameter_set_id: Mapped[int] = mapped_column(ForeignKey("parameter_sets.id", ondelete="CASCADE"))
     attempt: Mapped[int] = mapped_column(Integer)
+    # the parameter set's roll this was graded against: a re-roll keeps old submissions, marked by it
+    roll: Mapped[int] = mapped_column(Integer, default=0)
     raw_answers: Mapped[dict[str, Any]] = mapped_column()
     parsed_answers: Mapped[dict[str, Any]] = mapped_column()
     results: Mapped[dict[str, Any]] = mapped_column()  # per task: correct, score, feedback, tolerance

@@ -1,15 +1,15 @@
 """initial schema
 
-Revision ID: 36d9e2ea800a
+Revision ID: dc5008ae5247
 Revises: 
-Create Date: 2026-12-13 18:49:46.706505
+Create Date: 2026-12-13 18:54:27.900432
 """
 from alembic import op
 import sqlalchemy as sa
 import backend.db.tables
 
 
-revision = '36d9e2ea800a'
+revision = 'dc5008ae5247'
 down_revision = None
 branch_labels = None
 depends_on = None
@@ -168,6 +168,7 @@ def upgrade() -> None:
     sa.Column('student_id', sa.Integer(), nullable=False),
     sa.Column('parameter_set_id', sa.Integer(), nullable=False),
     sa.Column('attempt', sa.Integer(), nullable=False),
+    sa.Column('roll', sa.Integer(), nullable=False),
     sa.Column('raw_answers', sa.JSON(), nullable=False),
     sa.Column('parsed_answers', sa.JSON(), nullable=False),
     sa.Column('results', sa.JSON(), nullable=False),
