@@ -260,7 +260,7 @@ def metrics_table(metrics: dict) -> str:
 
 
 def _slug(text: str) -> str:
-    return re.sub(r"[^A-Za-z0-9._=-]+", "_", text).strip("_") or "data"
+    return re.sub(r"[^A-Za-z0-9._-]+", "_", text).strip("_") or "data"
 
 
 def csv_paths(path: Path, datasets: list) -> list[Path]:
