@@ -1,0 +1,57 @@
+// Numbers with sensible significant figures, units, dates.
+
+/** A number with `sig` significant figures, no trailing zeros, exponent only when very large/small. */
+export function fmt(value, sig = 4) {
+  if (value === null || value === undefined) return "—";
+  if (typeof value === "boolean") return value ? "yes" : "no";
+  if (typeof value !== "number") return String(value);
+  if (!Number.isFinite(value)) return String(value);
+  if (value === 0) return "0";
+  const abs = Math.abs(value);
+  if (abs >= 1e6 || abs < 1e-3) {
+    const [m, e] = value.toExponential(sig - 1).split("e");
+    return `${trimZeros(m)}e${Number(e)}`;
+  }
+  const digits = Math.max(0, sig - 1 - Math.floor(Math.log10(abs)));
+  return trimZeros(value.toFixed(Math.min(digits, 12)));
+}
+
+function trimZeros(s) {
+  return s.includes(".") ? s.replace(/\.?0+$/, "") : s;
+}
+
+/** Pretty unit: "N*m" -> "N·m", "kg*m^2" -> "kg·m²", "-" -> "". */
+export function unitText(unit) {
+  if (!unit || unit === "-" || unit === "1") return "";
+  const sup = { "2": "²", "3": "³", "-1": "⁻¹", "-2": "⁻²", "-3": "⁻³" };
+  return unit.replace(/\*/g, "·").replace(/\^(-?\d)/g, (m, d) => sup[d] ?? m);
+}
+
+/** "12.5 N·m", or "12.5" when dimensionless (written as "12.5 (–)" is noisy). */
+export function withUnit(value, unit, sig = 4) {
+  const u = unitText(unit);
+  return u ? `${fmt(value, sig)} ${u}` : fmt(value, sig);
+}
+
+/** The unit shown next to an input: "–" for dimensionless so every number has a unit slot. */
+export function unitLabel(unit) {
+  return unitText(unit) || "–";
+}
+
+export function fmtDate(iso) {
+  if (!iso) return "no due date";
+  const d = new Date(iso);
+  if (Number.isNaN(d.getTime())) return iso;
+  return d.toLocaleString(undefined, { year: "numeric", month: "short", day: "numeric", hour: "2-digit", minute: "2-digit" });
+}
+
+export function fmtScore(score) {
+  if (score === null || score === undefined) return "—";
+  return `${Math.round(score * 1000) / 10} %`;
+}
+
+/** Title-case an identifier: "vehicle_mass" -> "Vehicle mass". */
+export function humanize(name) {
+  const s = String(name).replace(/[_-]+/g, " ").trim();
+  return s.charAt(0).toUpperCase() + s.slice(1);
+}

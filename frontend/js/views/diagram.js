@@ -1,0 +1,68 @@
+// The model's components (lab.diagram: [{id, kind, label}]) as a chain of labelled blocks.
+const SVGNS = "http://www.w3.org/2000/svg";
+
+function el(name, attrs = {}, text) {
+  const e = document.createElementNS(SVGNS, name);
+  for (const [k, v] of Object.entries(attrs)) e.setAttribute(k, String(v));
+  if (text !== undefined) e.textContent = text;
+  return e;
+}
+
+// A small symbol per component kind (unknown kinds get a plain block).
+function symbol(kind, g, x, y) {
+  const k = String(kind || "").toLowerCase();
+  const s = { stroke: "#1d2530", "stroke-width": 2, fill: "none" };
+  if (k.includes("inertia") || k.includes("mass") || k.includes("vehicle")) {
+    g.append(el("rect", { x: x - 14, y: y - 18, width: 28, height: 36, rx: 3, fill: "#d0ebff", stroke: "#1f5fa8", "stroke-width": 2 }));
+  } else if (k.includes("clutch")) {
+    g.append(el("rect", { x: x - 10, y: y - 20, width: 6, height: 40, fill: "#1f5fa8" }), el("rect", { x: x + 4, y: y - 20, width: 6, height: 40, fill: "#2b8a3e" }));
+  } else if (k.includes("spring") || k.includes("elastic") || k.includes("shaft") || k.includes("backlash")) {
+    let d = `M ${x - 18} ${y}`;
+    for (let i = 0; i < 6; i++) d += ` L ${x - 15 + i * 6} ${y + (i % 2 ? 8 : -8)}`;
+    d += ` L ${x + 18} ${y}`;
+    g.append(el("path", { d, ...s }));
+    if (k.includes("backlash")) g.append(el("rect", { x: x - 4, y: y + 12, width: 8, height: 6, fill: "#d9480f" }));
+  } else if (k.includes("gear")) {
+    g.append(el("circle", { cx: x - 6, cy: y, r: 10, ...s }), el("circle", { cx: x + 10, cy: y, r: 6, ...s }));
+  } else if (k.includes("source") || k.includes("torque") || k.includes("engine") || k.includes("driver")) {
+    g.append(el("circle", { cx: x, cy: y, r: 14, ...s }), el("path", { d: `M ${x - 6} ${y + 6} A 8 8 0 1 1 ${x + 6} ${y + 6}`, ...s }));
+  } else if (k.includes("fixed") || k.includes("ground") || k.includes("road")) {
+    g.append(el("line", { x1: x - 16, y1: y + 10, x2: x + 16, y2: y + 10, ...s }));
+    for (let i = 0; i < 5; i++) g.append(el("line", { x1: x - 14 + i * 7, y1: y + 10, x2: x - 20 + i * 7, y2: y + 18, ...s, "stroke-width": 1 }));
+  } else if (k.includes("tyre") || k.includes("tire") || k.includes("wheel")) {
+    g.append(el("circle", { cx: x, cy: y, r: 15, fill: "#343a40" }), el("circle", { cx: x, cy: y, r: 6, fill: "#adb5bd" }));
+  } else {
+    g.append(el("rect", { x: x - 16, y: y - 14, width: 32, height: 28, rx: 4, ...s }));
+  }
+}
+
+export function diagramView(components) {
+  const perRow = Math.min(components.length, 4);
+  const rowsN = Math.ceil(components.length / perRow);
+  const cw = 130;
+  const ch = 110;
+  const W = perRow * cw;
+  const H = rowsN * ch;
+  const svg = el("svg", { viewBox: `0 0 ${W} ${H}`, class: "diagram", role: "img", "aria-label": "Model components: " + components.map((c) => c.label || c.id).join(", ") });
+  const pos = components.map((_c, i) => {
+    const row = Math.floor(i / perRow);
+    const col = row % 2 === 0 ? i % perRow : perRow - 1 - (i % perRow); // snake layout
+    return [col * cw + cw / 2, row * ch + 42];
+  });
+  for (let i = 0; i + 1 < pos.length; i++) {
+    const [x0, y0] = pos[i];
+    const [x1, y1] = pos[i + 1];
+    svg.append(el("line", { x1: x0, y1: y0, x2: x1, y2: y1, stroke: "#868e96", "stroke-width": 3 }));
+  }
+  components.forEach((c, i) => {
+    const [x, y] = pos[i];
+    const g = el("g", { class: "component", "data-kind": c.kind || "" });
+    g.append(el("rect", { x: x - 26, y: y - 26, width: 52, height: 52, rx: 8, fill: "#fff", stroke: "#ced4da" }));
+    symbol(c.kind, g, x, y);
+    g.append(el("text", { x, y: y + 44, "text-anchor": "middle", "font-size": 12, fill: "#1d2530" }, c.label || c.id));
+    g.append(el("text", { x, y: y + 58, "text-anchor": "middle", "font-size": 10, fill: "#6b7480" }, c.kind || ""));
+    g.append(el("title", {}, `${c.label || c.id} (${c.kind || "component"})`));
+    svg.append(g);
+  });
+  return svg;
+}

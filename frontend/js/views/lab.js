@@ -1,0 +1,589 @@
+// The lab page: Explore / Execute / Evaluate, generated from the lab's declarations.
+// Used for an assignment (my fixed parameters, graded tasks) and for the sandbox (all editable).
+import { h, clear, uniqueId } from "../dom.js";
+import { api, getLab, items } from "../api.js";
+import { fmt, fmtDate, fmtScore, humanize, unitLabel, unitText } from "../format.js";
+import { renderMarkdown, renderInline } from "../markdown.js";
+import { handleSubroutes, onLeave, navigate } from "../router.js";
+import { paramForm, paramTable, paramField } from "../forms.js";
+import { drawPlot, setCursor, purge } from "../plots.js";
+import { createPlayer } from "../anim/player.js";
+import { createAnimation, resolve } from "../anim/index.js";
+import { diagramView } from "./diagram.js";
+import { isStaff } from "../session.js";
+
+const TABS = [
+  { id: "explore", label: "Explore" },
+  { id: "execute", label: "Execute" },
+  { id: "evaluate", label: "Evaluate" },
+];
+
+export async function sandboxListView() {
+  const labs = items(await api.get("/labs"));
+  return h("section",
+    h("h1", "Sandbox"),
+    h("p.muted", "Run any lab with any parameters. Nothing here is graded."),
+    labs.length ? h("ul.card-list", labs.map((l) => h("li.card",
+      h("h2", h("a", { href: `#/sandbox/${encodeURIComponent(l.id)}/explore` }, l.title)),
+      h("p", l.summary || ""),
+      h("p.muted", `${(l.experiments || []).length} experiment(s) · ${l.tasks ?? 0} task(s) · model v${l.version}`))))
+      : h("p.empty", "No labs are installed."));
+}
+
+export async function sandboxLabView({ lab: labId, tab }) {
+  const lab = await getLab(labId);
+  return labPage({ mode: "sandbox", lab, tab, base: `#/sandbox/${encodeURIComponent(labId)}` });
+}
+
+export async function assignmentLabView({ id, tab }) {
+  const assignment = await api.get(`/assignments/${id}`);
+  const labId = assignment.lab || assignment.lab_id;
+  if (isStaff() && (assignment.my_role === "teacher" || assignment.my_role === "admin" || assignment.my_role === undefined)) {
+    // Teachers have no parameter set of their own: show the student view of the lab read-only.
+    let me = null;
+    try { me = await api.get(`/assignments/${id}/me`); } catch { /* staff: 403/404 */ }
+    if (!me) {
+      const lab = await getLab(labId);
+      const page = labPage({ mode: "sandbox", lab, tab, base: `#/assignments/${id}`, assignment });
+      page.prepend(h("p.notice", "You teach this assignment. ", h("a", { href: `#/teach/assignments/${id}/gradebook` }, "Open the gradebook"), " or try the lab below with any parameters (ungraded)."));
+      return page;
+    }
+    const lab = await getLab(labId);
+    return labPage({ mode: "assignment", lab, tab, base: `#/assignments/${id}`, assignment, me });
+  }
+  const [lab, me] = await Promise.all([getLab(labId), api.get(`/assignments/${id}/me`)]);
+  return labPage({ mode: "assignment", lab, tab, base: `#/assignments/${id}`, assignment: me.assignment || assignment, me });
+}
+
+/** The tabbed page. ctx: {mode, lab, tab, base, assignment?, me?, readonly?} */
+export function labPage(ctx) {
+  const { lab, assignment, me } = ctx;
+  const tabId = TABS.some((t) => t.id === ctx.tab) ? ctx.tab : "explore";
+  const head = h("header.lab-head",
+    h("nav.breadcrumb", { "aria-label": "Breadcrumb" },
+      ctx.mode === "sandbox" && !assignment ? [h("a", { href: "#/sandbox" }, "Sandbox"), " / "] : [h("a", { href: "#/courses" }, "Courses"), " / "],
+      assignment ? (assignment.title || lab.title) : lab.title),
+    h("h1", assignment ? assignment.title : lab.title),
+    h("p.muted", assignment ? `${lab.title} · due ${fmtDate(assignment.due_at)}` : lab.summary || ""),
+    me ? attemptsBadge(me) : ctx.mode === "sandbox" ? h("p.badge", "Sandbox: ungraded, every parameter editable") : null);
+  const tablist = h("div.tabs", { role: "tablist", "aria-label": "Lab sections" });
+  const panels = {};
+  const buttons = {};
+  const built = {};
+  for (const t of TABS) {
+    const b = h("button.tab", { type: "button", role: "tab", id: `tab-${t.id}`, "aria-controls": `panel-${t.id}`, dataset: { tab: t.id } }, t.label);
+    b.addEventListener("click", () => navigate(`${ctx.base}/${t.id}`));
+    b.addEventListener("keydown", (ev) => {
+      const i = TABS.findIndex((x) => x.id === t.id);
+      let j = null;
+      if (ev.key === "ArrowRight") j = (i + 1) % TABS.length;
+      else if (ev.key === "ArrowLeft") j = (i - 1 + TABS.length) % TABS.length;
+      else if (ev.key === "Home") j = 0;
+      else if (ev.key === "End") j = TABS.length - 1;
+      if (j !== null) { ev.preventDefault(); buttons[TABS[j].id].focus(); navigate(`${ctx.base}/${TABS[j].id}`); }
+    });
+    buttons[t.id] = b;
+    tablist.append(b);
+    panels[t.id] = h("section.tab-panel", { role: "tabpanel", id: `panel-${t.id}`, "aria-labelledby": `tab-${t.id}`, tabindex: "0", hidden: true });
+  }
+  const state = { evaluateRefresh: null };
+  const builders = {
+    explore: () => buildExplore(panels.explore, lab),
+    execute: () => buildExecute(panels.execute, ctx),
+    evaluate: () => buildEvaluate(panels.evaluate, ctx, state),
+  };
+  function select(id) {
+    for (const t of TABS) {
+      const on = t.id === id;
+      buttons[t.id].setAttribute("aria-selected", String(on));
+      buttons[t.id].tabIndex = on ? 0 : -1;
+      panels[t.id].hidden = !on;
+    }
+    if (!built[id]) { built[id] = true; builders[id](); }
+    document.dispatchEvent(new CustomEvent("vdlab:tab", { detail: { tab: id } }));
+    window.dispatchEvent(new Event("resize")); // plots drawn while hidden get their size
+  }
+  select(tabId);
+  handleSubroutes((path) => {
+    const prefix = ctx.base.slice(1);
+    if (!path.startsWith(prefix + "/") && path !== prefix) return false;
+    const rest = path.slice(prefix.length + 1);
+    if (rest && !TABS.some((t) => t.id === rest)) return false;
+    select(rest || "explore");
+    return true;
+  });
+  return h("div.lab-page", { dataset: { lab: lab.id } }, head, tablist, ...TABS.map((t) => panels[t.id]));
+}
+
+function attemptsBadge(me) {
+  const left = me.attempts_left;
+  return h("p.badge", { dataset: { testid: "attempts" } },
+    `Best score ${fmtScore(me.best_score)} · attempts used ${me.attempts_used ?? 0}`,
+    left === null || left === undefined ? " · unlimited attempts" : ` · ${left} left`);
+}
+
+// ----------------------------------------------------------------------------------- Explore
+
+function buildExplore(panel, lab) {
+  const texts = lab.texts || {};
+  const text = h("div.prose");
+  renderMarkdown(text, [texts.intro, texts.explore].filter(Boolean).join("\n\n") || lab.summary || "");
+  panel.append(h("div.explore-grid",
+    h("article.card", text),
+    lab.diagram && lab.diagram.length ? h("aside.card", h("h2", "The model"), diagramView(lab.diagram),
+      h("p.hint", "Components of the model, from the engine to the road.")) : null));
+}
+
+// ----------------------------------------------------------------------------------- Execute
+
+function buildExecute(panel, ctx) {
+  const { lab } = ctx;
+  const texts = lab.texts || {};
+  if (texts.execute) {
+    const t = h("details.card.text-card", h("summary", "How to run the experiments"), renderMarkdown(h("div"), texts.execute));
+    t.open = true;
+    panel.append(t);
+  }
+  const exps = lab.experiments || [];
+  if (!exps.length) { panel.append(h("p.empty", "This lab has no experiments.")); return; }
+  const host = h("div");
+  if (exps.length > 1) {
+    const selId = uniqueId("exp");
+    const sel = h("select", { id: selId, dataset: { testid: "experiment-select" } }, exps.map((e) => h("option", { value: e.id }, e.title || e.id)));
+    const views = {};
+    const show = () => {
+      for (const [id, v] of Object.entries(views)) v.hidden = id !== sel.value;
+      if (!views[sel.value]) { views[sel.value] = experimentView(ctx, exps.find((e) => e.id === sel.value)); host.append(views[sel.value]); }
+      window.dispatchEvent(new Event("resize"));
+    };
+    sel.addEventListener("change", show);
+    panel.append(h("div.field.inline", h("label", { for: selId }, "Experiment"), sel), host);
+    show();
+  } else {
+    panel.append(host);
+    host.append(experimentView(ctx, exps[0]));
+  }
+}
+
+function experimentView(ctx, exp) {
+  const { lab, me, assignment } = ctx;
+  const graded = ctx.mode === "assignment";
+  const root = h("div.experiment", { dataset: { experiment: exp.id } });
+  // parameters: fixed (assignment, visible only) or editable (sandbox)
+  let paramsForm = null;
+  let paramsBox;
+  if (graded) {
+    const visible = (me.parameters || []).filter((p) => !p.hidden || (p.value !== undefined && p.value !== null));
+    paramsBox = h("section.card.params-card", h("h2", "My parameters"),
+      h("p.hint", "Your own values, fixed for this assignment."), paramTable(visible),
+      (lab.parameters || []).some((p) => p.hidden) ? h("p.hint", "Some parameters are hidden: find them by experiment.") : null);
+  } else {
+    paramsForm = paramForm(lab.parameters || [], { prefix: "parameters" });
+    paramsBox = h("section.card.params-card", h("h2", "Parameters"),
+      h("p.hint", "Every parameter is editable here; empty fields use the lab's defaults."), paramsForm.el);
+  }
+  const inputsForm = paramForm(exp.inputs || [], { prefix: "inputs" });
+  const runBtn = h("button.btn.primary.run", { type: "submit", dataset: { testid: "run" } }, "Run");
+  const progress = h("progress", { max: 1, value: 0, hidden: true, "aria-label": "Run progress" });
+  const status = h("p.status", { role: "status", "aria-live": "polite" });
+  const err = h("div.error", { role: "alert" });
+  const form = h("form.card.inputs-card", { novalidate: true },
+    h("h2", exp.title || humanize(exp.id)),
+    exp.description ? renderMarkdown(h("div.hint"), exp.description) : null,
+    inputsForm.el,
+    h("div.run-row", runBtn, progress, status), err);
+  const runsList = h("div.runs-list");
+  const runsCard = h("section.card.runs-card", h("h2", "My runs"), h("p.hint", "Tick runs to overlay them in the plots."), runsList);
+  const results = h("div.results");
+  root.append(h("div.exec-grid", h("div.exec-side", paramsBox, runsCard), h("div.exec-main", form, results)));
+
+  const runs = [];         // Run objects, newest first
+  const selected = new Set();
+  const dataCache = new Map();
+  let plotDivs = [];
+  let anim = null;
+  let player = null;
+  onLeave(() => { if (player) player.destroy(); if (anim && anim.destroy) anim.destroy(); plotDivs.forEach(purge); });
+
+  function runLabel(r) {
+    const changed = Object.entries(r.inputs || {}).map(([k, v]) => `${k}=${typeof v === "number" ? fmt(v) : Array.isArray(v) ? `[${v.length}]` : v}`);
+    return `#${r.id}`;
+  }
+  function runTitle(r) {
+    const parts = Object.entries(r.inputs || {}).map(([k, v]) => {
+      const spec = (exp.inputs || []).find((s) => s.name === k);
+      const val = typeof v === "number" ? fmt(v) : Array.isArray(v) ? v.map((x) => fmt(x)).join(", ") : String(v);
+      return `${humanize(k)} ${val}${spec && unitText(spec.unit) ? " " + unitText(spec.unit) : ""}`;
+    });
+    return parts.join(" · ");
+  }
+  function renderRunsList() {
+    clear(runsList);
+    if (!runs.length) { runsList.append(h("p.empty", "No runs yet: set the inputs and press Run.")); return; }
+    runsList.append(h("ul.runs", runs.map((r) => {
+      const id = uniqueId("run");
+      const cb = h("input", { type: "checkbox", id, checked: selected.has(r.id), disabled: r.status !== "done", dataset: { run: r.id } });
+      cb.addEventListener("change", () => { if (cb.checked) selected.add(r.id); else selected.delete(r.id); showResults(); });
+      return h("li", cb, h("label", { for: id }, h("strong", runLabel(r)), " ", h("span.muted", r.status === "done" ? runTitle(r) : r.status)));
+    })));
+  }
+  async function loadData(run) {
+    if (!dataCache.has(run.id)) dataCache.set(run.id, api.get(`/runs/${run.id}/data`));
+    return dataCache.get(run.id);
+  }
+  async function showResults() {
+    const chosen = runs.filter((r) => selected.has(r.id) && r.status === "done");
+    if (player) { player.destroy(); player = null; }
+    if (anim && anim.destroy) anim.destroy();
+    anim = null;
+    plotDivs.forEach(purge);
+    plotDivs = [];
+    clear(results);
+    if (!chosen.length) return;
+    const datas = await Promise.all(chosen.map(loadData));
+    const overlay = chosen.map((r, i) => ({ label: runLabel(r), run: r, data: datas[i] }));
+    const primary = overlay[0];
+    const plotsHost = h("div.plots");
+    const metricsCard = metricsTable(exp, overlay);
+    const dl = downloads(exp, primary);
+    const animCard = h("section.card.anim-card", { dataset: { testid: "animation" } });
+    results.append(plotsHost);
+    if (exp.animation) results.append(animCard);
+    results.append(h("div.two-col", metricsCard, dl));
+    for (const t of primary.run.tables || []) results.append(tableCard(t));
+    for (const m of primary.data.matrices || []) results.append(matrixCard(m));
+    if ((primary.run.messages || []).length) results.append(h("div.notice", primary.run.messages.map((m) => h("p", m))));
+    const plots = exp.plots && exp.plots.length ? exp.plots : defaultPlots(primary.data);
+    for (const p of plots) {
+      const div = h("div.plot", { dataset: { testid: `plot-${p.id}`, dataset: p.dataset } });
+      plotsHost.append(h("figure.card.plot-card", div));
+      plotDivs.push(div);
+      await drawPlot(div, p, overlay);
+    }
+    if (exp.animation) buildAnimation(animCard, exp.animation, primary, plots);
+  }
+  function buildAnimation(card, spec, primary, plots) {
+    const r = resolve(spec, primary.data);
+    card.append(h("h2", "Animation"), h("p.hint", `Run ${primary.label}. Play, pause or drag the slider; the dotted line on the plots follows.`));
+    if (!r) { card.append(h("p.empty", "This run has no data for the animation.")); return; }
+    const stage = h("div.anim-stage");
+    card.append(stage);
+    anim = createAnimation(spec.kind, stage, r);
+    const synced = plotDivs.filter((d, i) => plots[i].dataset === spec.dataset && !plots[i].x);
+    let pending = false;
+    let lastT = null;
+    player = createPlayer(r.times, (i, t) => {
+      anim.draw(i, t);
+      lastT = t;
+      if (!pending) {
+        pending = true;
+        requestAnimationFrame(() => { pending = false; synced.forEach((d) => setCursor(d, lastT)); });
+      }
+    }, { speed: Number(spec.options && spec.options.playback_speed) || 0.25 });
+    card.append(player.el);
+  }
+
+  async function pollUntilDone(run) {
+    let r = run;
+    while (r.status === "queued" || r.status === "running") {
+      progress.value = r.progress || 0;
+      status.textContent = r.status === "queued" ? "Waiting for a worker…" : `Running… ${Math.round((r.progress || 0) * 100)} %`;
+      await new Promise((res) => setTimeout(res, 250));
+      if (!root.isConnected) return r;
+      r = await api.get(`/runs/${r.id}`);
+    }
+    return r;
+  }
+
+  form.addEventListener("submit", async (ev) => {
+    ev.preventDefault();
+    clear(err);
+    inputsForm.clearErrors();
+    if (paramsForm) paramsForm.clearErrors();
+    const inp = inputsForm.read();
+    const par = paramsForm ? paramsForm.read() : { values: {}, errors: {} };
+    if (Object.keys(inp.errors).length || Object.keys(par.errors).length) {
+      inputsForm.showErrors(inp.errors);
+      if (paramsForm) paramsForm.showErrors(par.errors);
+      status.textContent = "Fix the fields marked in red.";
+      return;
+    }
+    const body = { lab: lab.id, experiment: exp.id, inputs: inp.values, parameters: par.values, assignment: graded ? Number(assignment.id) : null };
+    if (graded) delete body.parameters;
+    runBtn.disabled = true;
+    progress.hidden = false;
+    progress.value = 0;
+    status.textContent = "Starting…";
+    try {
+      let run = await api.post("/runs?wait=0", body);
+      runs.unshift(run);
+      renderRunsList();
+      run = await pollUntilDone(run);
+      runs[runs.indexOf(runs.find((x) => x.id === run.id))] = run;
+      progress.value = 1;
+      if (run.status === "failed") {
+        status.textContent = "";
+        err.append(h("p", `Run #${run.id} failed: ${run.error || "unknown error"}`));
+      } else {
+        status.textContent = `Run #${run.id} done${run.cached ? " (from cache)" : ""}${run.wall_time_s != null ? ` in ${fmt(run.wall_time_s, 2)} s` : ""}.`;
+        selected.clear();
+        selected.add(run.id);
+      }
+      renderRunsList();
+      await showResults();
+    } catch (e) {
+      status.textContent = "";
+      if (e.status === 422 && e.fields.length) {
+        const map = e.fieldMap();
+        const restI = inputsForm.showErrors(Object.fromEntries(Object.entries(map).filter(([k]) => !k.startsWith("parameters"))));
+        const restP = paramsForm ? paramsForm.showErrors(Object.fromEntries(Object.entries(map).filter(([k]) => k.startsWith("parameters")))) : Object.entries(map).filter(([k]) => k.startsWith("parameters")).map(([k, v]) => `${k}: ${v}`);
+        const rest = [...restI, ...restP];
+        err.append(h("p", rest.length ? `Check the inputs: ${rest.join("; ")}` : "Check the fields marked in red."));
+      } else {
+        err.append(h("p", e.message));
+      }
+    } finally {
+      runBtn.disabled = false;
+      progress.hidden = true;
+    }
+  });
+
+  // earlier runs of this experiment
+  (async () => {
+    try {
+      const q = graded ? `?assignment=${assignment.id}&limit=50` : `?lab=${encodeURIComponent(lab.id)}&limit=50`;
+      const mine = items(await api.get(`/runs${q}`)).filter((r) => (r.experiment === exp.id) && (graded || r.assignment == null));
+      mine.sort((a, b) => b.id - a.id);
+      for (const r of mine) if (!runs.some((x) => x.id === r.id)) runs.push(r);
+      runs.sort((a, b) => b.id - a.id);
+      if (!selected.size && runs.length && runs[0].status === "done") { selected.add(runs[0].id); renderRunsList(); await showResults(); }
+      else renderRunsList();
+    } catch (e) {
+      renderRunsList();
+    }
+  })();
+  renderRunsList();
+  return root;
+}
+
+function defaultPlots(data) {
+  // A lab that declares no plots still gets one figure per dataset.
+  return (data.datasets || []).filter((d, i, all) => all.findIndex((x) => x.name === d.name) === i)
+    .map((d) => ({ id: d.name, title: d.label || humanize(d.name), dataset: d.name, y: d.series.map((s) => s.name), y2: [] }));
+}
+
+function metricsTable(exp, overlay) {
+  const names = (exp.metrics || []).map((m) => m.name);
+  for (const o of overlay) for (const k of Object.keys(o.run.metrics || {})) if (!names.includes(k)) names.push(k);
+  const card = h("section.card.metrics-card", h("h2", "Metrics"));
+  if (!names.length) { card.append(h("p.empty", "No metrics.")); return card; }
+  const spec = Object.fromEntries((exp.metrics || []).map((m) => [m.name, m]));
+  card.append(h("div.table-wrap", h("table.metrics", { dataset: { testid: "metrics" } },
+    h("thead", h("tr", h("th", { scope: "col" }, "Metric"), overlay.map((o) => h("th.num", { scope: "col" }, overlay.length > 1 ? o.label : "Value")), h("th", { scope: "col" }, "Unit"))),
+    h("tbody", names.map((n) => {
+      const first = overlay.map((o) => (o.run.metrics || {})[n]).find(Boolean) || {};
+      const unit = first.unit || (spec[n] && spec[n].unit) || "-";
+      const label = (spec[n] && spec[n].label) || first.label || humanize(n);
+      return h("tr", { dataset: { metric: n } }, h("th", { scope: "row" }, label),
+        overlay.map((o) => {
+          const m = (o.run.metrics || {})[n];
+          if (!m) return h("td.num", "—");
+          if (m.value === null || m.value === undefined) return h("td.num.null", h("span", "—"), m.note ? h("span.note", m.note) : null);
+          return h("td.num", { title: m.note || null }, fmt(m.value), m.note ? h("span.note", m.note) : null);
+        }),
+        h("td.unit", unitLabel(unit)));
+    })))));
+  return card;
+}
+
+function downloads(exp, primary) {
+  const run = primary.run;
+  const plotted = {};
+  for (const p of exp.plots || []) {
+    plotted[p.dataset] = plotted[p.dataset] || new Set();
+    for (const s of [...(p.y || []), ...(p.y2 || [])]) plotted[p.dataset].add(s);
+    if (p.x) plotted[p.dataset].add(p.x);
+  }
+  const allPlotted = [...new Set(Object.values(plotted).flatMap((s) => [...s]))];
+  const datasetNames = [...new Set((primary.data.datasets || []).map((d) => d.name))];
+  const link = (href, text, testid) => h("a.btn.small", { href: api.url(href), download: "", dataset: { testid } }, text);
+  const rows = datasetNames.map((d) => {
+    const sig = plotted[d] ? [...plotted[d]].join(",") : null;
+    return h("li", h("span.muted", `${humanize(d)}: `),
+      sig ? link(`/runs/${run.id}/data?format=csv&dataset=${encodeURIComponent(d)}&signals=${encodeURIComponent(sig)}`, "CSV, plotted signals", `csv-plotted-${d}`) : null, " ",
+      link(`/runs/${run.id}/data?format=csv&dataset=${encodeURIComponent(d)}`, "CSV, all signals", `csv-all-${d}`));
+  });
+  return h("section.card.downloads", h("h2", "Download"), h("p.hint", `Run #${run.id}.`),
+    h("ul.plain", rows,
+      h("li", h("span.muted", "JSON: "),
+        allPlotted.length ? link(`/runs/${run.id}/data?signals=${encodeURIComponent(allPlotted.join(","))}`, "plotted signals", "json-plotted") : null, " ",
+        link(`/runs/${run.id}/data`, "all signals", "json-all"))));
+}
+
+function tableCard(t) {
+  return h("section.card", h("h2", humanize(t.name)), h("div.table-wrap", h("table.data",
+    h("thead", h("tr", t.columns.map((c, i) => h("th", { scope: "col" }, humanize(c), t.units && unitText(t.units[i]) ? ` [${unitText(t.units[i])}]` : "")))),
+    h("tbody", t.rows.map((r) => h("tr", r.map((v) => h("td.num", fmt(v)))))))));
+}
+
+function matrixCard(m) {
+  return h("section.card", h("h2", `Matrix ${m.name}`), h("div.table-wrap", h("table.data.matrix",
+    h("thead", h("tr", h("th"), (m.cols || []).map((c) => h("th", { scope: "col" }, c)))),
+    h("tbody", (m.values || []).map((row, i) => h("tr", h("th", { scope: "row" }, (m.rows || [])[i] ?? i), row.map((v) => h("td.num", fmt(v)))))))));
+}
+
+// ----------------------------------------------------------------------------------- Evaluate
+
+function storageKey(ctx) { return `vdlab:answers:${ctx.assignment ? ctx.assignment.id : `sandbox:${ctx.lab.id}`}`; }
+
+function loadAnswers(ctx) {
+  try { return JSON.parse(localStorage.getItem(storageKey(ctx)) || "{}"); } catch { return {}; }
+}
+
+function designSpecs(schema) {
+  // JSON Schema object -> ParamSpec-like list for the form builder.
+  if (!schema) return [];
+  const defs = schema.$defs || {};
+  const props = schema.properties || {};
+  return Object.entries(props).map(([name, p]) => {
+    const ref = p.$ref || (p.allOf && p.allOf[0] && p.allOf[0].$ref);
+    const target = ref ? defs[ref.split("/").pop()] || {} : p;
+    return {
+      name, description: p.description || target.description || "", unit: p.unit || "-", symbol: p.symbol || null,
+      type: target.type || p.type || (target.enum ? "string" : "number"), enum: target.enum || p.enum || null,
+      default: p.default ?? null, minimum: p.minimum ?? null, maximum: p.maximum ?? null,
+      exclusive_minimum: p.exclusiveMinimum ?? null, exclusive_maximum: p.exclusiveMaximum ?? null,
+    };
+  });
+}
+
+function buildEvaluate(panel, ctx) {
+  const { lab, me } = ctx;
+  const graded = ctx.mode === "assignment";
+  const texts = lab.texts || {};
+  if (texts.evaluate) panel.append(h("article.card", renderMarkdown(h("div"), texts.evaluate)));
+  const tasks = (me && me.tasks) || lab.tasks || [];
+  if (!tasks.length) { panel.append(h("p.empty", "This lab has no tasks.")); return; }
+  const saved = loadAnswers(ctx);
+  const save = () => {
+    const out = {};
+    for (const t of taskViews) out[t.task.id] = t.raw();
+    localStorage.setItem(storageKey(ctx), JSON.stringify(out));
+  };
+  const taskViews = tasks.map((task, n) => taskView(task, n, saved[task.id], save, ctx));
+  const summary = h("div.summary", { role: "status", "aria-live": "polite", dataset: { testid: "submission-summary" } });
+  const err = h("p.error", { role: "alert" });
+  const submit = h("button.btn.primary", { type: "submit", disabled: !graded || (me && me.attempts_left === 0), dataset: { testid: "submit-answers" } }, "Submit answers");
+  const attemptsNote = h("p.hint", graded ? attemptsText(me) : "Sandbox: tasks are shown for practice; they are graded only in an assignment.");
+  const form = h("form.tasks", { novalidate: true }, h("ol.task-list", taskViews.map((t) => t.el)), err, h("div.run-row", submit, attemptsNote), summary);
+  panel.append(form);
+  const history = h("section.card.history");
+  if (graded) panel.append(history);
+  function showHistory(subs) {
+    clear(history).append(h("h2", "My submissions"));
+    if (!subs.length) { history.append(h("p.empty", "Nothing submitted yet.")); return; }
+    history.append(h("table.data", h("thead", h("tr", ["Attempt", "Submitted", "Score"].map((x) => h("th", { scope: "col" }, x)))),
+      h("tbody", subs.map((s) => h("tr", h("td", s.attempt), h("td", fmtDate(s.created_at)), h("td.num", fmtScore(s.score)))))));
+  }
+  if (graded) {
+    const subs = (me.submissions || []).slice().sort((a, b) => b.attempt - a.attempt);
+    showHistory(subs);
+    if (subs[0] && subs[0].results) taskViews.forEach((t) => t.showResult(subs[0].results[t.task.id], true));
+  }
+  form.addEventListener("submit", async (ev) => {
+    ev.preventDefault();
+    err.textContent = "";
+    taskViews.forEach((t) => t.setError(""));
+    const answers = {};
+    let bad = false;
+    for (const t of taskViews) {
+      const a = t.answer();
+      if (a.error) { t.setError(a.error); bad = true; } else if (a.value !== undefined) answers[t.task.id] = a.value;
+    }
+    if (bad) { err.textContent = "Fix the answers marked in red."; return; }
+    if (!Object.keys(answers).length) { err.textContent = "Type at least one answer."; return; }
+    submit.disabled = true;
+    try {
+      const sub = await api.post(`/assignments/${ctx.assignment.id}/submissions`, { answers });
+      taskViews.forEach((t) => t.showResult((sub.results || {})[t.task.id], false));
+      me.attempts_left = sub.attempts_left;
+      me.attempts_used = sub.attempt;
+      me.best_score = sub.best_score;
+      clear(summary).append(h("p.score", `Attempt ${sub.attempt}: score ${fmtScore(sub.score)} · best ${fmtScore(sub.best_score)}`),
+        h("p", sub.attempts_left === null || sub.attempts_left === undefined ? "Unlimited attempts." : `${sub.attempts_left} attempt(s) left.`));
+      attemptsNote.textContent = attemptsText(me);
+      const badge = document.querySelector('[data-testid="attempts"]');
+      if (badge) badge.replaceWith(attemptsBadge(me));
+      (me.submissions = me.submissions || []).push(sub);
+      showHistory(me.submissions.slice().sort((a, b) => b.attempt - a.attempt));
+    } catch (e) {
+      if (e.status === 422 && e.fields.length) {
+        const rest = [];
+        for (const f of e.fields) {
+          const id = f.field.replace(/^answers\./, "").split(".")[0];
+          const t = taskViews.find((x) => x.task.id === id);
+          if (t) t.setError(f.message); else rest.push(`${f.field}: ${f.message}`);
+        }
+        err.textContent = rest.length ? rest.join("; ") : "Some answers could not be read (no attempt was used).";
+      } else err.textContent = e.message;
+    } finally {
+      submit.disabled = me.attempts_left === 0;
+    }
+  });
+}
+
+function attemptsText(me) {
+  if (!me) return "";
+  const left = me.attempts_left;
+  return left === null || left === undefined ? `Attempts used: ${me.attempts_used ?? 0} (unlimited).` : `Attempts left: ${left}.`;
+}
+
+function taskView(task, n, saved, save, ctx) {
+  const id = uniqueId(`task-${task.id}`);
+  const prompt = renderInline(h("span.prompt"), task.prompt || task.id);
+  const err = h("span.field-error", { role: "alert" });
+  const feedback = h("div.feedback", { "aria-live": "polite", dataset: { testid: `feedback-${task.id}` } });
+  const el = h("li.card.task", { dataset: { task: task.id } });
+  let raw;
+  let answer;
+  let setError;
+  if (task.kind === "design") {
+    const specs = designSpecs(task.design_schema);
+    const values = saved && typeof saved === "object" ? saved : {};
+    const f = paramForm(specs, { values, prefix: `answers.${task.id}` });
+    f.el.addEventListener("input", save);
+    f.el.addEventListener("change", save);
+    el.append(h("p", h("strong", `${n + 1}. `), prompt), h("p.hint", "Design task: fill in your design; it is checked against the requirements."), f.el, err, feedback);
+    raw = () => f.read().values;
+    answer = () => {
+      const r = f.read();
+      if (Object.keys(r.errors).length) { f.showErrors(r.errors); return { error: "check the design fields" }; }
+      return { value: Object.keys(r.values).length ? r.values : undefined };
+    };
+    setError = (m) => { err.textContent = m || ""; };
+  } else {
+    const input = h("input", { id, type: "text", inputmode: "decimal", autocomplete: "off", value: typeof saved === "string" ? saved : "", "aria-describedby": `${id}-unit ${id}-err`, dataset: { testid: `answer-${task.id}` } });
+    err.id = `${id}-err`;
+    input.addEventListener("input", save);
+    const unit = unitText(task.unit);
+    el.append(h("label.task-label", { for: id }, h("strong", `${n + 1}. `), prompt),
+      h("div.input-unit", input, h("span.unit", { id: `${id}-unit` }, unitLabel(task.unit))),
+      h("span.hint", unit ? `Answer in ${unit} (decimal comma or point; you may type another unit, e.g. "12,5 kN").` : "Dimensionless number."),
+      err, feedback);
+    raw = () => input.value;
+    answer = () => ({ value: input.value.trim() === "" ? undefined : input.value.trim() });
+    setError = (m) => { err.textContent = m || ""; input.toggleAttribute("aria-invalid", !!m); };
+  }
+  function showResult(r, old) {
+    clear(feedback);
+    el.classList.remove("correct", "wrong");
+    if (!r) return;
+    el.classList.add(r.correct ? "correct" : "wrong");
+    feedback.append(h("p.verdict", r.correct ? "✔ correct" : "✘ not yet", r.score !== undefined && !r.correct && r.score > 0 ? ` (partial ${fmtScore(r.score)})` : "", old ? " — last attempt" : ""),
+      r.feedback && r.feedback !== "correct" ? h("p", r.feedback) : null,
+      r.value !== undefined && r.value !== null ? h("p.muted", `read as ${fmt(r.value)} ${unitText(r.unit || task.unit)}`) : null,
+      (r.hints || []).length ? h("ul.hints", r.hints.map((x) => h("li", x))) : null,
+      (r.checks || []).length ? h("ul.checks", r.checks.map((c) => h("li", { class: c.passed ? "ok" : "bad" }, c.passed ? "✔ " : "✘ ", c.name, c.detail ? `: ${c.detail}` : ""))) : null);
+  }
+  return { task, el, raw, answer, setError, showResult };
+}

@@ -1,0 +1,377 @@
+// Teacher pages: create / edit an assignment, parameter sets, gradebook, view as a student.
+import { h, clear, uniqueId } from "../dom.js";
+import { api, getLab, items } from "../api.js";
+import { fmt, fmtDate, fmtScore, humanize, unitLabel, unitText } from "../format.js";
+import { navigate } from "../router.js";
+import { parseNumber, symbolNode, boundsText } from "../forms.js";
+import { renderInline } from "../markdown.js";
+
+function crumbs(course, assignment, here) {
+  return h("nav.breadcrumb", { "aria-label": "Breadcrumb" },
+    h("a", { href: "#/courses" }, "Courses"), " / ",
+    course ? [h("a", { href: `#/courses/${course}` }, "Course"), " / "] : null,
+    assignment ? [h("span", assignment.title), " / "] : null, here);
+}
+
+function teacherTabs(id, current) {
+  const links = [["edit", "Settings"], ["parameters", "Parameter sets"], ["gradebook", "Gradebook"]];
+  return h("nav.subnav", { "aria-label": "Assignment" }, links.map(([k, t]) =>
+    h("a", { href: `#/teach/assignments/${id}/${k}`, "aria-current": k === current ? "page" : null }, t)));
+}
+
+function toLocalInput(iso) {
+  if (!iso) return "";
+  const d = new Date(iso);
+  const pad = (n) => String(n).padStart(2, "0");
+  return `${d.getFullYear()}-${pad(d.getMonth() + 1)}-${pad(d.getDate())}T${pad(d.getHours())}:${pad(d.getMinutes())}`;
+}
+
+// ------------------------------------------------------------------------ assignment form
+
+export async function assignmentEditView({ course, id }) {
+  const existing = id ? await api.get(`/assignments/${id}`) : null;
+  const courseId = course || (existing && existing.course_id);
+  const labs = items(await api.get("/labs"));
+  const page = h("section",
+    crumbs(courseId, existing, existing ? "Settings" : "New assignment"),
+    h("h1", existing ? `Edit: ${existing.title}` : "New assignment"));
+  if (existing) page.append(teacherTabs(id, "edit"));
+  if (!labs.length) { page.append(h("p.empty", "No labs are installed.")); return page; }
+  const f = {
+    lab: h("select", { id: "as-lab", disabled: !!existing }, labs.map((l) => h("option", { value: l.id, selected: existing && (existing.lab || existing.lab_id) === l.id }, l.title))),
+    title: h("input", { id: "as-title", value: existing ? existing.title : "" }),
+    description: h("textarea", { id: "as-description", rows: 3 }, existing ? existing.description || "" : ""),
+    due: h("input", { id: "as-due", type: "datetime-local", value: existing ? toLocalInput(existing.due_at) : "" }),
+    attempts: h("input", { id: "as-attempts", type: "number", min: 1, step: 1, inputmode: "numeric", value: existing && existing.max_attempts != null ? existing.max_attempts : "" }),
+  };
+  const errs = Object.fromEntries(Object.keys(f).map((k) => [k, h("span.field-error", { role: "alert" })]));
+  const paramsHost = h("div");
+  const tolHost = h("div");
+  const err = h("p.error", { role: "alert" });
+  const field = (k, label, hint) => h("div.field", h("label", { for: f[k].id }, label), f[k], hint ? h("span.hint", hint) : null, errs[k]);
+  const form = h("form.card", { novalidate: true, dataset: { testid: "assignment-form" } },
+    h("div.form-grid",
+      field("lab", "Lab", existing ? "The lab of an assignment cannot change." : null),
+      field("title", "Title"),
+      field("due", "Due (your local time)", "Empty: no due date."),
+      field("attempts", "Maximum attempts", "Empty: unlimited.")),
+    field("description", "Description for the students"),
+    h("h2", "Parameters"),
+    h("p.hint", "Per parameter: the lab's own range, one fixed value for everyone, or your own range (low, high, step) to draw each student's value from."),
+    paramsHost,
+    h("h2", "Tolerances"),
+    h("p.hint", "A numeric answer is correct when |answer − reference| ≤ max(atol, rtol·|reference|). Empty: the lab's default."),
+    tolHost,
+    err,
+    h("div.actions", h("button.btn.primary", { type: "submit" }, existing ? "Save changes" : "Create assignment")));
+  page.append(form);
+  let rows = [];
+  let tols = [];
+  async function buildForLab(labId) {
+    const lab = await getLab(labId);
+    if (!f.title.value) f.title.value = lab.title;
+    const overrides = (existing && existing.parameter_overrides) || {};
+    rows = (lab.parameters || []).map((p) => paramOverrideRow(p, overrides[p.name]));
+    clear(paramsHost).append(h("div.table-wrap", h("table.data.overrides",
+      h("thead", h("tr", ["Parameter", "Mode", "Value / low", "High", "Step", "Unit"].map((t) => h("th", { scope: "col" }, t)))),
+      h("tbody", rows.map((r) => r.el)))));
+    const tolerances = (existing && existing.tolerances) || {};
+    tols = (lab.tasks || []).map((t) => toleranceRow(t, tolerances[t.id]));
+    clear(tolHost).append(tols.length ? h("div.table-wrap", h("table.data",
+      h("thead", h("tr", ["Task", "rtol (relative)", "atol (absolute)"].map((t) => h("th", { scope: "col" }, t)))),
+      h("tbody", tols.map((r) => r.el)))) : h("p.empty", "This lab has no tasks."));
+  }
+  f.lab.addEventListener("change", () => buildForLab(f.lab.value));
+  await buildForLab(f.lab.value);
+  form.addEventListener("submit", async (ev) => {
+    ev.preventDefault();
+    err.textContent = "";
+    Object.values(errs).forEach((e) => { e.textContent = ""; });
+    const overrides = {};
+    let bad = false;
+    for (const r of rows) { const v = r.read(); if (v.error) bad = true; else if (v.value !== undefined) overrides[r.name] = v.value; }
+    const tolerances = {};
+    for (const t of tols) { const v = t.read(); if (v.error) bad = true; else if (v.value) tolerances[t.id] = v.value; }
+    if (!f.title.value.trim()) { errs.title.textContent = "required"; bad = true; }
+    const attempts = f.attempts.value.trim() === "" ? null : Number(f.attempts.value);
+    if (attempts !== null && (!Number.isInteger(attempts) || attempts < 1)) { errs.attempts.textContent = "a whole number ≥ 1, or empty"; bad = true; }
+    if (bad) { err.textContent = "Fix the fields marked in red."; return; }
+    const body = {
+      title: f.title.value.trim(), description: f.description.value,
+      due_at: f.due.value ? new Date(f.due.value).toISOString() : null,
+      max_attempts: attempts, tolerances, parameter_overrides: overrides,
+    };
+    try {
+      let a;
+      if (existing) a = await api.patch(`/assignments/${id}`, body);
+      else a = await api.post(`/courses/${courseId}/assignments`, { lab: f.lab.value, ...body });
+      navigate(existing ? `#/teach/assignments/${a.id || id}/edit` : `#/teach/assignments/${a.id}/parameters`);
+      if (existing) err.textContent = "";
+    } catch (e) {
+      const rest = [];
+      for (const fe of e.fields || []) {
+        const [head, name] = fe.field.split(".");
+        const r = rows.find((x) => x.name === name) || tols.find((x) => x.id === name);
+        if ((head === "parameter_overrides" || head === "tolerances") && r) r.setError(fe.message);
+        else if (errs[{ due_at: "due", max_attempts: "attempts" }[head] || head]) errs[{ due_at: "due", max_attempts: "attempts" }[head] || head].textContent = fe.message;
+        else rest.push(`${fe.field}: ${fe.message}`);
+      }
+      err.textContent = rest.length || !e.fields.length ? [e.message, ...rest].join(" ") : "Fix the fields marked in red.";
+    }
+  });
+  return page;
+}
+
+function numInput(id, value, label) {
+  return h("input", { id, type: "text", inputmode: "decimal", value: value ?? "", "aria-label": label, size: 8 });
+}
+
+function paramOverrideRow(p, current) {
+  const base = uniqueId(`ov-${p.name}`);
+  const mode = h("select", { id: `${base}-mode`, "aria-label": `${humanize(p.name)}: mode` },
+    h("option", { value: "default" }, p.gen ? `lab range (${fmt(p.gen.low)}–${fmt(p.gen.high)})` : `lab default (${p.default === undefined || p.default === null ? "hidden" : fmt(p.default)})`),
+    h("option", { value: "fixed" }, "fixed value"),
+    h("option", { value: "range" }, "range"));
+  const isRange = current && typeof current === "object";
+  mode.value = current === undefined || current === null ? "default" : isRange ? "range" : "fixed";
+  const lowOrValue = numInput(`${base}-v`, isRange ? current.low : current ?? "", `${humanize(p.name)}: value or low`);
+  const high = numInput(`${base}-hi`, isRange ? current.high : "", `${humanize(p.name)}: high`);
+  const step = numInput(`${base}-st`, isRange ? current.step : p.gen ? p.gen.step : "", `${humanize(p.name)}: step`);
+  const err = h("span.field-error", { role: "alert" });
+  const sync = () => {
+    const m = mode.value;
+    lowOrValue.disabled = m === "default";
+    high.disabled = step.disabled = m !== "range";
+    lowOrValue.placeholder = m === "range" ? "low" : m === "fixed" ? "value" : "";
+  };
+  mode.addEventListener("change", sync);
+  sync();
+  const bool = p.type === "boolean";
+  const el = h("tr", { dataset: { param: p.name } },
+    h("th", { scope: "row" }, humanize(p.name), p.symbol ? [" ", symbolNode(p.symbol)] : null, p.hidden ? h("span.tag", "hidden") : null, p.teacher_set ? h("span.tag", "exercise") : null,
+      h("div.hint", boundsText(p))),
+    h("td", mode), h("td", lowOrValue, err), h("td", high), h("td", step), h("td.unit", unitLabel(p.unit)));
+  if (bool || p.enum) { high.remove(); step.remove(); mode.options[2].disabled = true; }
+  function setError(m) { err.textContent = m || ""; }
+  function read() {
+    setError("");
+    const m = mode.value;
+    if (m === "default") return { value: undefined };
+    const parse = (inp, what) => {
+      const v = parseNumber(inp.value);
+      if (Number.isNaN(v)) { setError(`${what}: enter a number`); return null; }
+      return v;
+    };
+    if (m === "fixed") {
+      if (bool) return { value: /^(1|true|yes|on)$/i.test(lowOrValue.value.trim()) };
+      if (p.enum) return { value: lowOrValue.value.trim() };
+      const v = parse(lowOrValue, "value");
+      return v === null ? { error: true } : { value: v };
+    }
+    const lo = parse(lowOrValue, "low"); if (lo === null) return { error: true };
+    const hi = parse(high, "high"); if (hi === null) return { error: true };
+    const st = parse(step, "step"); if (st === null) return { error: true };
+    if (hi < lo) { setError("high must be ≥ low"); return { error: true }; }
+    if (st <= 0) { setError("step must be > 0"); return { error: true }; }
+    return { value: { low: lo, high: hi, step: st } };
+  }
+  return { el, name: p.name, read, setError };
+}
+
+function toleranceRow(t, current) {
+  const base = uniqueId(`tol-${t.id}`);
+  const rtol = numInput(`${base}-r`, current && current.rtol != null ? current.rtol : "", `${t.id}: rtol`);
+  const atol = numInput(`${base}-a`, current && current.atol != null ? current.atol : "", `${t.id}: atol`);
+  rtol.placeholder = t.rtol != null ? `default ${fmt(t.rtol)}` : "";
+  atol.placeholder = t.atol != null ? `default ${fmt(t.atol)}` : "";
+  const err = h("span.field-error", { role: "alert" });
+  const label = h("span");
+  renderInline(label, t.prompt || t.id);
+  const el = h("tr", h("th", { scope: "row" }, h("code", t.id), " ", label), h("td", rtol, " –"), h("td", atol, ` ${unitLabel(t.unit)}`, err));
+  return {
+    el, id: t.id,
+    setError(m) { err.textContent = m || ""; },
+    read() {
+      err.textContent = "";
+      const out = {};
+      for (const [k, inp] of [["rtol", rtol], ["atol", atol]]) {
+        if (inp.value.trim() === "") continue;
+        const v = parseNumber(inp.value);
+        if (Number.isNaN(v) || v < 0) { err.textContent = `${k}: a number ≥ 0`; return { error: true }; }
+        out[k] = v;
+      }
+      return { value: Object.keys(out).length ? out : null };
+    },
+  };
+}
+
+// ------------------------------------------------------------------------ parameter sets
+
+function setsOf(result) {
+  // GET /assignments/{id}/parameters: a list (or {items}) of {student, values, reference_answers}.
+  const list = items(result).length ? items(result) : (result && (result.sets || result.parameter_sets)) || [];
+  return list.map((s) => ({
+    student: s.student || { id: s.student_id, username: s.username || String(s.student_id), name: s.name || "" },
+    values: s.values || s.parameters || {},
+    answers: s.reference_answers || s.answers || {},
+    source: s.source || "",
+    raw: s,
+  }));
+}
+
+export async function parametersView({ id }) {
+  const assignment = await api.get(`/assignments/${id}`);
+  const lab = await getLab(assignment.lab || assignment.lab_id);
+  const page = h("section", crumbs(assignment.course_id, assignment, "Parameter sets"), h("h1", `Parameter sets: ${assignment.title}`), teacherTabs(id, "parameters"));
+  const status = h("p.status", { role: "status" });
+  const host = h("div.card");
+  const gen = h("button.btn.primary", { type: "button", dataset: { testid: "generate" } }, "Generate missing sets");
+  page.append(h("div.actions", gen,
+    h("a.btn", { href: api.url(`/assignments/${id}/parameters.csv`), download: "" }, "Download CSV"),
+    h("button.btn.ghost", { type: "button", onclick: async () => {
+      if (!confirm("Draw new parameters for every student? Their earlier answers stay graded against the old set.")) return;
+      try { await api.post(`/assignments/${id}/reroll`, { student_id: null }); status.textContent = "New sets drawn."; refresh(); } catch (e) { status.textContent = e.message; }
+    } }, "Re-roll everyone")), status, host);
+  gen.addEventListener("click", async () => {
+    try {
+      const r = await api.post(`/assignments/${id}/parameters/generate`, {});
+      status.textContent = `Created ${r.created ?? 0} set(s); ${r.existing ?? 0} existed already.`;
+      refresh();
+    } catch (e) { status.textContent = e.message; }
+  });
+  async function refresh() {
+    const sets = setsOf(await api.get(`/assignments/${id}/parameters`));
+    clear(host);
+    if (!sets.length) { host.append(h("p.empty", "No parameter sets yet. Generate them, or they are made when each student opens the assignment.")); return; }
+    const params = lab.parameters || [];
+    const tasks = (lab.tasks || []).filter((t) => t.kind !== "design");
+    host.append(h("div.table-wrap", h("table.data.sets", { dataset: { testid: "parameter-sets" } },
+      h("thead",
+        h("tr", h("th", { scope: "col", rowspan: 2 }, "Student"),
+          h("th.group", { scope: "colgroup", colspan: params.length }, "Parameters"),
+          tasks.length ? h("th.group", { scope: "colgroup", colspan: tasks.length }, "Reference answers") : null),
+        h("tr", params.map((p) => h("th", { scope: "col", title: p.description }, humanize(p.name), p.hidden ? " (hidden)" : "", h("div.unit", unitLabel(p.unit)))),
+          tasks.map((t) => h("th", { scope: "col", title: t.prompt }, t.id, h("div.unit", unitLabel(t.unit)))))),
+      h("tbody", sets.map((s) => h("tr",
+        h("th", { scope: "row" }, s.student.name || s.student.username, h("div.muted", s.student.username)),
+        params.map((p) => h("td.num", { class: p.hidden ? "hidden-param" : "" }, fmtAny(s.values[p.name]))),
+        tasks.map((t) => h("td.num", fmtAny(s.answers[t.id]))))))));
+  }
+  await refresh();
+  return page;
+}
+
+function fmtAny(v) {
+  if (v === undefined) return "";
+  if (v === null) return "—";
+  if (Array.isArray(v)) return v.map((x) => fmt(x)).join(", ");
+  if (typeof v === "object") return JSON.stringify(v);
+  return fmt(v);
+}
+
+// ------------------------------------------------------------------------ gradebook
+
+export async function gradebookView({ id }) {
+  const assignment = await api.get(`/assignments/${id}`);
+  const [lab, book, setsRaw] = await Promise.all([
+    getLab(assignment.lab || assignment.lab_id),
+    api.get(`/assignments/${id}/gradebook`),
+    api.get(`/assignments/${id}/parameters`).catch(() => []),
+  ]);
+  const sets = Object.fromEntries(setsOf(setsRaw).map((s) => [s.student.id, s]));
+  const tasks = book.tasks && book.tasks.length ? book.tasks.map((t) => (typeof t === "string" ? (lab.tasks || []).find((x) => x.id === t) || { id: t } : t)) : lab.tasks || [];
+  const page = h("section", crumbs(assignment.course_id, assignment, "Gradebook"), h("h1", `Gradebook: ${assignment.title}`), teacherTabs(id, "gradebook"),
+    h("p.muted", `${lab.title} · due ${fmtDate(assignment.due_at)} · ${assignment.max_attempts ?? "unlimited"} attempts`),
+    h("div.actions",
+      h("a.btn", { href: api.url(`/assignments/${id}/gradebook.csv`), download: `gradebook-${id}.csv`, dataset: { testid: "gradebook-csv" } }, "Export gradebook CSV"),
+      h("a.btn.ghost", { href: api.url(`/assignments/${id}/parameters.csv`), download: `parameters-${id}.csv` }, "Export parameter sets CSV")));
+  const rows = book.rows || [];
+  if (!rows.length) { page.append(h("p.empty.card", "No students in this course yet.")); return page; }
+  const detailHost = h("div");
+  const table = h("table.data.gradebook", { dataset: { testid: "gradebook" } },
+    h("thead", h("tr", h("th", { scope: "col" }, "Student"), h("th", { scope: "col" }, "Attempts"), h("th", { scope: "col" }, "Best score"),
+      tasks.map((t) => h("th", { scope: "col", title: t.prompt || "" }, t.id)), h("th", { scope: "col" }, "Runs"), h("th", { scope: "col" }, ""))),
+    h("tbody", rows.map((r) => {
+      const st = r.student || {};
+      const runsN = Array.isArray(r.runs) ? r.runs.length : r.runs ?? 0;
+      return h("tr", { dataset: { student: st.username } },
+        h("th", { scope: "row" }, st.name || st.username, h("div.muted", st.username)),
+        h("td.num", r.attempts ?? 0),
+        h("td.num.score", fmtScore(r.best_score)),
+        tasks.map((t) => {
+          const c = (r.tasks || {})[t.id];
+          if (!c) return h("td.cell.none", "·");
+          return h("td.cell", { class: c.correct ? "ok" : "bad", title: c.answer !== undefined && c.answer !== null ? `answer: ${typeof c.answer === "object" ? JSON.stringify(c.answer) : c.answer}` : "" },
+            c.correct ? "✔" : "✘", c.score !== undefined && !c.correct && c.score > 0 ? ` ${Math.round(c.score * 100)}%` : "");
+        }),
+        h("td.num", runsN),
+        h("td.actions",
+          h("button.btn.small", { type: "button", onclick: () => showDetail(r) }, "Details"), " ",
+          st.id !== undefined ? h("a.btn.small.ghost", { href: `#/teach/assignments/${id}/students/${st.id}` }, "View as student") : null));
+    })));
+  page.append(h("div.card.table-wrap", table), detailHost);
+  function showDetail(r) {
+    const st = r.student || {};
+    const set = sets[st.id];
+    clear(detailHost).append(h("section.card", { dataset: { testid: "student-detail" } },
+      h("h2", `${st.name || st.username}`),
+      h("div.two-col",
+        h("div", h("h3", "Parameters"), set ? h("table.params", h("tbody", (lab.parameters || []).map((p) => h("tr",
+          h("th", { scope: "row" }, humanize(p.name), p.hidden ? h("span.tag", "hidden") : null), h("td.num", fmtAny(set.values[p.name])), h("td.unit", unitLabel(p.unit)))))) : h("p.empty", "No parameter set yet.")),
+        h("div", h("h3", "Answers"), h("table.data", h("thead", h("tr", ["Task", "Answer", "Reference", ""].map((x) => h("th", { scope: "col" }, x)))),
+          h("tbody", tasks.map((t) => {
+            const c = (r.tasks || {})[t.id] || {};
+            return h("tr", h("th", { scope: "row" }, t.id), h("td", c.answer === undefined || c.answer === null ? "—" : typeof c.answer === "object" ? JSON.stringify(c.answer) : String(c.answer)),
+              h("td.num", set ? `${fmtAny(set.answers[t.id])} ${unitText(t.unit)}` : ""), h("td", c.correct === undefined ? "" : c.correct ? "✔" : "✘"));
+          }))),
+          h("h3", "Runs"), Array.isArray(r.runs) && r.runs.length
+            ? h("ul.plain", r.runs.map((run) => h("li", `#${run.id} ${run.experiment || ""} ${run.status || ""} ${fmtDate(run.created_at)}`)))
+            : h("p.muted", `${Array.isArray(r.runs) ? 0 : r.runs ?? 0} run(s).`)))));
+    detailHost.querySelector("h2").focus();
+  }
+  return page;
+}
+
+// ------------------------------------------------------------------------ view as student
+
+export async function studentAsView({ id, student }) {
+  const assignment = await api.get(`/assignments/${id}`);
+  const [lab, setsRaw, subsRaw, book] = await Promise.all([
+    getLab(assignment.lab || assignment.lab_id),
+    api.get(`/assignments/${id}/parameters`).catch(() => []),
+    api.get(`/assignments/${id}/submissions?student=${encodeURIComponent(student)}`).catch(() => []),
+    api.get(`/assignments/${id}/gradebook`).catch(() => ({ rows: [] })),
+  ]);
+  const set = setsOf(setsRaw).find((s) => String(s.student.id) === String(student));
+  const row = (book.rows || []).find((r) => r.student && String(r.student.id) === String(student));
+  const who = (row && row.student) || (set && set.student) || { username: `#${student}` };
+  const subs = items(subsRaw).slice().sort((a, b) => (b.attempt || 0) - (a.attempt || 0));
+  const visible = (lab.parameters || []).filter((p) => !p.hidden);
+  const page = h("section.as-student",
+    crumbs(assignment.course_id, assignment, "View as student"),
+    h("p.notice", { role: "note" }, `Read-only: what ${who.name || who.username} sees. Hidden parameters are not shown to the student.`),
+    h("h1", `${assignment.title} — ${who.name || who.username}`),
+    h("p.badge", `Best score ${fmtScore(row ? row.best_score : subs.length ? Math.max(...subs.map((s) => s.score || 0)) : null)} · attempts used ${row ? row.attempts ?? subs.length : subs.length}${assignment.max_attempts ? ` of ${assignment.max_attempts}` : ""}`),
+    h("div.two-col",
+      h("section.card", h("h2", "Their parameters"), set ? h("table.params", h("tbody", visible.map((p) => h("tr",
+        h("th", { scope: "row" }, humanize(p.name), p.symbol ? [" ", symbolNode(p.symbol)] : null), h("td.num", fmtAny(set.values[p.name])), h("td.unit", unitLabel(p.unit)))))) : h("p.empty", "No parameter set yet (made when the student first opens the assignment).")),
+      h("section.card", h("h2", "Their runs"), row && Array.isArray(row.runs) && row.runs.length
+        ? h("ul.plain", row.runs.map((r) => h("li", `#${r.id} ${r.experiment || ""} · ${r.status || ""} · ${fmtDate(r.created_at)}`)))
+        : h("p.muted", `${row && !Array.isArray(row.runs) ? row.runs ?? 0 : 0} run(s).`))));
+  const tasksCard = h("section.card", h("h2", "Tasks and their last answers"));
+  const last = subs[0];
+  tasksCard.append(h("ol.task-list", (lab.tasks || []).map((t) => {
+    const res = last && last.results ? last.results[t.id] : null;
+    const prompt = renderInline(h("span"), t.prompt || t.id);
+    return h("li.task", { class: res ? (res.correct ? "correct" : "wrong") : "" },
+      h("p", prompt, ` [${unitLabel(t.unit)}]`),
+      res ? h("p", h("strong", "Answer: "), res.submitted !== undefined ? String(typeof res.submitted === "object" ? JSON.stringify(res.submitted) : res.submitted) : "—",
+        " — ", res.correct ? "✔ correct" : "✘ not correct", res.feedback && res.feedback !== "correct" ? ` (${res.feedback})` : "") : h("p.muted", "No answer yet."));
+  })));
+  page.append(tasksCard);
+  page.append(h("section.card", h("h2", "Submissions"), subs.length ? h("table.data",
+    h("thead", h("tr", ["Attempt", "Submitted", "Score"].map((x) => h("th", { scope: "col" }, x)))),
+    h("tbody", subs.map((s) => h("tr", h("td", s.attempt), h("td", fmtDate(s.created_at)), h("td.num", fmtScore(s.score))))))
+    : h("p.empty", "No submissions yet.")));
+  return page;
+}
