@@ -1,5 +1,179 @@
-"""Routes: labs (placeholder until built)."""
+"""Routes: labs. Everything a lab declares (parameters, experiments, tasks, texts), as JSON."""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+from typing import Any, Literal
 
 from fastapi import APIRouter
+from pydantic import BaseModel
+from pydantic_core import to_jsonable_python
+
+from backend.deps import CurrentUser
+from backend.errors import ERRORS
+from labs import get_lab, registry
+from labs.base import Lab, parameter_specs
 
 router = APIRouter(tags=["labs"])
+
+
+class GenRange(BaseModel):
+    low: float
+    high: float
+    step: float
+
+
+class ParamSpec(BaseModel):
+    name: str
+    description: str = ""
+    unit: str = "-"
+    symbol: str | None = None
+    type: str | None = None
+    enum: list[Any] | None = None
+    default: Any = None
+    minimum: float | None = None
+    maximum: float | None = None
+    exclusive_minimum: float | None = None
+    exclusive_maximum: float | None = None
+    gen: GenRange | None = None
+    hidden: bool = False
+    teacher_set: bool = False
+
+
+class SignalOut(BaseModel):
+    name: str
+    unit: str
+    label: str = ""
+
+
+class PlotOut(BaseModel):
+    id: str
+    title: str
+    dataset: str
+    x: str | None = None
+    y: list[str]
+    y2: list[str] = []
+    log_x: bool = False
+    log_y: bool = False
+
+
+class AnimationOut(BaseModel):
+    kind: str
+    dataset: str
+    signals: dict[str, str]
+    options: dict[str, Any] = {}
+
+
+class ExperimentOut(BaseModel):
+    id: str
+    title: str
+    description: str
+    inputs: list[ParamSpec]
+    inputs_schema: dict[str, Any]
+    signals: list[SignalOut]
+    metrics: list[SignalOut]
+    plots: list[PlotOut]
+    animation: AnimationOut | None
+
+
+class TaskOut(BaseModel):
+    id: str
+    prompt: str
+    unit: str
+    rtol: float
+    atol: float
+    kind: Literal["numeric", "design"]
+    design_schema: dict[str, Any] | None
+    weight: float
+
+
+class LabSummary(BaseModel):
+    id: str
+    title: str
+    summary: str
+    version: str
+    experiments: list[str]
+    tasks: int
+
+
+class LabDetail(BaseModel):
+    id: str
+    title: str
+    summary: str
+    version: str
+    parameters: list[ParamSpec]
+    parameters_schema: dict[str, Any]
+    experiments: list[ExperimentOut]
+    tasks: list[TaskOut]
+    texts: dict[str, str]
+    diagram: list[dict[str, str]]
+
+
+def lab_summary(lab: Lab) -> dict[str, Any]:
+    return {"id": lab.id, "title": lab.title, "summary": lab.summary, "version": lab.version,
+            "experiments": [e.id for e in lab.experiments], "tasks": len(lab.tasks)}
+
+
+def _specs(model, hide_hidden: bool) -> list[dict[str, Any]]:
+    specs = to_jsonable_python(parameter_specs(model), fallback=str)
+    if hide_hidden:
+        for spec in specs:
+            if spec["hidden"]:
+                spec["default"] = None
+                spec["gen"] = None
+    return specs
+
+
+def _schema(model, hide_hidden: bool) -> dict[str, Any]:
+    schema = copy.deepcopy(model.model_json_schema())
+    if hide_hidden:
+        for prop in schema.get("properties", {}).values():
+            if prop.get("hidden"):
+                prop.pop("default", None)
+                prop.pop("gen", None)
+                prop.pop("examples", None)
+    return schema
+
+
+def lab_detail(lab: Lab, hide_hidden: bool) -> dict[str, Any]:
+    """The ``LabDetail`` JSON; ``hide_hidden`` drops default and gen of hidden parameters (students)."""
+    experiments = []
+    for e in lab.experiments:
+        experiments.append({
+            "id": e.id, "title": e.title, "description": e.description,
+            "inputs": _specs(e.inputs, False), "inputs_schema": e.inputs.model_json_schema(),
+            "signals": [dataclasses.asdict(s) for s in e.signals],
+            "metrics": [dataclasses.asdict(m) for m in e.metrics],
+            "plots": [dataclasses.asdict(p) for p in e.plots],
+            "animation": dataclasses.asdict(e.animation) if e.animation else None,
+        })
+    tasks = [{
+        "id": t.id, "prompt": t.prompt, "unit": t.unit, "rtol": t.rtol, "atol": t.atol, "kind": t.kind,
+        "design_schema": t.design_inputs.model_json_schema() if t.design_inputs is not None else None,
+        "weight": t.weight,
+    } for t in lab.tasks]
+    return {
+        **{k: v for k, v in lab_summary(lab).items() if k not in ("experiments", "tasks")},
+        "parameters": _specs(lab.parameters, hide_hidden),
+        "parameters_schema": _schema(lab.parameters, hide_hidden),
+        "experiments": to_jsonable_python(experiments, fallback=str),
+        "tasks": tasks,
+        "texts": lab.texts(),
+        "diagram": [dict(d) for d in lab.diagram],
+    }
+
+
+@router.get("/labs", response_model=list[LabSummary], responses={**ERRORS})
+def list_labs(user: CurrentUser) -> list[dict[str, Any]]:
+    """Every lab on this server."""
+    return [lab_summary(lab) for lab in registry().values()]
+
+
+@router.get("/labs/{lab_id}", response_model=LabDetail, responses={**ERRORS})
+def get_lab_detail(lab_id: str, user: CurrentUser) -> dict[str, Any]:
+    """Parameters (with units, bounds, generation ranges), experiments, tasks, texts and diagram.
+
+    Students never get the default or the generation range of a hidden parameter.
+    """
+    return lab_detail(get_lab(lab_id), hide_hidden=user.role == "student")

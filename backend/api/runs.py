@@ -1,5 +1,272 @@
-"""Routes: runs (placeholder until built)."""
+"""Routes: runs. Thin: validation, caching and execution live in ``backend.runs``."""
 
-from fastapi import APIRouter
+from __future__ import annotations
+
+from datetime import datetime
+from typing import Any, Literal
+
+from fastapi import APIRouter, Query, Request, Response
+from fastapi.concurrency import run_in_threadpool
+from fastapi.responses import JSONResponse, PlainTextResponse
+from pydantic import BaseModel, ConfigDict, Field
+from sqlalchemy import func, select
+from sqlalchemy.orm import Session
+
+from backend.db.tables import Assignment, Run, User
+from backend.deps import DB, CurrentUser, SettingsDep, course_role, is_staff
+from backend.errors import ERRORS, ApiError
+from backend.results import DataSelectionError, data_csv, data_json, unpack, visible_parameters
+from labs import registry
+from labs.base import Lab
 
 router = APIRouter(tags=["runs"])
+
+
+# --------------------------------------------------------------------------------------------
+# Schemas
+# --------------------------------------------------------------------------------------------
+
+
+class RunCreate(BaseModel):
+    model_config = ConfigDict(extra="forbid", json_schema_extra={
+        "examples": [{"lab": "clutch-start", "experiment": "vehicle-start", "parameters": {}, "inputs": {},
+                      "assignment": None}]})
+
+    lab: str = Field(description="lab id, see GET /labs")
+    experiment: str = Field(description="experiment id of that lab")
+    parameters: dict[str, Any] = Field(default_factory=dict,
+                                       description="parameter values; defaults (or your stored set) for missing ones")
+    inputs: dict[str, Any] = Field(default_factory=dict, description="experiment inputs; defaults for missing ones")
+    assignment: int | None = Field(default=None, description="run with your stored parameter set of this assignment")
+
+
+class MetricOut(BaseModel):
+    value: float | bool | str | None
+    unit: str = "-"
+    label: str = ""
+    note: str = ""
+
+
+class AxisOut(BaseModel):
+    name: str
+    unit: str
+
+
+class SeriesInfo(BaseModel):
+    name: str
+    unit: str
+    label: str = ""
+
+
+class DatasetInfo(BaseModel):
+    name: str
+    label: str = ""
+    x: AxisOut
+    meta: dict[str, Any] = {}
+    series: list[SeriesInfo]
+
+
+class MatrixInfo(BaseModel):
+    name: str
+    rows: list[str]
+    cols: list[str]
+
+
+class TableOut(BaseModel):
+    name: str
+    columns: list[str]
+    units: list[str]
+    rows: list[list[Any]]
+
+
+class RunOut(BaseModel):
+    id: int
+    lab: str
+    experiment: str
+    assignment: int | None
+    status: Literal["queued", "running", "done", "failed"]
+    progress: float
+    error: str | None
+    inputs: dict[str, Any]
+    parameters: dict[str, Any] = Field(description="visible parameters only, for a student's assignment run")
+    model_version: str
+    cached: bool
+    created_at: datetime
+    started_at: datetime | None
+    finished_at: datetime | None
+    wall_time_s: float | None
+    metrics: dict[str, MetricOut] = {}
+    datasets: list[DatasetInfo] = []
+    matrices: list[MatrixInfo] = []
+    tables: list[TableOut] = []
+    messages: list[str] = []
+
+
+class RunPage(BaseModel):
+    items: list[RunOut]
+    total: int
+    limit: int
+    offset: int
+
+
+class DataAxis(BaseModel):
+    name: str
+    unit: str
+    values: list[float | None]
+
+
+class DataSeries(BaseModel):
+    name: str
+    unit: str
+    label: str = ""
+    values: list[float | None]
+
+
+class DataDataset(BaseModel):
+    name: str
+    label: str = ""
+    meta: dict[str, Any] = {}
+    x: DataAxis
+    series: list[DataSeries]
+
+
+class DataMatrix(BaseModel):
+    name: str
+    rows: list[str]
+    cols: list[str]
+    values: list[list[float | None]]
+
+
+class RunData(BaseModel):
+    datasets: list[DataDataset]
+    matrices: list[DataMatrix]
+
+
+# --------------------------------------------------------------------------------------------
+# Helpers
+# --------------------------------------------------------------------------------------------
+
+
+def _lab_or_none(lab_id: str) -> Lab | None:
+    return registry().get(lab_id)
+
+
+def _viewer_is_staff(db: Session, viewer: User, run: Run) -> bool:
+    if viewer.role == "admin":
+        return True
+    if run.assignment_id is None:
+        return False
+    assignment = db.get(Assignment, run.assignment_id)
+    return assignment is not None and is_staff(course_role(db, viewer, assignment.course_id))
+
+
+def run_out(db: Session, viewer: User, run: Run, live_progress: float | None = None) -> dict[str, Any]:
+    """The ``Run`` JSON; a student's assignment run shows visible parameters only."""
+    parameters = dict(run.parameters or {})
+    if run.assignment_id is not None and not _viewer_is_staff(db, viewer, run):
+        parameters = visible_parameters(_lab_or_none(run.lab_id), parameters)
+    summary = run.summary or {}
+    progress = run.progress if live_progress is None or run.status not in ("queued", "running") else live_progress
+    return {
+        "id": run.id, "lab": run.lab_id, "experiment": run.experiment_id, "assignment": run.assignment_id,
+        "status": run.status, "progress": 1.0 if run.status == "done" else float(progress or 0.0),
+        "error": run.error, "inputs": run.inputs or {}, "parameters": parameters,
+        "model_version": run.model_version, "cached": run.cached_from is not None,
+        "created_at": run.created_at, "started_at": run.started_at, "finished_at": run.finished_at,
+        "wall_time_s": run.wall_time_s,
+        "metrics": run.metrics or summary.get("metrics") or {},
+        "datasets": summary.get("datasets", []), "matrices": summary.get("matrices", []),
+        "tables": summary.get("tables", []), "messages": summary.get("messages", []),
+    }
+
+
+def readable_run(db: Session, user: User, run_id: int) -> Run:
+    """The run when the user owns it or is staff of its assignment's course; 404 otherwise."""
+    run = db.get(Run, run_id)
+    if run is None or (run.user_id != user.id and not _viewer_is_staff(db, user, run)):
+        raise ApiError(404, f"no run {run_id} of yours")
+    return run
+
+
+# --------------------------------------------------------------------------------------------
+# Routes
+# --------------------------------------------------------------------------------------------
+
+
+@router.post("/runs", response_model=RunOut, status_code=202,
+             responses={201: {"model": RunOut, "description": "Finished within ?wait seconds (or from the cache)"},
+                        202: {"model": RunOut, "description": "Accepted: queued or running; poll GET /runs/{id}"},
+                        **ERRORS})
+async def create_run(body: RunCreate, request: Request, response: Response, db: DB, user: CurrentUser,
+                     wait: float = Query(0, ge=0, le=60, description="seconds to wait for the result")) -> dict:
+    """Validate and start a run. With ``?wait=S`` the answer waits up to S s for the result."""
+    runner = request.app.state.runner
+    run = await run_in_threadpool(runner.submit, db, user, body.lab, body.experiment, body.parameters,
+                                  body.inputs, body.assignment)
+    if run.status not in ("done", "failed") and wait > 0:
+        await runner.wait_async(run.id, wait)
+
+    def reload() -> dict:
+        db.refresh(run)
+        return run_out(db, user, run, runner.live_progress(run.id))
+
+    out = await run_in_threadpool(reload)
+    response.status_code = 201 if out["status"] in ("done", "failed") else 202
+    return out
+
+
+@router.get("/runs", response_model=RunPage, responses={**ERRORS})
+def list_runs(db: DB, user: CurrentUser, settings: SettingsDep, request: Request,
+              assignment: int | None = Query(None, description="only runs of this assignment"),
+              lab: str | None = Query(None, description="only runs of this lab"),
+              experiment: str | None = Query(None, description="only runs of this experiment"),
+              status: Literal["queued", "running", "done", "failed"] | None = Query(None),
+              limit: int = Query(50, ge=1), offset: int = Query(0, ge=0)) -> dict:
+    """My runs, newest first."""
+    limit = min(limit, settings.page_size_max)
+    where = [Run.user_id == user.id]
+    if assignment is not None:
+        where.append(Run.assignment_id == assignment)
+    if lab is not None:
+        where.append(Run.lab_id == lab)
+    if experiment is not None:
+        where.append(Run.experiment_id == experiment)
+    if status is not None:
+        where.append(Run.status == status)
+    total = db.scalar(select(func.count()).select_from(Run).where(*where)) or 0
+    rows = db.scalars(select(Run).where(*where).order_by(Run.id.desc()).limit(limit).offset(offset)).all()
+    runner = request.app.state.runner
+    return {"items": [run_out(db, user, r, runner.live_progress(r.id)) for r in rows], "total": total,
+            "limit": limit, "offset": offset}
+
+
+@router.get("/runs/{run_id}", response_model=RunOut, responses={**ERRORS})
+def get_run(run_id: int, db: DB, user: CurrentUser, request: Request) -> dict:
+    """One run: status, progress 0..1, metrics, dataset and signal names with units, error."""
+    run = readable_run(db, user, run_id)
+    return run_out(db, user, run, request.app.state.runner.live_progress(run.id))
+
+
+@router.get("/runs/{run_id}/data", response_model=RunData,
+            responses={200: {"content": {"text/csv": {}}, "description": "RunData JSON, or CSV with ?format=csv"},
+                       **ERRORS})
+def get_run_data(run_id: int, db: DB, user: CurrentUser,
+                 format: Literal["json", "csv"] = Query("json", description="json (every dataset) or csv (one)"),
+                 dataset: str | None = Query(None, description="csv: dataset name or 0-based index (default: first)"),
+                 signals: str | None = Query(None, description="comma-separated series names to pick")) -> Response:
+    """The arrays of a finished run. Non-finite numbers are null in JSON and empty cells in CSV."""
+    run = readable_run(db, user, run_id)
+    if run.status != "done" or run.summary is None:
+        raise ApiError(409, f"run {run_id} is {run.status}; its data exists once it is done"
+                       + (f" (error: {run.error})" if run.error else ""))
+    result = unpack(run.summary, run.data)
+    picked = None if signals is None else [s for s in signals.split(",") if s.strip()]
+    try:
+        if format == "csv":
+            text = data_csv(result, dataset, picked)
+            filename = f"run-{run.id}-{run.lab_id}-{run.experiment_id}.csv"
+            return PlainTextResponse(text, media_type="text/csv",
+                                     headers={"Content-Disposition": f'attachment; filename="{filename}"'})
+        return JSONResponse(data_json(result, picked))
+    except DataSelectionError as exc:
+        raise ApiError(422, exc.message, fields=[{"field": exc.field, "message": exc.message}]) from None

@@ -1,0 +1,282 @@
+"""The one result shape (``labs.base.Result``) to storage and to HTTP, and back.
+
+A finished run is stored as two parts:
+
+- ``summary`` (JSON): metrics, dataset / series names and units, matrix names, tables, messages:
+  everything of the result except its arrays. It is the body of the ``Run`` JSON of docs/API.md.
+- ``data`` (bytes): every array of the result in one ``numpy.savez_compressed`` archive, keyed by
+  position (``d{i}_x``, ``d{i}_s{j}``, ``m{k}``), so :func:`unpack` rebuilds the result from the
+  summary and the archive.
+
+Nothing here knows about the database or FastAPI; the worker processes pack results with it, the
+routers turn stored runs into JSON and CSV with it.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+from typing import Any, Iterable, Mapping, Sequence
+
+import numpy as np
+
+from labs.base import Dataset, Lab, Matrix, Metric, Result, Series, Table
+
+
+class DataSelectionError(ValueError):
+    """A request for data that does not exist (unknown dataset or signal); ``field`` names the query."""
+
+    def __init__(self, field: str, message: str):
+        super().__init__(message)
+        self.field = field
+        self.message = message
+
+
+# --------------------------------------------------------------------------------------------
+# JSON-safe scalars
+# --------------------------------------------------------------------------------------------
+
+
+def jsonable(value: Any) -> Any:
+    """Plain JSON values: numpy scalars and arrays to Python, non-finite floats to None."""
+    if value is None or isinstance(value, (bool, str)):
+        return value
+    if isinstance(value, np.bool_):
+        return bool(value)
+    if isinstance(value, (int, np.integer)):
+        return int(value)
+    if isinstance(value, (float, np.floating)):
+        v = float(value)
+        return v if math.isfinite(v) else None
+    if isinstance(value, np.ndarray):
+        return jsonable(value.tolist())
+    if isinstance(value, Mapping):
+        return {str(k): jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple, set)):
+        return [jsonable(v) for v in value]
+    if hasattr(value, "value") and isinstance(getattr(value, "value"), (str, int, float)):  # Enum
+        return jsonable(value.value)
+    return str(value)
+
+
+def finite_list(values: np.ndarray) -> list[float | None]:
+    """A float array as a list with NaN/inf as None (fast path when every value is finite)."""
+    arr = np.asarray(values, dtype=float).reshape(-1)
+    finite = np.isfinite(arr)
+    if finite.all():
+        return arr.tolist()
+    return [v if ok else None for v, ok in zip(arr.tolist(), finite.tolist())]
+
+
+# --------------------------------------------------------------------------------------------
+# Summary (the Run JSON without arrays)
+# --------------------------------------------------------------------------------------------
+
+
+def summarize(result: Result) -> dict[str, Any]:
+    """metrics, datasets (names and units, no values), matrices (names), tables and messages."""
+    return {
+        "metrics": {
+            str(name): {
+                "value": jsonable(m.value),
+                "unit": m.unit,
+                "label": m.label,
+                "note": m.note,
+            }
+            for name, m in result.metrics.items()
+        },
+        "datasets": [
+            {
+                "name": d.name,
+                "label": d.label,
+                "x": {"name": d.x.name, "unit": d.x.unit, "label": d.x.label},
+                "meta": jsonable(d.meta),
+                "series": [{"name": s.name, "unit": s.unit, "label": s.label} for s in d.series],
+            }
+            for d in result.datasets
+        ],
+        "matrices": [{"name": m.name, "rows": list(m.rows), "cols": list(m.cols)} for m in result.matrices],
+        "tables": [
+            {"name": t.name, "columns": list(t.columns), "units": list(t.units), "rows": jsonable(t.rows)}
+            for t in result.tables
+        ],
+        "messages": [str(m) for m in result.messages],
+    }
+
+
+# --------------------------------------------------------------------------------------------
+# Arrays <-> bytes
+# --------------------------------------------------------------------------------------------
+
+
+def pack(result: Result) -> bytes:
+    """Every array of the result in one compressed npz archive (keys d{i}_x, d{i}_s{j}, m{k})."""
+    arrays: dict[str, np.ndarray] = {}
+    for i, d in enumerate(result.datasets):
+        arrays[f"d{i}_x"] = np.asarray(d.x.values, dtype=float)
+        for j, s in enumerate(d.series):
+            arrays[f"d{i}_s{j}"] = np.asarray(s.values, dtype=float)
+    for k, m in enumerate(result.matrices):
+        arrays[f"m{k}"] = np.asarray(m.values)
+    buf = io.BytesIO()
+    np.savez_compressed(buf, **arrays)
+    return buf.getvalue()
+
+
+def unpack(summary: Mapping[str, Any], blob: bytes | None) -> Result:
+    """Rebuild the result from its stored summary and archive (arrays empty when blob is None)."""
+    arrays: Mapping[str, np.ndarray] = {}
+    if blob:
+        with np.load(io.BytesIO(blob), allow_pickle=False) as npz:
+            arrays = {k: npz[k] for k in npz.files}
+    empty = np.zeros(0)
+
+    datasets = []
+    for i, d in enumerate(summary.get("datasets", [])):
+        x = Series(d["x"]["name"], d["x"]["unit"], arrays.get(f"d{i}_x", empty), d["x"].get("label", ""))
+        series = [
+            Series(s["name"], s["unit"], arrays.get(f"d{i}_s{j}", np.zeros(x.values.shape)), s.get("label", ""))
+            for j, s in enumerate(d.get("series", []))
+        ]
+        datasets.append(Dataset(d["name"], x, series, d.get("label", ""), dict(d.get("meta") or {})))
+    matrices = [
+        Matrix(m["name"], arrays.get(f"m{k}", np.zeros((len(m["rows"]), len(m["cols"])))), list(m["rows"]),
+               list(m["cols"]))
+        for k, m in enumerate(summary.get("matrices", []))
+    ]
+    return Result(
+        metrics={
+            name: Metric(m.get("value"), m.get("unit", "-"), m.get("label", ""), m.get("note", ""))
+            for name, m in summary.get("metrics", {}).items()
+        },
+        datasets=datasets,
+        matrices=matrices,
+        tables=[Table(t["name"], list(t["columns"]), list(t["units"]), list(t["rows"]))
+                for t in summary.get("tables", [])],
+        messages=list(summary.get("messages", [])),
+    )
+
+
+# --------------------------------------------------------------------------------------------
+# Data for HTTP: JSON and CSV
+# --------------------------------------------------------------------------------------------
+
+
+def signal_names(result: Result) -> list[str]:
+    """Every name ``?signals=`` accepts: series and x names of every dataset, matrix names."""
+    names: list[str] = []
+    for d in result.datasets:
+        for s in [d.x, *d.series]:
+            if s.name not in names:
+                names.append(s.name)
+    for m in result.matrices:
+        if m.name not in names:
+            names.append(m.name)
+    return names
+
+
+def _check_signals(signals: Iterable[str] | None, valid: Sequence[str]) -> list[str] | None:
+    if signals is None:
+        return None
+    picked = [s.strip() for s in signals if s and s.strip()]
+    unknown = [s for s in picked if s not in valid]
+    if unknown:
+        raise DataSelectionError(
+            "signals", f"unknown signal(s) {', '.join(map(repr, unknown))}; valid: {', '.join(valid) or '(none)'}"
+        )
+    return picked
+
+
+def _series_json(s: Series) -> dict[str, Any]:
+    return {"name": s.name, "unit": s.unit, "label": s.label, "values": finite_list(s.values)}
+
+
+def data_json(result: Result, signals: Iterable[str] | None = None) -> dict[str, Any]:
+    """The ``RunData`` JSON: every dataset with x and series values, every matrix with values.
+
+    ``signals`` picks series by name (the x of a dataset always comes along); datasets holding
+    none of them are left out, and matrices are kept only when named. Non-finite numbers are None.
+    """
+    picked = _check_signals(signals, signal_names(result))
+    datasets = []
+    for d in result.datasets:
+        series = d.series if picked is None else [s for s in d.series if s.name in picked]
+        if picked is not None and not series and d.x.name not in picked:
+            continue
+        datasets.append(
+            {
+                "name": d.name,
+                "label": d.label,
+                "meta": jsonable(d.meta),
+                "x": {"name": d.x.name, "unit": d.x.unit, "values": finite_list(d.x.values)},
+                "series": [_series_json(s) for s in series],
+            }
+        )
+    matrices = [
+        {
+            "name": m.name,
+            "rows": list(m.rows),
+            "cols": list(m.cols),
+            "values": [finite_list(row) for row in np.atleast_2d(np.asarray(m.values, dtype=float))],
+        }
+        for m in result.matrices
+        if picked is None or m.name in picked
+    ]
+    return {"datasets": datasets, "matrices": matrices}
+
+
+def pick_dataset(result: Result, dataset: str | None) -> Dataset:
+    """A dataset by name, or by 0-based index (several datasets share a name in a sweep)."""
+    if not result.datasets:
+        raise DataSelectionError("dataset", "this run has no datasets")
+    described = ", ".join(
+        f"{i}: {d.name}" + (f" ({d.label})" if d.label else "") for i, d in enumerate(result.datasets)
+    )
+    if dataset is None or dataset == "":
+        return result.datasets[0]
+    matches = [d for d in result.datasets if d.name == dataset]
+    if len(matches) == 1:
+        return matches[0]
+    if len(matches) > 1:
+        raise DataSelectionError(
+            "dataset", f"{len(matches)} datasets are named {dataset!r} (a sweep); pick one by index: {described}"
+        )
+    if dataset.isdigit() and int(dataset) < len(result.datasets):
+        return result.datasets[int(dataset)]
+    raise DataSelectionError("dataset", f"unknown dataset {dataset!r}; valid (name or index): {described}")
+
+
+def _csv_number(v: float) -> str:
+    # repr gives the shortest text that reads back to the same float; non-finite cells stay empty
+    # (as JSON has null), so a spreadsheet reads them as missing.
+    return repr(v) if math.isfinite(v) else ""
+
+
+def data_csv(result: Result, dataset: str | None = None, signals: Iterable[str] | None = None) -> str:
+    """One dataset as CSV: x first, then the (picked) series; header cells are ``name [unit]``."""
+    d = pick_dataset(result, dataset)
+    valid = [d.x.name] + [s.name for s in d.series]
+    picked = _check_signals(signals, valid)
+    series = d.series if picked is None else [s for s in d.series if s.name in picked]
+    columns = [d.x, *series]
+    out = io.StringIO()
+    writer = csv.writer(out, lineterminator="\n")
+    writer.writerow([f"{c.name} [{c.unit}]" for c in columns])
+    arrays = [c.values.tolist() for c in columns]
+    for row in zip(*arrays):
+        writer.writerow([_csv_number(v) for v in row])
+    return out.getvalue()
+
+
+# --------------------------------------------------------------------------------------------
+# Parameters a student may see
+# --------------------------------------------------------------------------------------------
+
+
+def visible_parameters(lab: Lab | None, values: Mapping[str, Any]) -> dict[str, Any]:
+    """``values`` without the lab's hidden parameters (all of them when the lab is unknown)."""
+    if lab is None:
+        return {}
+    hidden = lab.hidden_parameters()
+    return {k: v for k, v in values.items() if k not in hidden}
