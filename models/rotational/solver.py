@@ -1,0 +1,730 @@
+"""Assemble any set of rotational components and simulate it with event location.
+
+Usage::
+
+    from models.rotational import Model, Inertia, Clutch, ConstantTorque, Ramp
+    engine = Inertia("engine", J=0.25, w=200.0)
+    vehicle = Inertia("vehicle", J=1.2)
+    model = Model([engine, vehicle,
+                   ConstantTorque("Me", engine, 150.0),
+                   Clutch("clutch", engine, vehicle, fn_max=1000.0, mu=0.25, f_normalized=Ramp(1, 0.5))])
+    res = model.simulate(t_end=3.0, dt_out=1e-3)
+    res.w("engine"), res.tau("clutch"), res.mode("clutch"), res.energy("clutch"), res.events
+
+How it works (a hybrid simulation, no regularisation, no fixed step):
+
+* Rigid connections -- every :class:`IdealGear` and every *stuck* clutch -- merge bodies into
+  groups. A group moves with one acceleration: with kinematic ratios ``r_k`` (``w_k = r_k*w_root``)
+  ``J_g = sum r_k^2 J_k`` and ``a_k = r_k * (sum_j r_j T_j) / J_g``, where ``T_j`` are the torques of
+  sources, compliant parts and sliding/free clutches on body ``j``. A group holding the
+  :class:`Fixed` flange does not move. The constraint torque of a stuck clutch or a gear is found by
+  cutting the group's tree at that part: ``sum_{k in subtree} r_k (J_k a_k - T_k) = r_q * tau_q``.
+* In each mode the right-hand side ``f(t, x)`` is a handful of array operations on the flat state
+  ``x = [w (bodies), phi (bodies), phi_rel (compliant parts), dissipated energy (compliant parts,
+  clutches), work (sources)]`` integrated by :func:`scipy.integrate.solve_ivp`.
+* Events end a segment: a sliding clutch's ``w_rel = 0``; a stuck clutch's needed torque reaching
+  ``tau0_max``; ``f_normalized`` reaching 0 or becoming > 0; a backlash gap edge
+  ``|phi_diff| = b/2``; and the breakpoints (kinks) of every signal. At each restart the modes are
+  made consistent (a clutch that would need more than ``tau0_max`` to stay stuck slides on in the
+  direction of that torque), group speeds are set to their momentum-conserving common value, and
+  integration continues.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any, Sequence
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from models.rotational.components import (
+    BACKLASH_EPS,
+    Clutch,
+    ElastoBacklash,
+    Fixed,
+    IdealGear,
+    Inertia,
+    SpeedDependentTorque,
+    SpringDamper,
+    Torque,
+)
+
+BACKWARD, STUCK, FORWARD, FREE = -1, 0, 1, 2
+MODE_NAMES = {BACKWARD: "backward", STUCK: "stuck", FORWARD: "forward", FREE: "free"}
+F_EPS = 1e-10  # f_normalized at or below this: the clutch is free
+MAX_ZERO_SEGMENTS = 200
+_DEBUG = False
+
+
+class ModelError(ValueError):
+    """The component set cannot be simulated (a massless body, a rigid loop, chattering...)."""
+
+
+@dataclass
+class _Mode:
+    """Everything precomputed for one combination of clutch modes."""
+
+    key: tuple[int, ...]
+    M: np.ndarray  # a = M @ T
+    sliding: list[int]  # clutch indices that slide
+    slide_sign: np.ndarray
+    stuck: list[int]
+    N_stuck: np.ndarray  # tau_stuck = N_stuck @ (J0*a - T)
+    N_gear: np.ndarray  # flange_b.tau of gears = N_gear @ (J0*a - T)
+    groups: list[list[int]]
+    ratios: np.ndarray
+    group_J: list[float]
+    grounded: list[bool]
+
+
+@dataclass
+class Result:
+    """Time histories of every component. Arrays have one column per output time ``t``."""
+
+    t: np.ndarray
+    body_names: list[str]
+    w_: np.ndarray
+    phi_: np.ndarray
+    a_: np.ndarray
+    element_names: list[str]
+    tau_: dict[str, np.ndarray]
+    w_rel_: dict[str, np.ndarray]
+    phi_rel_: dict[str, np.ndarray]
+    mode_: dict[str, np.ndarray]
+    energy_: dict[str, np.ndarray]
+    kinetic: np.ndarray
+    potential: np.ndarray
+    events: list[tuple[float, str]] = field(default_factory=list)
+    n_segments: int = 0
+    n_rhs: int = 0
+
+    def _b(self, name: str) -> int:
+        try:
+            return self.body_names.index(name)
+        except ValueError:
+            raise KeyError(f"no body {name!r}; bodies: {self.body_names}") from None
+
+    def w(self, name: str) -> np.ndarray:
+        """Angular speed of a body (rad/s)."""
+        return self.w_[self._b(name)]
+
+    def phi(self, name: str) -> np.ndarray:
+        """Angle of a body (rad)."""
+        return self.phi_[self._b(name)]
+
+    def a(self, name: str) -> np.ndarray:
+        """Angular acceleration of a body (rad/s^2)."""
+        return self.a_[self._b(name)]
+
+    def tau(self, name: str) -> np.ndarray:
+        """Torque of a part: ``tau`` of two-flange parts (flange_b.tau), the source torque of a source."""
+        return self.tau_[name]
+
+    def w_rel(self, name: str) -> np.ndarray:
+        return self.w_rel_[name]
+
+    def phi_rel(self, name: str) -> np.ndarray:
+        return self.phi_rel_[name]
+
+    def mode(self, name: str) -> np.ndarray:
+        """Clutch: -1 backward, 0 stuck, 1 forward, 2 free. Backlash: -1, 0 (in the gap), +1 contact side."""
+        return self.mode_[name]
+
+    def energy(self, name: str) -> np.ndarray:
+        """Dissipated energy of a part (J), or the work done by a source (J), from t[0]."""
+        return self.energy_[name]
+
+    def energy_balance(self) -> dict[str, float]:
+        """Work of sources against kinetic + elastic energy + all dissipation, at the end time."""
+        src = sum(v[-1] for k, v in self.energy_.items() if k in self._sources)
+        diss = sum(v[-1] for k, v in self.energy_.items() if k not in self._sources)
+        dke = self.kinetic[-1] - self.kinetic[0]
+        dpe = self.potential[-1] - self.potential[0]
+        err = src - dke - dpe - diss
+        scale = max(abs(src), abs(dke) + abs(dpe) + abs(diss), 1e-12)
+        return {"source_work": src, "kinetic": dke, "elastic": dpe, "dissipated": diss,
+                "error": err, "relative_error": abs(err) / scale}
+
+    _sources: tuple[str, ...] = ()
+
+
+class Model:
+    """A set of bodies, two-flange parts and sources; ``simulate`` integrates it.
+
+    ``components`` may list :class:`Inertia`, :class:`Fixed`, :class:`IdealGear`,
+    :class:`SpringDamper`, :class:`ElastoBacklash`, :class:`Clutch`, :class:`Torque` and
+    :class:`SpeedDependentTorque` objects in any order; bodies referenced by parts are added
+    automatically. Names must be unique.
+    """
+
+    def __init__(self, components: Sequence[Any]):
+        bodies: list[Inertia] = []
+        self.ground: Fixed | None = None
+        self.gears: list[IdealGear] = []
+        self.compliant: list[SpringDamper | ElastoBacklash] = []
+        self.clutches: list[Clutch] = []
+        self.sources: list[Torque | SpeedDependentTorque] = []
+        for comp in components:
+            if isinstance(comp, Inertia):
+                bodies.append(comp)
+            elif isinstance(comp, Fixed):
+                self.ground = self.ground or comp
+            elif isinstance(comp, IdealGear):
+                self.gears.append(comp)
+            elif isinstance(comp, (SpringDamper, ElastoBacklash)):
+                self.compliant.append(comp)
+            elif isinstance(comp, Clutch):
+                self.clutches.append(comp)
+            elif isinstance(comp, (Torque, SpeedDependentTorque)):
+                self.sources.append(comp)
+            else:
+                raise ModelError(f"unknown component {comp!r}")
+        for part in [*self.gears, *self.compliant, *self.clutches]:
+            for body in (part.a, part.b):
+                if isinstance(body, Fixed):
+                    self.ground = self.ground or body
+                elif body not in bodies:
+                    bodies.append(body)
+        for s in self.sources:
+            if isinstance(s.body, Fixed):
+                raise ModelError(f"source {s.name!r} acts on the fixed flange")
+            if s.body not in bodies:
+                bodies.append(s.body)
+        self.bodies = bodies
+        names = [b.name for b in bodies] + [p.name for p in [*self.gears, *self.compliant, *self.clutches,
+                                                              *self.sources]]
+        if len(set(names)) != len(names):
+            raise ModelError(f"component names must be unique: {names}")
+        # internal body list: inertias, then one ground body if any Fixed flange is used
+        self.n = n = len(bodies) + (1 if self.ground is not None else 0)
+        self.ig = len(bodies) if self.ground is not None else -1
+        J = np.array([b.J for b in bodies] + ([0.0] if self.ground is not None else []))
+        self.J0 = J
+        self._index = {id(b): i for i, b in enumerate(bodies)}
+
+        def idx(body):
+            return self.ig if isinstance(body, Fixed) else self._index[id(body)]
+
+        self._idx = idx
+        m, nc = len(self.compliant), len(self.clutches)
+        self.ia_sp = np.array([idx(p.a) for p in self.compliant], dtype=int)
+        self.ib_sp = np.array([idx(p.b) for p in self.compliant], dtype=int)
+        self.c_sp = np.array([p.c for p in self.compliant], dtype=float).reshape(-1, 1)
+        self.d_sp = np.array([p.d for p in self.compliant], dtype=float).reshape(-1, 1)
+        self.phi0_sp = np.array([p.phi_rel0 for p in self.compliant], dtype=float).reshape(-1, 1)
+        bh = [p.backlash / 2 if isinstance(p, ElastoBacklash) and p.backlash > BACKLASH_EPS else 0.0
+              for p in self.compliant]
+        self.bh_sp = np.array(bh, dtype=float).reshape(-1, 1)
+        self.is_bl = self.bh_sp[:, 0] > 0
+        self.any_bl = bool(self.is_bl.any())
+        self.ia_cl = np.array([idx(p.a) for p in self.clutches], dtype=int)
+        self.ib_cl = np.array([idx(p.b) for p in self.clutches], dtype=int)
+        self.K_sp = np.zeros((n, m))
+        for e in range(m):
+            self.K_sp[self.ia_sp[e], e] += 1.0
+            self.K_sp[self.ib_sp[e], e] -= 1.0
+        self.K_cl = np.zeros((n, nc))
+        for e in range(nc):
+            self.K_cl[self.ia_cl[e], e] += 1.0
+            self.K_cl[self.ib_cl[e], e] -= 1.0
+        self.src_body = [idx(s.body) for s in self.sources]
+        # state layout
+        self.sl_w = slice(0, n)
+        self.sl_phi = slice(n, 2 * n)
+        self.sl_tw = slice(2 * n, 2 * n + m)
+        self.sl_esp = slice(2 * n + m, 2 * n + 2 * m)
+        self.sl_ecl = slice(2 * n + 2 * m, 2 * n + 2 * m + nc)
+        self.sl_src = slice(2 * n + 2 * m + nc, 2 * n + 2 * m + nc + len(self.sources))
+        self.nx = 2 * n + 2 * m + nc + len(self.sources)
+        self._modes: dict[tuple[int, ...], _Mode] = {}
+        bps: set[float] = set()
+        for c in self.clutches:
+            bps.update(c.f_normalized.breakpoints)
+        for s in self.sources:
+            bps.update(s.breakpoints)
+        self.breakpoints = np.array(sorted(bps), dtype=float)
+
+    # ---------------------------------------------------------------------------------------
+    # modes
+    # ---------------------------------------------------------------------------------------
+
+    def _compile(self, key: tuple[int, ...]) -> _Mode:
+        mode = self._modes.get(key)
+        if mode is not None:
+            return mode
+        n = self.n
+        adj: list[list[tuple[int, str, int, float]]] = [[] for _ in range(n)]
+        for g, gear in enumerate(self.gears):  # w_a = ratio * w_b
+            a, b = self._idx(gear.a), self._idx(gear.b)
+            adj[a].append((b, "gear", g, 1.0 / gear.ratio))
+            adj[b].append((a, "gear", g, gear.ratio))
+        stuck = [j for j, k in enumerate(key) if k == STUCK]
+        for j in stuck:
+            a, b = self.ia_cl[j], self.ib_cl[j]
+            adj[a].append((b, "clutch", j, 1.0))
+            adj[b].append((a, "clutch", j, 1.0))
+        r = np.zeros(n)
+        seen = np.zeros(n, dtype=bool)
+        M = np.zeros((n, n))
+        N_stuck = np.zeros((len(stuck), n))
+        N_gear = np.zeros((len(self.gears), n))
+        groups, group_J, grounded = [], [], []
+        order = ([self.ig] if self.ig >= 0 else []) + [i for i in range(n) if i != self.ig]
+        for root in order:
+            if seen[root]:
+                continue
+            seen[root] = True
+            r[root] = 1.0
+            members, parent = [root], {root: None}
+            queue = [root]
+            while queue:
+                p = queue.pop(0)
+                for q, kind, e, factor in adj[p]:
+                    if parent[p] is not None and parent[p][1:] == (kind, e):
+                        continue
+                    if seen[q]:
+                        names = self._names([p, q])
+                        raise ModelError(f"rigid loop through {kind} between {names}: parts in parallel "
+                                         "with a gear or a stuck clutch are not supported")
+                    seen[q] = True
+                    r[q] = r[p] * factor
+                    parent[q] = (p, kind, e)
+                    members.append(q)
+                    queue.append(q)
+            is_ground = root == self.ig
+            Jg = float(sum(r[k] ** 2 * self.J0[k] for k in members))
+            if not is_ground:
+                if Jg <= 0.0:
+                    raise ModelError(f"bodies {self._names(members)} have no inertia and are not tied "
+                                     "rigidly to one (put an Inertia there)")
+                for k in members:
+                    for j in members:
+                        M[k, j] = r[k] * r[j] / Jg
+            # constraint torques: cut the tree at each edge
+            children: dict[int, list[int]] = {k: [] for k in members}
+            for k in members[1:]:
+                children[parent[k][0]].append(k)
+            for q in members[1:]:
+                p, kind, e = parent[q]
+                sub, stack = [], [q]
+                while stack:
+                    k = stack.pop()
+                    sub.append(k)
+                    stack.extend(children[k])
+                if kind == "clutch":
+                    s = -1.0 if q == self.ib_cl[e] else 1.0
+                    N_stuck[stuck.index(e), sub] = s * r[sub] / r[q]
+                else:
+                    gear = self.gears[e]
+                    s = -1.0 if q == self._idx(gear.b) else gear.ratio
+                    N_gear[e, sub] = s * r[sub] / r[q]
+            groups.append(members)
+            group_J.append(Jg)
+            grounded.append(is_ground)
+        sliding = [j for j, k in enumerate(key) if k in (FORWARD, BACKWARD)]
+        mode = _Mode(key=key, M=M, sliding=sliding, slide_sign=np.array([float(key[j]) for j in sliding]),
+                     stuck=stuck, N_stuck=N_stuck, N_gear=N_gear, groups=groups, ratios=r.copy(),
+                     group_J=group_J, grounded=grounded)
+        self._modes[key] = mode
+        return mode
+
+    def _names(self, idxs) -> list[str]:
+        return [self.bodies[i].name if i != self.ig else "fixed" for i in idxs]
+
+    # ---------------------------------------------------------------------------------------
+    # the right-hand side (flat arrays; X has one column per time point)
+    # ---------------------------------------------------------------------------------------
+
+    def _eval(self, t: np.ndarray, X: np.ndarray, mode: _Mode, full: bool = False):
+        n = self.n
+        w = X[:n]
+        k = X.shape[1]
+        tw = X[self.sl_tw]
+        wrel_sp = w[self.ib_sp] - w[self.ia_sp]
+        dphi = tw - self.phi0_sp
+        tau_c = self.c_sp * (dphi - np.clip(dphi, -self.bh_sp, self.bh_sp))
+        tau_d = self.d_sp * wrel_sp
+        tau_sp = tau_c + tau_d
+        if self.any_bl:
+            s = tau_sp
+            plus = np.where(s <= 0.0, 0.0, tau_c + np.minimum(tau_c, tau_d))
+            minus = np.where(s >= 0.0, 0.0, tau_c + np.maximum(tau_c, tau_d))
+            bh = self.bh_sp
+            tb = np.where(dphi > bh, plus, np.where(dphi < -bh, minus, 0.0))
+            tau_sp = np.where(self.is_bl[:, None], tb, tau_sp)
+        T = self.K_sp @ tau_sp
+        tau_cl = np.zeros((len(self.clutches), k))
+        wrel_cl = w[self.ib_cl] - w[self.ia_cl]
+        for i, j in enumerate(mode.sliding):
+            c = self.clutches[j]
+            sgn = mode.slide_sign[i]
+            tau_cl[j] = sgn * c.mu_of(wrel_cl[j]) * c.cgeo * c.fn_max * np.clip(c.f_normalized(t), 0.0, None)
+        if mode.sliding:
+            T = T + self.K_cl @ tau_cl
+        tau_src = np.empty((len(self.sources), k))
+        for i, s in enumerate(self.sources):
+            tau_src[i] = s.torque(t, w[self.src_body[i]])
+            T[self.src_body[i]] += tau_src[i]
+        a = mode.M @ T
+        p_sp = (tau_sp - tau_c) * wrel_sp
+        p_cl = tau_cl * wrel_cl
+        p_src = tau_src * w[self.src_body] if self.sources else tau_src
+        dx = np.concatenate([a, w, wrel_sp, p_sp, p_cl, p_src], axis=0)
+        if not full:
+            return dx
+        resid = self.J0[:, None] * a - T
+        if mode.stuck:
+            tau_cl[mode.stuck] = mode.N_stuck @ resid
+        tau_gear = mode.N_gear @ resid
+        return dx, dict(a=a, tau_sp=tau_sp, tau_c=tau_c, dphi=dphi, wrel_sp=wrel_sp, tau_cl=tau_cl,
+                        wrel_cl=wrel_cl, tau_src=tau_src, tau_gear=tau_gear)
+
+    def _make_rhs(self, mode: _Mode):
+        """The right-hand side ``f(t, x)`` of one mode on plain floats (the integrator's hot path).
+
+        Same equations as :meth:`_eval` (which the outputs use, vectorised over time); written with
+        scalars because numpy calls on 3-element arrays cost more than the arithmetic.
+        Returns ``f`` and ``forces(t, xs) -> (T, a)`` for the stuck-clutch torque events.
+        """
+        n, nb = self.n, len(self.bodies)
+        sp = [(int(self.ia_sp[e]), int(self.ib_sp[e]), float(self.c_sp[e, 0]), float(self.d_sp[e, 0]),
+               float(self.phi0_sp[e, 0]), float(self.bh_sp[e, 0]), 2 * n + e) for e in range(len(self.compliant))]
+        sl = [(int(self.ia_cl[j]), int(self.ib_cl[j]), float(mode.key[j]), self.clutches[j],
+               self.clutches[j].cgeo * self.clutches[j].fn_max, self.clutches[j].mu_table.shape[0] == 1,
+               float(self.clutches[j].mu0)) for j in mode.sliding]
+        src = [(self.src_body[i], s) for i, s in enumerate(self.sources)]
+        grp = [(members, [float(mode.ratios[k]) for k in members], g_J)
+               for members, g_J, gnd in zip(mode.groups, mode.group_J, mode.grounded) if not gnd]
+        nc = len(self.clutches)
+        zeros_cl = [0.0] * nc
+        cl_index = {j: i for i, j in enumerate(mode.sliding)}
+
+        def forces(t, xs):
+            w = xs[:n]
+            T = [0.0] * n
+            p_sp = []
+            dtw = []
+            for ia, ib, c, d, phi0, bh, ix in sp:
+                wr = w[ib] - w[ia]
+                dphi = xs[ix] - phi0
+                tau_d = d * wr
+                if bh <= 0.0:
+                    tau_c = c * dphi
+                    tau = tau_c + tau_d
+                elif dphi > bh:
+                    tau_c = c * (dphi - bh)
+                    tau = 0.0 if tau_c + tau_d <= 0.0 else tau_c + min(tau_c, tau_d)
+                elif dphi < -bh:
+                    tau_c = c * (dphi + bh)
+                    tau = 0.0 if tau_c + tau_d >= 0.0 else tau_c + max(tau_c, tau_d)
+                else:
+                    tau_c = tau = 0.0
+                T[ia] += tau
+                T[ib] -= tau
+                dtw.append(wr)
+                p_sp.append((tau - tau_c) * wr)
+            p_cl = list(zeros_cl)
+            for i, (ia, ib, sgn, cl, k, const_mu, mu0) in enumerate(sl):
+                wr = w[ib] - w[ia]
+                f = cl.f_normalized.at(t)
+                mu = mu0 if const_mu else cl.mu_at(wr)
+                tau = sgn * mu * k * (f if f > 0.0 else 0.0)
+                T[ia] += tau
+                T[ib] -= tau
+                p_cl[mode.sliding[i]] = tau * wr
+            p_src = []
+            for k, s in src:
+                tau = s.torque_at(t, w[k])
+                T[k] += tau
+                p_src.append(tau * w[k])
+            a = [0.0] * n
+            for members, r, g_J in grp:
+                q = 0.0
+                for k, rk in zip(members, r):
+                    q += rk * T[k]
+                q /= g_J
+                for k, rk in zip(members, r):
+                    a[k] = rk * q
+            return T, a, w, dtw, p_sp, p_cl, p_src
+
+        last: list = [None, None, None]
+
+        def f(t, x):
+            xs = x.tolist()
+            out = forces(t, xs)
+            last[0], last[1], last[2] = t, xs, out
+            T, a, w, dtw, p_sp, p_cl, p_src = out
+            return np.array(a + w + dtw + p_sp + p_cl + p_src)
+
+        def forces_cached(t, xs):
+            # events are evaluated at the step end, where RK45 (FSAL) has just evaluated f
+            if last[0] == t and last[1] == xs:
+                return last[2]
+            return forces(t, xs)
+
+        _ = (nb, cl_index)
+        return f, forces_cached
+
+    def _stuck_torques(self, t: float, x: np.ndarray, mode: _Mode) -> np.ndarray:
+        _, out = self._eval(np.array([t]), x.reshape(-1, 1), mode, full=True)
+        return out["tau_cl"][mode.stuck, 0]
+
+    def _tau0_max(self, j: int, t: float) -> float:
+        c = self.clutches[j]
+        return float(c.peak * c.capacity(np.array([t]))[0])
+
+    def _fnorm(self, j: int, t: float) -> float:
+        return self.clutches[j].f_normalized.at(t)
+
+    # ---------------------------------------------------------------------------------------
+    # mode switching at a (re)start
+    # ---------------------------------------------------------------------------------------
+
+    def _settle(self, t: float, x: np.ndarray, key: list[int] | None, fired: tuple[str, int] | None):
+        w = x[self.sl_w]
+        wscale = 1e-9 * (1.0 + float(np.max(np.abs(w))) if w.size else 1.0)
+        new = []
+        for j in range(len(self.clutches)):
+            prev = None if key is None else key[j]
+            wr = w[self.ib_cl[j]] - w[self.ia_cl[j]]
+            if self._fnorm(j, t) <= F_EPS:
+                new.append(FREE)
+            elif prev == STUCK:
+                new.append(STUCK)
+            elif prev in (FORWARD, BACKWARD):
+                crossed = fired == ("slip", j) or np.sign(wr) == -prev or abs(wr) <= wscale
+                new.append(STUCK if crossed else prev)
+            else:  # start or Free -> engaged: direction from the sign of w_rel
+                new.append(STUCK if abs(wr) <= wscale else (FORWARD if wr > 0 else BACKWARD))
+        if fired is not None and fired[0] == "breakaway":
+            j = fired[1]
+            mode = self._compile(tuple(new))
+            tau = self._stuck_torques(t, x, mode)[mode.stuck.index(j)]
+            new[j] = FORWARD if tau > 0 else BACKWARD
+        for _ in range(len(self.clutches) + 1):  # release clutches that cannot hold
+            mode = self._compile(tuple(new))
+            if not mode.stuck:
+                break
+            tau = self._stuck_torques(t, x, mode)
+            lim = np.array([self._tau0_max(j, t) for j in mode.stuck])
+            excess = np.abs(tau) - lim * (1.0 + 1e-12)
+            if np.all(excess <= 0.0):
+                break
+            i = int(np.argmax(excess / np.maximum(lim, 1e-300)))
+            new[mode.stuck[i]] = FORWARD if tau[i] > 0 else BACKWARD
+        mode = self._compile(tuple(new))
+        # momentum-conserving common speed of each rigid group (removes drift and O(tol) w_rel)
+        x = x.copy()
+        for members, Jg, gnd in zip(mode.groups, mode.group_J, mode.grounded):
+            if len(members) == 1 and not gnd:
+                continue
+            r = mode.ratios[members]
+            wg = 0.0 if gnd else float(np.sum(r * self.J0[members] * x[members]) / Jg)
+            x[members] = r * wg
+        # backlash sides: which gap edge events are watched
+        sides = []
+        tw = x[self.sl_tw]
+        wr = x[self.sl_w][self.ib_sp] - x[self.sl_w][self.ia_sp]
+        for e in range(len(self.compliant)):
+            bh = self.bh_sp[e, 0]
+            if bh <= 0:
+                sides.append(0)
+                continue
+            dphi = tw[e] - self.phi0_sp[e, 0]
+            tol = 1e-9 * bh
+            if dphi > bh + tol or (abs(dphi - bh) <= tol and wr[e] > 0):
+                sides.append(1)
+            elif dphi < -bh - tol or (abs(dphi + bh) <= tol and wr[e] < 0):
+                sides.append(-1)
+            else:
+                sides.append(0)
+        return new, sides, x
+
+    def _events(self, mode: _Mode, sides: list[int], forces):
+        events, tags = [], []
+        n = self.n
+
+        def add(fn, direction, tag):
+            fn.terminal = True
+            fn.direction = direction
+            events.append(fn)
+            tags.append(tag)
+
+        J0 = self.J0.tolist()
+        for i, j in enumerate(mode.sliding):
+            ia, ib = self.ia_cl[j], self.ib_cl[j]
+            add(lambda t, x, ia=ia, ib=ib: x[ib] - x[ia], -mode.slide_sign[i], ("slip", j))
+        for i, j in enumerate(mode.stuck):
+            row = [(k, float(v)) for k, v in enumerate(mode.N_stuck[i]) if v != 0.0]
+            clutch = self.clutches[j]
+            k_max = clutch.peak * clutch.mu0 * clutch.cgeo * clutch.fn_max
+
+            def brk(t, x, row=row, clutch=clutch, k_max=k_max):
+                T, a = forces(t, x.tolist())[:2]
+                tau = sum(v * (J0[k] * a[k] - T[k]) for k, v in row)
+                f = clutch.f_normalized.at(t)
+                return abs(tau) - k_max * (f if f > 0.0 else 0.0)
+            add(brk, 1.0, ("breakaway", j))
+        for j, k in enumerate(mode.key):
+            c = self.clutches[j]
+            add(lambda t, x, c=c: c.f_normalized.at(t) - F_EPS, 1.0 if k == FREE else -1.0,
+                ("engage" if k == FREE else "release", j))
+        for e, side in enumerate(sides):
+            bh = self.bh_sp[e, 0]
+            if bh <= 0:
+                continue
+            ix = 2 * n + e
+            off = self.phi0_sp[e, 0]
+            if side >= 0:
+                add(lambda t, x, ix=ix, off=off, bh=bh: x[ix] - off - bh, -1.0 if side == 1 else 1.0, ("gap+", e))
+            if side <= 0:
+                add(lambda t, x, ix=ix, off=off, bh=bh: x[ix] - off + bh, 1.0 if side == -1 else -1.0, ("gap-", e))
+        return events, tags
+
+    # ---------------------------------------------------------------------------------------
+    # simulate
+    # ---------------------------------------------------------------------------------------
+
+    def initial_state(self) -> np.ndarray:
+        x = np.zeros(self.nx)
+        for i, b in enumerate(self.bodies):
+            x[i] = b.w
+            x[self.n + i] = b.phi
+        if self.ig >= 0:
+            x[self.n + self.ig] = self.ground.phi0
+        for e, p in enumerate(self.compliant):
+            x[self.sl_tw.start + e] = x[self.n + self._idx(p.b)] - x[self.n + self._idx(p.a)]
+        return x
+
+    def simulate(self, t_end: float, t_start: float = 0.0, dt_out: float = 1e-3, rtol: float = 1e-6,
+                 atol: float = 1e-6, max_step: float = np.inf, method: str = "RK45",
+                 max_segments: int = 10000) -> Result:
+        """Integrate from ``t_start`` to ``t_end``; outputs every ``dt_out`` plus every event time.
+
+        ``atol`` applies to speeds, angles and energies; relative angles use ``atol*1e-2``.
+        """
+        if not t_end > t_start:
+            raise ModelError("t_end must be > t_start")
+        x = self.initial_state()
+        key, sides, x = self._settle(t_start, x, None, None)
+        atol_v = np.full(self.nx, atol)
+        atol_v[self.sl_tw] = atol * 1e-2
+        grid = np.arange(t_start, t_end, dt_out) if dt_out > 0 else np.array([t_start])
+        bps = self.breakpoints[(self.breakpoints > t_start) & (self.breakpoints < t_end)]
+        ts_out, xs_out, keys_out, sides_out = [], [], [], []
+        events_log: list[tuple[float, str]] = []
+        t = t_start
+        nrhs = 0
+        zero_run = 0
+        nseg = 0
+        while True:
+            mode = self._compile(tuple(key))
+            nxt = bps[bps > t + 1e-12 * max(1.0, abs(t))]
+            te = float(nxt[0]) if nxt.size else t_end
+
+            rhs, forces = self._make_rhs(mode)
+            evs, tags = self._events(mode, sides, forces)
+
+            inner = grid[(grid > t + 1e-12) & (grid < te - 1e-12)]
+            sol = solve_ivp(rhs, (t, te), x, method=method, t_eval=np.append(inner, te), events=evs or None,
+                            rtol=rtol, atol=atol_v, max_step=max_step)
+            nseg += 1
+            nrhs += sol.nfev
+            if _DEBUG: print(f"seg {t:.4f}->{float(np.asarray(sol.t)[-1]) if len(sol.t) else t:.4f} key={mode.key} sides={sides} nfev={sol.nfev}")
+            if sol.status < 0:
+                raise ModelError(f"integration failed at t={t}: {sol.message}")
+            fired = None
+            sol_t, sol_y = np.asarray(sol.t, dtype=float), np.asarray(sol.y, dtype=float).reshape(self.nx, -1)
+            t_new, x_new = te, sol_y[:, -1] if sol_t.size else x
+            if sol.status == 1:
+                for k, tev in enumerate(sol.t_events):
+                    if tev.size:
+                        fired = tags[k]
+                        t_new, x_new = float(tev[0]), sol.y_events[k][0]
+                        break
+            keep = sol_t < t_new
+            seg_t = np.concatenate([[t], sol_t[keep], [t_new]])
+            seg_x = np.concatenate([x[:, None], sol_y[:, keep], x_new[:, None]], axis=1)
+            ts_out.append(seg_t)
+            xs_out.append(seg_x)
+            keys_out.append(mode.key)
+            sides_out.append(tuple(sides))
+            zero_run = zero_run + 1 if t_new - t <= 1e-12 * max(1.0, abs(t)) else 0
+            if zero_run > MAX_ZERO_SEGMENTS or nseg > max_segments:
+                raise ModelError(f"too many events near t={t_new:.6g} s (chattering)")
+            t, x = t_new, x_new
+            if fired is not None:
+                events_log.append((t, self._describe(fired)))
+            if t >= t_end - 1e-12 * max(1.0, abs(t_end)):
+                break
+            key, sides, x = self._settle(t, x, key, fired)
+        return self._outputs(ts_out, xs_out, keys_out, sides_out, events_log, nseg, nrhs)
+
+    def _describe(self, fired: tuple[str, int]) -> str:
+        kind, j = fired
+        if kind in ("gap+", "gap-"):
+            return f"{self.compliant[j].name}: {kind} edge"
+        return f"{self.clutches[j].name}: {kind}"
+
+    def _outputs(self, ts, xs, keys, sides, events, nseg, nrhs) -> Result:
+        n, m, nc = self.n, len(self.compliant), len(self.clutches)
+        nb = len(self.bodies)
+        tt, W, PHI, A = [], [], [], []
+        tau_sp, tw, wr_sp, tau_cl, wr_cl, tau_src, tau_g, mode_cl, mode_bl = ([] for _ in range(9))
+        for t, X, key, side in zip(ts, xs, keys, sides):
+            mode = self._compile(key)
+            _, out = self._eval(t, X, mode, full=True)
+            tt.append(t)
+            W.append(X[:nb])
+            PHI.append(X[n:n + nb])
+            A.append(out["a"][:nb])
+            tau_sp.append(out["tau_sp"])
+            tw.append(X[self.sl_tw])
+            wr_sp.append(out["wrel_sp"])
+            tau_cl.append(out["tau_cl"])
+            wr_cl.append(out["wrel_cl"])
+            tau_src.append(out["tau_src"])
+            tau_g.append(out["tau_gear"])
+            mode_cl.append(np.repeat(np.array(key, dtype=float).reshape(-1, 1), t.size, axis=1))
+            mode_bl.append(np.sign(np.where(np.abs(out["dphi"]) > self.bh_sp, out["dphi"], 0.0))
+                           * self.is_bl[:, None])
+        t = np.concatenate(tt)
+        X = np.concatenate(xs, axis=1)
+        cat = lambda lst, rows: np.concatenate(lst, axis=1) if rows else np.zeros((0, t.size))  # noqa: E731
+        tau_sp, tw, wr_sp = cat(tau_sp, m), cat(tw, m), cat(wr_sp, m)
+        tau_cl, wr_cl, mode_cl = cat(tau_cl, nc), cat(wr_cl, nc), cat(mode_cl, nc)
+        tau_src, tau_g, mode_bl = cat(tau_src, len(self.sources)), cat(tau_g, len(self.gears)), cat(mode_bl, m)
+        res = Result(t=t, body_names=[b.name for b in self.bodies], w_=np.concatenate(W, axis=1),
+                     phi_=np.concatenate(PHI, axis=1), a_=np.concatenate(A, axis=1),
+                     element_names=[p.name for p in [*self.gears, *self.compliant, *self.clutches, *self.sources]],
+                     tau_={}, w_rel_={}, phi_rel_={}, mode_={}, energy_={},
+                     kinetic=0.5 * np.sum(self.J0[:nb, None] * X[:nb] ** 2, axis=0),
+                     potential=np.zeros(t.size), events=events, n_segments=nseg, n_rhs=nrhs)
+        for e, p in enumerate(self.compliant):
+            res.tau_[p.name] = tau_sp[e]
+            res.phi_rel_[p.name] = tw[e]
+            res.w_rel_[p.name] = wr_sp[e]
+            res.energy_[p.name] = X[self.sl_esp.start + e]
+            dphi = tw[e] - self.phi0_sp[e, 0]
+            bh = self.bh_sp[e, 0]
+            res.potential = res.potential + 0.5 * p.c * (dphi - np.clip(dphi, -bh, bh)) ** 2
+            if isinstance(p, ElastoBacklash):
+                res.mode_[p.name] = mode_bl[e]
+        for j, c in enumerate(self.clutches):
+            res.tau_[c.name] = tau_cl[j]
+            res.w_rel_[c.name] = wr_cl[j]
+            res.mode_[c.name] = mode_cl[j]
+            res.energy_[c.name] = X[self.sl_ecl.start + j]
+        for i, s in enumerate(self.sources):
+            res.tau_[s.name] = tau_src[i]
+            res.energy_[s.name] = X[self.sl_src.start + i]
+        for g, gear in enumerate(self.gears):
+            res.tau_[gear.name] = tau_g[g]
+        res._sources = tuple(s.name for s in self.sources)
+        return res
+
+
+def mode_name(value: float) -> str:
+    return MODE_NAMES.get(int(round(value)), "unknown") if math.isfinite(value) else "unknown"
