@@ -6,8 +6,10 @@
  * Attributes: on* -> listeners, class/className, dataset {}, style {}, boolean attrs, others via setAttribute.
  */
 export function h(tag, attrs, ...children) {
-  const [name, ...classes] = tag.split(".");
+  const [nameId, ...classes] = tag.split(".");
+  const [name, id] = nameId.split("#");
   const el = document.createElement(name || "div");
+  if (id) el.id = id;
   if (classes.length) el.className = classes.join(" ");
   if (attrs && (typeof attrs !== "object" || attrs instanceof Node || Array.isArray(attrs))) {
     children.unshift(attrs);

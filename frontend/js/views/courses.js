@@ -49,14 +49,18 @@ function createCourseForm() {
 }
 
 export async function courseView({ id }) {
-  const [course, assignmentsRaw] = await Promise.all([api.get(`/courses/${id}`), api.get(`/courses/${id}/assignments`)]);
-  const assignments = items(assignmentsRaw);
+  const course = await api.get(`/courses/${id}`);
+  let assignments = [];
+  let listError = null;
+  try { assignments = items(await api.get(`/courses/${id}/assignments`)); } catch (e) { listError = e; }
   const role = course.my_role || (isStaff() ? "teacher" : "student");
   const teacher = role === "teacher" || role === "admin";
   const page = h("section",
     h("nav.breadcrumb", { "aria-label": "Breadcrumb" }, h("a", { href: "#/courses" }, "Courses"), " / ", course.code),
     h("h1", course.title || course.code));
-  page.append(assignmentsTable(assignments, teacher, id));
+  const table = assignmentsTable(assignments, teacher, id);
+  if (listError) table.append(h("p.error", `The assignments could not be loaded: ${listError.message}`));
+  page.append(table);
   if (teacher) page.append(rosterSection(id));
   return page;
 }

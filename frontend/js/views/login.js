@@ -4,7 +4,7 @@ import { navigate } from "../router.js";
 import { session, loadSession } from "../session.js";
 
 export async function loginView(_params, query) {
-  if (!session.user) await loadSession().catch(() => null);
+  if (!session.checked) await loadSession().catch(() => null);
   const next = query.next && query.next.startsWith("/") ? query.next : "/courses";
   if (session.user) { setTimeout(() => navigate(`#${next}`, { replace: true })); return h("div"); }
   const user = h("input", { id: "login-username", name: "username", autocomplete: "username", required: true, autocapitalize: "none", spellcheck: "false" });

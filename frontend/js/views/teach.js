@@ -255,7 +255,7 @@ export async function parametersView({ id }) {
       h("tbody", sets.map((s) => h("tr",
         h("th", { scope: "row" }, s.student.name || s.student.username, h("div.muted", s.student.username)),
         params.map((p) => h("td.num", { class: p.hidden ? "hidden-param" : "" }, fmtAny(s.values[p.name]))),
-        tasks.map((t) => h("td.num", fmtAny(s.answers[t.id]))))))));
+        tasks.map((t) => h("td.num", fmtAny(s.answers[t.id])))))))));
   }
   await refresh();
   return page;
