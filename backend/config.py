@@ -26,6 +26,8 @@ class Settings(BaseSettings):
     max_body_bytes: int = 1_000_000
     login_max_failures: int = 5  # per account and per client, within login_window_s
     login_window_s: float = 300.0
+    # Per client address when set (a classroom behind one NAT address may want more); else login_max_failures.
+    login_client_max_failures: int | None = Field(default=None, ge=1)
     page_size_max: int = 200
 
 

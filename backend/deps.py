@@ -12,6 +12,7 @@ from __future__ import annotations
 from typing import Annotated, Iterator
 
 from fastapi import Depends, Request
+from fastapi.security import OAuth2PasswordBearer
 from sqlalchemy import select
 from sqlalchemy.orm import Session
 
@@ -52,7 +53,12 @@ def bearer_token(request: Request) -> str | None:
     return value.strip() if scheme.lower() == "bearer" and value.strip() else None
 
 
-def current_login(request: Request, db: DB) -> Token:
+# For OpenAPI only: marks every signed-in route as secured and makes the /docs "Authorize" button
+# sign in through POST /auth/token. The checking is done below (bearer or cookie).
+oauth2_scheme = OAuth2PasswordBearer(tokenUrl="/api/v1/auth/token", auto_error=False)
+
+
+def current_login(request: Request, db: DB, _openapi: Annotated[str | None, Depends(oauth2_scheme)] = None) -> Token:
     token = bearer_token(request)
     via_cookie = False
     if token is None:
