@@ -323,14 +323,14 @@ def _now() -> datetime:
     return datetime.now(timezone.utc)
 
 
-def _retry_at(db: Session, column, value: str, since: datetime, settings: Settings) -> datetime | None:
-    """When the failures of this account / client fall below the limit again (None: not limited)."""
+def _retry_at(db: Session, column, value: str, since: datetime, limit: int, window_s: float) -> datetime | None:
+    """When the failures of this account / client fall below ``limit`` again (None: not limited)."""
     times = db.scalars(select(LoginFailure.at).where(column == value, LoginFailure.at > since)
                        .order_by(LoginFailure.at)).all()
-    if len(times) < settings.login_max_failures:
+    if len(times) < limit:
         return None
     # The block lifts when enough of the oldest failures have left the window.
-    return times[len(times) - settings.login_max_failures] + timedelta(seconds=settings.login_window_s)
+    return times[len(times) - limit] + timedelta(seconds=window_s)
 
 
 def check_login_allowed(db: Session, username: str, client: str, settings: Settings) -> None:
@@ -342,8 +342,10 @@ def check_login_allowed(db: Session, username: str, client: str, settings: Setti
     now = _now()
     since = now - timedelta(seconds=settings.login_window_s)
     username = normalize_username(username)[:64]
-    account_at = _retry_at(db, LoginFailure.username, username, since, settings)
-    client_at = _retry_at(db, LoginFailure.client, client[:64], since, settings)
+    window = settings.login_window_s
+    client_limit = getattr(settings, "login_client_max_failures", None) or settings.login_max_failures
+    account_at = _retry_at(db, LoginFailure.username, username, since, settings.login_max_failures, window)
+    client_at = _retry_at(db, LoginFailure.client, client[:64], since, client_limit, window)
     retry_at = max((t for t in (account_at, client_at) if t is not None), default=None)
     if retry_at is None:
         return

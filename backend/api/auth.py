@@ -15,7 +15,7 @@ from datetime import datetime, timezone
 from typing import Annotated
 
 from fastapi import APIRouter, Depends, Request, Response
-from fastapi.security import OAuth2PasswordBearer, OAuth2PasswordRequestForm
+from fastapi.security import OAuth2PasswordRequestForm
 from pydantic import BaseModel, ConfigDict, Field
 from sqlalchemy import update
 from sqlalchemy.orm import Session
@@ -29,9 +29,6 @@ from backend.errors import ERRORS, ApiError
 from backend.security import issue_token, verify_password
 
 router = APIRouter(prefix="/auth", tags=["auth"])
-
-# Only for OpenAPI: makes the /docs "Authorize" button use POST /auth/token. deps.py does the checking.
-oauth2_scheme = OAuth2PasswordBearer(tokenUrl="/api/v1/auth/token", auto_error=False)
 
 BAD_LOGIN = "wrong username or password"
 
@@ -108,8 +105,7 @@ def _clear_cookies(response: Response, settings: Settings) -> None:
 
 @router.post("/logout", status_code=204, response_class=Response, responses={**ERRORS},
              summary="Sign out: revokes the token or cookie this request used")
-def logout(login: Annotated[Token, Depends(current_login)], db: DB, settings: SettingsDep,
-           _bearer: Annotated[str | None, Depends(oauth2_scheme)] = None) -> Response:
+def logout(login: Annotated[Token, Depends(current_login)], db: DB, settings: SettingsDep) -> Response:
     login.revoked_at = datetime.now(timezone.utc)
     db.flush()
     response = Response(status_code=204)
@@ -118,7 +114,7 @@ def logout(login: Annotated[Token, Depends(current_login)], db: DB, settings: Se
 
 
 @router.get("/me", response_model=UserOut, responses={**ERRORS}, summary="The signed-in user")
-def me(user: CurrentUser, _bearer: Annotated[str | None, Depends(oauth2_scheme)] = None) -> UserOut:
+def me(user: CurrentUser) -> UserOut:
     return UserOut.model_validate(user)
 
 

@@ -199,6 +199,17 @@ def test_rate_limit_per_client(app, client, limit):
     assert token_login(other_client(app, "10.0.0.3"), p.username, p.password).status_code == 200
 
 
+def test_per_client_limit_can_be_set_apart(app, client, limit):
+    app.state.settings.login_client_max_failures = 2 * limit  # a classroom behind one NAT address
+    for i in range(limit):
+        assert token_login(client, f"kid{i}", "wrong-password").status_code == 401
+    p = make_user(app)
+    assert token_login(client, p.username, p.password).status_code == 200
+    for i in range(limit):
+        token_login(client, f"kid{i + limit}", "wrong-password")
+    assert token_login(client, p.username, p.password).status_code == 429
+
+
 def test_success_does_not_clear_other_accounts_client_count(app, client, limit):
     mine = make_user(app)
     for i in range(limit - 1):
@@ -294,3 +305,9 @@ def test_openapi_documents_auth(client):
                  "/api/v1/auth/password", "/api/v1/users"):
         assert path in spec["paths"], path
     assert "401" in spec["paths"]["/api/v1/auth/token"]["post"]["responses"]
+    # Signed-in routes declare the bearer scheme, so /docs "Authorize" signs in through /auth/token.
+    assert spec["components"]["securitySchemes"]["OAuth2PasswordBearer"]["flows"]["password"]["tokenUrl"] \
+        == "/api/v1/auth/token"
+    assert spec["paths"]["/api/v1/auth/me"]["get"].get("security")
+    assert spec["paths"]["/api/v1/courses"]["get"].get("security")
+    assert not spec["paths"]["/api/v1/auth/token"]["post"].get("security")
