@@ -489,7 +489,10 @@ class Model:
         for j in range(len(self.clutches)):
             prev = None if key is None else key[j]
             wr = w[self.ib_cl[j]] - w[self.ia_cl[j]]
-            if self._fnorm(j, t) <= F_EPS:
+            free = self._fnorm(j, t) <= F_EPS
+            if fired == ("engage", j) or fired == ("release", j):  # the event decides (no re-test at the root)
+                free = fired[0] == "release"
+            if free:
                 new.append(FREE)
             elif prev == STUCK:
                 new.append(STUCK)

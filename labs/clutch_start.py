@@ -1,0 +1,426 @@
+"""Lab "clutch-start": a friction-disc clutch during a vehicle start (KTH course, exercise 1).
+
+The driveline is assembled from :mod:`models.rotational` components, exactly as in the Modelica
+model of the course (figures 3 and 4 of the paper):
+
+    ConstantTorque(Me) -> Inertia J1 (engine) -> Clutch -> [Inertia J_d (disc) -> SpringDamper or
+    ElastoBacklash (drive shaft)] -> IdealGear(i) -> Inertia m*r^2 (vehicle at the wheel)
+    [+ rolling resistance (a brake to the ground) + aerodynamic drag]
+
+Everything the student sees is referred to the clutch shaft: J2 = m*r^2/i^2, omega_2 is the
+speed of the gear input. The disc inertia J_d = 0.02*J1 only exists with a flexible shaft (a
+sliding clutch needs an inertia on each side of the shaft).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Literal
+
+import numpy as np
+from pydantic import Field, field_validator
+
+from labs.base import (
+    TEXTS_DIR,
+    Animation,
+    Dataset,
+    Experiment,
+    ExperimentInputs,
+    Lab,
+    Metric,
+    MetricSpec,
+    ParameterSet,
+    Plot,
+    ProgressFn,
+    Result,
+    Series,
+    SignalSpec,
+    Table,
+    Task,
+    no_progress,
+    param,
+)
+from models.rotational import (
+    STUCK,
+    Clutch,
+    ConstantTorque,
+    ElastoBacklash,
+    Fixed,
+    IdealGear,
+    Inertia,
+    Model,
+    QuadraticSpeedDependentTorque,
+    Ramp,
+    SpringDamper,
+    Step,
+)
+from models.rotational.analytic import clutch_start, clutch_start_speeds
+
+DISC_INERTIA_FRACTION = 0.02  # J_d / J1, clutch disc + gearbox input (flexible shaft only)
+ROLLING_COEFFICIENT = 0.012  # f_r (-), road load only
+GRAVITY = 9.81  # m/s^2
+AIR_DENSITY = 1.2  # kg/m^3
+DRAG_AREA = 0.65  # c_d*A (m^2)
+RTOL, ATOL, DT_OUT = 1e-5, 1e-6, 1e-3  # integration tolerances and output interval
+
+# --------------------------------------------------------------------------------------------
+# Parameters and inputs
+# --------------------------------------------------------------------------------------------
+
+
+class ClutchStartParameters(ParameterSet):
+    engine_inertia: float = param(0.25, unit="kg*m^2", symbol="J_1", gt=0, le=10, gen=(0.22, 0.30, 0.01),
+                                  description="engine and flywheel inertia")
+    vehicle_mass: float = param(1500.0, unit="kg", symbol="m", gt=0, le=60000, gen=(1200, 1800, 50),
+                                description="vehicle mass")
+    wheel_radius: float = param(0.31, unit="m", symbol="r", gt=0, le=2, gen=(0.29, 0.33, 0.01),
+                                description="rolling radius of the driven wheels")
+    gear_ratio: float = param(11.5, unit="-", symbol="i", gt=0, le=100, gen=(10, 13, 0.5),
+                              description="total ratio engine to wheel (gearbox x final drive)")
+    engine_torque: float = param(110.0, unit="N*m", symbol="M_e", ge=0, le=5000, gen=(100, 120, 5),
+                                 description="constant engine torque during the start")
+    clutch_torque: float = param(150.0, unit="N*m", symbol="M_K", ge=0, le=20000, gen=(140, 160, 5),
+                                 description="clutch capacity (sliding torque when fully engaged)")
+    engine_speed_initial: float = param(200.0, unit="rad/s", symbol="\\omega_{10}", ge=0, le=1200,
+                                        gen=(170, 230, 5), description="engine speed when the clutch engages")
+    shaft_stiffness: float = param(150.0, unit="N*m/rad", symbol="c", gt=0, le=1e6, gen=(50, 350, 10),
+                                   description="drive shaft torsional stiffness, referred to the clutch side")
+    shaft_damping: float = param(0.5, unit="N*m*s/rad", symbol="d", ge=0, le=1e4, gen=(0.2, 1.0, 0.1),
+                                 description="drive shaft damping, referred to the clutch side")
+    backlash: float = param(0.05, unit="rad", symbol="b", ge=0, le=2, gen=(0.02, 0.10, 0.01),
+                            description="total backlash of the transmission, referred to the clutch side")
+    assigned_ramp_time: float = param(0.5, unit="s", symbol="T_{ramp}", ge=0, le=20, teacher_set=True,
+                                      description="clutch ramp time the teacher sets for the friction-energy task")
+
+
+class VehicleStartInputs(ExperimentInputs):
+    clutch_ramp_time: float = param(0.0, unit="s", ge=0, le=20, description="time to ramp the clutch from 0 to full (0 = step)")
+    clutch_engage_time: float = param(0.0, unit="s", ge=0, le=20, description="time the clutch starts to engage")
+    flexible_shaft: bool = Field(False, description="elastic drive shaft (shuffle)")
+    with_backlash: bool = Field(False, description="backlash in the transmission (shunt); implies a flexible shaft")
+    road_load: bool = Field(False, description="rolling resistance and aerodynamic drag on the vehicle")
+    duration: float = param(3.0, unit="s", gt=0, le=60, description="simulated time")
+
+
+SWEEP_VARIABLES = ("clutch_ramp_time", "backlash", "shaft_stiffness", "clutch_torque")
+_SWEEP_BOUNDS = {"clutch_ramp_time": (0.0, 20.0, True), "backlash": (0.0, 2.0, True),
+                 "shaft_stiffness": (0.0, 1e6, False), "clutch_torque": (0.0, 20000.0, True)}
+_SWEEP_UNITS = {"clutch_ramp_time": "s", "backlash": "rad", "shaft_stiffness": "N*m/rad", "clutch_torque": "N*m"}
+
+
+class SweepInputs(VehicleStartInputs):
+    variable: Literal["clutch_ramp_time", "backlash", "shaft_stiffness", "clutch_torque"] = Field(
+        "clutch_ramp_time", description="the parameter or input that is varied")
+    values: list[float] = Field(default_factory=lambda: [0.0, 0.25, 0.5, 1.0], min_length=1, max_length=25,
+                                description="values of the swept variable (at most 25)")
+
+    @field_validator("values")
+    @classmethod
+    def _in_bounds(cls, values: list[float], info) -> list[float]:
+        var = info.data.get("variable", "clutch_ramp_time")
+        low, high, low_incl = _SWEEP_BOUNDS[var]
+        for v in values:
+            if not (math.isfinite(v) and (v >= low if low_incl else v > low) and v <= high):
+                rel = ">=" if low_incl else ">"
+                raise ValueError(f"{var} value {v} out of range: need {rel} {low} and <= {high}")
+        return values
+
+
+# --------------------------------------------------------------------------------------------
+# The model
+# --------------------------------------------------------------------------------------------
+
+
+def vehicle_inertia(p: ClutchStartParameters) -> float:
+    """J2 = m*r^2/i^2, the vehicle mass seen at the clutch shaft."""
+    return p.vehicle_mass * p.wheel_radius**2 / p.gear_ratio**2
+
+
+def road_load_torques(p: ClutchStartParameters) -> tuple[float, float]:
+    """(rolling resistance torque at the wheel, drag coefficient k with tau = -k*w|w| at the wheel)."""
+    return (ROLLING_COEFFICIENT * p.vehicle_mass * GRAVITY * p.wheel_radius,
+            0.5 * AIR_DENSITY * DRAG_AREA * p.wheel_radius**3)
+
+
+def build_model(p: ClutchStartParameters, i: VehicleStartInputs) -> tuple[Model, dict[str, object]]:
+    """The driveline as a :class:`models.rotational.Model` and its named parts."""
+    flexible = i.flexible_shaft or i.with_backlash
+    engine = Inertia("engine", p.engine_inertia, w=p.engine_speed_initial)
+    gear_in = Inertia("gear_input", 0.0)  # massless gear input flange (tied to the vehicle by the gear)
+    wheel = Inertia("vehicle", p.vehicle_mass * p.wheel_radius**2)
+    if i.clutch_ramp_time > 0:
+        command = Ramp(1.0, i.clutch_ramp_time, i.clutch_engage_time)
+    else:
+        command = Step(1.0, i.clutch_engage_time)
+    parts: dict[str, object] = {"engine": engine, "gear_input": gear_in, "vehicle": wheel}
+    comps: list[object] = [engine, gear_in, wheel, ConstantTorque("engine_torque", engine, p.engine_torque),
+                           IdealGear("gear", gear_in, wheel, ratio=p.gear_ratio)]
+    if flexible:
+        disc = Inertia("disc", DISC_INERTIA_FRACTION * p.engine_inertia)
+        clutch = Clutch("clutch", engine, disc, fn_max=p.clutch_torque, mu=1.0, f_normalized=command)
+        if i.with_backlash:
+            shaft = ElastoBacklash("shaft", disc, gear_in, c=p.shaft_stiffness, d=p.shaft_damping,
+                                   backlash=p.backlash)
+        else:
+            shaft = SpringDamper("shaft", disc, gear_in, c=p.shaft_stiffness, d=p.shaft_damping)
+        comps += [disc, shaft]
+        parts.update(disc=disc, shaft=shaft)
+    else:
+        clutch = Clutch("clutch", engine, gear_in, fn_max=p.clutch_torque, mu=1.0, f_normalized=command)
+    comps.append(clutch)
+    parts["clutch"] = clutch
+    if i.road_load:
+        m_roll, k_drag = road_load_torques(p)
+        ground = Fixed("ground")
+        comps += [Clutch("rolling_resistance", wheel, ground, fn_max=m_roll, mu=1.0),
+                  QuadraticSpeedDependentTorque("drag", wheel, -k_drag, 1.0, torque_direction=False)]
+    return Model(comps), parts
+
+
+def _lockup(t: np.ndarray, mode: np.ndarray, t_engage: float) -> float | None:
+    stuck = np.nonzero((mode == STUCK) & (t >= t_engage))[0]
+    return float(t[stuck[0]]) if stuck.size else None
+
+
+def _shuffle_frequency(t: np.ndarray, w_rel: np.ndarray, t_lock: float) -> tuple[float | None, str]:
+    sel = t > t_lock + 1e-9
+    tt, ww = t[sel], w_rel[sel]
+    keep = np.concatenate([[True], np.diff(tt) > 0])
+    tt, ww = tt[keep], ww[keep]
+    s = np.sign(ww)
+    idx = np.nonzero(s[:-1] * s[1:] < 0)[0]
+    if idx.size < 3:
+        return None, "fewer than 3 zero crossings of the shaft's relative speed after lock-up (increase duration)"
+    tc = tt[idx] - ww[idx] * (tt[idx + 1] - tt[idx]) / (ww[idx + 1] - ww[idx])
+    return float((tc.size - 1) / (2.0 * (tc[-1] - tc[0]))), ""
+
+
+def simulate_vehicle_start(p: ClutchStartParameters, i: VehicleStartInputs) -> Result:
+    """Run one vehicle start; the signals, metrics and messages of the ``vehicle-start`` experiment."""
+    model, parts = build_model(p, i)
+    res = model.simulate(i.duration, dt_out=DT_OUT, rtol=RTOL, atol=ATOL)
+    t = res.t
+    J1, J2 = p.engine_inertia, vehicle_inertia(p)
+    flexible = "shaft" in parts
+    w1, w2 = res.w("engine"), res.w("gear_input")
+    clutch_tau = -res.tau("clutch")  # torque the clutch passes to the driveline (positive = driving)
+    shaft_tau = -res.tau("gear") / p.gear_ratio  # torque into the gear input (flange_a.tau of the gear)
+    if flexible:
+        phi_diff = -(res.phi_rel("shaft"))  # twist, positive when the engine side leads
+        bh = p.backlash / 2 if i.with_backlash else 0.0
+        gap = np.clip(phi_diff, -bh, bh)
+        w_rel_shaft = -res.w_rel("shaft")
+    else:
+        phi_diff = gap = w_rel_shaft = np.zeros_like(t)
+    series = [
+        Series("omega_1", "rad/s", w1, "engine speed"),
+        Series("omega_2", "rad/s", w2, "vehicle speed at the clutch shaft"),
+        Series("alpha_2", "rad/s^2", res.a("gear_input"), "vehicle acceleration at the clutch shaft"),
+        Series("clutch_torque", "N*m", clutch_tau, "clutch torque"),
+        Series("shaft_torque", "N*m", shaft_tau, "drive shaft torque (clutch side)"),
+        Series("vehicle_speed", "m/s", res.w("vehicle") * p.wheel_radius, "vehicle speed"),
+        Series("phi_1", "rad", res.phi("engine"), "engine angle"),
+        Series("phi_2", "rad", res.phi("gear_input"), "vehicle angle at the clutch shaft"),
+        Series("shaft_twist", "rad", phi_diff, "shaft twist incl. backlash"),
+        Series("backlash_gap", "rad", gap, "position in the backlash gap (+-b/2: contact)"),
+        Series("clutch_mode", "-", res.mode("clutch"), "clutch mode (-1/1 sliding, 0 stuck, 2 free)"),
+        Series("friction_energy", "J", res.energy("clutch"), "clutch friction work so far"),
+    ]
+    messages: list[str] = []
+    if i.with_backlash and not i.flexible_shaft:
+        messages.append("with_backlash uses the elastic shaft (ElastoBacklash needs a stiffness): flexible_shaft is on")
+    ml = 0.0
+    if i.road_load:
+        ml = road_load_torques(p)[0] / p.gear_ratio
+    constant_rigid = not flexible and i.clutch_ramp_time == 0 and not i.road_load
+    if constant_rigid:
+        wa1, wa2 = clutch_start_speeds(t, J1, J2, p.engine_torque, p.clutch_torque, p.engine_speed_initial,
+                                       0.0, 0.0, i.clutch_engage_time)
+        series += [Series("omega_1_analytic", "rad/s", wa1, "engine speed, analytical"),
+                   Series("omega_2_analytic", "rad/s", wa2, "vehicle speed, analytical")]
+    metrics: dict[str, Metric] = {}
+    t_lock = _lockup(t, res.mode("clutch"), i.clutch_engage_time)
+    if t_lock is None:
+        base = clutch_start(J1, J2, p.engine_torque,
+                            p.clutch_torque, p.engine_speed_initial, 0.0, ml)
+        why = base.note if base.lockup_time is None else f"the clutch did not lock within {i.duration:g} s (increase duration)"
+        metrics["lockup_time"] = Metric(None, "s", "lock-up time", note=why)
+    else:
+        metrics["lockup_time"] = Metric(t_lock, "s", "lock-up time",
+                                        note="time from t = 0 (the clutch engages at clutch_engage_time)")
+    metrics["clutch_energy"] = Metric(float(res.energy("clutch")[-1]), "J", "clutch friction energy")
+    a2 = res.a("gear_input")
+    k = int(np.argmax(np.abs(a2)))
+    metrics["peak_alpha_2"] = Metric(float(abs(a2[k])), "rad/s^2", "peak vehicle acceleration (shunt)",
+                                     note=f"|alpha_2| is largest at t = {t[k]:.4f} s")
+    if not flexible:
+        metrics["shuffle_frequency"] = Metric(None, "Hz", "shuffle frequency",
+                                              note="rigid driveline: no shaft compliance, no shuffle")
+    elif t_lock is None:
+        metrics["shuffle_frequency"] = Metric(None, "Hz", "shuffle frequency", note="the clutch never locked")
+    else:
+        f, why = _shuffle_frequency(t, w_rel_shaft, t_lock)
+        metrics["shuffle_frequency"] = Metric(f, "Hz", "shuffle frequency", note=why or "from zero crossings of the shaft's relative speed after lock-up")
+    eb = res.energy_balance()
+    metrics["energy_balance_error"] = Metric(float(eb["relative_error"]), "-", "energy balance error",
+                                             note="|engine work - kinetic - elastic - dissipated| / engine work")
+    for te, what in res.events[:50]:
+        messages.append(f"t = {te:.5f} s: {what}")
+    return Result(metrics=metrics, datasets=[Dataset("time", Series("time", "s", t, "time"), series)],
+                  messages=messages)
+
+
+def run_vehicle_start(p: ClutchStartParameters, i: VehicleStartInputs, progress: ProgressFn = no_progress) -> Result:
+    result = simulate_vehicle_start(p, i)
+    progress(1.0)
+    return result
+
+
+SWEEP_METRICS = ("lockup_time", "clutch_energy", "peak_alpha_2", "shuffle_frequency", "energy_balance_error")
+
+
+def run_sweep(p: ClutchStartParameters, i: SweepInputs, progress: ProgressFn = no_progress) -> Result:
+    base = i.model_dump(exclude={"variable", "values"})
+    messages: list[str] = []
+    if i.variable == "shaft_stiffness" and not (i.flexible_shaft or i.with_backlash):
+        base["flexible_shaft"] = True
+        messages.append("sweeping shaft_stiffness: flexible_shaft switched on")
+    if i.variable == "backlash" and not i.with_backlash:
+        base["with_backlash"] = True
+        messages.append("sweeping backlash: with_backlash switched on")
+    datasets, rows = [], []
+    unit = _SWEEP_UNITS[i.variable]
+    for n, v in enumerate(i.values):
+        if i.variable == "clutch_ramp_time":
+            pi, ii = p, VehicleStartInputs(**{**base, "clutch_ramp_time": v})
+        else:
+            pi, ii = p.model_copy(update={i.variable: v}), VehicleStartInputs(**base)
+        r = simulate_vehicle_start(pi, ii)
+        ds = r.datasets[0]
+        ds.label = f"{i.variable} = {v:g} {unit}"
+        ds.meta = {"sweep_value": v, "variable": i.variable}
+        datasets.append(ds)
+        rows.append([v] + [r.metrics[m].value for m in SWEEP_METRICS])
+        progress((n + 1) / len(i.values))
+    units = [unit, "s", "J", "rad/s^2", "Hz", "-"]
+    table = Table("sweep", [i.variable, *SWEEP_METRICS], units, rows)
+    return Result(metrics={}, datasets=datasets, tables=[table], messages=messages)
+
+
+# --------------------------------------------------------------------------------------------
+# Tasks (reference answers from the same code the student runs)
+# --------------------------------------------------------------------------------------------
+
+
+def _baseline(p: ClutchStartParameters):
+    return clutch_start(p.engine_inertia, vehicle_inertia(p), p.engine_torque, p.clutch_torque,
+                        p.engine_speed_initial)
+
+
+def _metric(p: ClutchStartParameters, name: str, **inputs) -> float | None:
+    return simulate_vehicle_start(p, VehicleStartInputs(**inputs)).metrics[name].value
+
+
+def ref_friction_energy_ramp(p: ClutchStartParameters) -> float | None:
+    return _metric(p, "clutch_energy", clutch_ramp_time=p.assigned_ramp_time,
+                   duration=max(3.0, p.assigned_ramp_time + 3.0))
+
+
+def ref_shuffle_frequency(p: ClutchStartParameters) -> float | None:
+    return _metric(p, "shuffle_frequency", flexible_shaft=True, duration=4.0)
+
+
+def ref_peak_shunt(p: ClutchStartParameters) -> float | None:
+    return _metric(p, "peak_alpha_2", flexible_shaft=True, with_backlash=True,
+                   clutch_ramp_time=p.assigned_ramp_time, duration=max(3.0, p.assigned_ramp_time + 3.0))
+
+
+TASKS = [
+    Task("vehicle_inertia", "The vehicle inertia referred to the clutch shaft, J2 = m r^2 / i^2.",
+         unit="kg*m^2", rtol=0.01, reference=vehicle_inertia),
+    Task("lockup_time_analytic", "Baseline (rigid, constant clutch torque from t = 0, no road load): the lock-up "
+         "time t_s from the analytical solution.", unit="s", rtol=0.01,
+         reference=lambda p: _baseline(p).lockup_time),
+    Task("lockup_speed", "Baseline: the common speed of engine and vehicle at lock-up.", unit="rad/s", rtol=0.01,
+         reference=lambda p: _baseline(p).lockup_speed),
+    Task("clutch_energy_analytic", "Baseline: the friction work in the clutch, W = M_K (w10 - w20) t_s / 2.",
+         unit="J", rtol=0.01, reference=lambda p: _baseline(p).friction_energy),
+    Task("friction_energy_ramp", "Simulate vehicle-start (rigid) with the clutch ramped over the assigned ramp time "
+         "(assigned_ramp_time, engaging at t = 0, duration assigned_ramp_time + 3 s): the clutch friction energy.",
+         unit="J", rtol=0.02, reference=ref_friction_energy_ramp),
+    Task("shuffle_frequency", "Flexible shaft, no backlash, clutch step at t = 0, duration 4 s: the shuffle "
+         "frequency after lock-up (simulate, or estimate from sqrt(c (J1 + J2) / (J1 J2)) / (2 pi)).",
+         unit="Hz", rtol=0.03, reference=ref_shuffle_frequency),
+    Task("peak_shunt_acceleration", "Flexible shaft with backlash, clutch ramped over the assigned ramp time: the peak "
+         "vehicle acceleration |alpha_2| (the shunt).", unit="rad/s^2", rtol=0.05, reference=ref_peak_shunt),
+]
+
+# --------------------------------------------------------------------------------------------
+# The lab
+# --------------------------------------------------------------------------------------------
+
+SIGNALS = [
+    SignalSpec("omega_1", "rad/s", "engine speed"),
+    SignalSpec("omega_2", "rad/s", "vehicle speed at the clutch shaft"),
+    SignalSpec("alpha_2", "rad/s^2", "vehicle acceleration at the clutch shaft"),
+    SignalSpec("clutch_torque", "N*m", "clutch torque"),
+    SignalSpec("shaft_torque", "N*m", "drive shaft torque"),
+    SignalSpec("vehicle_speed", "m/s", "vehicle speed"),
+    SignalSpec("phi_1", "rad", "engine angle"),
+    SignalSpec("phi_2", "rad", "vehicle angle at the clutch shaft"),
+    SignalSpec("shaft_twist", "rad", "shaft twist"),
+    SignalSpec("backlash_gap", "rad", "position in the backlash gap"),
+    SignalSpec("clutch_mode", "-", "clutch mode"),
+    SignalSpec("friction_energy", "J", "clutch friction work"),
+    SignalSpec("omega_1_analytic", "rad/s", "engine speed, analytical (rigid, constant clutch torque only)"),
+    SignalSpec("omega_2_analytic", "rad/s", "vehicle speed, analytical (rigid, constant clutch torque only)"),
+]
+METRICS = [
+    MetricSpec("lockup_time", "s", "lock-up time"),
+    MetricSpec("clutch_energy", "J", "clutch friction energy"),
+    MetricSpec("peak_alpha_2", "rad/s^2", "peak vehicle acceleration"),
+    MetricSpec("shuffle_frequency", "Hz", "shuffle frequency"),
+    MetricSpec("energy_balance_error", "-", "energy balance error"),
+]
+PLOTS = [
+    Plot("speeds", "Engine and vehicle speed (paper fig. 2 and 5)", "time",
+         ["omega_1", "omega_2", "omega_1_analytic", "omega_2_analytic"]),
+    Plot("torques", "Clutch and shaft torque", "time", ["clutch_torque", "shaft_torque"]),
+    Plot("alpha_2", "Vehicle acceleration: shunt and shuffle (paper fig. 6)", "time", ["alpha_2"]),
+    Plot("vehicle_speed", "Vehicle speed", "time", ["vehicle_speed"]),
+]
+ANIMATION = Animation(kind="driveline", dataset="time",
+                      signals={"angle_engine": "phi_1", "angle_vehicle": "phi_2", "shaft_twist": "shaft_twist",
+                               "clutch_torque": "clutch_torque", "backlash_gap": "backlash_gap"})
+
+LAB = Lab(
+    id="clutch-start",
+    title="Clutch: vehicle start, shuffle and shunt",
+    summary="A friction clutch during a vehicle start: solve the two-inertia baseline by hand, compare with "
+            "simulation, then add a ramped clutch, an elastic drive shaft (shuffle) and backlash (shunt).",
+    version="1",
+    parameters=ClutchStartParameters,
+    experiments=[
+        Experiment("vehicle-start", "Vehicle start",
+                   "Engine and vehicle coupled by the clutch; optional clutch ramp, elastic shaft, backlash, road load.",
+                   VehicleStartInputs, run_vehicle_start, signals=SIGNALS, metrics=METRICS, plots=PLOTS,
+                   animation=ANIMATION, duration=lambda i: i.duration),
+        Experiment("sweep", "Parameter study",
+                   "One vehicle start per value of clutch_ramp_time, backlash, shaft_stiffness or clutch_torque, "
+                   "overlaid, with a table of the metrics.",
+                   SweepInputs, run_sweep, signals=SIGNALS, metrics=[], plots=PLOTS,
+                   duration=lambda i: i.duration * len(i.values)),
+    ],
+    tasks=TASKS,
+    text_file=TEXTS_DIR / "clutch-start.md",
+    diagram=[
+        {"id": "engine_torque", "kind": "ConstantTorque", "label": "engine torque M_e"},
+        {"id": "engine", "kind": "Inertia", "label": "engine J_1"},
+        {"id": "clutch", "kind": "Clutch", "label": "clutch M_K (ramp command)"},
+        {"id": "disc", "kind": "Inertia", "label": "clutch disc J_d = 0.02 J_1 (flexible shaft only)"},
+        {"id": "shaft", "kind": "ElastoBacklash", "label": "drive shaft c, d, backlash b (SpringDamper without backlash)"},
+        {"id": "gear", "kind": "IdealGear", "label": "gearbox and final drive i"},
+        {"id": "vehicle", "kind": "Inertia", "label": "vehicle m r^2 (J_2 = m r^2 / i^2 at the clutch)"},
+        {"id": "road_load", "kind": "Brake+QuadraticSpeedDependentTorque", "label": "rolling resistance and drag (optional)"},
+    ],
+)
