@@ -65,10 +65,10 @@ export function buildFigure(plot, runs) {
   const uniq = (list) => [...new Map(list.map((s) => [s.name, s])).values()];
   const layout = {
     title: { text: plot.title || "", font: { size: 15 }, x: 0.02 },
-    margin: { l: 64, r: plot.y2 && plot.y2.length ? 64 : 20, t: 40, b: 50 },
+    margin: { l: 70, r: plot.y2 && plot.y2.length ? 70 : 24, t: 40, b: 96 },
     xaxis: { title: { text: xSeries ? axisTitle([xSeries]) : "" }, type: plot.log_x ? "log" : "linear", zeroline: false },
     yaxis: { title: { text: axisTitle(uniq(yUsed)) }, type: plot.log_y ? "log" : "linear", zeroline: false },
-    legend: { orientation: "h", y: -0.25 },
+    legend: { orientation: "h", x: 0, y: -0.2, yanchor: "top" },
     hovermode: "x unified",
     paper_bgcolor: "rgba(0,0,0,0)",
     plot_bgcolor: "#ffffff",

@@ -90,8 +90,10 @@ export function vehicleTopview(host, ctx) {
     const step = scale > 8 ? 10 : scale > 2 ? 50 : 100;
     for (let m = Math.ceil(worldLeft / step) * step; m <= worldRight; m += step) {
       const [px] = toPx(m, 0);
+      g.fillStyle = "#f1f3f5";
       g.fillRect(px - 1, ry1 - 8, 2, 8);
-      g.fillText(`${m} m`, px, ry1 + 12);
+      g.fillStyle = "#2f3a45";
+      g.fillText(`${m} m`, px, ry1 + 14);
     }
     // friction patches
     for (const p of patches) {

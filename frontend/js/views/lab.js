@@ -206,7 +206,6 @@ function experimentView(ctx, exp) {
   onLeave(() => { if (player) player.destroy(); if (anim && anim.destroy) anim.destroy(); plotDivs.forEach(purge); });
 
   function runLabel(r) {
-    const changed = Object.entries(r.inputs || {}).map(([k, v]) => `${k}=${typeof v === "number" ? fmt(v) : Array.isArray(v) ? `[${v.length}]` : v}`);
     return `#${r.id}`;
   }
   function runTitle(r) {
@@ -258,8 +257,9 @@ function experimentView(ctx, exp) {
       const div = h("div.plot", { dataset: { testid: `plot-${p.id}`, dataset: p.dataset } });
       plotsHost.append(h("figure.card.plot-card", div));
       plotDivs.push(div);
-      await drawPlot(div, p, overlay);
     }
+    // draw once every card is in place, so each plot gets its final width
+    await Promise.all(plots.map((p, k) => drawPlot(plotDivs[k], p, overlay)));
     if (exp.animation) buildAnimation(animCard, exp.animation, primary, plots);
   }
   function buildAnimation(card, spec, primary, plots) {
