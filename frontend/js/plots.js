@@ -15,11 +15,14 @@ function seriesLabel(s) {
 }
 
 function axisTitle(seriesList) {
-  const units = [...new Set(seriesList.map((s) => unitText(s.unit)))];
-  const names = seriesList.map(seriesLabel);
-  const base = names.length <= 3 ? names.join(", ") : `${names.slice(0, 2).join(", ")}, …`;
-  const u = units.filter(Boolean).join(", ");
-  return u ? `${base} [${u}]` : base;
+  // One series: "engine speed [rad/s]"; several: the legend names them, the axis gives the unit.
+  const units = [...new Set(seriesList.map((s) => unitText(s.unit)))].filter(Boolean).join(", ");
+  if (seriesList.length === 1) {
+    const name = seriesLabel(seriesList[0]);
+    const short = name.length > 38 ? `${name.slice(0, 36)}…` : name;
+    return units ? `${short} [${units}]` : short;
+  }
+  return units ? `[${units}]` : "";
 }
 
 /**
@@ -64,8 +67,8 @@ export function buildFigure(plot, runs) {
   });
   const uniq = (list) => [...new Map(list.map((s) => [s.name, s])).values()];
   const layout = {
-    title: { text: plot.title || "", font: { size: 15 }, x: 0.02 },
-    margin: { l: 70, r: plot.y2 && plot.y2.length ? 70 : 24, t: 40, b: 96 },
+    title: { text: plot.title || "", font: { size: 15 }, x: 0, xref: "paper", xanchor: "left", y: 0.98, yref: "container" },
+    margin: { l: 70, r: plot.y2 && plot.y2.length ? 70 : 24, t: 48, b: 96 },
     xaxis: { title: { text: xSeries ? axisTitle([xSeries]) : "" }, type: plot.log_x ? "log" : "linear", zeroline: false },
     yaxis: { title: { text: axisTitle(uniq(yUsed)) }, type: plot.log_y ? "log" : "linear", zeroline: false },
     legend: { orientation: "h", x: 0, y: -0.2, yanchor: "top" },

@@ -112,3 +112,39 @@ def test_vehicle_topview_lab_in_the_sandbox(live_server, signed_in):
     page.wait_for_timeout(200)
     shot(page, "sandbox-topview")
     assert page.locator("canvas.anim-canvas").count() == 1
+
+
+def _real_labs():
+    import labs
+    from tests.e2e.synthetic_labs import LABS
+
+    synthetic = {lab.id for lab in LABS}
+    return [lab_id for lab_id in labs.registry() if lab_id not in synthetic]
+
+
+@pytest.mark.parametrize("lab_id", _real_labs())
+def test_every_lab_appears_from_its_declarations(live_server, signed_in, lab_id):
+    """Each installed lab: Explore renders, the first experiment runs with defaults and is plotted."""
+    import labs
+
+    lab = labs.registry()[lab_id]
+    exp = lab.experiments[0]
+    page = signed_in
+    page.goto(f"{live_server.url}/#/sandbox/{lab_id}/explore")
+    page.wait_for_selector("#panel-explore .prose")
+    shot(page, f"lab-{lab_id}-explore")
+    page.get_by_role("tab", name="Execute").click()
+    page.wait_for_selector("[data-testid=run]")
+    page.click("[data-testid=run]")
+    first = exp.plots[0].id if exp.plots else None
+    page.wait_for_function(
+        "() => document.querySelector('.results .plot') && document.querySelector('.results .plot').data", timeout=60_000)
+    if first:
+        counts = plot_points(page, f"plot-{first}")
+        assert counts and max(counts) > 10, counts
+    if exp.animation:
+        page.locator("[data-testid=anim-scrub]").fill("500")
+        page.wait_for_timeout(150)
+    shot(page, f"lab-{lab_id}-execute")
+    page.get_by_role("tab", name="Evaluate").click()
+    assert page.locator("#panel-evaluate .task").count() == len(lab.tasks)

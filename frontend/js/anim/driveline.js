@@ -10,14 +10,26 @@ import { fmt } from "../format.js";
 
 const C = { ink: "#1d2530", muted: "#6b7480", engine: "#1f5fa8", vehicle: "#2b8a3e", clutch: "#d9480f", shaft: "#868e96", bg: "#f6f8fa", ok: "#2b8a3e" };
 
+function differentiate(t, y) {
+  const n = y.length;
+  const out = new Float64Array(n);
+  for (let i = 0; i < n; i++) {
+    const a = Math.max(0, i - 1);
+    const b = Math.min(n - 1, i + 1);
+    out[i] = b > a ? (y[b] - y[a]) / (t[b] - t[a]) : 0;
+  }
+  return out;
+}
+
 export function driveline(host, ctx) {
   const { times, roles, options } = ctx;
   const surface = autoCanvas(host, "Driveline animation: engine disc, clutch, drive shaft and vehicle disc");
   const n = times.length;
-  const w1 = pick(roles, "omega_engine", "omega_1", "engine_speed");
-  const w2 = pick(roles, "omega_vehicle", "omega_2", "vehicle_speed_clutch_side");
   const a1 = pick(roles, "angle_engine", "angle_1", "phi_1");
   const a2 = pick(roles, "angle_vehicle", "angle_2", "phi_2");
+  // speeds: declared, or the derivative of the declared angles
+  const w1 = pick(roles, "omega_engine", "omega_1", "engine_speed") || (a1 ? { values: differentiate(times, a1.values) } : null);
+  const w2 = pick(roles, "omega_vehicle", "omega_2", "vehicle_speed_clutch_side") || (a2 ? { values: differentiate(times, a2.values) } : null);
   const ang1 = a1 ? a1.values : w1 ? integrate(times, w1.values) : new Float64Array(n);
   const ang2 = a2 ? a2.values : w2 ? integrate(times, w2.values) : new Float64Array(n);
   const mc = pick(roles, "clutch_torque");
@@ -83,7 +95,7 @@ export function driveline(host, ctx) {
     disc(g, xE, cy, r1, ang1[i] || 0, C.engine, "engine J₁", om1);
     // clutch plates
     const torque = mc ? mc.values[i] : 0;
-    const slipping = om1 !== null && om2 !== null ? Math.abs(om1 - om2) > 1e-3 * Math.max(1, Math.abs(om1)) : Math.abs(torque) > 0;
+    const slipping = om1 !== null && om2 !== null ? Math.abs(om1 - om2) > 5e-3 * Math.max(1, Math.abs(om1)) : Math.abs(torque) > 0;
     const engaged = Math.abs(torque) > 1e-9;
     const plateH = r1 * 2.2;
     const gapPx = engaged ? 2 : 8;

@@ -2,7 +2,8 @@
 // path driven so far, friction patches, and wheels drawn red while their lock signal is 1.
 //
 // Roles: x, y (m), yaw (rad), optional steer (rad), speed (m/s), and lock signals named
-//   lock_fl/lock_fr/lock_rl/lock_rr, lock_front/lock_rear, or lock_<k> (axle k, 1 = front).
+//   lock_fl/lock_fr/lock_rl/lock_rr, lock_front/lock_rear, or lock_<k> (axle k, 1 = front);
+//   "wheel_locked_front" / "locked_rear" spellings work too.
 // Options: length, width, wheelbase (m), axles: [x of each axle from the centre, m, front first],
 //   track (m), road_width (m), friction_patches: [{x0, x1, y0, y1, mu, label}].
 import { autoCanvas, pick } from "./index.js";
@@ -13,9 +14,9 @@ function finite(v, d = 0) { return Number.isFinite(v) ? v : d; }
 function wheelLocks(roles, nAxles) {
   // -> [{axle, side ("l"|"r"|null), values}]
   const out = [];
-  const lockRoles = Object.entries(roles).filter(([k]) => k.startsWith("lock"));
+  const lockRoles = Object.entries(roles).filter(([k]) => /lock/.test(k));
   lockRoles.forEach(([k, s], order) => {
-    const key = k.replace(/^lock_?/, "");
+    const key = k.replace(/^(wheels?_)?lock(ed|s)?_?/, "");
     let axle = null;
     let side = null;
     const m = key.match(/^(f|r)(l|r)$/);

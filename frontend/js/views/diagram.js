@@ -36,11 +36,27 @@ function symbol(kind, g, x, y) {
   }
 }
 
+function shorten(s, n) { return s.length > n ? `${s.slice(0, n - 1)}…` : s; }
+
+function wrap(text, width, maxLines) {
+  const words = String(text).split(/\s+/);
+  const lines = [];
+  let cur = "";
+  for (const w of words) {
+    if (!cur) cur = w;
+    else if ((cur + " " + w).length <= width) cur += " " + w;
+    else { lines.push(cur); cur = w; }
+  }
+  if (cur) lines.push(cur);
+  if (lines.length > maxLines) { lines.length = maxLines; lines[maxLines - 1] = shorten(lines[maxLines - 1] + " …", width); }
+  return lines.map((l) => shorten(l, width + 4));
+}
+
 export function diagramView(components) {
   const perRow = Math.min(components.length, 4);
   const rowsN = Math.ceil(components.length / perRow);
-  const cw = 130;
-  const ch = 110;
+  const cw = 150;
+  const ch = 150;
   const W = perRow * cw;
   const H = rowsN * ch;
   const svg = el("svg", { viewBox: `0 0 ${W} ${H}`, class: "diagram", role: "img", "aria-label": "Model components: " + components.map((c) => c.label || c.id).join(", ") });
@@ -59,8 +75,11 @@ export function diagramView(components) {
     const g = el("g", { class: "component", "data-kind": c.kind || "" });
     g.append(el("rect", { x: x - 26, y: y - 26, width: 52, height: 52, rx: 8, fill: "#fff", stroke: "#ced4da" }));
     symbol(c.kind, g, x, y);
-    g.append(el("text", { x, y: y + 44, "text-anchor": "middle", "font-size": 12, fill: "#1d2530" }, c.label || c.id));
-    g.append(el("text", { x, y: y + 58, "text-anchor": "middle", "font-size": 10, fill: "#6b7480" }, c.kind || ""));
+    const lines = wrap(c.label || c.id, 20, 4);
+    const text = el("text", { x, y: y + 44, "text-anchor": "middle", "font-size": 11, fill: "#1d2530" });
+    lines.forEach((line, k) => text.append(el("tspan", { x, dy: k ? 13 : 0 }, line)));
+    g.append(text);
+    g.append(el("text", { x, y: y + 44 + lines.length * 13, "text-anchor": "middle", "font-size": 9, fill: "#6b7480" }, shorten(c.kind || "", 22)));
     g.append(el("title", {}, `${c.label || c.id} (${c.kind || "component"})`));
     svg.append(g);
   });
