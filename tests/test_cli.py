@@ -211,3 +211,22 @@ def test_run_clutch_start_headless(tmp_path, capsys):
     # A value out of range names the field.
     assert main(["run", "clutch-start", "vehicle-start", "-p", "clutch_torque=-5"]) == 2
     assert "parameters.clutch_torque" in capsys.readouterr().err
+
+
+# -- serve ------------------------------------------------------------------------------------
+
+
+def test_serve_applies_migrations_and_passes_flags(db_url, monkeypatch, tmp_path):
+    import uvicorn
+    from sqlalchemy import inspect
+
+    from backend.db.session import engine_for
+
+    seen = {}
+    monkeypatch.setattr(uvicorn, "run", lambda app, **kw: seen.update(app=app, **kw))
+    url = f"sqlite:///{tmp_path / 'served.db'}"
+    assert main(["serve", "--host", "0.0.0.0", "--port", "8123", "--database", url, "--workers", "3"]) == 0
+    assert seen["host"] == "0.0.0.0" and seen["port"] == 8123
+    settings = seen["app"].state.settings
+    assert settings.database_url == url and settings.workers == 3
+    assert "users" in inspect(engine_for(url)).get_table_names()
