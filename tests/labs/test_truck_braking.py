@@ -1,0 +1,137 @@
+"""The truck-braking lab: parameters, experiments, tasks, texts."""
+
+import numpy as np
+import pytest
+from pydantic import ValidationError
+
+from labs import get_lab
+from labs.base import parameter_specs
+
+LAB = get_lab("truck-braking")
+P = LAB.default_parameters()
+G = 9.81
+
+
+def test_lab_registered_with_text_sections():
+    texts = LAB.texts()
+    assert {"explore", "execute", "evaluate"} <= set(texts)
+    assert "$$" in texts["explore"]
+
+
+def test_hidden_parameters_are_masses_and_cog():
+    assert LAB.hidden_parameters() == {f"{q}_{s}" for q in ("mass", "cg_x", "cg_height") for s in ("laden", "unladen")}
+    specs = {s["name"]: s for s in parameter_specs(LAB.parameters)}
+    assert specs["scale_resolution"]["teacher_set"] and specs["scale_noise"]["teacher_set"]
+
+
+def test_generated_parameters_keep_axle_loads_within_eu_limits():
+    rng = np.random.default_rng(0)
+    for _ in range(200):
+        p = LAB.generate_parameters(rng)
+        for s in ("laden", "unladen"):
+            m, l1, L = p[f"mass_{s}"], p[f"cg_x_{s}"], p["wheelbase"]
+            assert m <= 18000 and m * (L - l1) / L <= 10000 and m * l1 / L <= 11500
+
+
+@pytest.mark.parametrize("field,value", [("wheelbase", -1.0), ("road_mu_peak", 0.0), ("mass_laden", 1e6)])
+def test_bad_parameters_name_the_field(field, value):
+    with pytest.raises(ValidationError) as e:
+        LAB.validate_parameters({field: value})
+    assert field in str(e.value)
+
+
+@pytest.mark.parametrize("exp,inputs,field", [
+    ("axle-scales", {"acceleration": 5.0}, "acceleration"),
+    ("brake-design", {"front_brake_gain": -3}, "front_brake_gain"),
+    ("brake-design", {"valve": "magic"}, "valve"),
+    ("straight-braking", {"initial_speed": 500}, "initial_speed"),
+])
+def test_bad_inputs_name_the_field(exp, inputs, field):
+    with pytest.raises(ValidationError) as e:
+        LAB.run(exp, P, inputs)
+    assert field in str(e.value)
+
+
+def readings(params, state, a):
+    r = LAB.run("axle-scales", params, {"load_state": state, "acceleration": a})
+    return r.metric("axle_load_front"), r.metric("axle_load_rear"), r.metric("measured_acceleration")
+
+
+def test_scales_are_deterministic_and_resolution_applies():
+    a = readings(P, "laden", 1.5)
+    assert a == readings(P, "laden", 1.5)
+    assert (a[0] / G) % 10 == pytest.approx(0, abs=1e-6) or (a[0] / G) % 10 == pytest.approx(10, abs=1e-6)
+
+
+@pytest.mark.parametrize("seed", [1, 2, 3])
+@pytest.mark.parametrize("state", ["laden", "unladen"])
+def test_tasks_answerable_from_scale_readings_within_tolerance(seed, state):
+    params = LAB.generate_parameters(np.random.default_rng(seed))
+    ref = LAB.reference_answers(params)
+    L = params["wheelbase"]
+    W10, W20, _ = readings(params, state, 0.0)
+    m = (W10 + W20) / G
+    l1 = L * W20 / (W10 + W20)
+    hs = []
+    for acc in (1.5, -1.5):
+        _, W2, a_meas = readings(params, state, acc)
+        hs.append(L * (W2 - W20) / (m * a_meas))
+    h = float(np.mean(hs))
+    for task, value in ((f"mass_{state}", m), (f"cg_x_{state}", l1), (f"cg_height_{state}", h)):
+        t = LAB.task(task)
+        target = ref[task]
+        assert abs(value - target) <= max(t.atol, t.rtol * abs(target)), (task, value, target)
+
+
+def test_brake_design_result_shape_and_worked_example():
+    params = {**P, "wheelbase": 4.5, "tyre_radius": 0.5}
+    r = LAB.run("brake-design", params, {})
+    assert r.metric("laden_braking_rate_pass") is True
+    assert r.metric("unladen_braking_rate_pass") is False and r.metric("unladen_lock_sequence_pass") is False
+    assert r.metric("unladen_braking_rate_failing_z") != "none"
+    d = r.dataset("adhesion_unladen")
+    assert d.x.name == "z" and d.label == "unladen"
+    for name in ("f1", "f2", "ideal", "limit_braking_rate", "band_upper", "band_lower", "limit_rear"):
+        d.get(name)
+    ok = LAB.run("brake-design", params, {"valve": "proportional", "rear_ratio_unladen": 0.5})
+    assert ok.metric("unladen_braking_rate_pass") and ok.metric("unladen_lock_sequence_pass")
+    exp = LAB.experiment("brake-design")
+    assert {p.dataset for p in exp.plots} == {"adhesion_laden", "adhesion_unladen"}
+
+
+def test_design_task_partial_credit_and_reference_passes():
+    task = LAB.task("brake_design")
+    p = LAB.validate_parameters(P)
+    bad = task.grade_design(p, task.design_inputs())
+    assert 0 < bad.score < 1 and len(bad.checks) == 6
+    assert {c["name"] for c in bad.checks if not c["passed"]} >= {"unladen: braking_rate", "unladen: lock_sequence"}
+    rng = np.random.default_rng(7)
+    for _ in range(3):
+        params = LAB.validate_parameters(LAB.generate_parameters(rng))
+        ref = task.reference(params)
+        assert task.grade_design(params, ref).score == pytest.approx(1.0)
+
+
+def test_straight_braking_result_animation_and_metrics():
+    r = LAB.run("straight-braking", P, {"load_state": "unladen"})
+    d = r.dataset("time")
+    exp = LAB.experiment("straight-braking")
+    for role, name in exp.animation.signals.items():
+        d.get(name)
+    lk = d.get("locked_rear").values
+    assert set(np.unique(lk)) <= {0.0, 1.0}
+    assert r.metric("first_locked_axle") == "rear"  # no valve, unladen
+    assert r.metric("stopping_distance") > 0 and r.metric("mfdd") > 0
+    good = LAB.run("straight-braking", P, {"load_state": "unladen", "valve": "proportional", "rear_ratio_unladen": 0.5,
+                                           "demand_pressure": 3.0})
+    assert good.metric("first_locked_axle") == "none"
+
+
+def test_stopping_distance_task_reference_matches_the_experiment():
+    params = LAB.validate_parameters(P)
+    ref = LAB.reference_answers(P)
+    d = LAB.task("brake_design").reference(params)
+    r = LAB.run("straight-braking", P, {**d.model_dump(), "load_state": "laden", "initial_speed": 60.0,
+                                         "demand_pressure": d.max_pressure, "initial_yaw_rate": 0.0})
+    assert ref["stopping_distance"] == pytest.approx(r.metric("stopping_distance"), rel=1e-12)
+    assert 15 < ref["stopping_distance"] < 36.7  # within the R13 limit 0.15 v + v^2/130
