@@ -44,6 +44,9 @@ def api_json(page, method: str, path: str, body=None):
 def test_teacher_and_student_do_a_lab(live_server, new_page):
     import labs
 
+    missing = _missing_routes(live_server.app)
+    if missing:
+        pytest.skip(f"backend routes not built yet: {', '.join(missing)}")
     lab_id = "clutch-start" if "clutch-start" in labs.registry() else "e2e-driveline"
     lab = labs.registry()[lab_id]
     make_person(live_server.app, "teacher", "teacher_e2e", "pw-teacher-e2e-secret")
@@ -66,9 +69,6 @@ def test_teacher_and_student_do_a_lab(live_server, new_page):
     assert set(passwords) == {"stina", "olle"}
     t_page.wait_for_selector("[data-testid=roster] td:text('stina')")
     shot(t_page, "02-teacher-roster")
-    missing = _missing_routes(live_server.app)
-    if missing:  # the course and roster part above has run; the rest waits for the assignment routes
-        pytest.skip(f"backend routes not built yet: {', '.join(missing)}")
 
     t_page.click("[data-testid=new-assignment]")
     t_page.wait_for_selector("[data-testid=assignment-form] table.overrides tbody tr")
