@@ -1,0 +1,488 @@
+"""Answer parsing and grading: numbers as people type them, units, tolerances, feedback, hints.
+
+Pure functions, no web and no database: the submissions route parses first (a malformed answer is a
+422 and costs no attempt), then grades, and stores raw answers, parsed values, per-task results
+and the tolerance used.
+
+Parsing (:func:`parse_answer`)
+    ``12.5``, ``12,5`` (decimal comma), ``1.2e3``, ``1,2E-3``, ``−3`` (unicode minus),
+    ``12 500`` (thin/normal spaces or ``'`` between groups of three digits), ``1.5×10^3``,
+    and an optional unit after the number, converted with pint to the task's unit:
+    ``45 km/h`` for a m/s task, ``1500 rpm`` for rad/s, ``12 kN`` for N, ``30 deg`` for rad,
+    ``2,5 t`` for kg, ``0.8 g`` for m/s² (``g`` means standard gravity when the task wants an
+    acceleration, else gram). A comma is a decimal comma, except with a dot in the same number
+    (``1,234.5`` and ``1.234,5`` both read as 1234.5) or in several places (``1,234,567``).
+    JSON numbers are taken as they are (in the task's unit).
+
+"No such value"
+    Some reference answers do not exist for some parameter sets (the clutch never locks, the
+    vehicle never stops): the reference is then ``None``. An answer that says so -- ``none``,
+    ``no``, ``-``, ``never``, ``n/a``, ``no lock``, ``does not lock``, ``inf``... (see
+    :data:`NONE_WORDS`) -- parses to ``None`` and is correct exactly when the reference is ``None``.
+
+Grading (:func:`grade_numeric`)
+    correct iff ``|s - t| <= max(atol, rtol*|t|)`` (tolerance relative to the true value, as
+    PrairieLearn and MATLAB Grader do; exactly at the edge is correct -- a few ulps of float
+    rounding are forgiven so that ``0.303`` vs ``0.3`` at 1 % is on the edge, not outside it).
+    Feedback: ``correct``, or ``off by 12 % (too high)`` (for t = 0: ``off by 0.5 N``), with hints
+    for typical slips: wrong sign, a factor 10^n (n = ±1..±6; "N vs kN" for forces), rpm vs rad/s
+    (60/2π), km/h vs m/s (3.6), degrees vs radians (180/π), g vs m/s² (9.81).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+from functools import lru_cache
+from typing import Any, Mapping
+
+from pydantic import ValidationError
+
+from labs.base import DesignGrade, Lab, Task
+
+# --------------------------------------------------------------------------------------------
+# numbers
+# --------------------------------------------------------------------------------------------
+
+
+class ParseError(ValueError):
+    """An answer that cannot be read; the message tells the person what to type instead."""
+
+
+NONE_WORDS = {
+    "none", "no", "-", "--", "—", "–", "never", "n/a", "na", "nan", "null", "nil", "inf", "infinity", "∞",
+    "no lock", "no lockup", "no lock-up", "does not lock", "doesn't lock", "never locks", "no value",
+    "does not exist", "doesn't exist", "not possible", "no stop", "never stops", "ingen", "nej", "aldrig",
+}
+
+_SPACES = "\u00a0\u202f\u2009\u2007\u200a"
+_MINUS = "\u2212\u2013\u2012\ufe63\uff0d"  # unicode minus, en dash, figure dash, small and full-width hyphen-minus
+
+# number (with optional digit grouping and either decimal mark), optional exponent, then the rest
+_NUMBER = re.compile(
+    r"""^\s*
+    (?P<sign>[+-])?\s*
+    (?P<mant>
+        (?:\d{1,3}(?:[ '](?=\d{3}(?!\d))\d{3})+      # 12 500, 1 234 567, 12'500
+         |\d+)
+        (?:[.,]\d*)?(?:[.,]\d+)*                    # decimal part, or ,/. grouping
+      |[.,]\d+                                      # .5  ,5
+    )
+    (?:
+        \s*[eE]\s*(?P<exp>[+-]?\d+)                 # 1.2e3, 1,2E-3
+      | \s*(?:[x×*·]\s*10\s*(?:\^|\*\*)\s*(?P<exp10>[+-]?\d+))   # 1.5×10^3
+    )?
+    (?P<rest>.*)$""",
+    re.VERBOSE,
+)
+
+
+def _normalise(text: str) -> str:
+    for ch in _SPACES:
+        text = text.replace(ch, " ")
+    for ch in _MINUS:
+        text = text.replace(ch, "-")
+    return text.strip()
+
+
+def _mantissa(mant: str, original: str) -> float:
+    mant = mant.replace(" ", "").replace("'", "")
+    n_comma, n_dot = mant.count(","), mant.count(".")
+    if n_comma and n_dot:
+        # the later mark is the decimal one: 1,234.5 and 1.234,5
+        dec = "," if mant.rfind(",") > mant.rfind(".") else "."
+        group = "." if dec == "," else ","
+        if mant.count(dec) > 1:
+            raise ParseError(f"cannot read {original!r}: both ',' and '.' appear more than once")
+        mant = mant.replace(group, "").replace(dec, ".")
+    elif n_comma > 1 or n_dot > 1:
+        mark = "," if n_comma > 1 else "."
+        groups = mant.split(mark)
+        if not all(len(g) == 3 for g in groups[1:]):
+            raise ParseError(f"cannot read {original!r}: write one decimal mark, e.g. 12.5 or 12,5")
+        mant = "".join(groups)
+    else:
+        mant = mant.replace(",", ".")
+    return float(mant)
+
+
+def split_number(raw: str) -> tuple[float, str]:
+    """(number, unit text) from what a person typed; ParseError when no number starts it."""
+    text = _normalise(raw)
+    m = _NUMBER.match(text)
+    if not m or not any(c.isdigit() for c in m.group("mant")):
+        raise ParseError(f"cannot read {raw.strip()!r} as a number; type e.g. 12.5, 12,5 or 1.2e3, optionally with a unit")
+    value = _mantissa(m.group("mant"), raw.strip())
+    exp = m.group("exp") or m.group("exp10")
+    if exp is not None:
+        try:
+            value = value * 10.0 ** int(exp)
+        except OverflowError:
+            raise ParseError(f"{raw.strip()!r} is too large") from None
+    if m.group("sign") == "-":
+        value = -value
+    if not math.isfinite(value):
+        raise ParseError(f"{raw.strip()!r} is not a finite number")
+    return value, m.group("rest").strip()
+
+
+def parse_number(text: str) -> float:
+    """A plain number as people type it (no unit); ValueError (ParseError) otherwise."""
+    value, rest = split_number(str(text))
+    if rest:
+        raise ParseError(f"unexpected {rest!r} after the number in {text!r}")
+    return value
+
+
+# --------------------------------------------------------------------------------------------
+# units
+# --------------------------------------------------------------------------------------------
+
+
+@lru_cache(maxsize=1)
+def ureg():
+    """The pint registry (built once: it takes about a second)."""
+    import pint
+
+    reg = pint.UnitRegistry(autoconvert_offset_to_baseunit=True)
+    return reg
+
+
+# names for dimensionalities, so messages say "a mass" rather than "[mass]"
+_DIMENSION_NAMES = [
+    ("kg", "a mass"), ("m", "a length"), ("s", "a time"), ("m/s", "a speed"), ("m/s^2", "an acceleration"),
+    ("N", "a force"), ("N*m", "a torque or energy"), ("W", "a power"), ("Pa", "a pressure"),
+    ("rad/s", "an angular speed or frequency"), ("rad/s^2", "an angular acceleration"),
+    ("kg*m^2", "a moment of inertia"), ("N/m", "a stiffness"), ("N*s/m", "a damping coefficient"),
+    ("N*m*s/rad", "a rotational damping"), ("m^2", "an area"), ("m^3", "a volume"), ("kg/m^3", "a density"),
+    ("K", "a temperature"), ("A", "a current"), ("V", "a voltage"),
+]
+
+
+def _dimension_name(dimensionality) -> str:
+    reg = ureg()
+    if not dimensionality:
+        return "a plain number (or an angle)"
+    for unit, name in _DIMENSION_NAMES:
+        if reg.parse_units(unit).dimensionality == dimensionality:
+            return name
+    return f"a quantity of dimension {dimensionality}"
+
+
+def _unit_text(unit: str) -> str:
+    """Unit text -> something pint reads: Nm -> N*m, ², ³, ·, '-' for none."""
+    u = unit.strip()
+    if u in ("", "-", "1"):
+        return ""
+    u = u.replace("²", "^2").replace("³", "^3").replace("·", "*").replace("⋅", "*").replace("µ", "u").replace("μ", "u")
+    u = re.sub(r"(?<![A-Za-z])(k|M)?Nm(?![A-Za-z])", lambda m: f"{m.group(1) or ''}N*m", u)
+    u = re.sub(r"(?<![A-Za-z])°(?![A-Za-z])", "deg", u)
+    u = u.replace("%", "percent")
+    return u
+
+
+def _parse_units(text: str, want_acceleration: bool):
+    reg = ureg()
+    text = _unit_text(text)
+    if want_acceleration and text in ("g", "G", "g0", "gn"):
+        text = "standard_gravity"
+    return reg.parse_units(text) if text else reg.dimensionless
+
+
+def describe_unit(unit: str) -> str:
+    """'N (a force)' -- the task's unit with what it measures."""
+    if unit.strip() in ("", "-", "1"):
+        return "a plain number"
+    try:
+        dim = _parse_units(unit, False).dimensionality
+    except Exception:  # noqa: BLE001 - a lab's own unit text that pint does not know
+        return unit
+    return f"{unit} ({_dimension_name(dim).split(' ', 1)[1]})"
+
+
+def convert(value: float, from_unit: str, to_unit: str, original: str = "") -> float:
+    """``value`` in ``from_unit`` expressed in ``to_unit``; ParseError with a readable message."""
+    original = original or f"{value:g} {from_unit}"
+    try:
+        target = _parse_units(to_unit, False)
+    except Exception:  # noqa: BLE001 - task unit pint cannot read: accept only the same text
+        if from_unit.strip() == to_unit.strip():
+            return value
+        raise ParseError(f"{original!r}: give the number in {to_unit}") from None
+    want_acc = target.dimensionality == ureg().parse_units("m/s^2").dimensionality
+    try:
+        source = _parse_units(from_unit, want_acc)
+    except Exception as exc:  # noqa: BLE001 - pint raises many kinds for text it cannot read
+        raise ParseError(f"unknown unit {from_unit!r} in {original!r}; give the number in {to_unit} "
+                         f"or with a unit such as {_example_units(to_unit)}") from exc
+    if source.dimensionality != target.dimensionality:
+        raise ParseError(f"{original!r} is {_dimension_name(source.dimensionality)}; "
+                         f"this task wants {describe_unit(to_unit)}")
+    try:
+        out = ureg().Quantity(value, source).to(target).magnitude
+    except Exception as exc:  # noqa: BLE001  # pragma: no cover - guarded by the dimension check above
+        raise ParseError(f"{original!r} cannot be converted to {to_unit}") from exc
+    return float(out)
+
+
+def _example_units(unit: str) -> str:
+    examples = {"N": "N, kN", "m/s": "m/s, km/h", "rad/s": "rad/s, rpm", "rad": "rad, deg", "kg": "kg, t",
+                "m": "m, mm, km", "s": "s, ms", "N*m": "Nm, kNm", "Nm": "Nm, kNm", "m/s^2": "m/s^2, g"}
+    return examples.get(unit.strip(), unit)
+
+
+# --------------------------------------------------------------------------------------------
+# parse one answer
+# --------------------------------------------------------------------------------------------
+
+
+def parse_answer(raw: Any, unit: str) -> float | None:
+    """The value of one numeric answer in the task's ``unit``.
+
+    Returns ``None`` when the answer says the value does not exist (see :data:`NONE_WORDS`).
+    Raises :class:`ParseError` for anything else that is not a number with an optional unit.
+    """
+    if isinstance(raw, bool) or raw is None:
+        raise ParseError("expected a number (optionally with a unit), e.g. 12.5 or '12,5 kN'")
+    if isinstance(raw, (int, float)):
+        value = float(raw)
+        if not math.isfinite(value):
+            raise ParseError("the number must be finite")
+        return value
+    if not isinstance(raw, str):
+        raise ParseError(f"expected a number (optionally with a unit), got {type(raw).__name__}")
+    text = _normalise(raw)
+    if not text:
+        raise ParseError("the answer is empty")
+    if len(text) > 100:
+        raise ParseError("the answer is too long: type a number with an optional unit")
+    if re.sub(r"\s+", " ", text.lower().rstrip(".!")) in NONE_WORDS:
+        return None
+    value, rest = split_number(raw)
+    if not rest:
+        return value
+    if rest[0].isdigit() or rest[0] in "+-.,":
+        raise ParseError(f"cannot read {raw.strip()!r}: unexpected {rest!r} after the number "
+                         "(group thousands in threes: 12 500)")
+    return convert(value, rest, unit, raw.strip())
+
+
+# --------------------------------------------------------------------------------------------
+# grade one numeric answer
+# --------------------------------------------------------------------------------------------
+
+_FORCE_LIKE = re.compile(r"^(k|M)?N(\s*\*?\s*m)?$|^(k|M)?Nm$")
+
+
+def _fmt(x: float) -> str:
+    return f"{x:.4g}"
+
+
+def within(value: float, reference: float, rtol: float, atol: float) -> bool:
+    """|s - t| <= max(atol, rtol*|t|), forgiving a few ulps of float rounding at the edge."""
+    tol = max(atol, rtol * abs(reference))
+    slack = 8 * 2.220446049250313e-16 * max(abs(value), abs(reference), tol)
+    return abs(value - reference) <= tol + slack
+
+
+def slip_hints(value: float, reference: float, rtol: float, atol: float, unit: str = "") -> list[str]:
+    """Hints for a wrong answer that a typical slip explains (sign, unit factors, 10^n)."""
+    if value == 0 or reference == 0 or not (math.isfinite(value) and math.isfinite(reference)):
+        return []
+    r_tol = max(rtol, 0.01)  # hints are about the factor, not about the last digit
+    hints: list[str] = []
+    wrong_sign = value * reference < 0
+    s, t = abs(value), abs(reference)
+
+    def matches(factor: float) -> bool:
+        return within(s / factor, t, r_tol, atol)
+
+    if wrong_sign and matches(1.0):
+        hints.append("check the sign: your answer has the right size but the opposite sign")
+    named = [
+        (60 / (2 * math.pi), "rpm vs rad/s: your answer is 60/2π ≈ 9.55 times the expected value "
+                             "(1 rad/s = 9.55 rpm)", "rpm vs rad/s: your answer is 2π/60 ≈ 0.105 times the "
+                             "expected value (1 rpm = 0.105 rad/s)"),
+        (3.6, "km/h vs m/s: your answer is 3.6 times the expected value (1 m/s = 3.6 km/h)",
+              "km/h vs m/s: your answer is 1/3.6 of the expected value (1 km/h = 1/3.6 m/s)"),
+        (180 / math.pi, "degrees vs radians: your answer is 180/π ≈ 57.3 times the expected value",
+                        "degrees vs radians: your answer is π/180 ≈ 0.0175 times the expected value"),
+        (9.81, "g vs m/s²: your answer is 9.81 times the expected value (1 g = 9.81 m/s²)",
+               "g vs m/s²: your answer is 1/9.81 of the expected value (1 g = 9.81 m/s²)"),
+    ]
+    sign_note = " (and the sign is opposite)" if wrong_sign else ""
+    factor_found = False
+    for factor, too_big, too_small in named:
+        if matches(factor):
+            hints.append(too_big + sign_note)
+            factor_found = True
+        elif matches(1 / factor):
+            hints.append(too_small + sign_note)
+            factor_found = True
+    if not factor_found:
+        for n in (1, 2, 3, 4, 5, 6, -1, -2, -3, -4, -5, -6):
+            if matches(10.0**n):
+                what = f"a factor of 10^{n}"
+                tip = "check the unit prefix"
+                if abs(n) == 3 and _FORCE_LIKE.match(unit.strip() or "x"):
+                    tip = "N vs kN? the answer is wanted in " + unit.strip()
+                elif abs(n) == 3:
+                    tip = "check the unit prefix (k, m: a factor of 1000)"
+                hints.append(f"your answer is {what} off the expected value{sign_note}: {tip}")
+                break
+    return hints
+
+
+def grade_numeric(value: float | None, reference: float | None, rtol: float, atol: float, unit: str = "") -> dict[str, Any]:
+    """Grade one parsed value against the reference -> {correct, score, feedback, hints}.
+
+    ``None`` on either side means "does not exist": correct only when both are None.
+    """
+    if reference is None or (isinstance(reference, float) and not math.isfinite(reference)):
+        if value is None:
+            return {"correct": True, "score": 1.0, "feedback": "correct", "hints": []}
+        return {"correct": False, "score": 0.0, "feedback": "incorrect",
+                "hints": ["check whether this value exists at all for your parameter set "
+                          "(if it does not, answer 'none')"]}
+    if value is None:
+        return {"correct": False, "score": 0.0,
+                "feedback": "incorrect: the value does exist for your parameter set", "hints": []}
+    t, s = float(reference), float(value)
+    if within(s, t, rtol, atol):
+        return {"correct": True, "score": 1.0, "feedback": "correct", "hints": []}
+    if t != 0:
+        pct = (s - t) / abs(t) * 100
+        size = f"{abs(pct):.3g}" if abs(pct) < 1000 else f"{abs(pct):.0f}"
+        feedback = f"off by {size} % ({'too high' if s > t else 'too low'})"
+    else:
+        u = "" if unit.strip() in ("", "-") else f" {unit.strip()}"
+        feedback = f"off by {_fmt(abs(s - t))}{u} (the expected value is 0)"
+    return {"correct": False, "score": 0.0, "feedback": feedback, "hints": slip_hints(s, t, rtol, atol, unit)}
+
+
+# --------------------------------------------------------------------------------------------
+# a whole submission
+# --------------------------------------------------------------------------------------------
+
+
+class AnswersInvalid(ValueError):
+    """Malformed or unknown answers: ``fields`` = [{"field": "answers.<task>", "message"}]."""
+
+    def __init__(self, fields: list[dict[str, str]]):
+        self.fields = fields
+        super().__init__("; ".join(f"{f['field']}: {f['message']}" for f in fields))
+
+
+def tolerance_for(task: Task, tolerances: Mapping[str, Any] | None) -> dict[str, float]:
+    """The task's tolerance with the assignment's override for it (if any)."""
+    over = dict((tolerances or {}).get(task.id) or {})
+    return {"rtol": float(over.get("rtol", task.rtol)), "atol": float(over.get("atol", task.atol))}
+
+
+def _design_fields(task: Task, exc: ValidationError) -> list[dict[str, str]]:
+    out = []
+    for e in exc.errors():
+        loc = ".".join(str(p) for p in e.get("loc", ()))
+        msg = "unknown field" if e.get("type") == "extra_forbidden" else e.get("msg", "invalid")
+        out.append({"field": f"answers.{task.id}" + (f".{loc}" if loc else ""), "message": msg})
+    return out
+
+
+def parse_submission(lab: Lab, answers: Mapping[str, Any]) -> dict[str, Any]:
+    """Parse every answer; AnswersInvalid listing every bad field (nothing is graded then).
+
+    Numeric answers -> float or None ("does not exist"); design answers -> the validated model as a
+    dict. An answer of JSON ``null`` or an empty string means "not answered".
+    """
+    if not isinstance(answers, Mapping):
+        raise AnswersInvalid([{"field": "answers", "message": "expected an object {task_id: answer}"}])
+    tasks = {t.id: t for t in lab.tasks}
+    fields: list[dict[str, str]] = []
+    parsed: dict[str, Any] = {}
+    for task_id, raw in answers.items():
+        task = tasks.get(task_id)
+        if task is None:
+            fields.append({"field": f"answers.{task_id}",
+                           "message": f"unknown task {task_id!r}; valid: {', '.join(tasks)}"})
+            continue
+        if raw is None or (isinstance(raw, str) and not raw.strip()):
+            continue  # not answered
+        if task.kind == "design":
+            if isinstance(raw, str):
+                try:
+                    raw = json.loads(raw)
+                except ValueError:
+                    fields.append({"field": f"answers.{task_id}", "message": "a design answer is a JSON object"})
+                    continue
+            if not isinstance(raw, Mapping) or task.design_inputs is None:
+                fields.append({"field": f"answers.{task_id}", "message": "a design answer is a JSON object"
+                               + (f" with the fields {', '.join(task.design_inputs.model_fields)}" if task.design_inputs else "")})
+                continue
+            try:
+                parsed[task_id] = task.design_inputs.model_validate(dict(raw)).model_dump(mode="json")
+            except ValidationError as exc:
+                fields.extend(_design_fields(task, exc))
+            continue
+        try:
+            parsed[task_id] = parse_answer(raw, task.unit)
+        except ParseError as exc:
+            fields.append({"field": f"answers.{task_id}", "message": str(exc)})
+    if fields:
+        raise AnswersInvalid(fields)
+    return parsed
+
+
+def _submitted_text(raw: Any) -> Any:
+    if raw is None or isinstance(raw, (dict, list)):
+        return raw
+    return raw if isinstance(raw, str) else json.dumps(raw)
+
+
+def grade_submission(lab: Lab, params: Mapping[str, Any], reference_answers: Mapping[str, Any],
+                     answers: Mapping[str, Any], tolerances: Mapping[str, Any] | None = None) -> dict[str, Any]:
+    """Parse and grade a whole submission.
+
+    Returns ``{"score": 0..1, "parsed": {task: value}, "results": {task: {...}}}`` where each result
+    has correct, score, submitted (raw), value, unit, feedback, hints, tolerance and, for design
+    tasks, checks. The score is weighted by the tasks' weights; unanswered tasks score 0.
+    Raises :class:`AnswersInvalid` (nothing graded) when an answer cannot be read.
+    """
+    parsed = parse_submission(lab, answers)
+    param_model = None
+    results: dict[str, Any] = {}
+    total_w = earned = 0.0
+    for task in lab.tasks:
+        tol = tolerance_for(task, tolerances)
+        raw = answers.get(task.id)
+        base = {"submitted": _submitted_text(raw), "value": None, "unit": task.unit, "tolerance": tol, "hints": []}
+        if task.id not in parsed:
+            result = {**base, "correct": False, "score": 0.0, "feedback": "not answered"}
+        elif task.kind == "design":
+            if task.grade_design is None:
+                result = {**base, "correct": False, "score": 0.0, "feedback": "this task is graded by your teacher",
+                          "checks": [], "value": parsed[task.id]}
+            else:
+                if param_model is None:
+                    param_model = lab.validate_parameters(params)
+                design = task.design_inputs.model_validate(parsed[task.id])
+                grade: DesignGrade = task.grade_design(param_model, design)
+                score = min(1.0, max(0.0, float(grade.score)))
+                passed = sum(1 for c in grade.checks if c.get("passed"))
+                result = {**base, "value": parsed[task.id], "correct": score >= 1.0 - 1e-9, "score": score,
+                          "feedback": "correct" if score >= 1.0 - 1e-9 else
+                          f"{passed} of {len(grade.checks)} checks passed ({score * 100:.0f} %)",
+                          "checks": list(grade.checks)}
+        elif task.id not in reference_answers:
+            result = {**base, "value": parsed[task.id], "correct": False, "score": 0.0,
+                      "feedback": "this task has no reference answer; your teacher grades it"}
+            results[task.id] = result
+            continue  # not auto-graded: left out of the weighted score
+        else:
+            g = grade_numeric(parsed[task.id], reference_answers[task.id], tol["rtol"], tol["atol"], task.unit)
+            result = {**base, "value": parsed[task.id], **g}
+        results[task.id] = result
+        total_w += task.weight
+        earned += task.weight * result["score"]
+    score = earned / total_w if total_w > 0 else 0.0
+    return {"score": score, "parsed": parsed, "results": results}
