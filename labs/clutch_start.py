@@ -177,9 +177,17 @@ def build_model(p: ClutchStartParameters, i: VehicleStartInputs) -> tuple[Model,
     return Model(comps), parts
 
 
-def _lockup(t: np.ndarray, mode: np.ndarray, t_engage: float) -> float | None:
-    stuck = np.nonzero((mode == STUCK) & (t >= t_engage))[0]
-    return float(t[stuck[0]]) if stuck.size else None
+def _lockup(t: np.ndarray, mode: np.ndarray, t_engage: float) -> tuple[float | None, str]:
+    """Start of the final stuck interval (the clutch stays locked to the end of the run)."""
+    stuck = (mode == STUCK) & (t >= t_engage)
+    if not stuck.any():
+        return None, ""
+    if not stuck[-1]:
+        first = float(t[np.argmax(stuck)])
+        return None, f"the clutch locked at t = {first:.4g} s but slipped again and is not locked at the end"
+    not_stuck = np.nonzero(~stuck)[0]
+    k = not_stuck[-1] + 1 if not_stuck.size else 0
+    return float(t[k]), ""
 
 
 def _shuffle_frequency(t: np.ndarray, w_rel: np.ndarray, t_lock: float) -> tuple[float | None, str]:
@@ -239,11 +247,11 @@ def simulate_vehicle_start(p: ClutchStartParameters, i: VehicleStartInputs) -> R
         series += [Series("omega_1_analytic", "rad/s", wa1, "engine speed, analytical"),
                    Series("omega_2_analytic", "rad/s", wa2, "vehicle speed, analytical")]
     metrics: dict[str, Metric] = {}
-    t_lock = _lockup(t, res.mode("clutch"), i.clutch_engage_time)
+    t_lock, why = _lockup(t, res.mode("clutch"), i.clutch_engage_time)
     if t_lock is None:
-        base = clutch_start(J1, J2, p.engine_torque,
-                            p.clutch_torque, p.engine_speed_initial, 0.0, ml)
-        why = base.note if base.lockup_time is None else f"the clutch did not lock within {i.duration:g} s (increase duration)"
+        base = clutch_start(J1, J2, p.engine_torque, p.clutch_torque, p.engine_speed_initial, 0.0, ml)
+        if not why:
+            why = base.note if base.lockup_time is None else f"the clutch did not lock within {i.duration:g} s (increase duration)"
         metrics["lockup_time"] = Metric(None, "s", "lock-up time", note=why)
     else:
         metrics["lockup_time"] = Metric(t_lock, "s", "lock-up time",

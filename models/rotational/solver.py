@@ -55,7 +55,6 @@ BACKWARD, STUCK, FORWARD, FREE = -1, 0, 1, 2
 MODE_NAMES = {BACKWARD: "backward", STUCK: "stuck", FORWARD: "forward", FREE: "free"}
 F_EPS = 1e-10  # f_normalized at or below this: the clutch is free
 MAX_ZERO_SEGMENTS = 200
-_DEBUG = False
 
 
 class ModelError(ValueError):
@@ -635,7 +634,6 @@ class Model:
                             rtol=rtol, atol=atol_v, max_step=max_step)
             nseg += 1
             nrhs += sol.nfev
-            if _DEBUG: print(f"seg {t:.4f}->{float(np.asarray(sol.t)[-1]) if len(sol.t) else t:.4f} key={mode.key} sides={sides} nfev={sol.nfev}")
             if sol.status < 0:
                 raise ModelError(f"integration failed at t={t}: {sol.message}")
             fired = None
