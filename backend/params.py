@@ -39,7 +39,7 @@ import labs
 from backend.db.tables import Assignment, AuditEntry, Membership, ParameterSetRow, User
 from backend.errors import ApiError, validation_fields
 from backend.security import derive_seed
-from labs.base import Lab, LabError, field_meta
+from labs.base import Lab, field_meta
 
 
 def _now() -> datetime:
@@ -298,6 +298,9 @@ def _cell(text: str) -> Any:
         return text
 
 
+_EXPORT_ONLY = {"roll", "seed", "name", "email", "source", "model_version"}
+
+
 def import_csv(db: Session, secret: str, assignment: Assignment, text: str, actor: User) -> dict[str, Any]:
     """Import ``username,<param>,...`` lines; each line validated alone; audited per student.
 
@@ -319,7 +322,10 @@ def import_csv(db: Session, secret: str, assignment: Assignment, text: str, acto
     header = [h.strip() for h in header]
     if not header or header[0].lower() != "username":
         raise ApiError(422, "the first column of the header must be 'username', then parameter names")
-    params = header[1:]
+    # columns of our own parameters.csv export that are not parameters: ignored, so an exported
+    # file can be edited and imported again
+    keep = [i for i, h in enumerate(header) if i > 0 and h not in _EXPORT_ONLY and not h.startswith("answer:")]
+    params = [header[i] for i in keep]
     unknown = [p for p in params if p not in lab.parameters.model_fields]
     if unknown or not params:
         valid = ", ".join(lab.parameters.model_fields)
@@ -343,7 +349,7 @@ def import_csv(db: Session, secret: str, assignment: Assignment, text: str, acto
         if username in seen:
             errors.append({"line": line, "message": f"{username!r} appears twice; the first line was used"})
             continue
-        values = {p: _cell(c) for p, c in zip(params, cells[1:]) if c != ""}
+        values = {header[i]: _cell(cells[i]) for i in keep if cells[i] != ""}
         row = get_or_create_parameter_set(db, secret, assignment, student)
         try:
             clean = _validated_values(lab, row.values, values, "csv")

@@ -1,0 +1,135 @@
+"""Gradebook and parameter-set exports: the data (JSON-ready dicts) and their CSV files.
+
+CSV is written with the ``csv`` module (RFC 4180 quoting). Text cells that a spreadsheet would
+run as a formula (starting with ``=``, ``+``, ``@``, tab or CR) get a leading ``'``; numbers are
+written as they are (``repr`` precision) so a file parsed back gives the stored values.
+
+Gradebook rules: a student's ``best_score`` is the best score of any of their submissions to the
+assignment (also those made before a re-roll: credit once earned is kept); the per-task columns
+come from that best submission (the latest of equal scores); ``attempts`` counts the attempts on
+the current parameter set (a re-roll gives fresh attempts).
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+from typing import Any, Iterable, Mapping, Sequence
+
+from sqlalchemy import func, select
+from sqlalchemy.orm import Session
+
+from backend.db.tables import Assignment, ParameterSetRow, Run, Submission, User
+
+_FORMULA_START = ("=", "+", "@", "\t", "\r")
+
+
+def _cell(value: Any) -> Any:
+    if value is None:
+        return ""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, float):
+        return repr(value)
+    if isinstance(value, str) and value.startswith(_FORMULA_START):
+        return "'" + value
+    return value
+
+
+def write_csv(header: Sequence[str], rows: Iterable[Sequence[Any]]) -> str:
+    buf = io.StringIO()
+    writer = csv.writer(buf, lineterminator="\r\n")
+    writer.writerow([_cell(h) for h in header])
+    for row in rows:
+        writer.writerow([_cell(v) for v in row])
+    return buf.getvalue()
+
+
+def user_dict(user: User) -> dict[str, Any]:
+    return {"id": user.id, "username": user.username, "name": user.name, "email": user.email, "role": user.role}
+
+
+# --------------------------------------------------------------------------------------------
+# gradebook
+# --------------------------------------------------------------------------------------------
+
+
+def best_submission(submissions: Sequence[Submission]) -> Submission | None:
+    best = None
+    for s in submissions:  # ordered by id: the latest of equal scores wins
+        if best is None or s.score >= best.score:
+            best = s
+    return best
+
+
+def build_gradebook(db: Session, assignment: Assignment, students: Sequence[User], task_ids: Sequence[str]) -> dict[str, Any]:
+    """{tasks, rows: [{student, attempts, best_score, tasks: {task: {correct, score, answer}}, runs}]}."""
+    subs: dict[int, list[Submission]] = {}
+    for s in db.scalars(select(Submission).where(Submission.assignment_id == assignment.id).order_by(Submission.id)):
+        subs.setdefault(s.student_id, []).append(s)
+    rolls = dict(db.execute(select(ParameterSetRow.student_id, ParameterSetRow.roll)
+                            .where(ParameterSetRow.assignment_id == assignment.id)).all())
+    runs = dict(db.execute(select(Run.user_id, func.count(Run.id)).where(Run.assignment_id == assignment.id)
+                           .group_by(Run.user_id)).all())
+    rows = []
+    for student in students:
+        mine = subs.get(student.id, [])
+        roll = rolls.get(student.id)
+        best = best_submission(mine)
+        tasks: dict[str, Any] = {}
+        for t in task_ids:
+            r = (best.results.get(t) if best else None) or {}
+            tasks[t] = {"correct": r.get("correct") if best else None, "score": r.get("score") if best else None,
+                        "answer": r.get("submitted") if best else None}
+        rows.append({
+            "student": user_dict(student),
+            "attempts": sum(1 for s in mine if s.roll == roll),
+            "attempts_total": len(mine),
+            "best_score": best.score if best else None,
+            "tasks": tasks,
+            "runs": int(runs.get(student.id, 0)),
+        })
+    return {"tasks": list(task_ids), "rows": rows}
+
+
+def gradebook_csv(gradebook: Mapping[str, Any]) -> str:
+    """``username,name,email,attempts,best_score,<task>...`` (task cells: the score 0..1 of the best submission)."""
+    tasks = list(gradebook["tasks"])
+    header = ["username", "name", "email", "attempts", "best_score", *tasks]
+    rows = []
+    for r in gradebook["rows"]:
+        s = r["student"]
+        rows.append([s["username"], s["name"], s["email"], r["attempts"], r["best_score"],
+                     *[r["tasks"][t]["score"] for t in tasks]])
+    return write_csv(header, rows)
+
+
+# --------------------------------------------------------------------------------------------
+# parameter sets
+# --------------------------------------------------------------------------------------------
+
+
+def parameter_set_dict(row: ParameterSetRow, student: User) -> dict[str, Any]:
+    """The teacher's view of one set: every value (hidden too) and the reference answers."""
+    return {
+        "id": row.id, "student": user_dict(student), "roll": row.roll, "seed": row.seed, "source": row.source,
+        "values": dict(row.values), "reference_answers": dict(row.reference_answers),
+        "model_version": row.model_version, "created_at": row.created_at, "updated_at": row.updated_at,
+    }
+
+
+def parameter_sets_csv(param_names: Sequence[str], task_ids: Sequence[str], sets: Sequence[Mapping[str, Any]],
+                       include_seed: bool = True) -> str:
+    """``username,roll[,seed],<param>...,answer:<task>...``; a missing reference answer is an empty cell
+    (a design answer is its JSON). The file can be edited and imported again: the import ignores
+    roll, seed and answer columns."""
+    import json
+
+    header = ["username", "roll", *(["seed"] if include_seed else []), *param_names, *[f"answer:{t}" for t in task_ids]]
+    rows = []
+    for s in sets:
+        refs = s["reference_answers"]
+        answers = [json.dumps(refs[t]) if isinstance(refs.get(t), (dict, list)) else refs.get(t) for t in task_ids]
+        rows.append([s["student"]["username"], s["roll"], *([s["seed"]] if include_seed else []),
+                     *[s["values"].get(p) for p in param_names], *answers])
+    return write_csv(header, rows)
