@@ -98,6 +98,7 @@ class Result:
     events: list[tuple[float, str]] = field(default_factory=list)
     n_segments: int = 0
     n_rhs: int = 0
+    segments: list = field(default_factory=list)  # (start time, clutch modes, rhs evaluations) per segment
 
     def _b(self, name: str) -> int:
         try:
@@ -621,6 +622,7 @@ class Model:
         nrhs = 0
         zero_run = 0
         nseg = 0
+        seg_log: list[tuple[float, tuple[int, ...], int]] = []  # (start, clutch modes, rhs evaluations)
         while True:
             mode = self._compile(tuple(key))
             nxt = bps[bps > t + 1e-12 * max(1.0, abs(t))]
@@ -634,6 +636,7 @@ class Model:
                             rtol=rtol, atol=atol_v, max_step=max_step)
             nseg += 1
             nrhs += sol.nfev
+            seg_log.append((t, mode.key, sol.nfev))
             if sol.status < 0:
                 raise ModelError(f"integration failed at t={t}: {sol.message}")
             fired = None
@@ -661,7 +664,9 @@ class Model:
             if t >= t_end - 1e-12 * max(1.0, abs(t_end)):
                 break
             key, sides, x = self._settle(t, x, key, fired)
-        return self._outputs(ts_out, xs_out, keys_out, sides_out, events_log, nseg, nrhs)
+        res = self._outputs(ts_out, xs_out, keys_out, sides_out, events_log, nseg, nrhs)
+        res.segments = seg_log
+        return res
 
     def _describe(self, fired: tuple[str, int]) -> str:
         kind, j = fired
