@@ -659,20 +659,27 @@ class Model:
             if zero_run > MAX_ZERO_SEGMENTS or nseg > max_segments:
                 raise ModelError(f"too many events near t={t_new:.6g} s (chattering)")
             t, x = t_new, x_new
-            if fired is not None:
-                events_log.append((t, self._describe(fired)))
             if t >= t_end - 1e-12 * max(1.0, abs(t_end)):
+                if fired is not None:
+                    events_log.append((t, self._describe(fired, None, None)))
                 break
             key, sides, x = self._settle(t, x, key, fired)
+            if fired is not None:
+                events_log.append((t, self._describe(fired, key, sides)))
         res = self._outputs(ts_out, xs_out, keys_out, sides_out, events_log, nseg, nrhs)
         res.segments = seg_log
         return res
 
-    def _describe(self, fired: tuple[str, int]) -> str:
+    def _describe(self, fired: tuple[str, int], key, sides) -> str:
+        """``"<part>: <event> -> <new mode>"``, e.g. ``"clutch: w_rel = 0 -> stuck"``."""
         kind, j = fired
         if kind in ("gap+", "gap-"):
-            return f"{self.compliant[j].name}: {kind} edge"
-        return f"{self.clutches[j].name}: {kind}"
+            edge = "+b/2" if kind == "gap+" else "-b/2"
+            after = "" if sides is None else " -> " + {1: "contact +", -1: "contact -", 0: "gap"}[sides[j]]
+            return f"{self.compliant[j].name}: edge {edge}{after}"
+        text = {"slip": "w_rel = 0", "breakaway": "breakaway", "engage": "engaged", "release": "released"}[kind]
+        after = "" if key is None else " -> " + MODE_NAMES[key[j]]
+        return f"{self.clutches[j].name}: {text}{after}"
 
     def _outputs(self, ts, xs, keys, sides, events, nseg, nrhs) -> Result:
         n, m, nc = self.n, len(self.compliant), len(self.clutches)

@@ -52,7 +52,7 @@ def test_rigid_constant_clutch_matches_hand_solution():
     slip = t < ts
     w1 = np.where(slip, W10 + (ME - MK) / J1 * t, ws + ME / (J1 + J2) * (t - ts))
     w2 = np.where(slip, MK / J2 * t, ws + ME / (J1 + J2) * (t - ts))
-    lock = [te for te, what in res.events if what == "clutch: slip"]
+    lock = [te for te, what in res.events if what == "clutch: w_rel = 0 -> stuck"]
     assert lock and lock[0] == pytest.approx(ts, rel=1e-9)
     assert np.allclose(res.w("engine"), w1, rtol=1e-6, atol=1e-6 * W10)
     assert np.allclose(res.w("vehicle"), w2, rtol=1e-6, atol=1e-6 * W10)
@@ -201,7 +201,7 @@ def test_shunt_peak_is_at_first_contact_after_lockup():
     m = Model([e, disc, v, Torque("Me", e, Step(100.0, 0.05)), Clutch("clutch", e, disc, fn_max=400.0, mu=1.0), sh])
     res = m.simulate(1.5, dt_out=2e-4)
     assert np.all(res.mode("clutch") == STUCK)  # locked from the start: lock-up at t = 0
-    gaps = [te for te, what in res.events if "gap" in what]
+    gaps = [te for te, what in res.events if what.startswith("shaft: edge")]
     first_contact = gaps[0]
     # before the contact nothing reaches the vehicle
     before = res.t < first_contact
@@ -235,7 +235,8 @@ def test_coupled_clutches_visit_every_mode_and_conserve_momentum():
     model, J, clutches = coupled_clutches()
     res = model.simulate(1.5, dt_out=1e-4, rtol=1e-9, atol=1e-9)
     kinds = {what.split(": ")[1] for _, what in res.events}
-    assert {"engage", "slip", "breakaway", "release"} <= kinds
+    assert {"engaged -> forward", "engaged -> backward", "w_rel = 0 -> stuck", "breakaway -> backward",
+            "released -> free"} <= kinds
     seen = set()
     for c in clutches:
         seen |= set(np.unique(res.mode(c.name)).astype(int))
@@ -307,7 +308,7 @@ def test_brake_to_fixed_holds_then_breaks_away():
     ground = Fixed()
     m = Model([b, Torque("T", b, Ramp(10.0, 1.0)), Clutch("brake", b, ground, fn_max=4.0, mu=1.0, peak=1.25)])
     res = m.simulate(2.0)
-    t_break = next(te for te, what in res.events if what == "brake: breakaway")
+    t_break = next(te for te, what in res.events if what.startswith("brake: breakaway"))
     assert t_break == pytest.approx(0.5, rel=1e-6)  # 10*t = 1.25*4
     assert np.all(res.w("b")[res.t < t_break] == 0.0)
     late = res.t > t_break + 1e-9
