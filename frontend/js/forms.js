@@ -91,7 +91,9 @@ export function paramField(spec, opts = {}) {
   const unit = h("span.unit", { "aria-label": `unit ${unitText(spec.unit) || "none"}` }, unitLabel(spec.unit));
   const row = kind === "boolean"
     ? h("div.field.field-check", { dataset: { name: spec.name } }, h("div.check", input, label), hint, err)
-    : h("div.field", { dataset: { name: spec.name } }, label, h("div.input-unit", input, unit), hint, err);
+    : (kind === "enum" || kind === "string") && !unitText(spec.unit)
+      ? h("div.field", { dataset: { name: spec.name } }, label, input, hint, err) // no unit slot for a choice
+      : h("div.field", { dataset: { name: spec.name } }, label, h("div.input-unit", input, unit), hint, err);
 
   function setError(msg) {
     err.textContent = msg || "";

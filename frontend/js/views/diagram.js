@@ -53,33 +53,26 @@ function wrap(text, width, maxLines) {
 }
 
 export function diagramView(components) {
-  const perRow = Math.min(components.length, 4);
-  const rowsN = Math.ceil(components.length / perRow);
-  const cw = 150;
-  const ch = 150;
-  const W = perRow * cw;
-  const H = rowsN * ch;
+  // A vertical chain: symbol on the left, label and kind on the right (fits a side column).
+  const rowH = 70;
+  const W = 300;
+  const H = components.length * rowH + 10;
   const svg = el("svg", { viewBox: `0 0 ${W} ${H}`, class: "diagram", role: "img", "aria-label": "Model components: " + components.map((c) => c.label || c.id).join(", ") });
-  const pos = components.map((_c, i) => {
-    const row = Math.floor(i / perRow);
-    const col = row % 2 === 0 ? i % perRow : perRow - 1 - (i % perRow); // snake layout
-    return [col * cw + cw / 2, row * ch + 42];
-  });
-  for (let i = 0; i + 1 < pos.length; i++) {
-    const [x0, y0] = pos[i];
-    const [x1, y1] = pos[i + 1];
-    svg.append(el("line", { x1: x0, y1: y0, x2: x1, y2: y1, stroke: "#868e96", "stroke-width": 3 }));
+  const x = 36;
+  for (let i = 0; i + 1 < components.length; i++) {
+    svg.append(el("line", { x1: x, y1: 36 + i * rowH, x2: x, y2: 36 + (i + 1) * rowH, stroke: "#868e96", "stroke-width": 3 }));
   }
   components.forEach((c, i) => {
-    const [x, y] = pos[i];
+    const y = 36 + i * rowH;
     const g = el("g", { class: "component", "data-kind": c.kind || "" });
     g.append(el("rect", { x: x - 26, y: y - 26, width: 52, height: 52, rx: 8, fill: "#fff", stroke: "#ced4da" }));
     symbol(c.kind, g, x, y);
-    const lines = wrap(c.label || c.id, 20, 4);
-    const text = el("text", { x, y: y + 44, "text-anchor": "middle", "font-size": 11, fill: "#1d2530" });
-    lines.forEach((line, k) => text.append(el("tspan", { x, dy: k ? 13 : 0 }, line)));
+    const lines = wrap(c.label || c.id, 34, 3);
+    const top = y - 8 - (lines.length - 1) * 7;
+    const text = el("text", { x: 76, y: top, "font-size": 12.5, fill: "#1d2530" });
+    lines.forEach((line, k) => text.append(el("tspan", { x: 76, dy: k ? 15 : 0 }, line)));
     g.append(text);
-    g.append(el("text", { x, y: y + 44 + lines.length * 13, "text-anchor": "middle", "font-size": 9, fill: "#6b7480" }, shorten(c.kind || "", 22)));
+    g.append(el("text", { x: 76, y: top + lines.length * 15, "font-size": 10.5, fill: "#6b7480" }, shorten(c.kind || "", 40)));
     g.append(el("title", {}, `${c.label || c.id} (${c.kind || "component"})`));
     svg.append(g);
   });
