@@ -1,0 +1,358 @@
+"""Answer parsing and grading (backend.grading): tolerance edges, units, decimal comma, hints.
+
+Also defines FAKE_LAB, the small lab the parameter-set, assignment and export tests use (the real
+labs change under us while they are being written): three parameters (one hidden), two numeric
+tasks (one whose answer may not exist) and a design task with partial credit.
+"""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+from pydantic import BaseModel, ConfigDict, Field
+
+from backend.grading import (
+    AnswersInvalid,
+    ParseError,
+    grade_numeric,
+    grade_submission,
+    parse_answer,
+    parse_number,
+    tolerance_for,
+    within,
+)
+from labs.base import DesignGrade, Lab, ParameterSet, Task, param
+
+# --------------------------------------------------------------------------------------------
+# the fake lab (imported by the other test modules of this package)
+# --------------------------------------------------------------------------------------------
+
+G = 9.81
+
+
+class FakeParams(ParameterSet):
+    mass: float = param(1500.0, unit="kg", description="vehicle mass", gt=0, le=50_000, gen=(1000, 2000, 10))
+    speed: float = param(20.0, unit="m/s", description="initial speed", ge=0, le=60, gen=(10, 24, 0.5))
+    friction: float = param(0.7, unit="-", description="tyre-road friction", gt=0, le=1.5, gen=(0.5, 0.9, 0.01),
+                            hidden=True)
+
+
+class FakeDesign(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    gain: float = Field(gt=0, allow_inf_nan=False)
+    margin: float = Field(ge=0, allow_inf_nan=False)
+
+
+def brake_force(p: FakeParams) -> float:
+    return p.mass * p.friction * G
+
+
+def stop_time(p: FakeParams) -> float | None:
+    # "the vehicle never stops in the test" above 25 m/s: the answer does not exist
+    return None if p.speed > 25 else p.speed / (p.friction * G)
+
+
+def grade_fake_design(p: FakeParams, d: FakeDesign) -> DesignGrade:
+    target = p.mass / 100
+    gain_ok = abs(d.gain - target) <= 0.1 * target
+    margin_ok = d.margin >= 0.5
+    checks = [
+        {"name": "gain", "passed": gain_ok, "weight": 2, "detail": f"gain within 10 % of {target:g}"},
+        {"name": "margin", "passed": margin_ok, "weight": 1, "detail": "margin at least 0.5"},
+    ]
+    return DesignGrade(score=(2 * gain_ok + margin_ok) / 3, checks=checks)
+
+
+FAKE_LAB = Lab(
+    id="fake-lab",
+    title="Fake braking lab",
+    summary="A tiny lab for the platform tests",
+    version="7",
+    parameters=FakeParams,
+    experiments=[],
+    tasks=[
+        Task(id="brake_force", prompt="Maximum braking force?", unit="N", rtol=0.01, atol=0.0, reference=brake_force),
+        Task(id="stop_time", prompt="Time to stop?", unit="s", rtol=0.02, atol=0.05, reference=stop_time),
+        Task(id="design", prompt="Choose gain and margin", kind="design", design_inputs=FakeDesign,
+             grade_design=grade_fake_design, weight=2.0),
+    ],
+)
+
+PARAMS = {"mass": 1500.0, "speed": 20.0, "friction": 0.7}
+REFS = FAKE_LAB.reference_answers(PARAMS)
+
+
+@pytest.fixture
+def fake_lab(monkeypatch):
+    monkeypatch.setattr("labs.registry", lambda: {FAKE_LAB.id: FAKE_LAB})
+    return FAKE_LAB
+
+
+# --------------------------------------------------------------------------------------------
+# the tolerance rule
+# --------------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("s, correct", [
+    (100.99, True),   # just inside
+    (101.0, True),    # exactly at the edge
+    (99.0, True),     # the edge below
+    (101.01, False),  # just outside
+    (98.99, False),
+])
+def test_rtol_edges(s, correct):
+    assert grade_numeric(s, 100.0, rtol=0.01, atol=0.0)["correct"] is correct
+
+
+def test_edge_survives_float_rounding():
+    # |0.303 - 0.3| is 0.0030000000000000027 in binary floating point: still on the edge
+    assert grade_numeric(0.303, 0.3, 0.01, 0.0)["correct"]
+    assert grade_numeric(0.297, 0.3, 0.01, 0.0)["correct"]
+    assert not grade_numeric(0.30301, 0.3, 0.01, 0.0)["correct"]
+
+
+@pytest.mark.parametrize("s, correct", [(0.05, True), (-0.05, True), (0.0499, True), (0.0501, False)])
+def test_atol_branch_when_reference_is_zero(s, correct):
+    assert grade_numeric(s, 0.0, rtol=0.01, atol=0.05, unit="s")["correct"] is correct
+
+
+def test_atol_wins_when_larger_than_rtol_times_t():
+    # max(atol, rtol*|t|): rtol*|t| = 0.01, atol = 0.5
+    assert grade_numeric(1.5, 1.0, 0.01, 0.5)["correct"]
+    assert not grade_numeric(1.51, 1.0, 0.01, 0.5)["correct"]
+    # and rtol when it is the larger one
+    assert grade_numeric(1010.0, 1000.0, 0.01, 0.5)["correct"]
+    assert not grade_numeric(1010.6, 1000.0, 0.01, 0.5)["correct"]
+
+
+def test_tolerance_is_relative_to_the_true_value():
+    # asymmetric like PrairieLearn: s=90.9 vs t=100 is within 10 % of t (9.1 <= 10), while
+    # s=100 vs t=90.9 is not (9.1 > 9.09)
+    assert within(90.9, 100.0, 0.1, 0.0)
+    assert not within(100.0, 90.9, 0.1, 0.0)
+
+
+def test_feedback_percent_and_direction():
+    assert grade_numeric(101.0, 100.0, 0.01, 0.0)["feedback"] == "correct"
+    g = grade_numeric(112.0, 100.0, 0.01, 0.0)
+    assert g["feedback"] == "off by 12 % (too high)" and g["score"] == 0.0
+    assert grade_numeric(-88.0, -100.0, 0.01, 0.0)["feedback"] == "off by 12 % (too high)"
+    assert grade_numeric(50.0, 100.0, 0.01, 0.0)["feedback"] == "off by 50 % (too low)"
+
+
+def test_feedback_absolute_for_zero_reference():
+    g = grade_numeric(0.5, 0.0, 0.01, 0.1, unit="N")
+    assert not g["correct"]
+    assert g["feedback"].startswith("off by 0.5 N")
+
+
+# --------------------------------------------------------------------------------------------
+# hints for typical slips
+# --------------------------------------------------------------------------------------------
+
+
+def _hints(s, t, unit="", rtol=0.01):
+    return " | ".join(grade_numeric(s, t, rtol, 0.0, unit)["hints"])
+
+
+def test_hint_wrong_sign():
+    assert "sign" in _hints(-100.0, 100.0)
+
+
+@pytest.mark.parametrize("n", [1, 2, 3, 4, 5, 6, -1, -2, -3, -4, -5, -6])
+def test_hint_powers_of_ten(n):
+    assert f"10^{n}" in _hints(123.4 * 10.0**n, 123.4, unit="m")
+
+
+def test_hint_n_vs_kn():
+    assert "N vs kN" in _hints(15.0, 15000.0, unit="N")
+    assert "N vs kN" in _hints(15000.0, 15.0, unit="kN")
+    assert "N vs kN" not in _hints(15.0, 15000.0, unit="m")
+
+
+def test_hint_rpm_vs_rad_s():
+    assert "rpm vs rad/s" in _hints(150.0 * 60 / (2 * math.pi), 150.0, unit="rad/s")
+    assert "rpm vs rad/s" in _hints(1500.0 * 2 * math.pi / 60, 1500.0, unit="rpm")
+
+
+def test_hint_kmh_vs_ms():
+    assert "km/h vs m/s" in _hints(20.0 * 3.6, 20.0, unit="m/s")
+    assert "km/h vs m/s" in _hints(72.0 / 3.6, 72.0, unit="km/h")
+
+
+def test_hint_degrees_vs_radians():
+    assert "degrees vs radians" in _hints(30.0, math.radians(30.0), unit="rad")
+    assert "degrees vs radians" in _hints(math.radians(30.0), 30.0, unit="deg")
+
+
+def test_hint_g_vs_ms2():
+    assert "g vs m/s²" in _hints(0.8, 0.8 * 9.81, unit="m/s^2")
+    assert "g vs m/s²" in _hints(0.8 * 9.81, 0.8, unit="-")
+
+
+def test_hint_sign_and_factor_together():
+    h = _hints(-20.0 * 3.6, 20.0, unit="m/s")
+    assert "km/h vs m/s" in h and "opposite" in h
+
+
+def test_no_hints_for_a_plain_miss_or_a_correct_answer():
+    assert _hints(112.0, 100.0) == ""
+    assert _hints(100.0, 100.0) == ""
+
+
+# --------------------------------------------------------------------------------------------
+# parsing numbers as people type them
+# --------------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("raw, value", [
+    ("12.5", 12.5), ("12,5", 12.5), ("  12.5  ", 12.5), ("+4", 4.0), (".5", 0.5), (",5", 0.5),
+    ("1.2e3", 1200.0), ("1,2E-3", 0.0012), ("1.2 e 3", 1200.0), ("1.5×10^3", 1500.0), ("2*10^-2", 0.02),
+    ("−3", -3.0), ("\u22123,5", -3.5), ("–3", -3.0),
+    ("12 500", 12500.0), ("12\u00a0500", 12500.0), ("12\u202f500,25", 12500.25), ("1 234 567", 1234567.0),
+    ("1,234.5", 1234.5), ("1.234,5", 1234.5), ("1,234,567", 1234567.0),
+    (12.5, 12.5), (3, 3.0), (-0.0, 0.0),
+])
+def test_numbers(raw, value):
+    assert parse_answer(raw, "N") == pytest.approx(value, rel=1e-12)
+
+
+@pytest.mark.parametrize("raw, unit, value", [
+    ("45 km/h", "m/s", 12.5),
+    ("45km/h", "m/s", 12.5),
+    ("1500 rpm", "rad/s", 1500 * 2 * math.pi / 60),
+    ("12 kN", "N", 12000.0),
+    ("12,5 kN", "N", 12500.0),
+    ("3 N", "kN", 0.003),
+    ("30 deg", "rad", math.radians(30)),
+    ("30°", "rad", math.radians(30)),
+    ("2,5 t", "kg", 2500.0),
+    ("1 500 g", "kg", 1.5),       # gram when a mass is wanted
+    ("0,8 g", "m/s^2", 0.8 * 9.80665),  # standard gravity when an acceleration is wanted
+    ("250 ms", "s", 0.25),
+    ("1.2 kNm", "Nm", 1200.0),
+    ("5 m/s²", "m/s^2", 5.0),
+    ("12 N", "N", 12.0),
+    ("40 %", "-", 0.4),
+])
+def test_units_are_converted_to_the_task_unit(raw, unit, value):
+    assert parse_answer(raw, unit) == pytest.approx(value, rel=1e-9)
+
+
+def test_incompatible_unit_says_what_it_is_and_what_is_wanted():
+    with pytest.raises(ParseError) as e:
+        parse_answer("12 kg", "N")
+    assert str(e.value) == "'12 kg' is a mass; this task wants N (force)"
+    with pytest.raises(ParseError, match="is a length; this task wants a plain number"):
+        parse_answer("3 m", "-")
+    with pytest.raises(ParseError, match="is a speed; this task wants rad/s"):
+        parse_answer("3 m/s", "rad/s")
+
+
+@pytest.mark.parametrize("raw", ["abc", "", "   ", "12 5", "1.2.3", "12 foo", "12 )", "e5", "--5", "1e999",
+                                 float("nan"), float("inf"), True, None, [1], {"a": 1}, "x" * 200])
+def test_garbage_is_a_parse_error_with_a_message(raw):
+    with pytest.raises(ParseError) as e:
+        parse_answer(raw, "N")
+    assert len(str(e.value)) > 10
+
+
+def test_unknown_unit_suggests_units():
+    with pytest.raises(ParseError, match=r"unknown unit 'foo'.*N, kN"):
+        parse_answer("12 foo", "N")
+
+
+@pytest.mark.parametrize("raw", ["none", "None", "-", "no lock", "No lock.", "never", "n/a", "does not exist", "—"])
+def test_answers_that_say_the_value_does_not_exist(raw):
+    assert parse_answer(raw, "s") is None
+
+
+def test_parse_number_for_csv_cells():
+    assert parse_number("12,5") == 12.5
+    with pytest.raises(ValueError):
+        parse_number("12 kN")
+
+
+# --------------------------------------------------------------------------------------------
+# "does not exist" answers
+# --------------------------------------------------------------------------------------------
+
+
+def test_none_reference_is_correct_only_for_a_none_answer():
+    assert grade_numeric(None, None, 0.01, 0.0)["correct"]
+    g = grade_numeric(3.2, None, 0.01, 0.0)
+    assert not g["correct"] and any("none" in h for h in g["hints"])
+    g = grade_numeric(None, 3.2, 0.01, 0.0)
+    assert not g["correct"] and "does exist" in g["feedback"]
+
+
+# --------------------------------------------------------------------------------------------
+# whole submissions
+# --------------------------------------------------------------------------------------------
+
+
+def test_grade_submission_all_correct():
+    force = REFS["brake_force"]
+    answers = {"brake_force": f"{force / 1000:.4f}".replace(".", ",") + " kN",
+               "stop_time": REFS["stop_time"], "design": {"gain": 15.0, "margin": 1.0}}
+    out = grade_submission(FAKE_LAB, PARAMS, REFS, answers)
+    assert out["score"] == pytest.approx(1.0)
+    assert all(r["correct"] for r in out["results"].values())
+    r = out["results"]["brake_force"]
+    assert r["value"] == pytest.approx(force, rel=1e-4) and r["unit"] == "N"
+    assert r["submitted"] == answers["brake_force"]
+    assert r["tolerance"] == {"rtol": 0.01, "atol": 0.0}
+    assert out["parsed"]["brake_force"] == pytest.approx(force, rel=1e-4)
+
+
+def test_grade_submission_weights_partial_design_and_unanswered():
+    answers = {"brake_force": REFS["brake_force"] * 1.5, "design": {"gain": 15.0, "margin": 0.1}}
+    out = grade_submission(FAKE_LAB, PARAMS, REFS, answers)
+    res = out["results"]
+    assert not res["brake_force"]["correct"] and res["brake_force"]["feedback"] == "off by 50 % (too high)"
+    assert res["stop_time"]["feedback"] == "not answered" and res["stop_time"]["score"] == 0.0
+    d = res["design"]
+    assert d["score"] == pytest.approx(2 / 3) and not d["correct"]
+    assert [c["passed"] for c in d["checks"]] == [True, False]
+    assert d["feedback"] == "1 of 2 checks passed (67 %)"
+    # weights 1, 1, 2
+    assert out["score"] == pytest.approx((0 + 0 + 2 * 2 / 3) / 4)
+
+
+def test_grade_submission_uses_assignment_tolerances():
+    t = REFS["brake_force"]
+    answers = {"brake_force": t * 1.04}
+    assert not grade_submission(FAKE_LAB, PARAMS, REFS, answers)["results"]["brake_force"]["correct"]
+    out = grade_submission(FAKE_LAB, PARAMS, REFS, answers, {"brake_force": {"rtol": 0.05}})
+    assert out["results"]["brake_force"]["correct"]
+    assert out["results"]["brake_force"]["tolerance"] == {"rtol": 0.05, "atol": 0.0}
+    assert tolerance_for(FAKE_LAB.task("stop_time"), {"stop_time": {"atol": 0.2}}) == {"rtol": 0.02, "atol": 0.2}
+
+
+def test_grade_submission_none_reference():
+    fast = {**PARAMS, "speed": 30.0}
+    refs = FAKE_LAB.reference_answers(fast)
+    assert refs["stop_time"] is None
+    assert grade_submission(FAKE_LAB, fast, refs, {"stop_time": "never"})["results"]["stop_time"]["correct"]
+    assert not grade_submission(FAKE_LAB, fast, refs, {"stop_time": "3.2 s"})["results"]["stop_time"]["correct"]
+
+
+def test_grade_submission_lists_every_bad_field():
+    with pytest.raises(AnswersInvalid) as e:
+        grade_submission(FAKE_LAB, PARAMS, REFS, {"brake_force": "12 kg", "stop_time": "soon", "nope": 1,
+                                                  "design": {"gain": -1, "margin": 1, "extra": 2}})
+    fields = {f["field"]: f["message"] for f in e.value.fields}
+    assert fields["answers.brake_force"] == "'12 kg' is a mass; this task wants N (force)"
+    assert "cannot read 'soon'" in fields["answers.stop_time"]
+    assert "unknown task 'nope'" in fields["answers.nope"] and "brake_force" in fields["answers.nope"]
+    assert "answers.design.gain" in fields and fields["answers.design.extra"] == "unknown field"
+
+
+def test_design_answer_must_be_an_object():
+    with pytest.raises(AnswersInvalid) as e:
+        grade_submission(FAKE_LAB, PARAMS, REFS, {"design": "fast please"})
+    assert e.value.fields[0]["field"] == "answers.design"
+    # a JSON text of an object is fine
+    out = grade_submission(FAKE_LAB, PARAMS, REFS, {"design": '{"gain": 15, "margin": 1}'})
+    assert out["results"]["design"]["correct"]
