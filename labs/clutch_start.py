@@ -27,6 +27,7 @@ from labs.base import (
     Experiment,
     ExperimentInputs,
     Lab,
+    LabError,
     Metric,
     MetricSpec,
     ParameterSet,
@@ -49,6 +50,7 @@ from models.rotational import (
     IdealGear,
     Inertia,
     Model,
+    ModelError,
     QuadraticSpeedDependentTorque,
     Ramp,
     SpringDamper,
@@ -206,7 +208,10 @@ def _shuffle_frequency(t: np.ndarray, w_rel: np.ndarray, t_lock: float) -> tuple
 def simulate_vehicle_start(p: ClutchStartParameters, i: VehicleStartInputs) -> Result:
     """Run one vehicle start; the signals, metrics and messages of the ``vehicle-start`` experiment."""
     model, parts = build_model(p, i)
-    res = model.simulate(i.duration, dt_out=DT_OUT, rtol=RTOL, atol=ATOL)
+    try:
+        res = model.simulate(i.duration, dt_out=DT_OUT, rtol=RTOL, atol=ATOL)
+    except ModelError as err:  # e.g. chattering contact: something a person can change
+        raise LabError(f"the driveline could not be simulated: {err}") from err
     t = res.t
     J1, J2 = p.engine_inertia, vehicle_inertia(p)
     flexible = "shaft" in parts
