@@ -30,7 +30,8 @@ export function h(tag, attrs, ...children) {
   return el;
 }
 
-export function append(el, children) {
+/** Like Element.append, but null / undefined / false children are skipped (not "null" text). */
+export function append(el, ...children) {
   for (const c of children.flat(Infinity)) {
     if (c === null || c === undefined || c === false) continue;
     el.append(c instanceof Node ? c : document.createTextNode(String(c)));

@@ -1,5 +1,5 @@
 // The app shell: header with navigation and the user menu, routes, and the sign-in guard.
-import { h, clear } from "./dom.js";
+import { h, append, clear } from "./dom.js";
 import { setUnauthorizedHandler } from "./api.js";
 import { route, setNotFound, start, navigate, currentPath } from "./router.js";
 import { session, loadSession, logout, isStaff } from "./session.js";
@@ -23,7 +23,7 @@ function header() {
     if (!u) return;
     const here = currentPath().path;
     const link = (href, text) => h("a", { href, "aria-current": here.startsWith(href.slice(1)) ? "page" : null }, text);
-    nav.append(link("#/courses", isStaff(u) ? "Courses" : "My courses"), link("#/sandbox", "Sandbox"));
+    append(nav, link("#/courses", isStaff(u) ? "Courses" : "My courses"), link("#/sandbox", "Sandbox"));
     const btn = h("button.btn.ghost.user-button", { type: "button", "aria-haspopup": "true", "aria-expanded": "false", dataset: { testid: "user-menu" } },
       h("span.avatar", { "aria-hidden": "true" }, (u.name || u.username || "?").slice(0, 1).toUpperCase()),
       h("span", u.name || u.username));
@@ -40,7 +40,7 @@ function header() {
     list.addEventListener("keydown", (ev) => { if (ev.key === "Escape") { close(); btn.focus(); } });
     document.addEventListener("click", (ev) => { if (!menu.contains(ev.target)) close(); });
     out.addEventListener("click", async () => { await logout(); navigate("#/login"); });
-    menu.append(btn, list);
+    append(menu, btn, list);
   }
   document.addEventListener("vdlab:session", update);
   document.addEventListener("vdlab:rendered", update);

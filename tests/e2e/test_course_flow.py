@@ -133,6 +133,7 @@ def test_teacher_and_student_do_a_lab(live_server, new_page):
     assert "correct" in s_page.locator(f"[data-testid=feedback-{right['id']}]").inner_text()
     assert "not yet" in s_page.locator(f"[data-testid=feedback-{wrong['id']}]").inner_text()
     assert "2 attempt(s) left" in s_page.locator("[data-testid=submission-summary]").inner_text()
+    assert "null" not in s_page.locator("#panel-evaluate").inner_text()
     shot(s_page, "08-student-evaluate")
 
     # ---- teacher: gradebook, view as student, CSV

@@ -1,6 +1,6 @@
 // Animation registry keyed by a lab's animation.kind. A lab declares the kind, the dataset and
 // which of its series play each role; adding a lab needs at most one new file here.
-import { h } from "../dom.js";
+import { h, append } from "../dom.js";
 import { fmt, humanize, unitText } from "../format.js";
 import { driveline } from "./driveline.js";
 import { vehicleTopview } from "./topview.js";
@@ -35,7 +35,7 @@ function generic(host, ctx) {
     const out = h("td.num");
     return { out, s, row: h("tr", h("th", { scope: "row" }, humanize(role)), out, h("td.unit", unitText(s.unit))) };
   });
-  host.append(h("p.hint", `No drawing for animation kind "${ctx.kind}"; live values instead.`),
+  append(host, h("p.hint", `No drawing for animation kind "${ctx.kind}"; live values instead.`),
     h("table.metrics", h("tbody", rows.map((r) => r.row))));
   return { draw(i) { for (const r of rows) r.out.textContent = fmt(r.s.values[i]); } };
 }
@@ -48,7 +48,7 @@ export function createAnimation(kind, host, ctx) {
 /** A canvas that follows its box size and device pixel ratio; draw(ctx2d, w, h) on demand. */
 export function autoCanvas(host, label) {
   const canvas = h("canvas.anim-canvas", { role: "img", "aria-label": label });
-  host.append(canvas);
+  append(host, canvas);
   let w = 0;
   let hgt = 0;
   let redraw = () => {};

@@ -1,5 +1,5 @@
 // My courses; one course (students: assignments with due dates and scores; teachers: also the roster).
-import { h, clear, saveFile } from "../dom.js";
+import { h, append, clear, saveFile } from "../dom.js";
 import { api, items } from "../api.js";
 import { fmtDate, fmtScore } from "../format.js";
 import { navigate } from "../router.js";
@@ -13,8 +13,8 @@ export async function coursesView() {
         h("p.muted", c.code, " · ", c.my_role === "teacher" || c.my_role === "admin" ? "you teach this course" : "you are enrolled"))))
     : h("p.empty", isStaff() ? "No courses yet: create the first one below." : "You are not enrolled in a course yet. Ask your teacher, or try the labs in the sandbox.");
   const page = h("section", h("h1", isStaff() ? "Courses" : "My courses"), list);
-  if (isStaff()) page.append(createCourseForm());
-  page.append(h("p", h("a", { href: "#/sandbox" }, "Open the sandbox"), " to run any lab with any parameters (ungraded)."));
+  if (isStaff()) append(page, createCourseForm());
+  append(page, h("p", h("a", { href: "#/sandbox" }, "Open the sandbox"), " to run any lab with any parameters (ungraded)."));
   return page;
 }
 
@@ -59,9 +59,9 @@ export async function courseView({ id }) {
     h("nav.breadcrumb", { "aria-label": "Breadcrumb" }, h("a", { href: "#/courses" }, "Courses"), " / ", course.code),
     h("h1", course.title || course.code));
   const table = assignmentsTable(assignments, teacher, id);
-  if (listError) table.append(h("p.error", `The assignments could not be loaded: ${listError.message}`));
-  page.append(table);
-  if (teacher) page.append(rosterSection(id));
+  if (listError) append(table, h("p.error", `The assignments could not be loaded: ${listError.message}`));
+  append(page, table);
+  if (teacher) append(page, rosterSection(id));
   return page;
 }
 
@@ -69,14 +69,14 @@ function assignmentsTable(assignments, teacher, courseId) {
   const card = h("section.card", h("div.card-head", h("h2", "Assignments"),
     teacher ? h("a.btn.primary", { href: `#/teach/courses/${courseId}/assignments/new`, dataset: { testid: "new-assignment" } }, "New assignment") : null));
   if (!assignments.length) {
-    card.append(h("p.empty", teacher ? "No assignments yet." : "No assignments yet in this course."));
+    append(card, h("p.empty", teacher ? "No assignments yet." : "No assignments yet in this course."));
     return card;
   }
   const head = teacher
     ? ["Assignment", "Lab", "Due", "Attempts", ""]
     : ["Assignment", "Lab", "Due", "Attempts used", "Best score"];
   const now = Date.now();
-  card.append(h("div.table-wrap", h("table.data",
+  append(card, h("div.table-wrap", h("table.data",
     h("thead", h("tr", head.map((t) => h("th", { scope: "col" }, t)))),
     h("tbody", assignments.map((a) => {
       const overdue = a.due_at && new Date(a.due_at).getTime() < now;
@@ -105,7 +105,7 @@ function rosterSection(courseId) {
   const passwords = h("div");
   async function refresh() {
     const members = items(await api.get(`/courses/${courseId}/members`));
-    clear(tableHost).append(members.length
+    append(clear(tableHost), members.length
       ? h("table.data", h("thead", h("tr", ["Username", "Name", "E-mail", "Role", ""].map((t) => h("th", { scope: "col" }, t)))),
           h("tbody", members.map((m) => h("tr", h("td", m.user.username), h("td", m.user.name || ""), h("td", m.user.email || ""), h("td", m.role),
             h("td", m.user.id === session.user.id ? "" : h("button.btn.small.ghost", {
@@ -164,8 +164,8 @@ function rosterSection(courseId) {
       refresh();
     } catch (e) { err2.textContent = e.message; }
   });
-  card.append(passwords, tableHost, h("div.two-col", upload, one));
-  refresh().catch((e) => tableHost.append(h("p.error", e.message)));
+  append(card, passwords, tableHost, h("div.two-col", upload, one));
+  refresh().catch((e) => append(tableHost, h("p.error", e.message)));
   return card;
 }
 
@@ -184,5 +184,5 @@ function showPasswords(host, res) {
       h("button.btn", { type: "button", onclick: () => navigator.clipboard && navigator.clipboard.writeText(created.map((c) => `${c.username},${c.password}`).join("\n")).catch(() => {}) }, "Copy to clipboard"),
       h("button.btn", { type: "button", onclick: () => saveFile("passwords.csv", "username,password\n" + created.map((c) => `${c.username},${c.password}`).join("\n") + "\n", "text/csv") }, "Download as CSV"),
       h("button.btn.ghost", { type: "button", onclick: () => clear(host) }, "I have copied them")) : null);
-  clear(host).append(box);
+  append(clear(host), box);
 }

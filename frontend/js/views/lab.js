@@ -1,6 +1,6 @@
 // The lab page: Explore / Execute / Evaluate, generated from the lab's declarations.
 // Used for an assignment (my fixed parameters, graded tasks) and for the sandbox (all editable).
-import { h, clear, uniqueId } from "../dom.js";
+import { h, append, clear, uniqueId } from "../dom.js";
 import { api, getLab, items } from "../api.js";
 import { fmt, fmtDate, fmtScore, humanize, unitLabel, unitText } from "../format.js";
 import { renderMarkdown, renderInline } from "../markdown.js";
@@ -83,7 +83,7 @@ export function labPage(ctx) {
       if (j !== null) { ev.preventDefault(); buttons[TABS[j].id].focus(); navigate(`${ctx.base}/${TABS[j].id}`); }
     });
     buttons[t.id] = b;
-    tablist.append(b);
+    append(tablist, b);
     panels[t.id] = h("section.tab-panel", { role: "tabpanel", id: `panel-${t.id}`, "aria-labelledby": `tab-${t.id}`, tabindex: "0", hidden: true });
   }
   const state = { evaluateRefresh: null };
@@ -128,7 +128,7 @@ function buildExplore(panel, lab) {
   const texts = lab.texts || {};
   const text = h("div.prose");
   renderMarkdown(text, [texts.intro, texts.explore].filter(Boolean).join("\n\n") || lab.summary || "");
-  panel.append(h("div.explore-grid",
+  append(panel, h("div.explore-grid",
     h("article.card", text),
     lab.diagram && lab.diagram.length ? h("aside.card", h("h2", "The model"), diagramView(lab.diagram),
       h("p.hint", "Components of the model, from the engine to the road.")) : null));
@@ -142,10 +142,10 @@ function buildExecute(panel, ctx) {
   if (texts.execute) {
     const t = h("details.card.text-card", h("summary", "How to run the experiments"), renderMarkdown(h("div"), texts.execute));
     t.open = true;
-    panel.append(t);
+    append(panel, t);
   }
   const exps = lab.experiments || [];
-  if (!exps.length) { panel.append(h("p.empty", "This lab has no experiments.")); return; }
+  if (!exps.length) { append(panel, h("p.empty", "This lab has no experiments.")); return; }
   const host = h("div");
   if (exps.length > 1) {
     const selId = uniqueId("exp");
@@ -153,15 +153,15 @@ function buildExecute(panel, ctx) {
     const views = {};
     const show = () => {
       for (const [id, v] of Object.entries(views)) v.hidden = id !== sel.value;
-      if (!views[sel.value]) { views[sel.value] = experimentView(ctx, exps.find((e) => e.id === sel.value)); host.append(views[sel.value]); }
+      if (!views[sel.value]) { views[sel.value] = experimentView(ctx, exps.find((e) => e.id === sel.value)); append(host, views[sel.value]); }
       window.dispatchEvent(new Event("resize"));
     };
     sel.addEventListener("change", show);
-    panel.append(h("div.field.inline", h("label", { for: selId }, "Experiment"), sel), host);
+    append(panel, h("div.field.inline", h("label", { for: selId }, "Experiment"), sel), host);
     show();
   } else {
-    panel.append(host);
-    host.append(experimentView(ctx, exps[0]));
+    append(panel, host);
+    append(host, experimentView(ctx, exps[0]));
   }
 }
 
@@ -195,7 +195,7 @@ function experimentView(ctx, exp) {
   const runsList = h("div.runs-list");
   const runsCard = h("section.card.runs-card", h("h2", "My runs"), h("p.hint", "Tick runs to overlay them in the plots."), runsList);
   const results = h("div.results");
-  root.append(h("div.exec-grid", h("div.exec-side", paramsBox, runsCard), h("div.exec-main", form, results)));
+  append(root, h("div.exec-grid", h("div.exec-side", paramsBox, runsCard), h("div.exec-main", form, results)));
 
   const runs = [];         // Run objects, newest first
   const selected = new Set();
@@ -218,8 +218,8 @@ function experimentView(ctx, exp) {
   }
   function renderRunsList() {
     clear(runsList);
-    if (!runs.length) { runsList.append(h("p.empty", "No runs yet: set the inputs and press Run.")); return; }
-    runsList.append(h("ul.runs", runs.map((r) => {
+    if (!runs.length) { append(runsList, h("p.empty", "No runs yet: set the inputs and press Run.")); return; }
+    append(runsList, h("ul.runs", runs.map((r) => {
       const id = uniqueId("run");
       const cb = h("input", { type: "checkbox", id, checked: selected.has(r.id), disabled: r.status !== "done", dataset: { run: r.id } });
       cb.addEventListener("change", () => { if (cb.checked) selected.add(r.id); else selected.delete(r.id); showResults(); });
@@ -246,16 +246,16 @@ function experimentView(ctx, exp) {
     const metricsCard = metricsTable(exp, overlay);
     const dl = downloads(exp, primary);
     const animCard = h("section.card.anim-card", { dataset: { testid: "animation" } });
-    results.append(plotsHost);
-    if (exp.animation) results.append(animCard);
-    results.append(h("div.two-col", metricsCard, dl));
-    for (const t of primary.run.tables || []) results.append(tableCard(t));
-    for (const m of primary.data.matrices || []) results.append(matrixCard(m));
-    if ((primary.run.messages || []).length) results.append(h("div.notice", primary.run.messages.map((m) => h("p", m))));
+    append(results, plotsHost);
+    if (exp.animation) append(results, animCard);
+    append(results, h("div.two-col", metricsCard, dl));
+    for (const t of primary.run.tables || []) append(results, tableCard(t));
+    for (const m of primary.data.matrices || []) append(results, matrixCard(m));
+    if ((primary.run.messages || []).length) append(results, h("div.notice", primary.run.messages.map((m) => h("p", m))));
     const plots = exp.plots && exp.plots.length ? exp.plots : defaultPlots(primary.data);
     for (const p of plots) {
       const div = h("div.plot", { dataset: { testid: `plot-${p.id}`, dataset: p.dataset } });
-      plotsHost.append(h("figure.card.plot-card", div));
+      append(plotsHost, h("figure.card.plot-card", div));
       plotDivs.push(div);
     }
     // draw once every card is in place, so each plot gets its final width
@@ -264,10 +264,10 @@ function experimentView(ctx, exp) {
   }
   function buildAnimation(card, spec, primary, plots) {
     const r = resolve(spec, primary.data);
-    card.append(h("h2", "Animation"), h("p.hint", `Run ${primary.label}. Play, pause or drag the slider; the dotted line on the plots follows.`));
-    if (!r) { card.append(h("p.empty", "This run has no data for the animation.")); return; }
+    append(card, h("h2", "Animation"), h("p.hint", `Run ${primary.label}. Play, pause or drag the slider; the dotted line on the plots follows.`));
+    if (!r) { append(card, h("p.empty", "This run has no data for the animation.")); return; }
     const stage = h("div.anim-stage");
-    card.append(stage);
+    append(card, stage);
     anim = createAnimation(spec.kind, stage, r);
     const synced = plotDivs.filter((d, i) => plots[i].dataset === spec.dataset && !plots[i].x);
     let pending = false;
@@ -280,7 +280,7 @@ function experimentView(ctx, exp) {
         requestAnimationFrame(() => { pending = false; synced.forEach((d) => setCursor(d, lastT)); });
       }
     }, { speed: Number(spec.options && spec.options.playback_speed) || 0.25 });
-    card.append(player.el);
+    append(card, player.el);
   }
 
   async function pollUntilDone(run) {
@@ -323,7 +323,7 @@ function experimentView(ctx, exp) {
       progress.value = 1;
       if (run.status === "failed") {
         status.textContent = "";
-        err.append(h("p", `Run #${run.id} failed: ${run.error || "unknown error"}`));
+        append(err, h("p", `Run #${run.id} failed: ${run.error || "unknown error"}`));
       } else {
         status.textContent = `Run #${run.id} done${run.cached ? " (from cache)" : ""}${run.wall_time_s != null ? ` in ${fmt(run.wall_time_s, 2)} s` : ""}.`;
         selected.clear();
@@ -338,9 +338,9 @@ function experimentView(ctx, exp) {
         const restI = inputsForm.showErrors(Object.fromEntries(Object.entries(map).filter(([k]) => !k.startsWith("parameters"))));
         const restP = paramsForm ? paramsForm.showErrors(Object.fromEntries(Object.entries(map).filter(([k]) => k.startsWith("parameters")))) : Object.entries(map).filter(([k]) => k.startsWith("parameters")).map(([k, v]) => `${k}: ${v}`);
         const rest = [...restI, ...restP];
-        err.append(h("p", rest.length ? `Check the inputs: ${rest.join("; ")}` : "Check the fields marked in red."));
+        append(err, h("p", rest.length ? `Check the inputs: ${rest.join("; ")}` : "Check the fields marked in red."));
       } else {
-        err.append(h("p", e.message));
+        append(err, h("p", e.message));
       }
     } finally {
       runBtn.disabled = false;
@@ -376,9 +376,9 @@ function metricsTable(exp, overlay) {
   const names = (exp.metrics || []).map((m) => m.name);
   for (const o of overlay) for (const k of Object.keys(o.run.metrics || {})) if (!names.includes(k)) names.push(k);
   const card = h("section.card.metrics-card", h("h2", "Metrics"));
-  if (!names.length) { card.append(h("p.empty", "No metrics.")); return card; }
+  if (!names.length) { append(card, h("p.empty", "No metrics.")); return card; }
   const spec = Object.fromEntries((exp.metrics || []).map((m) => [m.name, m]));
-  card.append(h("div.table-wrap", h("table.metrics", { dataset: { testid: "metrics" } },
+  append(card, h("div.table-wrap", h("table.metrics", { dataset: { testid: "metrics" } },
     h("thead", h("tr", h("th", { scope: "col" }, "Metric"), overlay.map((o) => h("th.num", { scope: "col" }, overlay.length > 1 ? o.label : "Value")), h("th", { scope: "col" }, "Unit"))),
     h("tbody", names.map((n) => {
       const first = overlay.map((o) => (o.run.metrics || {})[n]).find(Boolean) || {};
@@ -461,9 +461,9 @@ function buildEvaluate(panel, ctx) {
   const { lab, me } = ctx;
   const graded = ctx.mode === "assignment";
   const texts = lab.texts || {};
-  if (texts.evaluate) panel.append(h("article.card", renderMarkdown(h("div"), texts.evaluate)));
+  if (texts.evaluate) append(panel, h("article.card", renderMarkdown(h("div"), texts.evaluate)));
   const tasks = (me && me.tasks) || lab.tasks || [];
-  if (!tasks.length) { panel.append(h("p.empty", "This lab has no tasks.")); return; }
+  if (!tasks.length) { append(panel, h("p.empty", "This lab has no tasks.")); return; }
   const saved = loadAnswers(ctx);
   const save = () => {
     const out = {};
@@ -476,13 +476,13 @@ function buildEvaluate(panel, ctx) {
   const submit = h("button.btn.primary", { type: "submit", disabled: !graded || (me && me.attempts_left === 0), dataset: { testid: "submit-answers" } }, "Submit answers");
   const attemptsNote = h("p.hint", graded ? attemptsText(me) : "Sandbox: tasks are shown for practice; they are graded only in an assignment.");
   const form = h("form.tasks", { novalidate: true }, h("ol.task-list", taskViews.map((t) => t.el)), err, h("div.run-row", submit, attemptsNote), summary);
-  panel.append(form);
+  append(panel, form);
   const history = h("section.card.history");
-  if (graded) panel.append(history);
+  if (graded) append(panel, history);
   function showHistory(subs) {
-    clear(history).append(h("h2", "My submissions"));
-    if (!subs.length) { history.append(h("p.empty", "Nothing submitted yet.")); return; }
-    history.append(h("table.data", h("thead", h("tr", ["Attempt", "Submitted", "Score"].map((x) => h("th", { scope: "col" }, x)))),
+    append(clear(history), h("h2", "My submissions"));
+    if (!subs.length) { append(history, h("p.empty", "Nothing submitted yet.")); return; }
+    append(history, h("table.data", h("thead", h("tr", ["Attempt", "Submitted", "Score"].map((x) => h("th", { scope: "col" }, x)))),
       h("tbody", subs.map((s) => h("tr", h("td", s.attempt), h("td", fmtDate(s.created_at)), h("td.num", fmtScore(s.score)))))));
   }
   if (graded) {
@@ -509,7 +509,7 @@ function buildEvaluate(panel, ctx) {
       me.attempts_left = sub.attempts_left;
       me.attempts_used = sub.attempt;
       me.best_score = sub.best_score;
-      clear(summary).append(h("p.score", `Attempt ${sub.attempt}: score ${fmtScore(sub.score)} · best ${fmtScore(sub.best_score)}`),
+      append(clear(summary), h("p.score", `Attempt ${sub.attempt}: score ${fmtScore(sub.score)} · best ${fmtScore(sub.best_score)}`),
         h("p", sub.attempts_left === null || sub.attempts_left === undefined ? "Unlimited attempts." : `${sub.attempts_left} attempt(s) left.`));
       attemptsNote.textContent = attemptsText(me);
       const badge = document.querySelector('[data-testid="attempts"]');
@@ -553,7 +553,7 @@ function taskView(task, n, saved, save, ctx) {
     const f = paramForm(specs, { values, prefix: `answers.${task.id}` });
     f.el.addEventListener("input", save);
     f.el.addEventListener("change", save);
-    el.append(h("p", h("strong", `${n + 1}. `), prompt), h("p.hint", "Design task: fill in your design; it is checked against the requirements."), f.el, err, feedback);
+    append(el, h("p", h("strong", `${n + 1}. `), prompt), h("p.hint", "Design task: fill in your design; it is checked against the requirements."), f.el, err, feedback);
     raw = () => f.read().values;
     answer = () => {
       const r = f.read();
@@ -566,7 +566,7 @@ function taskView(task, n, saved, save, ctx) {
     err.id = `${id}-err`;
     input.addEventListener("input", save);
     const unit = unitText(task.unit);
-    el.append(h("label.task-label", { for: id }, h("strong", `${n + 1}. `), prompt),
+    append(el, h("label.task-label", { for: id }, h("strong", `${n + 1}. `), prompt),
       h("div.input-unit", input, h("span.unit", { id: `${id}-unit` }, unitLabel(task.unit))),
       h("span.hint", unit ? `Answer in ${unit} (decimal comma or point; you may type another unit, e.g. "12,5 kN").` : "Dimensionless number."),
       err, feedback);
@@ -579,7 +579,7 @@ function taskView(task, n, saved, save, ctx) {
     el.classList.remove("correct", "wrong");
     if (!r) return;
     el.classList.add(r.correct ? "correct" : "wrong");
-    feedback.append(h("p.verdict", r.correct ? "✔ correct" : "✘ not yet", r.score !== undefined && !r.correct && r.score > 0 ? ` (partial ${fmtScore(r.score)})` : "", old ? " — last attempt" : ""),
+    append(feedback, h("p.verdict", r.correct ? "✔ correct" : "✘ not yet", r.score !== undefined && !r.correct && r.score > 0 ? ` (partial ${fmtScore(r.score)})` : "", old ? " — last attempt" : ""),
       r.feedback && r.feedback !== "correct" ? h("p", r.feedback) : null,
       r.value !== undefined && r.value !== null ? h("p.muted", `read as ${fmt(r.value)} ${unitText(r.unit || task.unit)}`) : null,
       (r.hints || []).length ? h("ul.hints", r.hints.map((x) => h("li", x))) : null,

@@ -1,5 +1,5 @@
 // Teacher pages: create / edit an assignment, parameter sets, gradebook, view as a student.
-import { h, clear, uniqueId } from "../dom.js";
+import { h, append, clear, uniqueId } from "../dom.js";
 import { api, getLab, items } from "../api.js";
 import { fmt, fmtDate, fmtScore, humanize, unitLabel, unitText } from "../format.js";
 import { navigate } from "../router.js";
@@ -35,8 +35,8 @@ export async function assignmentEditView({ course, id }) {
   const page = h("section",
     crumbs(courseId, existing, existing ? "Settings" : "New assignment"),
     h("h1", existing ? `Edit: ${existing.title}` : "New assignment"));
-  if (existing) page.append(teacherTabs(id, "edit"));
-  if (!labs.length) { page.append(h("p.empty", "No labs are installed.")); return page; }
+  if (existing) append(page, teacherTabs(id, "edit"));
+  if (!labs.length) { append(page, h("p.empty", "No labs are installed.")); return page; }
   const f = {
     lab: h("select", { id: "as-lab", disabled: !!existing }, labs.map((l) => h("option", { value: l.id, selected: existing && (existing.lab || existing.lab_id) === l.id }, l.title))),
     title: h("input", { id: "as-title", value: existing ? existing.title : "" }),
@@ -64,7 +64,7 @@ export async function assignmentEditView({ course, id }) {
     tolHost,
     err,
     h("div.actions", h("button.btn.primary", { type: "submit" }, existing ? "Save changes" : "Create assignment")));
-  page.append(form);
+  append(page, form);
   let rows = [];
   let tols = [];
   async function buildForLab(labId) {
@@ -72,12 +72,12 @@ export async function assignmentEditView({ course, id }) {
     if (!f.title.value) f.title.value = lab.title;
     const overrides = (existing && existing.parameter_overrides) || {};
     rows = (lab.parameters || []).map((p) => paramOverrideRow(p, overrides[p.name]));
-    clear(paramsHost).append(h("div.table-wrap", h("table.data.overrides",
+    append(clear(paramsHost), h("div.table-wrap", h("table.data.overrides",
       h("thead", h("tr", ["Parameter", "Mode", "Value / low", "High", "Step", "Unit"].map((t) => h("th", { scope: "col" }, t)))),
       h("tbody", rows.map((r) => r.el)))));
     const tolerances = (existing && existing.tolerances) || {};
     tols = (lab.tasks || []).map((t) => toleranceRow(t, tolerances[t.id]));
-    clear(tolHost).append(tols.length ? h("div.table-wrap", h("table.data",
+    append(clear(tolHost), tols.length ? h("div.table-wrap", h("table.data",
       h("thead", h("tr", ["Task", "rtol (relative)", "atol (absolute)"].map((t) => h("th", { scope: "col" }, t)))),
       h("tbody", tols.map((r) => r.el)))) : h("p.empty", "This lab has no tasks."));
   }
@@ -226,7 +226,7 @@ export async function parametersView({ id }) {
   const status = h("p.status", { role: "status" });
   const host = h("div.card");
   const gen = h("button.btn.primary", { type: "button", dataset: { testid: "generate" } }, "Generate missing sets");
-  page.append(h("div.actions", gen,
+  append(page, h("div.actions", gen,
     h("a.btn", { href: api.url(`/assignments/${id}/parameters.csv`), download: "" }, "Download CSV"),
     h("button.btn.ghost", { type: "button", onclick: async () => {
       if (!confirm("Draw new parameters for every student? Their earlier answers stay graded against the old set.")) return;
@@ -242,10 +242,10 @@ export async function parametersView({ id }) {
   async function refresh() {
     const sets = setsOf(await api.get(`/assignments/${id}/parameters`));
     clear(host);
-    if (!sets.length) { host.append(h("p.empty", "No parameter sets yet. Generate them, or they are made when each student opens the assignment.")); return; }
+    if (!sets.length) { append(host, h("p.empty", "No parameter sets yet. Generate them, or they are made when each student opens the assignment.")); return; }
     const params = lab.parameters || [];
     const tasks = (lab.tasks || []).filter((t) => t.kind !== "design");
-    host.append(h("div.table-wrap", h("table.data.sets", { dataset: { testid: "parameter-sets" } },
+    append(host, h("div.table-wrap", h("table.data.sets", { dataset: { testid: "parameter-sets" } },
       h("thead",
         h("tr", h("th", { scope: "col", rowspan: 2 }, "Student"),
           h("th.group", { scope: "colgroup", colspan: params.length }, "Parameters"),
@@ -286,7 +286,7 @@ export async function gradebookView({ id }) {
       h("a.btn", { href: api.url(`/assignments/${id}/gradebook.csv`), download: `gradebook-${id}.csv`, dataset: { testid: "gradebook-csv" } }, "Export gradebook CSV"),
       h("a.btn.ghost", { href: api.url(`/assignments/${id}/parameters.csv`), download: `parameters-${id}.csv` }, "Export parameter sets CSV")));
   const rows = book.rows || [];
-  if (!rows.length) { page.append(h("p.empty.card", "No students in this course yet.")); return page; }
+  if (!rows.length) { append(page, h("p.empty.card", "No students in this course yet.")); return page; }
   const detailHost = h("div");
   const table = h("table.data.gradebook", { dataset: { testid: "gradebook" } },
     h("thead", h("tr", h("th", { scope: "col" }, "Student"), h("th", { scope: "col" }, "Attempts"), h("th", { scope: "col" }, "Best score"),
@@ -309,11 +309,11 @@ export async function gradebookView({ id }) {
           h("button.btn.small", { type: "button", onclick: () => showDetail(r) }, "Details"), " ",
           st.id !== undefined ? h("a.btn.small.ghost", { href: `#/teach/assignments/${id}/students/${st.id}` }, "View as student") : null));
     })));
-  page.append(h("div.card.table-wrap", table), detailHost);
+  append(page, h("div.card.table-wrap", table), detailHost);
   function showDetail(r) {
     const st = r.student || {};
     const set = sets[st.id];
-    clear(detailHost).append(h("section.card", { dataset: { testid: "student-detail" } },
+    append(clear(detailHost), h("section.card", { dataset: { testid: "student-detail" } },
       h("h2", `${st.name || st.username}`),
       h("div.two-col",
         h("div", h("h3", "Parameters"), set ? h("table.params", h("tbody", (lab.parameters || []).map((p) => h("tr",
@@ -360,7 +360,7 @@ export async function studentAsView({ id, student }) {
         : h("p.muted", `${row && !Array.isArray(row.runs) ? row.runs ?? 0 : 0} run(s).`))));
   const tasksCard = h("section.card", h("h2", "Tasks and their last answers"));
   const last = subs[0];
-  tasksCard.append(h("ol.task-list", (lab.tasks || []).map((t) => {
+  append(tasksCard, h("ol.task-list", (lab.tasks || []).map((t) => {
     const res = last && last.results ? last.results[t.id] : null;
     const prompt = renderInline(h("span"), t.prompt || t.id);
     return h("li.task", { class: res ? (res.correct ? "correct" : "wrong") : "" },
@@ -368,8 +368,8 @@ export async function studentAsView({ id, student }) {
       res ? h("p", h("strong", "Answer: "), res.submitted !== undefined ? String(typeof res.submitted === "object" ? JSON.stringify(res.submitted) : res.submitted) : "—",
         " — ", res.correct ? "✔ correct" : "✘ not correct", res.feedback && res.feedback !== "correct" ? ` (${res.feedback})` : "") : h("p.muted", "No answer yet."));
   })));
-  page.append(tasksCard);
-  page.append(h("section.card", h("h2", "Submissions"), subs.length ? h("table.data",
+  append(page, tasksCard);
+  append(page, h("section.card", h("h2", "Submissions"), subs.length ? h("table.data",
     h("thead", h("tr", ["Attempt", "Submitted", "Score"].map((x) => h("th", { scope: "col" }, x)))),
     h("tbody", subs.map((s) => h("tr", h("td", s.attempt), h("td", fmtDate(s.created_at)), h("td.num", fmtScore(s.score))))))
     : h("p.empty", "No submissions yet.")));
