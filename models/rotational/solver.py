@@ -631,8 +631,7 @@ class Model:
             rhs, forces = self._make_rhs(mode)
             evs, tags = self._events(mode, sides, forces)
 
-            inner = grid[(grid > t + 1e-12) & (grid < te - 1e-12)]
-            sol = solve_ivp(rhs, (t, te), x, method=method, t_eval=np.append(inner, te), events=evs or None,
+            sol = solve_ivp(rhs, (t, te), x, method=method, events=evs or None, dense_output=True,
                             rtol=rtol, atol=atol_v, max_step=max_step)
             nseg += 1
             nrhs += sol.nfev
@@ -640,17 +639,11 @@ class Model:
             if sol.status < 0:
                 raise ModelError(f"integration failed at t={t}: {sol.message}")
             fired = None
-            sol_t, sol_y = np.asarray(sol.t, dtype=float), np.asarray(sol.y, dtype=float).reshape(self.nx, -1)
-            t_new, x_new = te, sol_y[:, -1] if sol_t.size else x
             if sol.status == 1:
-                for k, tev in enumerate(sol.t_events):
-                    if tev.size:
-                        fired = tags[k]
-                        t_new, x_new = float(tev[0]), sol.y_events[k][0]
-                        break
-            keep = sol_t < t_new
-            seg_t = np.concatenate([[t], sol_t[keep], [t_new]])
-            seg_x = np.concatenate([x[:, None], sol_y[:, keep], x_new[:, None]], axis=1)
+                fired = next(tags[k] for k, tev in enumerate(sol.t_events) if tev.size)
+            # solver steps end at the event (or te); outputs on the grid from the solver's interpolant
+            t_new, x_new = float(sol.t[-1]), sol.y[:, -1]
+            seg_t, seg_x = self._resample(sol, grid)
             ts_out.append(seg_t)
             xs_out.append(seg_x)
             keys_out.append(mode.key)
@@ -669,6 +662,34 @@ class Model:
         res = self._outputs(ts_out, xs_out, keys_out, sides_out, events_log, nseg, nrhs)
         res.segments = seg_log
         return res
+
+    @staticmethod
+    def _resample(sol, grid: np.ndarray):
+        """States at the segment ends and at the output grid points inside the segment.
+
+        Uses the solver's own dense output. For the Runge-Kutta methods (RK45, RK23) every step's
+        interpolant is ``y_old + h*Q @ [x, x^2, ...]``; evaluating all of them in one vectorised
+        pass avoids one Python call per step (that is what ``t_eval`` would cost).
+        """
+        t0, t1 = float(sol.t[0]), float(sol.t[-1])
+        inner = grid[(grid > t0 + 1e-12) & (grid < t1 - 1e-12)]
+        ends = np.array([t0, t1])
+        if inner.size == 0:
+            return ends, sol.y[:, [0, -1]]
+        interps = sol.sol.interpolants
+        if all(type(p).__name__ == "RkDenseOutput" for p in interps):
+            Q = np.stack([p.Q for p in interps])  # (steps, nx, order+1)
+            t_old = np.array([p.t_old for p in interps])
+            h = np.array([p.h for p in interps])
+            y_old = np.stack([p.y_old for p in interps])
+            k = np.clip(np.searchsorted(sol.sol.ts, inner, side="right") - 1, 0, len(interps) - 1)
+            xs = (inner - t_old[k]) / h[k]
+            powers = np.cumprod(np.repeat(xs[:, None], Q.shape[2], axis=1), axis=1)
+            y = y_old[k] + h[k, None] * np.einsum("knj,kj->kn", Q[k], powers)
+            x = y.T
+        else:
+            x = sol.sol(inner)
+        return np.concatenate([ends[:1], inner, ends[1:]]), np.concatenate([sol.y[:, :1], x, sol.y[:, -1:]], axis=1)
 
     def _describe(self, fired: tuple[str, int], key, sides) -> str:
         """``"<part>: <event> -> <new mode>"``, e.g. ``"clutch: w_rel = 0 -> stuck"``."""
