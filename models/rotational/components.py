@@ -19,7 +19,7 @@ set of them and integrates it with event location (see there).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Callable, Sequence
 
 import numpy as np
@@ -411,4 +411,3 @@ __all__ = [
     "QuadraticSpeedDependentTorque", "BACKLASH_EPS",
 ]
 
-_ = field  # dataclasses.field kept for subclasses

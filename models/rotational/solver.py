@@ -388,7 +388,7 @@ class Model:
         scalars because numpy calls on 3-element arrays cost more than the arithmetic.
         Returns ``f`` and ``forces(t, xs) -> (T, a)`` for the stuck-clutch torque events.
         """
-        n, nb = self.n, len(self.bodies)
+        n = self.n
         sp = [(int(self.ia_sp[e]), int(self.ib_sp[e]), float(self.c_sp[e, 0]), float(self.d_sp[e, 0]),
                float(self.phi0_sp[e, 0]), float(self.bh_sp[e, 0]), 2 * n + e) for e in range(len(self.compliant))]
         sl = [(int(self.ia_cl[j]), int(self.ib_cl[j]), float(mode.key[j]), self.clutches[j],
@@ -399,7 +399,6 @@ class Model:
                for members, g_J, gnd in zip(mode.groups, mode.group_J, mode.grounded) if not gnd]
         nc = len(self.clutches)
         zeros_cl = [0.0] * nc
-        cl_index = {j: i for i, j in enumerate(mode.sliding)}
 
         def forces(t, xs):
             w = xs[:n]
@@ -464,7 +463,6 @@ class Model:
                 return last[2]
             return forces(t, xs)
 
-        _ = (nb, cl_index)
         return f, forces_cached
 
     def _stuck_torques(self, t: float, x: np.ndarray, mode: _Mode) -> np.ndarray:

@@ -54,6 +54,19 @@ def test_rigid_constant_torque_equals_hand_solution():
     assert ref["clutch_energy_analytic"] == pytest.approx(W, rel=1e-12)
 
 
+def test_free_engine_before_engagement_then_hand_solution():
+    te = 0.3
+    res = LAB.run("vehicle-start", P, {"clutch_engage_time": te, "duration": 2.0})
+    J1, J2, Me, MK = P["engine_inertia"], j2(), P["engine_torque"], P["clutch_torque"]
+    w1e = P["engine_speed_initial"] + Me / J1 * te  # the engine revs up freely until the clutch engages
+    ts = w1e / (MK / J2 - (Me - MK) / J1)
+    assert res.metric("lockup_time") == pytest.approx(te + ts, rel=1e-6)
+    assert res.metric("clutch_energy") == pytest.approx(MK * w1e * ts / 2, rel=1e-6)
+    d = res.dataset("time")
+    assert np.allclose(d.get("omega_1").values, d.get("omega_1_analytic").values, rtol=1e-6, atol=1e-4)
+    assert np.allclose(d.get("omega_2").values, d.get("omega_2_analytic").values, rtol=1e-6, atol=1e-4)
+
+
 CONFIGS = [
     {},
     {"flexible_shaft": True},
