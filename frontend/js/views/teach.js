@@ -365,7 +365,7 @@ export async function studentAsView({ id, student }) {
     const prompt = renderInline(h("span"), t.prompt || t.id);
     return h("li.task", { class: res ? (res.correct ? "correct" : "wrong") : "" },
       h("p", prompt, ` [${unitLabel(t.unit)}]`),
-      res ? h("p", h("strong", "Answer: "), res.submitted !== undefined ? String(typeof res.submitted === "object" ? JSON.stringify(res.submitted) : res.submitted) : "—",
+      res ? h("p", h("strong", "Answer: "), res.submitted === undefined || res.submitted === null || res.submitted === "" ? "—" : String(typeof res.submitted === "object" ? JSON.stringify(res.submitted) : res.submitted),
         " — ", res.correct ? "✔ correct" : "✘ not correct", res.feedback && res.feedback !== "correct" ? ` (${res.feedback})` : "") : h("p.muted", "No answer yet."));
   })));
   append(page, tasksCard);
