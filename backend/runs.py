@@ -15,7 +15,8 @@ Flow of one run::
 Why own processes instead of ``concurrent.futures.ProcessPoolExecutor``: a run over the wall-time
 limit must be stopped and its worker freed; an executor cannot cancel a running task, and killing
 one of its processes breaks the whole pool. Here each worker is a ``multiprocessing`` process
-('spawn' context: safe next to the threads of uvicorn / TestClient) with its own pipe, so killing
+('forkserver' context where available, else 'spawn': safe next to the threads of uvicorn and
+TestClient) with its own pipe, so killing
 one leaves the others and their pipes untouched; a killed or crashed worker is replaced.
 
 Workers resolve the lab by id inside the worker: they import the module that defines the
@@ -216,6 +217,26 @@ def _worker_main(conn: Connection) -> None:
 # The service
 # --------------------------------------------------------------------------------------------
 
+# Imported once by the fork server; every worker forked from it starts with these loaded (a new
+# worker is ready in milliseconds instead of re-importing numpy, scipy and the backend). Only
+# dependencies here: a lab module that raised on import would take the fork server down.
+# "__main__" asks the fork server to import the main script once instead of once per worker
+# (CPython 3.11 ignores it: the main path never reaches the server, so each worker re-imports the
+# main module, ~0.1-1 s per worker start). Scripts need the ``if __name__ == "__main__":`` guard.
+FORKSERVER_PRELOAD = ["__main__", "backend.runs", "backend.results", "numpy", "scipy.integrate", "scipy.optimize", "control"]
+
+
+def worker_context(start_method: str | None = None):
+    """'forkserver' where the platform has it (a clean single-threaded parent to fork workers from,
+    safe next to the threads of uvicorn and TestClient), else 'spawn'."""
+    if start_method is None:
+        start_method = "forkserver" if "forkserver" in multiprocessing.get_all_start_methods() else "spawn"
+    ctx = multiprocessing.get_context(start_method)
+    if start_method == "forkserver":
+        ctx.set_forkserver_preload(FORKSERVER_PRELOAD)
+    return ctx
+
+
 
 @dataclass
 class _Job:
@@ -230,6 +251,7 @@ class _Worker:
     conn: Connection
     spawned_at: float
     job: _Job | None = None
+    ready: bool = False  # it imported everything and said so
     job_started: float | None = None  # monotonic time of the worker's "started"
     dispatched_at: float | None = None
 
@@ -238,11 +260,11 @@ class RunService:
     """Validates and stores runs; executes them on ``settings.workers`` worker processes."""
 
     def __init__(self, settings: Settings, sessionmaker_: sessionmaker[Session], *, secret: str | None = None,
-                 start_method: str = "spawn"):
+                 start_method: str | None = None):
         self.settings = settings
         self.sessionmaker = sessionmaker_
         self.secret = secret if secret is not None else server_secret(settings)
-        self._ctx = multiprocessing.get_context(start_method)
+        self._ctx = worker_context(start_method)
         self._lock = threading.Lock()
         self._queue: deque[_Job] = deque()
         self._jobs: dict[int, _Job] = {}
@@ -460,17 +482,34 @@ class RunService:
         with self._lock:
             if w in self._workers:
                 self._workers.remove(w)
-            replace = not self._stopping.is_set() and len(self._workers) < self.settings.workers
-            if replace:  # keep the pool warm: the next run should not wait for a worker to start
-                self._workers.append(self._spawn_worker())
+            # Keep the pool warm after a wall-time kill or a crash in a run, so the next run does
+            # not wait for a worker to start. A worker that never became ready is not replaced
+            # here (that could loop forever); the next queued run starts a new one.
+            replace = w.ready and not self._stopping.is_set() and len(self._workers) < self.settings.workers
+        if replace:
+            try:
+                new = self._spawn_worker()
+            except Exception:  # noqa: BLE001
+                log.exception("could not start a replacement worker")
+            else:
+                with self._lock:
+                    self._workers.append(new)
 
     def _assign_jobs(self) -> None:
+        failed: list[tuple[_Job, str]] = []
         with self._lock:
             if not self._queue:
                 return
             idle = [w for w in self._workers if w.job is None]
             while len(self._workers) < self.settings.workers and len(idle) < len(self._queue):
-                w = self._spawn_worker()
+                try:
+                    w = self._spawn_worker()
+                except Exception as exc:  # noqa: BLE001 - fail the run instead of retrying forever
+                    log.exception("could not start a worker process")
+                    if not idle:
+                        failed.append((self._queue.popleft(),
+                                       f"could not start a worker process: {type(exc).__name__}: {exc}"))
+                    break
                 self._workers.append(w)
                 idle.append(w)
             assignments = []
@@ -478,6 +517,8 @@ class RunService:
                 w, job = idle.pop(0), self._queue.popleft()
                 w.job, w.job_started, w.dispatched_at = job, None, time.monotonic()
                 assignments.append((w, job))
+        for job, message in failed:
+            self._finish(job, STATUS_FAILED, error=message)
         for w, job in assignments:
             try:
                 w.conn.send(job.payload)
@@ -562,6 +603,7 @@ class RunService:
     def _handle(self, w: _Worker, msg: tuple) -> None:
         kind = msg[0]
         if kind == "ready":
+            w.ready = True
             return
         job = w.job
         if job is None or msg[1] != job.run_id:

@@ -175,11 +175,24 @@ def signed_in(app, role: str = "student", username: str | None = None) -> Person
     return person
 
 
+ROLES = {"alice": "student", "bob": "student", "teacher": "teacher", "teacher_b": "teacher", "admin": "admin"}
+
+
+class _Users(dict):
+    """Users made on first use (password hashing is slow; most tests need one or two people)."""
+
+    def __init__(self, app):
+        super().__init__()
+        self.app = app
+
+    def __missing__(self, name: str) -> Person:
+        self[name] = signed_in(self.app, ROLES[name], name)
+        return self[name]
+
+
 @pytest.fixture
 def users(app, client):
-    return {name: signed_in(app, role, name) for name, role in
-            [("alice", "student"), ("bob", "student"), ("teacher", "teacher"), ("teacher_b", "teacher"),
-             ("admin", "admin")]}
+    return _Users(app)
 
 
 def post_run(client, who: Person, wait: float = 10, **body):
@@ -554,13 +567,14 @@ def test_another_students_run_is_404_and_listing_is_mine_only(client, users):
 @pytest.fixture
 def course(app, users):
     """A course of ``teacher`` with students alice and bob and an assignment of the test lab."""
+    teacher, alice, bob = users["teacher"], users["alice"], users["bob"]  # made before the session opens
     with app.state.sessionmaker() as db:
-        c = Course(code="TEST101", title="Test course", created_by=users["teacher"].id)
+        c = Course(code="TEST101", title="Test course", created_by=teacher.id)
         db.add(c)
         db.flush()
-        db.add_all([Membership(course_id=c.id, user_id=users["teacher"].id, role="teacher"),
-                    Membership(course_id=c.id, user_id=users["alice"].id, role="student"),
-                    Membership(course_id=c.id, user_id=users["bob"].id, role="student")])
+        db.add_all([Membership(course_id=c.id, user_id=teacher.id, role="teacher"),
+                    Membership(course_id=c.id, user_id=alice.id, role="student"),
+                    Membership(course_id=c.id, user_id=bob.id, role="student")])
         a = Assignment(course_id=c.id, lab_id=FIRST_ORDER.id, title="Step", due_at=datetime(2100, 1, 1,
                        tzinfo=timezone.utc), parameter_overrides={})
         db.add(a)
