@@ -21,6 +21,25 @@ from backend.security import hash_password
 _counter = itertools.count(1)
 
 
+@pytest.fixture(autouse=True, scope="session")
+def _cheap_argon2():
+    """Argon2id with test-sized cost: the same algorithm and code path, a fraction of the time.
+
+    The production parameters (pwdlib's recommended ones) cost ~0.4 s a hash on these machines,
+    which would dominate a suite that signs in hundreds of times.
+    """
+    from pwdlib import PasswordHash
+    from pwdlib.hashers.argon2 import Argon2Hasher
+
+    import backend.security as security
+
+    saved = security._hasher, security._DUMMY_HASH
+    security._hasher = PasswordHash((Argon2Hasher(time_cost=1, memory_cost=1024, parallelism=1),))
+    security._DUMMY_HASH = security._hasher.hash("vdlab-dummy-password-for-timing")
+    yield
+    security._hasher, security._DUMMY_HASH = saved
+
+
 @pytest.fixture
 def settings(tmp_path: Path) -> Settings:
     return Settings(database_url=f"sqlite:///{tmp_path / 'test.db'}", workers=1, secret_key="test-secret",
