@@ -357,28 +357,30 @@ def _call(client, person, method, path, kw, aid, cid, bob):
     return getattr(client, method)(url, headers=person.headers, **kw)
 
 
-@pytest.mark.parametrize("method, path, kw", TEACHER_ROUTES)
-def test_teacher_routes(client, people, assignment, method, path, kw):
+def test_teacher_routes(client, people, assignment):
+    # one test over every route (each test's setup hashes passwords: keep their number small)
     aid, cid, bob = assignment["id"], assignment["course_id"], people["bob"].id
-    assert _call(client, people["alice"], method, path, kw, aid, cid, bob).status_code == 403  # student here
-    r = _call(client, people["other_teacher"], method, path, kw, aid, cid, bob)
-    assert r.status_code == 404 and "assignment" in r.json()["error"]["message"]  # no existence leak
-    assert _call(client, people["teacher"], method, path, kw, aid, cid, bob).status_code == 200
-    assert _call(client, people["admin"], method, path, kw, aid, cid, bob).status_code == 200
+    for method, path, kw in TEACHER_ROUTES:
+        r = _call(client, people["alice"], method, path, kw, aid, cid, bob)
+        assert r.status_code == 403, (path, "student of the course", r.text)
+        r = _call(client, people["other_teacher"], method, path, kw, aid, cid, bob)
+        assert r.status_code == 404 and "assignment" in r.json()["error"]["message"], (path, "other teacher")
+        assert _call(client, people["teacher"], method, path, kw, aid, cid, bob).status_code == 200, path
+        assert _call(client, people["admin"], method, path, kw, aid, cid, bob).status_code == 200, path
 
 
-@pytest.mark.parametrize("method, path, kw", MEMBER_ROUTES)
-def test_member_routes(app, client, people, assignment, other_course, method, path, kw):
-    aid, cid, bob = assignment["id"], assignment["course_id"], people["bob"].id
-    # a student of another course and a teacher of another course: 404
-    carol = people["other_teacher"]
-    assert _call(client, carol, method, path, kw, aid, cid, bob).status_code == 404
+def test_member_routes(app, client, people, assignment, other_course):
     from tests.conftest import login, make_user
 
+    aid, cid, bob = assignment["id"], assignment["course_id"], people["bob"].id
     dave = login(client, make_user(app, "student", "dave"))
     enrol(app, other_course, dave, "student")
-    assert _call(client, dave, method, path, kw, aid, cid, bob).status_code == 404
-    assert _call(client, people["alice"], method, path, kw, aid, cid, bob).status_code in (200, 201)
+    for method, path, kw in MEMBER_ROUTES:
+        # a teacher of another course and a student of another course: 404, as if it did not exist
+        r = _call(client, people["other_teacher"], method, path, kw, aid, cid, bob)
+        assert r.status_code == 404, (path, "other teacher")
+        assert _call(client, dave, method, path, kw, aid, cid, bob).status_code == 404, (path, "other student")
+        assert _call(client, people["alice"], method, path, kw, aid, cid, bob).status_code in (200, 201), path
 
 
 def test_unknown_assignment_is_404_for_everyone(client, people, fake_lab):
