@@ -265,6 +265,12 @@ class RunService:
         self.sessionmaker = sessionmaker_
         self.secret = secret if secret is not None else server_secret(settings)
         self._ctx = worker_context(start_method)
+        if self._ctx.get_start_method() == "forkserver":
+            # Start the fork server now (it imports the preloads in its own process, in the
+            # background), so the first run does not wait for numpy / scipy / control to import.
+            from multiprocessing import forkserver
+
+            forkserver.ensure_running()
         self._lock = threading.Lock()
         self._queue: deque[_Job] = deque()
         self._jobs: dict[int, _Job] = {}
