@@ -26,7 +26,9 @@ Grading (:func:`grade_numeric`)
     rounding are forgiven so that ``0.303`` vs ``0.3`` at 1 % is on the edge, not outside it).
     Feedback: ``correct``, or ``off by 12 % (too high)`` (for t = 0: ``off by 0.5 N``), with hints
     for typical slips: wrong sign, a factor 10^n (n = ±1..±6; "N vs kN" for forces), rpm vs rad/s
-    (60/2π), km/h vs m/s (3.6), degrees vs radians (180/π), g vs m/s² (9.81).
+    (60/2π), Hz vs rad/s (2π), km/h vs m/s (3.6), degrees vs radians (180/π), g vs m/s² (9.81).
+    Angular speed vs frequency is converted with 2π rad per cycle (pint alone would take
+    1 rad/s = 1 Hz); a plain 1/s or 1/min for an angular speed is refused as ambiguous.
 """
 
 from __future__ import annotations
@@ -219,11 +221,44 @@ def convert(value: float, from_unit: str, to_unit: str, original: str = "") -> f
     if source.dimensionality != target.dimensionality:
         raise ParseError(f"{original!r} is {_dimension_name(source.dimensionality)}; "
                          f"this task wants {describe_unit(to_unit)}")
+    if source.dimensionality == _PER_TIME() and _is_angular(source) != _is_angular(target):
+        return _convert_angular(value, source, target, original, to_unit)
     try:
         out = ureg().Quantity(value, source).to(target).magnitude
     except Exception as exc:  # noqa: BLE001  # pragma: no cover - guarded by the dimension check above
         raise ParseError(f"{original!r} cannot be converted to {to_unit}") from exc
     return float(out)
+
+
+# pint counts the radian as 1, so it would convert 1 rad/s to 1 Hz and 1500 rpm to 157 Hz. An angular
+# speed and a frequency differ by 2*pi rad per cycle: do that conversion here, and refuse the
+# ambiguous plain 1/s or 1/min for an angular quantity.
+_ANGLE_NAMES = {"radian", "degree", "revolution", "turn", "cycle", "revolutions_per_minute",
+                "revolutions_per_second", "arcminute", "arcsecond", "gradian", "milliradian"}
+
+
+@lru_cache(maxsize=1)
+def _PER_TIME():  # noqa: N802 - a constant, built lazily with the registry
+    return ureg().parse_units("1/s").dimensionality
+
+
+def _is_angular(units) -> bool:
+    return any(name in _ANGLE_NAMES for name in getattr(units, "_units", {}))
+
+
+def _is_hertz(units) -> bool:
+    return any("hertz" in name for name in getattr(units, "_units", {}))
+
+
+def _convert_angular(value: float, source, target, original: str, to_unit: str) -> float:
+    q = ureg().Quantity
+    plain = target if _is_angular(source) else source
+    if not _is_hertz(plain):
+        raise ParseError(f"{original!r} is ambiguous for an angular speed: write rpm or rad/s "
+                         f"(or Hz for revolutions per second); this task wants {to_unit}")
+    if _is_angular(source):  # rad/s, rpm -> Hz
+        return float(q(q(value, source).to("rad/s").magnitude / (2 * math.pi), "Hz").to(target).magnitude)
+    return float(q(q(value, source).to("Hz").magnitude * 2 * math.pi, "rad/s").to(target).magnitude)
 
 
 def _example_units(unit: str) -> str:
@@ -262,7 +297,7 @@ def parse_answer(raw: Any, unit: str) -> float | None:
     value, rest = split_number(raw)
     if not rest:
         return value
-    if rest[0].isdigit() or rest[0] in "+-.,":
+    if (rest[0].isdigit() and not re.match(r"1\s*/", rest)) or rest[0] in "+-.,":
         raise ParseError(f"cannot read {raw.strip()!r}: unexpected {rest!r} after the number "
                          "(group thousands in threes: 12 500)")
     return convert(value, rest, unit, raw.strip())
@@ -304,6 +339,8 @@ def slip_hints(value: float, reference: float, rtol: float, atol: float, unit: s
         (60 / (2 * math.pi), "rpm vs rad/s: your answer is 60/2π ≈ 9.55 times the expected value "
                              "(1 rad/s = 9.55 rpm)", "rpm vs rad/s: your answer is 2π/60 ≈ 0.105 times the "
                              "expected value (1 rpm = 0.105 rad/s)"),
+        (2 * math.pi, "Hz vs rad/s: your answer is 2π ≈ 6.28 times the expected value (ω = 2π f)",
+                      "Hz vs rad/s: your answer is 1/(2π) ≈ 0.159 of the expected value (ω = 2π f)"),
         (3.6, "km/h vs m/s: your answer is 3.6 times the expected value (1 m/s = 3.6 km/h)",
               "km/h vs m/s: your answer is 1/3.6 of the expected value (1 km/h = 1/3.6 m/s)"),
         (180 / math.pi, "degrees vs radians: your answer is 180/π ≈ 57.3 times the expected value",

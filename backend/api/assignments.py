@@ -23,7 +23,7 @@ from sqlalchemy.orm import Session
 
 import labs
 from backend import exports, grading, params
-from backend.db.tables import Assignment, AuditEntry, ParameterSetRow, Submission, User
+from backend.db.tables import Assignment, AuditEntry, Membership, ParameterSetRow, Submission, User
 from backend.deps import DB, CurrentUser, get_assignment_for, get_course_for, is_staff
 from backend.errors import ERRORS, ApiError
 from labs.base import Lab, LabError
@@ -555,8 +555,11 @@ def generate_parameters(assignment_id: int, request: Request, user: CurrentUser,
 
 
 def _all_sets(db: Session, a: Assignment) -> list[tuple[ParameterSetRow, User]]:
-    return list(db.execute(select(ParameterSetRow, User).join(User, User.id == ParameterSetRow.student_id)
-                           .where(ParameterSetRow.assignment_id == a.id).order_by(User.username)).tuples())
+    """The sets of the course's students (staff preview sets from /me are left out)."""
+    return list(db.execute(
+        select(ParameterSetRow, User).join(User, User.id == ParameterSetRow.student_id)
+        .join(Membership, (Membership.user_id == User.id) & (Membership.course_id == a.course_id))
+        .where(ParameterSetRow.assignment_id == a.id, Membership.role == "student").order_by(User.username)).tuples())
 
 
 @router.get("/assignments/{assignment_id}/parameters", response_model=ParameterSetPage, responses={**ERRORS})

@@ -240,6 +240,28 @@ def test_units_are_converted_to_the_task_unit(raw, unit, value):
     assert parse_answer(raw, unit) == pytest.approx(value, rel=1e-9)
 
 
+@pytest.mark.parametrize("raw, unit, value", [
+    # pint alone takes 1 rad/s = 1 Hz; an angular speed is 2*pi rad per cycle
+    ("38.65 rad/s", "Hz", 38.65 / (2 * math.pi)),
+    ("6 Hz", "rad/s", 12 * math.pi),
+    ("1500 rpm", "Hz", 25.0),
+    ("25 Hz", "rpm", 1500.0),
+    ("5 1/s", "1/s", 5.0),
+])
+def test_angular_speed_and_frequency(raw, unit, value):
+    assert parse_answer(raw, unit) == pytest.approx(value, rel=1e-9)
+
+
+def test_plain_per_minute_is_ambiguous_for_an_angular_speed():
+    with pytest.raises(ParseError, match="ambiguous.*rpm or rad/s"):
+        parse_answer("1500 1/min", "rad/s")
+
+
+def test_hint_hz_vs_rad_s():
+    assert "Hz vs rad/s" in _hints(6.15 * 2 * math.pi, 6.15, unit="Hz")
+    assert "Hz vs rad/s" in _hints(38.6 / (2 * math.pi), 38.6, unit="rad/s")
+
+
 def test_incompatible_unit_says_what_it_is_and_what_is_wanted():
     with pytest.raises(ParseError) as e:
         parse_answer("12 kg", "N")
