@@ -260,7 +260,7 @@ def get_run_data(run_id: int, db: DB, user: CurrentUser,
         raise ApiError(409, f"run {run_id} is {run.status}; its data exists once it is done"
                        + (f" (error: {run.error})" if run.error else ""))
     result = unpack(run.summary, run.data)
-    picked = None if signals is None else [s for s in signals.split(",") if s.strip()]
+    picked = [s for s in (signals or "").split(",") if s.strip()] or None  # empty: every series
     try:
         if format == "csv":
             text = data_csv(result, dataset, picked)
