@@ -107,6 +107,12 @@ def boom_run(p, i, progress) -> Result:
     raise ZeroDivisionError("the model divided by zero")
 
 
+def crash_run(p, i, progress) -> Result:
+    import os
+
+    os._exit(3)  # a segfault or the OOM killer looks like this to the service
+
+
 class SweepInputs(ExperimentInputs):
     time_constants: list[float] = [0.5, 1.0]
     duration: float = param(1.0, unit="s", description="simulated time", gt=0, le=1e6)
@@ -140,6 +146,7 @@ FIRST_ORDER = Lab(
         Experiment("sleep", "Sleep", "sleeps (wall time and progress tests)", SleepInputs, sleep_run),
         Experiment("big", "Big output", "returns many points", BigInputs, big_run),
         Experiment("boom", "Failing model", "raises", NoInputs, boom_run),
+        Experiment("crash", "Crashing model", "kills its process", NoInputs, crash_run),
         Experiment("sweep", "Sweep", "one dataset per time constant", SweepInputs, sweep_run),
         Experiment("linear", "Linear model", "A matrix", NoInputs, matrix_run),
     ],
@@ -333,6 +340,13 @@ def test_a_lab_exception_is_a_failed_run_not_a_500(client, users):
     assert post_run(client, alice).json()["status"] == "done"  # the worker survived
 
 
+def test_a_worker_that_dies_fails_its_run_and_is_replaced(client, users):
+    alice = users["alice"]
+    run = post_run(client, alice, experiment="crash").json()
+    assert run["status"] == "failed" and "worker process died (exit code 3)" in run["error"], run
+    assert post_run(client, alice, parameters={"time_constant": 0.9}).json()["status"] == "done"
+
+
 # --------------------------------------------------------------------------------------------
 # Bad input
 # --------------------------------------------------------------------------------------------
@@ -489,17 +503,21 @@ def test_wait_zero_gives_202_then_poll_until_done_with_progress(client, users):
     assert r.status_code == 202, r.text
     assert r.json()["status"] in ("queued", "running")
     run_id = r.json()["id"]
-    seen = set()
+    seen, stored = set(), set()
     deadline = time.monotonic() + 30
     while time.monotonic() < deadline:
         run = client.get(f"{API}/runs/{run_id}", headers=alice.headers).json()
         seen.add((run["status"], round(run["progress"], 2)))
+        with client.app.state.sessionmaker() as db:
+            row = db.get(Run, run_id)
+            stored.add((row.status, round(row.progress, 2)))
         if run["status"] == "done":
             break
         time.sleep(0.05)
     assert run["status"] == "done" and run["progress"] == 1.0
     partial = {p for s, p in seen if s == "running" and 0 < p < 1}
     assert partial, seen  # progress between 0 and 1 was visible while it ran
+    assert {p for s, p in stored if s == "running" and 0 < p < 1}, stored  # and reached the Run row
     assert client.get(f"{API}/runs/{run_id}/data", headers=alice.headers).status_code == 200
 
 
