@@ -39,7 +39,7 @@ import labs
 from backend.db.tables import Assignment, AuditEntry, Membership, ParameterSetRow, User
 from backend.errors import ApiError, validation_fields
 from backend.security import derive_seed
-from labs.base import Lab, field_meta
+from labs.base import Lab, LabError, field_meta
 
 
 def _now() -> datetime:
@@ -62,8 +62,20 @@ def rng_from_seed(seed: str) -> np.random.Generator:
 def draw(lab: Lab, secret: str, assignment: Assignment, student_id: int, roll: int) -> tuple[str, dict, dict]:
     """(seed, values, reference answers) for one student and roll: deterministic given the secret."""
     seed = derive_seed(secret, assignment.id, student_id, roll)
-    values = lab.generate_parameters(rng_from_seed(seed), assignment.parameter_overrides or {})
+    try:
+        values = lab.generate_parameters(rng_from_seed(seed), assignment.parameter_overrides or {})
+    except (ValidationError, LabError) as exc:
+        # e.g. overrides that are valid one by one but not together (a lab's cross-field rule)
+        raise ApiError(409, f"this assignment's parameter overrides do not give a valid parameter set "
+                            f"({_first_error(exc)}); the teacher must change them") from None
     return seed, values, lab.reference_answers(values)
+
+
+def _first_error(exc: Exception) -> str:
+    if isinstance(exc, ValidationError):
+        e = exc.errors()[0]
+        return f"{'.'.join(str(p) for p in e.get('loc', ())) or 'parameters'}: {e.get('msg')}"
+    return str(exc)
 
 
 # --------------------------------------------------------------------------------------------
@@ -217,6 +229,13 @@ def validate_overrides(lab: Lab, overrides: Mapping[str, Any] | None, prefix: st
     if fields:
         raise ApiError(422, "invalid parameter overrides: " + "; ".join(f"{f['field']}: {f['message']}" for f in fields[:5]),
                        fields=fields)
+    # valid one by one; now together (a lab's cross-field rules), with a trial draw
+    for trial in range(3):
+        try:
+            lab.generate_parameters(np.random.default_rng(trial), clean)
+        except (ValidationError, LabError) as exc:
+            raise ApiError(422, f"the parameter overrides do not give a valid parameter set: {_first_error(exc)}",
+                           fields=[{"field": prefix, "message": _first_error(exc)}]) from None
     return clean
 
 

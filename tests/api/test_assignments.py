@@ -409,3 +409,38 @@ def test_openapi_documents_the_routes(client):
     spec = client.get("/openapi.json").json()
     op = spec["paths"]["/api/v1/assignments/{assignment_id}/submissions"]["post"]
     assert {"404", "409", "422"} <= set(op["responses"])
+
+
+def test_concurrent_submissions_respect_the_attempt_limit(client, people, assignment):
+    import threading
+
+    aid, alice = assignment["id"], people["alice"]
+    client.get(f"{API}/assignments/{aid}/me", headers=alice.headers)  # the set exists
+    barrier = threading.Barrier(8, timeout=30)
+    codes = []
+
+    def go():
+        barrier.wait()
+        codes.append(submit(client, aid, alice, {"brake_force": 1}).status_code)
+
+    threads = [threading.Thread(target=go) for _ in range(8)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert sorted(codes) == [201, 201, 201] + [409] * 5
+    subs = client.get(f"{API}/assignments/{aid}/submissions", headers=alice.headers).json()["items"]
+    assert sorted(s["attempt"] for s in subs) == [1, 2, 3]
+
+
+def test_patch_lab_only_before_any_parameter_set(client, people, assignment, monkeypatch):
+    import dataclasses
+
+    other = dataclasses.replace(FAKE_LAB, id="fake-lab-2")
+    monkeypatch.setattr("labs.registry", lambda: {FAKE_LAB.id: FAKE_LAB, other.id: other})
+    aid, t = assignment["id"], people["teacher"]
+    r = client.patch(f"{API}/assignments/{aid}", headers=t.headers, json={"lab": other.id})
+    assert r.status_code == 200 and r.json()["lab"] == other.id
+    client.get(f"{API}/assignments/{aid}/me", headers=people["alice"].headers)
+    r = client.patch(f"{API}/assignments/{aid}", headers=t.headers, json={"lab": FAKE_LAB.id})
+    assert r.status_code == 409 and "parameter set" in r.json()["error"]["message"]

@@ -309,3 +309,25 @@ def test_visible_values_drop_hidden_parameters():
     specs = params.visible_specs_with_values(FAKE_LAB, values)
     assert [s["name"] for s in specs] == ["mass", "speed"] and specs[0]["value"] == 1500.0
 
+
+
+def test_overrides_valid_alone_but_not_together_are_422():
+    from pydantic import model_validator
+
+    from labs.base import Lab, ParameterSet, param
+
+    class Pair(ParameterSet):
+        low: float = param(1.0, unit="m", description="a", ge=0, le=10, gen=(0, 4, 1))
+        high: float = param(5.0, unit="m", description="b", ge=0, le=10, gen=(5, 9, 1))
+
+        @model_validator(mode="after")
+        def _ordered(self):
+            if self.low > self.high:
+                raise ValueError("low must not exceed high")
+            return self
+
+    lab = Lab(id="pair", title="p", summary="s", version="1", parameters=Pair, experiments=[], tasks=[])
+    assert params.validate_overrides(lab, {"low": 3}) == {"low": 3}
+    with pytest.raises(ApiError) as e:
+        params.validate_overrides(lab, {"low": 9, "high": 2})
+    assert e.value.status_code == 422 and "low must not exceed high" in str(e.value.detail)
