@@ -19,9 +19,12 @@ How it works (a hybrid simulation, no regularisation, no fixed step):
   sources, compliant parts and sliding/free clutches on body ``j``. A group holding the
   :class:`Fixed` flange does not move. The constraint torque of a stuck clutch or a gear is found by
   cutting the group's tree at that part: ``sum_{k in subtree} r_k (J_k a_k - T_k) = r_q * tau_q``.
-* In each mode the right-hand side ``f(t, x)`` is a handful of array operations on the flat state
+* In each mode the right-hand side ``f(t, x)`` is a handful of scalar equations on the flat state
   ``x = [w (bodies), phi (bodies), phi_rel (compliant parts), dissipated energy (compliant parts,
-  clutches), work (sources)]`` integrated by :func:`scipy.integrate.solve_ivp`.
+  clutches), work (sources)]``, generated as straight-line Python per mode (:meth:`Model._make_rhs`)
+  and integrated by Dormand-Prince RK45 with event location -- :mod:`models.rotational._rk45`, the
+  algorithm of ``scipy.integrate.solve_ivp(method="RK45")`` without its per-step overhead; any
+  other ``method`` goes through :func:`scipy.integrate.solve_ivp`.
 * Events end a segment: a sliding clutch's ``w_rel = 0``; a stuck clutch's needed torque reaching
   ``tau0_max``; ``f_normalized`` reaching 0 or becoming > 0; a backlash gap edge
   ``|phi_diff| = b/2``; and the breakpoints (kinks) of every signal. At each restart the modes are
@@ -39,9 +42,11 @@ from typing import Any, Sequence
 import numpy as np
 from scipy.integrate import solve_ivp
 
+from models.rotational import _rk45
 from models.rotational.components import (
     BACKLASH_EPS,
     Clutch,
+    Constant,
     ElastoBacklash,
     Fixed,
     IdealGear,
@@ -55,6 +60,7 @@ BACKWARD, STUCK, FORWARD, FREE = -1, 0, 1, 2
 MODE_NAMES = {BACKWARD: "backward", STUCK: "stuck", FORWARD: "forward", FREE: "free"}
 F_EPS = 1e-10  # f_normalized at or below this: the clutch is free
 MAX_ZERO_SEGMENTS = 200
+_RHS_CODE: dict[str, Any] = {}  # compiled right-hand sides by source text (see Model._make_rhs)
 
 
 class ModelError(ValueError):
@@ -239,6 +245,7 @@ class Model:
         self.sl_src = slice(2 * n + 2 * m + nc, 2 * n + 2 * m + nc + len(self.sources))
         self.nx = 2 * n + 2 * m + nc + len(self.sources)
         self._modes: dict[tuple[int, ...], _Mode] = {}
+        self._rhs: dict[tuple[int, ...], tuple] = {}  # generated right-hand sides per mode (see _make_rhs)
         bps: set[float] = set()
         for c in self.clutches:
             bps.update(c.f_normalized.breakpoints)
@@ -384,86 +391,124 @@ class Model:
     def _make_rhs(self, mode: _Mode):
         """The right-hand side ``f(t, x)`` of one mode on plain floats (the integrator's hot path).
 
-        Same equations as :meth:`_eval` (which the outputs use, vectorised over time); written with
-        scalars because numpy calls on 3-element arrays cost more than the arithmetic.
-        Returns ``f`` and ``forces(t, xs) -> (T, a)`` for the stuck-clutch torque events.
+        Same equations as :meth:`_eval` (which the outputs use, vectorised over time). Why it is
+        generated code: ``f`` runs about six times per integration step and a driveline state has
+        about a dozen entries, so the cost is Python overhead (loops over parts, tuple unpacking,
+        list building), not arithmetic. :meth:`_rhs_source` writes the mode's equations out as one
+        straight-line function of scalars -- what a Modelica tool does -- with every parameter that
+        is constant in the mode inlined; the terms are summed in the same order as before, so the
+        floating-point results are unchanged. The text is kept on ``f.source`` for inspection.
+
+        Returns ``f`` (array in, array out, for ``solve_ivp``; ``f.on_lists`` takes and returns
+        lists, for :mod:`models.rotational._rk45`) and ``forces(t, xs) -> (T, a)`` (body torques and
+        accelerations, used by the stuck-clutch breakaway events).
         """
-        n = self.n
-        sp = [(int(self.ia_sp[e]), int(self.ib_sp[e]), float(self.c_sp[e, 0]), float(self.d_sp[e, 0]),
-               float(self.phi0_sp[e, 0]), float(self.bh_sp[e, 0]), 2 * n + e) for e in range(len(self.compliant))]
-        sl = [(int(self.ia_cl[j]), int(self.ib_cl[j]), float(mode.key[j]), self.clutches[j],
-               self.clutches[j].cgeo * self.clutches[j].fn_max, self.clutches[j].mu_table.shape[0] == 1,
-               float(self.clutches[j].mu0)) for j in mode.sliding]
-        src = [(self.src_body[i], s) for i, s in enumerate(self.sources)]
-        grp = [(members, [float(mode.ratios[k]) for k in members], g_J)
-               for members, g_J, gnd in zip(mode.groups, mode.group_J, mode.grounded) if not gnd]
-        nc = len(self.clutches)
-        zeros_cl = [0.0] * nc
-
-        def forces(t, xs):
-            w = xs[:n]
-            T = [0.0] * n
-            p_sp = []
-            dtw = []
-            for ia, ib, c, d, phi0, bh, ix in sp:
-                wr = w[ib] - w[ia]
-                dphi = xs[ix] - phi0
-                tau_d = d * wr
-                if bh <= 0.0:
-                    tau_c = c * dphi
-                    tau = tau_c + tau_d
-                elif dphi > bh:
-                    tau_c = c * (dphi - bh)
-                    tau = 0.0 if tau_c + tau_d <= 0.0 else tau_c + min(tau_c, tau_d)
-                elif dphi < -bh:
-                    tau_c = c * (dphi + bh)
-                    tau = 0.0 if tau_c + tau_d >= 0.0 else tau_c + max(tau_c, tau_d)
-                else:
-                    tau_c = tau = 0.0
-                T[ia] += tau
-                T[ib] -= tau
-                dtw.append(wr)
-                p_sp.append((tau - tau_c) * wr)
-            p_cl = list(zeros_cl)
-            for i, (ia, ib, sgn, cl, k, const_mu, mu0) in enumerate(sl):
-                wr = w[ib] - w[ia]
-                f = cl.f_normalized.at(t)
-                mu = mu0 if const_mu else cl.mu_at(wr)
-                tau = sgn * mu * k * (f if f > 0.0 else 0.0)
-                T[ia] += tau
-                T[ib] -= tau
-                p_cl[mode.sliding[i]] = tau * wr
-            p_src = []
-            for k, s in src:
-                tau = s.torque_at(t, w[k])
-                T[k] += tau
-                p_src.append(tau * w[k])
-            a = [0.0] * n
-            for members, r, g_J in grp:
-                q = 0.0
-                for k, rk in zip(members, r):
-                    q += rk * T[k]
-                q /= g_J
-                for k, rk in zip(members, r):
-                    a[k] = rk * q
-            return T, a, w, dtw, p_sp, p_cl, p_src
-
-        last: list = [None, None, None]
+        cached = self._rhs.get(mode.key)
+        if cached is not None:
+            return cached
+        source, namespace = self._rhs_source(mode)
+        code = _RHS_CODE.get(source)
+        if code is None:
+            if len(_RHS_CODE) > 256:  # bounded: structures, not parameter values, are the keys
+                _RHS_CODE.clear()
+            code = _RHS_CODE[source] = compile(source, "<models.rotational generated rhs>", "exec")
+        exec(code, namespace)  # noqa: S102 - our own text, built from the model structure only
+        f_lists, forces = namespace["rhs"], namespace["forces"]
 
         def f(t, x):
-            xs = x.tolist()
-            out = forces(t, xs)
-            last[0], last[1], last[2] = t, xs, out
-            T, a, w, dtw, p_sp, p_cl, p_src = out
-            return np.array(a + w + dtw + p_sp + p_cl + p_src)
+            return np.array(f_lists(t, x.tolist()))
 
-        def forces_cached(t, xs):
-            # events are evaluated at the step end, where RK45 (FSAL) has just evaluated f
-            if last[0] == t and last[1] == xs:
-                return last[2]
-            return forces(t, xs)
+        f.on_lists = f_lists
+        f.source = source
+        self._rhs[mode.key] = f, forces
+        return f, forces
 
-        return f, forces_cached
+    def _rhs_source(self, mode: _Mode) -> tuple[str, dict]:
+        """Python source of ``rhs(t, x) -> dx`` and ``forces(t, x) -> (T, a)`` for one mode (see _make_rhs).
+
+        The text names the parameters (``c0``, ``J1``, ...) and the namespace holds their values and
+        the signal functions, so the text depends only on the model's structure and its compiled
+        code is shared by every model of that structure (compiling costs ~2 ms, a run ~15 ms).
+        State layout as in :class:`Model`: ``x[i]`` speeds, ``x[2n+e]`` relative angles.
+        """
+        n, nc = self.n, len(self.clutches)
+        ns: dict[str, Any] = {}
+        body: list[str] = []
+        terms: list[list[str]] = [[] for _ in range(n)]  # torque terms on each body, in summation order
+        dtw, p_sp, p_cl, p_src = [], [], ["0.0"] * nc, []
+        for e, part in enumerate(self.compliant):
+            ia, ib, ix = int(self.ia_sp[e]), int(self.ib_sp[e]), 2 * n + e
+            bh = float(self.bh_sp[e, 0])
+            ns.update({f"c{e}": float(self.c_sp[e, 0]), f"d{e}": float(self.d_sp[e, 0]),
+                       f"phi0_{e}": float(self.phi0_sp[e, 0]), f"bh{e}": bh, f"nbh{e}": -bh})
+            tc, ts, wr = f"tau_c{e}", f"tau_s{e}", f"wr_s{e}"
+            body += [f"# compliant part {e} ({type(part).__name__}), body {ia} -> body {ib}",
+                     f"{wr} = x[{ib}] - x[{ia}]", f"dphi = x[{ix}] - phi0_{e}", f"tau_d = d{e} * {wr}"]
+            if bh <= 0.0:
+                body += [f"{tc} = c{e} * dphi", f"{ts} = {tc} + tau_d"]
+            else:  # the contact pushes only; |tau_d| <= |tau_c| (min/max written out as Python's do)
+                body += [f"if dphi > bh{e}:",
+                         f"    {tc} = c{e} * (dphi - bh{e})",
+                         f"    {ts} = 0.0 if {tc} + tau_d <= 0.0 else {tc} + (tau_d if tau_d < {tc} else {tc})",
+                         f"elif dphi < nbh{e}:",
+                         f"    {tc} = c{e} * (dphi + bh{e})",
+                         f"    {ts} = 0.0 if {tc} + tau_d >= 0.0 else {tc} + (tau_d if tau_d > {tc} else {tc})",
+                         "else:",
+                         f"    {tc} = {ts} = 0.0"]
+            terms[ia].append(f"+ {ts}")
+            terms[ib].append(f"- {ts}")
+            dtw.append(wr)
+            p_sp.append(f"({ts} - {tc}) * {wr}")
+        for j in mode.sliding:
+            cl = self.clutches[j]
+            ia, ib = int(self.ia_cl[j]), int(self.ib_cl[j])
+            tk, wr = f"tau_k{j}", f"wr_k{j}"
+            ns[f"f_at{j}"] = cl.f_normalized.at
+            body += [f"# clutch {j}: sliding {MODE_NAMES[mode.key[j]]}, body {ia} -> body {ib}",
+                     f"{wr} = x[{ib}] - x[{ia}]", f"f = f_at{j}(t)", "if not f > 0.0:", "    f = 0.0"]
+            sgn, k = float(mode.key[j]), cl.cgeo * cl.fn_max
+            if cl.mu_table.shape[0] == 1:  # tau = sign*mu0*cgeo*fn_max*f, the constant factor folded
+                ns[f"k{j}"] = (sgn * float(cl.mu0)) * k
+                body.append(f"{tk} = k{j} * f")
+            else:
+                ns.update({f"mu_at{j}": cl.mu_at, f"sgn{j}": sgn, f"k{j}": k})
+                body.append(f"{tk} = sgn{j} * mu_at{j}({wr}) * k{j} * f")
+            terms[ia].append(f"+ {tk}")
+            terms[ib].append(f"- {tk}")
+            p_cl[j] = f"{tk} * {wr}"
+        for i, s in enumerate(self.sources):
+            k, tq = self.src_body[i], f"tau_q{i}"
+            if isinstance(s, Torque) and isinstance(s.signal, Constant):
+                ns[f"M{i}"] = float(s.signal.k)
+                body.append(f"{tq} = M{i}  # source {i}: constant torque on body {k}")
+            else:
+                ns[f"torque_at{i}"] = s.torque_at
+                body.append(f"{tq} = torque_at{i}(t, x[{k}])  # source {i} on body {k}")
+            terms[k].append(f"+ {tq}")
+            p_src.append(f"{tq} * x[{k}]")
+        body.append("# body torques, and accelerations (a rigid group shares one: a_k = r_k sum_j r_j T_j / J_g)")
+        for k in range(n):
+            body.append(f"T{k} = " + (f"0.0 {' '.join(terms[k])}" if terms[k] else "0.0"))
+        acc = ["0.0"] * n  # grounded groups do not move
+        for g, (members, g_J, gnd) in enumerate(zip(mode.groups, mode.group_J, mode.grounded)):
+            if gnd:
+                continue
+            ns[f"J{g}"] = g_J
+            if len(members) == 1:
+                acc[members[0]] = f"T{members[0]} / J{g}"
+                continue
+            for k in members:
+                ns[f"r{k}"] = float(mode.ratios[k])
+            body.append(f"q{g} = (0.0 " + " ".join(f"+ r{k} * T{k}" for k in members) + f") / J{g}")
+            for k in members:
+                acc[k] = f"r{k} * q{g}"
+        body += [f"a{k} = {acc[k]}" for k in range(n)]
+        dx = [f"a{k}" for k in range(n)] + [f"x[{k}]" for k in range(n)] + dtw + p_sp + p_cl + p_src
+        text = "\n".join("    " + line for line in body)
+        source = (f"def rhs(t, x):\n{text}\n    return [{', '.join(dx)}]\n\n\n"
+                  f"def forces(t, x):\n{text}\n    return [{', '.join(f'T{k}' for k in range(n))}], "
+                  f"[{', '.join(f'a{k}' for k in range(n))}]\n")
+        return source, ns
 
     def _stuck_torques(self, t: float, x: np.ndarray, mode: _Mode) -> np.ndarray:
         _, out = self._eval(np.array([t]), x.reshape(-1, 1), mode, full=True)
@@ -563,7 +608,7 @@ class Model:
             k_max = clutch.peak * clutch.mu0 * clutch.cgeo * clutch.fn_max
 
             def brk(t, x, row=row, clutch=clutch, k_max=k_max):
-                T, a = forces(t, x.tolist())[:2]
+                T, a = forces(t, x)
                 tau = sum(v * (J0[k] * a[k] - T[k]) for k, v in row)
                 f = clutch.f_normalized.at(t)
                 return abs(tau) - k_max * (f if f > 0.0 else 0.0)
@@ -612,6 +657,7 @@ class Model:
         key, sides, x = self._settle(t_start, x, None, None)
         atol_v = np.full(self.nx, atol)
         atol_v[self.sl_tw] = atol * 1e-2
+        atol_list = atol_v.tolist()
         grid = np.arange(t_start, t_end, dt_out) if dt_out > 0 else np.array([t_start])
         bps = self.breakpoints[(self.breakpoints > t_start) & (self.breakpoints < t_end)]
         ts_out, xs_out, keys_out, sides_out = [], [], [], []
@@ -629,19 +675,30 @@ class Model:
             rhs, forces = self._make_rhs(mode)
             evs, tags = self._events(mode, sides, forces)
 
-            sol = solve_ivp(rhs, (t, te), x, method=method, events=evs or None, dense_output=True,
-                            rtol=rtol, atol=atol_v, max_step=max_step)
+            if method == "RK45":
+                # same algorithm as solve_ivp's RK45 without its per-step overhead (see _rk45)
+                seg = _rk45.integrate(rhs.on_lists, t, te, x.tolist(), rtol, atol_list, max_step,
+                                      evs, [ev.direction for ev in evs])
+                status, nfev, message = seg.status, seg.nfev, seg.message
+                fired = tags[seg.event] if seg.status == 1 else None
+                t_new, x_new = float(seg.t[-1]), np.array(seg.y[-1])
+                x_first, dense = np.array(seg.y[0]), lambda tt, seg=seg: _rk45.dense_states(seg, tt)
+            else:
+                sol = solve_ivp(rhs, (t, te), x, method=method, events=evs or None, dense_output=True,
+                                rtol=rtol, atol=atol_v, max_step=max_step)
+                status, nfev, message = sol.status, sol.nfev, sol.message
+                fired = None
+                if sol.status == 1:
+                    fired = next(tags[k] for k, tev in enumerate(sol.t_events) if tev.size)
+                t_new, x_new = float(sol.t[-1]), sol.y[:, -1]
+                x_first, dense = sol.y[:, 0], lambda tt, sol=sol: self._dense_scipy(sol, tt)
             nseg += 1
-            nrhs += sol.nfev
-            seg_log.append((t, mode.key, sol.nfev))
-            if sol.status < 0:
-                raise ModelError(f"integration failed at t={t}: {sol.message}")
-            fired = None
-            if sol.status == 1:
-                fired = next(tags[k] for k, tev in enumerate(sol.t_events) if tev.size)
+            nrhs += nfev
+            seg_log.append((t, mode.key, nfev))
+            if status < 0:
+                raise ModelError(f"integration failed at t={t}: {message}")
             # solver steps end at the event (or te); outputs on the grid from the solver's interpolant
-            t_new, x_new = float(sol.t[-1]), sol.y[:, -1]
-            seg_t, seg_x = self._resample(sol, grid)
+            seg_t, seg_x = self._resample(t, t_new, x_first, x_new, grid, dense)
             ts_out.append(seg_t)
             xs_out.append(seg_x)
             keys_out.append(mode.key)
@@ -662,32 +719,38 @@ class Model:
         return res
 
     @staticmethod
-    def _resample(sol, grid: np.ndarray):
+    def _resample(t0: float, t1: float, x0: np.ndarray, x1: np.ndarray, grid: np.ndarray, dense):
         """States at the segment ends and at the output grid points inside the segment.
 
-        Uses the solver's own dense output. For the Runge-Kutta methods (RK45, RK23) every step's
-        interpolant is ``y_old + h*Q @ [x, x^2, ...]``; evaluating all of them in one vectorised
-        pass avoids one Python call per step (that is what ``t_eval`` would cost).
+        ``dense(times)`` evaluates the solver's own interpolant (vectorised over ``times``).
         """
-        t0, t1 = float(sol.t[0]), float(sol.t[-1])
         inner = grid[(grid > t0 + 1e-12) & (grid < t1 - 1e-12)]
         ends = np.array([t0, t1])
         if inner.size == 0:
-            return ends, sol.y[:, [0, -1]]
+            return ends, np.stack([x0, x1], axis=1)
+        return (np.concatenate([ends[:1], inner, ends[1:]]),
+                np.concatenate([x0[:, None], dense(inner), x1[:, None]], axis=1))
+
+    @staticmethod
+    def _dense_scipy(sol, inner: np.ndarray) -> np.ndarray:
+        """solve_ivp's dense output at ``inner``.
+
+        For RK23 and RK45 (not DOP853) every step's interpolant is
+        ``y_old + h*Q @ [x, x^2, ...]``; evaluating all of them in one vectorised pass avoids one
+        Python call per step (that is what ``t_eval`` would cost).
+        """
         interps = sol.sol.interpolants
-        if all(type(p).__name__ == "RkDenseOutput" for p in interps):
-            Q = np.stack([p.Q for p in interps])  # (steps, nx, order+1)
-            t_old = np.array([p.t_old for p in interps])
-            h = np.array([p.h for p in interps])
-            y_old = np.stack([p.y_old for p in interps])
-            k = np.clip(np.searchsorted(sol.sol.ts, inner, side="right") - 1, 0, len(interps) - 1)
-            xs = (inner - t_old[k]) / h[k]
-            powers = np.cumprod(np.repeat(xs[:, None], Q.shape[2], axis=1), axis=1)
-            y = y_old[k] + h[k, None] * np.einsum("knj,kj->kn", Q[k], powers)
-            x = y.T
-        else:
-            x = sol.sol(inner)
-        return np.concatenate([ends[:1], inner, ends[1:]]), np.concatenate([sol.y[:, :1], x, sol.y[:, -1:]], axis=1)
+        if not all(type(p).__name__ == "RkDenseOutput" for p in interps):
+            return sol.sol(inner)
+        Q = np.stack([p.Q for p in interps])  # (steps, nx, order+1)
+        t_old = np.array([p.t_old for p in interps])
+        h = np.array([p.h for p in interps])
+        y_old = np.stack([p.y_old for p in interps])
+        k = np.clip(np.searchsorted(sol.sol.ts, inner, side="right") - 1, 0, len(interps) - 1)
+        xs = (inner - t_old[k]) / h[k]
+        powers = np.cumprod(np.repeat(xs[:, None], Q.shape[2], axis=1), axis=1)
+        y = y_old[k] + h[k, None] * np.einsum("knj,kj->kn", Q[k], powers)
+        return y.T
 
     def _describe(self, fired: tuple[str, int], key, sides) -> str:
         """``"<part>: <event> -> <new mode>"``, e.g. ``"clutch: w_rel = 0 -> stuck"``."""

@@ -331,3 +331,99 @@ def test_fast_rhs_equals_vectorised_equations():
     x = rng.normal(size=res_model.nx)
     x[[1, 2]] = x[1]  # consistent speeds for the stuck clutch
     assert np.allclose(rhs(0.3, x), res_model._eval(np.array([0.3]), x[:, None], mode)[:, 0], rtol=1e-12, atol=1e-12)
+
+
+# ---------------------------------------------------------------------------------------------
+# the fast paths: generated right-hand side and the in-house RK45 equal their references
+# ---------------------------------------------------------------------------------------------
+
+
+def _backlash_chain():
+    """Every kind of part the generated code handles: backlash, spring, gear, a mu table, a ramp source,
+    a speed-dependent source and a brake to the ground."""
+    e = Inertia("engine", 0.25, w=150.0)
+    disc = Inertia("disc", 0.005)
+    gin = Inertia("gear_in", 0.0)
+    v = Inertia("vehicle", 2.0)
+    ground = Fixed()
+    parts = [e, disc, gin, v, ConstantTorque("Me", e, 100.0), Torque("ramp", disc, Ramp(5.0, 0.3)),
+             Clutch("clutch", e, disc, fn_max=400.0, mu=[[0, 0.4], [10, 0.3]], peak=1.1, f_normalized=Ramp(1, 0.2)),
+             ElastoBacklash("shaft", disc, gin, c=200.0, d=2.0, backlash=0.1),
+             IdealGear("gear", gin, v, ratio=3.0), SpringDamper("mount", v, ground, c=5.0, d=0.1),
+             Clutch("brake", v, ground, fn_max=20.0, mu=0.5),
+             QuadraticSpeedDependentTorque("drag", v, -0.01, 1.0, torque_direction=False)]
+    return Model(parts)
+
+
+@pytest.mark.parametrize("key", [(BACKWARD, FORWARD), (FORWARD, STUCK), (STUCK, BACKWARD), (FREE, FREE)])
+def test_generated_rhs_equals_vectorised_equations_in_every_backlash_regime(key):
+    model = _backlash_chain()
+    mode = model._compile(key)
+    rhs, forces = model._make_rhs(mode)
+    rng = np.random.default_rng(3)
+    ix = model.sl_tw.start  # the backlash's relative angle (b/2 = 0.05)
+    # in the gap; pushing contact on each side; contact that would pull; damping-limited contact
+    for dphi, wrel in [(0.0, 1.0), (0.08, 3.0), (0.08, -300.0), (-0.08, -3.0), (-0.08, 300.0), (0.051, 40.0)]:
+        x = rng.normal(size=model.nx) * 10
+        x[ix] = dphi
+        x[2] = x[1] + wrel  # gear_in (flange b) against disc (flange a)
+        ref, out = model._eval(np.array([0.1]), x[:, None], mode, full=True)
+        assert np.allclose(rhs(0.1, x), ref[:, 0], rtol=1e-12, atol=1e-12)
+        T, a = forces(0.1, x.tolist())
+        assert np.allclose(a, out["a"][:, 0], rtol=1e-12, atol=1e-12)
+    assert "def rhs(t, x):" in rhs.source
+
+
+def test_in_house_rk45_equals_scipy_rk45_with_events():
+    from scipy.integrate import solve_ivp
+
+    from models.rotational import _rk45
+
+    e = Inertia("engine", 0.25, w=150.0)
+    disc = Inertia("disc", 0.005)
+    v = Inertia("vehicle", 1.0)
+    model = Model([e, disc, v, ConstantTorque("Me", e, 100.0), Clutch("clutch", e, disc, fn_max=400.0, mu=1.0),
+                   ElastoBacklash("shaft", disc, v, c=200.0, d=2.0, backlash=0.1)])
+    x0 = model.initial_state()
+    key, sides, x0 = model._settle(0.0, x0, None, None)
+    mode = model._compile(tuple(key))
+    rhs, forces = model._make_rhs(mode)
+    atol = np.full(model.nx, 1e-6)
+    atol[model.sl_tw] = 1e-8
+    # With the events: the segment up to the first gap edge, equal to rounding. Without: 2 s straight
+    # through every kink of the contact law; the same steps, and rounding differences (np.dot vs. a
+    # written-out sum) amplified by the step-size control at the kinks stay far inside the tolerance.
+    for events, tight in ((model._events(mode, sides, forces)[0], True), ([], False)):
+        ref = solve_ivp(rhs, (0.0, 2.0), x0, method="RK45", rtol=1e-6, atol=atol, events=events or None,
+                        dense_output=True)
+        seg = _rk45.integrate(rhs.on_lists, 0.0, 2.0, x0.tolist(), 1e-6, atol.tolist(), np.inf, events,
+                              [ev.direction for ev in events])
+        assert seg.status == ref.status and seg.nfev == ref.nfev and len(seg.t) == ref.t.size
+        rtol, atol_t = (1e-12, 1e-15) if tight else (1e-5, 1e-8)
+        assert np.allclose(seg.t, ref.t, rtol=rtol, atol=atol_t)
+        assert np.allclose(np.array(seg.y).T, ref.y, rtol=rtol, atol=1e-6 if not tight else 1e-12)
+        tt = np.linspace(0.0, seg.t[-1], 37)[1:-1]
+        assert np.allclose(_rk45.dense_states(seg, tt), ref.sol(tt), rtol=rtol, atol=1e-6 if not tight else 1e-12)
+        if events:
+            assert seg.status == 1 and seg.t[-1] < 0.1  # the first gap edge ends the segment
+            assert seg.t[-1] == pytest.approx(ref.t_events[seg.event][0], rel=1e-12)
+
+
+def test_rk45_and_scipy_method_give_the_same_simulation():
+    """The default path (in-house RK45) and solve_ivp with scipy's own RK45 class agree."""
+    from scipy.integrate import RK45
+
+    def run(method):
+        e = Inertia("engine", 0.25, w=150.0)
+        disc = Inertia("disc", 0.005)
+        v = Inertia("vehicle", 1.0)
+        m = Model([e, disc, v, ConstantTorque("Me", e, 100.0), Clutch("clutch", e, disc, fn_max=400.0, mu=1.0),
+                   ElastoBacklash("shaft", disc, v, c=200.0, d=2.0, backlash=0.1)])
+        return m.simulate(2.0, dt_out=2e-4, method=method)
+
+    res, ref = run("RK45"), run(RK45)  # a solver class is not "RK45": that run goes through solve_ivp
+    assert len(res.events) >= 4
+    assert [w for _, w in res.events] == [w for _, w in ref.events]
+    assert np.allclose([t for t, _ in res.events], [t for t, _ in ref.events], rtol=1e-9, atol=1e-12)
+    assert res.n_rhs == ref.n_rhs
+    assert np.allclose(res.w("vehicle"), ref.w("vehicle"), rtol=1e-8, atol=1e-8)
