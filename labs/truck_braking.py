@@ -365,13 +365,50 @@ def grade_design(p: TruckBrakingParameters, d: BrakeDesignInputs) -> DesignGrade
 
 
 STOP_CASE = dict(load_state="laden", initial_speed=60.0, demand_kind="step", initial_yaw_rate=0.0)
+STOP_RTOL = 0.05
 
 
-def reference_stopping_distance(p: TruckBrakingParameters) -> float | None:
-    d = reference_design(p)
-    i = StraightBrakingInputs(**d.model_dump(), **STOP_CASE, demand_pressure=d.max_pressure)
-    run, _ = simulate_straight(p, i)
+class StoppingDistanceAnswer(BrakeDesignInputs):
+    """The answer of the stopping-distance task: the design the student braked with, and the distance."""
+
+    stopping_distance: float = param(..., unit="m", description="stopping distance you measured with this design",
+                                     gt=0.0, le=1000.0)
+
+
+def _stop_inputs(d: BrakeDesignInputs) -> StraightBrakingInputs:
+    design = BrakeDesignInputs.model_validate(d.model_dump(include=set(BrakeDesignInputs.model_fields)))
+    return StraightBrakingInputs(**design.model_dump(), **STOP_CASE, demand_pressure=design.max_pressure)
+
+
+def stopping_distance_of(p: TruckBrakingParameters, d: BrakeDesignInputs) -> float | None:
+    """Stopping distance of design ``d`` in the task's case (the same run as the straight-braking experiment)."""
+    run, _ = simulate_straight(p, _stop_inputs(d))
     return run.stopping_distance
+
+
+def grade_stopping_distance(p: TruckBrakingParameters, a: StoppingDistanceAnswer) -> DesignGrade:
+    """Re-simulates the student's own design and compares the stated distance (one check, 5 %)."""
+    v = STOP_CASE["initial_speed"]
+    t0 = load_rules().raw["type0"]
+    s_max = t0["distance_speed_coeff"]["value"] * v + v**2 / t0["distance_speed2_divisor"]["value"]
+    s = stopping_distance_of(p, a)
+    if s is None:
+        return DesignGrade(score=0.0, checks=[{
+            "name": "stopping distance", "passed": False, "weight": 1.0,
+            "detail": "with this design the truck does not stop within the simulated time: raise the gains or the pressure"}])
+    off = (a.stopping_distance - s) / s
+    ok = abs(off) <= STOP_RTOL
+    legal = "within" if s <= s_max else "beyond"
+    return DesignGrade(score=1.0 if ok else 0.0, checks=[{
+        "name": "stopping distance", "passed": ok, "weight": 1.0,
+        "detail": f"you gave {a.stopping_distance:.2f} m; this design stops in {s:.2f} m ({off * 100:+.1f} %, "
+                  f"tolerance {STOP_RTOL * 100:.0f} %); that is {legal} the R13 Type-0 limit {s_max:.1f} m"}])
+
+
+def reference_stopping_distance(p: TruckBrakingParameters) -> StoppingDistanceAnswer:
+    """An example answer for teachers: the reference design and its distance."""
+    d = reference_design(p)
+    return StoppingDistanceAnswer(**d.model_dump(), stopping_distance=stopping_distance_of(p, d))
 
 
 def _mass_ref(s):
@@ -403,9 +440,11 @@ TASKS += [
          "ECE R13 laden and unladen: braking rate, lock sequence (or its alternative), Type-0 deceleration.",
          kind="design", design_inputs=BrakeDesignInputs, grade_design=grade_design, reference=reference_design,
          weight=3.0),
-    Task("stopping_distance", "Stopping distance from 60 km/h, laden, step to full pressure, no disturbance, with the "
-         "reference design given in the assignment (see the lab text: the grader uses the teacher's reference design).",
-         unit="m", rtol=0.05, reference=reference_stopping_distance),
+    Task("stopping_distance", "Stopping distance from 60 km/h, laden, step to full pressure (your design's "
+         "max_pressure), no disturbance, with a brake design of your own: give the design you ran and the distance. "
+         "The grader re-runs your design (5 % tolerance).",
+         kind="design", unit="m", design_inputs=StoppingDistanceAnswer, grade_design=grade_stopping_distance,
+         reference=reference_stopping_distance),
 ]
 
 

@@ -244,3 +244,93 @@ def simulate_braking(truck: PlanarTruck, brakes: BrakeSystem, man: BrakingManoeu
     signals = {name: arr[:, i + 1] for i, name in enumerate(names)}
     return BrakingRun(t=arr[:, 0], signals=signals, stopped=stopped, stop_time=stop_time,
                       stopping_distance=dist if stopped else None, first_lock=first_lock)
+
+
+# --------------------------------------------------------------------------------------------
+# Linear analysis: the yaw mode of a truck whose rear axle slides (locked)
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class LockedRearYawMode:
+    """The linearised lateral/yaw dynamics (states v_y, r) with the rear axle locked, at one speed.
+
+    ``growth_rate`` is the unstable eigenvalue at frozen speed; ``growth_rate_braking`` adds the
+    first-order (adiabatic) effect of the falling speed, i.e. the rate d ln r/dt a braking truck
+    shows; ``decay_rate`` is the other (stable) eigenvalue. Stiffnesses in N/rad (K2: N per unit
+    of w_2/|v|), loads in N, deceleration in m/s^2, speeds in m/s, rates in 1/s.
+    """
+
+    speed: float
+    growth_rate: float
+    growth_rate_braking: float
+    decay_rate: float
+    deceleration: float
+    front_load: float
+    rear_load: float
+    front_cornering_stiffness: float
+    rear_sliding_stiffness: float
+    critical_speed: float  # below it the locked-rear truck is not divergent
+    high_speed_limit: float  # growth rate as speed -> infinity: sqrt((C_1 l_1 - K_2 l_2)/I_z)
+
+
+def locked_rear_yaw_mode(truck: PlanarTruck, speed: float, front_force: float) -> LockedRearYawMode:
+    """Eigen-analysis of the single-track truck with the rear axle sliding (no steer, level road).
+
+    Assumptions (the same physics as :func:`simulate_braking`, written out by hand, no simulation):
+    - rear axle locked, sliding straight: F_y2 = -K_2 (v_y - l_2 r)/v with K_2 = mu_lock N_2, where
+      mu_lock = ``rear_tyre.locked_force_ratio(0)`` is the tyre's force ratio at 100 % slip;
+    - front axle rolling with the road braking force F_x1 = ``front_force`` (N); its lateral force
+      under combined slip is F_y1 = -C_1 (v_y + l_1 r)/v with the *secant* stiffness of the
+      combined-slip tyre at that braking force, C_1 = F_x1/(q_x s_py) (q_x = tan(asin(F_x1/(mu_p
+      N_1))/C)/B the normalised longitudinal slip; C_1 = c_alpha N_1 when F_x1 = 0);
+    - loads with the steady deceleration a = (F_x1 + mu_lock N_2)/m: N_1 = m (g l_2 + a h)/L,
+      N_2 = m (g l_1 - a h)/L.
+    Then, with v the speed,
+        m (dv_y/dt + v r) = F_y1 + F_y2,    I_z dr/dt = l_1 F_y1 - l_2 F_y2
+    and A = [[-(C_1 + K_2)/(m v), -(C_1 l_1 - K_2 l_2)/(m v) - v],
+             [-(C_1 l_1 - K_2 l_2)/(I_z v), -(C_1 l_1^2 + K_2 l_2^2)/(I_z v)]],
+    det A = [C_1 K_2 L^2/(m v^2) - (C_1 l_1 - K_2 l_2)]/I_z: divergent (one real eigenvalue > 0)
+    for v > v_crit = L sqrt(C_1 K_2/(m (C_1 l_1 - K_2 l_2))).
+    Falling speed: with the eigenvector e normalised to e_r = 1 and w the left eigenvector,
+    d ln r/dt = lambda - w.(de/dv) dv/dt/(w.e), dv/dt = -a (first order in a/(v lambda)).
+    """
+    m, l1, h, L, Iz, g = truck.mass, truck.cg_x, truck.cg_height, truck.wheelbase, truck.yaw_inertia, truck.g
+    l2 = L - l1
+    ft, rt = truck.front_tyre, truck.rear_tyre
+    mu_lock = rt.locked_force_ratio(0.0)
+    a = (front_force + mu_lock * m * g * l1 / L) / (m * (1.0 + mu_lock * h / L))
+    N1 = m * (g * l2 + a * h) / L
+    N2 = m * (g * l1 - a * h) / L
+    if front_force > 0.0:
+        ratio = front_force / (ft.mu_peak * N1)
+        if not ratio < 1.0:
+            raise ValueError(f"front_force {front_force:.0f} N locks the front axle too (peak {ft.mu_peak * N1:.0f} N)")
+        qx = math.tan(math.asin(ratio) / ft.C) / ft.B
+        C1 = front_force / (qx * ft.slip_peak_lateral)
+    else:
+        C1 = ft.cornering_coefficient * N1
+    K2 = mu_lock * N2
+    Y = C1 * l1 - K2 * l2  # the destabilising "stiffness" term
+
+    def matrix(v: float) -> np.ndarray:
+        return np.array([[-(C1 + K2) / (m * v), -Y / (m * v) - v],
+                         [-Y / (Iz * v), -(C1 * l1**2 + K2 * l2**2) / (Iz * v)]])
+
+    def top(v: float):
+        A = matrix(v)
+        ev, V = np.linalg.eig(A)
+        i = int(np.argmax(ev.real))
+        evl, W = np.linalg.eig(A.T)
+        j = int(np.argmax(evl.real))
+        return ev.real, V[:, i].real / V[1, i].real, W[:, j].real
+
+    ev, e, w = top(speed)
+    dv = 1e-4 * speed
+    de_dv = (top(speed + dv)[1] - top(speed - dv)[1]) / (2 * dv)
+    braking = float(ev.max() - w @ (de_dv * (-a)) / (w @ e))
+    v_crit = L * math.sqrt(C1 * K2 / (m * Y)) if Y > 0 else math.inf
+    return LockedRearYawMode(speed=speed, growth_rate=float(ev.max()), growth_rate_braking=braking,
+                             decay_rate=float(ev.min()), deceleration=a, front_load=N1, rear_load=N2,
+                             front_cornering_stiffness=C1, rear_sliding_stiffness=K2, critical_speed=v_crit,
+                             high_speed_limit=math.sqrt(Y / Iz) if Y > 0 else 0.0)

@@ -127,11 +127,28 @@ def test_straight_braking_result_animation_and_metrics():
     assert good.metric("first_locked_axle") == "none"
 
 
-def test_stopping_distance_task_reference_matches_the_experiment():
+def test_stopping_distance_task_regrades_the_students_own_design():
+    """The answer is {design fields..., stopping_distance}; the grader re-runs that design in the task's case
+    (laden, 60 km/h, step to the design's max_pressure, no disturbance) -- the same run a student makes."""
+    task = LAB.task("stopping_distance")
+    assert task.kind == "design" and task.grade_design is not None
     params = LAB.validate_parameters(P)
-    ref = LAB.reference_answers(P)
-    d = LAB.task("brake_design").reference(params)
-    r = LAB.run("straight-braking", P, {**d.model_dump(), "load_state": "laden", "initial_speed": 60.0,
-                                         "demand_pressure": d.max_pressure, "initial_yaw_rate": 0.0})
-    assert ref["stopping_distance"] == pytest.approx(r.metric("stopping_distance"), rel=1e-12)
-    assert 15 < ref["stopping_distance"] < 36.7  # within the R13 limit 0.15 v + v^2/130
+    own = {"front_brake_gain": 14000.0, "rear_brake_gain": 9000.0, "valve": "proportional", "rear_ratio_unladen": 0.45,
+           "max_pressure": 6.5}
+    r = LAB.run("straight-braking", P, {**own, "load_state": "laden", "initial_speed": 60.0, "demand_kind": "step",
+                                         "demand_pressure": 6.5, "initial_yaw_rate": 0.0})
+    s = r.metric("stopping_distance")
+    assert 15 < s < 36.7  # within the R13 limit 0.15 v + v^2/130
+    grade = lambda dist: task.grade_design(params, task.design_inputs(**own, stopping_distance=dist))  # noqa: E731
+    ok = grade(s)
+    assert ok.score == 1.0 and ok.checks[0]["passed"] and "within the R13 Type-0 limit 36.7 m" in ok.checks[0]["detail"]
+    assert grade(s * 1.04).score == 1.0 and grade(s * 1.06).score == 0.0
+    # another design gives another distance: the answer belongs to the design it names
+    other = task.grade_design(params, task.design_inputs(**{**own, "max_pressure": 4.0}, stopping_distance=s))
+    assert other.score == 0.0 and f"you gave {s:.2f} m" in other.checks[0]["detail"]
+    weak = task.grade_design(params, task.design_inputs(front_brake_gain=500.0, rear_brake_gain=500.0, stopping_distance=30.0))
+    assert weak.score == 0.0 and "does not stop" in weak.checks[0]["detail"]
+    # the example answer for teachers (reference design + its distance) grades full marks
+    ref = LAB.reference_answers(P)["stopping_distance"]
+    assert set(ref) == set(task.design_inputs.model_fields) and 15 < ref["stopping_distance"] < 36.7
+    assert task.grade_design(params, task.design_inputs(**ref)).score == 1.0
