@@ -2,12 +2,14 @@
 
 Run: .venv/bin/python benchmarks/bench_clutch.py [repeats]
 "model" rows time the driveline simulation alone (models.rotational.Model.simulate); "lab" rows the
-whole experiment (model + signals + metrics). Bars from issue 3: vehicle start with backlash, model
+whole experiment (model + signals + metrics). "cpu ms" is the median CPU time of this process, which
+other processes on a loaded machine disturb less than the wall clock; the load average is printed. Bars from issue 3: vehicle start with backlash, model
 alone, median <= 20 ms; a 10-value sweep <= 0.2 s.
 """
 
 from __future__ import annotations
 
+import os
 import statistics
 import sys
 import time
@@ -15,14 +17,16 @@ import time
 from labs.clutch_start import ATOL, DT_OUT, LAB, RTOL, VehicleStartInputs, build_model
 
 
-def median_time(fn, repeats: int) -> float:
+def median_time(fn, repeats: int) -> tuple[float, float]:
+    """Median wall-clock time (the bar) and median CPU time of this process (steadier on a busy machine)."""
     fn()  # warm up (imports, caches)
-    times = []
+    times, cpu = [], []
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         fn()
         times.append(time.perf_counter() - t0)
-    return statistics.median(times)
+        cpu.append(time.process_time() - c0)
+    return statistics.median(times), statistics.median(cpu)
 
 
 def model_only(inputs: dict):
@@ -53,13 +57,14 @@ def main(repeats: int = 21) -> None:
     rows = []
     base = None
     for name, fn in cases:
-        med = median_time(fn, repeats)
+        med, cpu = median_time(fn, repeats)
         base = base or med
-        rows.append((name, med, med / base))
+        rows.append((name, med, med / base, cpu))
     width = max(len(r[0]) for r in rows)
-    print(f"{'case':<{width}}  {'median ms':>10}  {'x baseline':>10}   (repeats={repeats})")
-    for name, med, ratio in rows:
-        print(f"{name:<{width}}  {med * 1e3:10.2f}  {ratio:10.2f}")
+    load = " ".join(f"{x:.2f}" for x in os.getloadavg())
+    print(f"{'case':<{width}}  {'median ms':>10}  {'x baseline':>10}  {'cpu ms':>8}   (repeats={repeats}, load {load})")
+    for name, med, ratio, cpu in rows:
+        print(f"{name:<{width}}  {med * 1e3:10.2f}  {ratio:10.2f}  {cpu * 1e3:8.2f}")
 
 
 if __name__ == "__main__":

@@ -77,8 +77,13 @@ def _interp(t_old: float, h: float, y_old: list[float], K: list[list[float]], t:
 
 def integrate(fun: Callable[[float, list], list], t0: float, t_bound: float, y0: Sequence[float],
               rtol: float, atol: Sequence[float], max_step: float = math.inf,
-              events: Sequence[Callable] = (), directions: Sequence[float] = ()) -> Segment:
+              events: Sequence[Callable] = (), directions: Sequence[float] = (),
+              n_read: int | None = None) -> Segment:
     """Integrate ``y' = fun(t, y)`` forward from ``t0`` to ``t_bound``; every event is terminal.
+
+    ``n_read``: ``fun`` reads only ``y[:n_read]`` (the other entries are integrals that do not feed
+    back, e.g. angles and energies), so the five inner stage states are formed only for those --
+    fewer float operations, the same result. ``fun`` must still return every derivative.
 
     An event ``g`` fires where it changes sign between two step ends in its ``direction``
     (+1 rising, -1 falling, 0 either, as in ``solve_ivp``); the earliest root ends the segment.
@@ -106,6 +111,8 @@ def integrate(fun: Callable[[float, list], list], t0: float, t_bound: float, y0:
     h_abs = min(100 * h0, h1, interval, max_step)
 
     g = [ev(t0, y) for ev in events]
+    rising = [d >= 0 for d in directions]
+    falling = [d <= 0 for d in directions]
     t = t0
     ay = [abs(v) for v in y]
     a3a, a3b = _A3
@@ -119,6 +126,7 @@ def integrate(fun: Callable[[float, list], list], t0: float, t_bound: float, y0:
         min_step = 10 * abs(math.nextafter(t, math.inf) - t)
         h_abs = max_step if h_abs > max_step else min_step if h_abs < min_step else h_abs
         rejected = False
+        yr = y if n_read is None else y[:n_read]
         while True:  # one accepted step (scipy RungeKutta._step_impl)
             if h_abs < min_step:
                 seg.status, seg.message = -1, "Required step size is less than spacing between numbers."
@@ -130,13 +138,14 @@ def integrate(fun: Callable[[float, list], list], t0: float, t_bound: float, y0:
             h = t_new - t
             h_abs = abs(h)
             k0 = f
-            k1 = fun(t + c2 * h, [v + h * (_A2 * p) for v, p in zip(y, k0)])
-            k2 = fun(t + c3 * h, [v + h * (a3a * p + a3b * q) for v, p, q in zip(y, k0, k1)])
-            k3 = fun(t + c4 * h, [v + h * (a4a * p + a4b * q + a4c * r) for v, p, q, r in zip(y, k0, k1, k2)])
+            # inner stages (zip stops at the n_read entries of yr)
+            k1 = fun(t + c2 * h, [v + h * (_A2 * p) for v, p in zip(yr, k0)])
+            k2 = fun(t + c3 * h, [v + h * (a3a * p + a3b * q) for v, p, q in zip(yr, k0, k1)])
+            k3 = fun(t + c4 * h, [v + h * (a4a * p + a4b * q + a4c * r) for v, p, q, r in zip(yr, k0, k1, k2)])
             k4 = fun(t + c5 * h, [v + h * (a5a * p + a5b * q + a5c * r + a5d * s)
-                                  for v, p, q, r, s in zip(y, k0, k1, k2, k3)])
+                                  for v, p, q, r, s in zip(yr, k0, k1, k2, k3)])
             k5 = fun(t + h, [v + h * (a6a * p + a6b * q + a6c * r + a6d * s + a6e * u)
-                             for v, p, q, r, s, u in zip(y, k0, k1, k2, k3, k4)])
+                             for v, p, q, r, s, u in zip(yr, k0, k1, k2, k3, k4)])
             y_new = [v + h * (b0 * p + b2 * r + b3 * s + b4 * u + b5 * w)
                      for v, p, r, s, u, w in zip(y, k0, k2, k3, k4, k5)]
             k6 = fun(t_new, y_new)
@@ -164,8 +173,9 @@ def integrate(fun: Callable[[float, list], list], t0: float, t_bound: float, y0:
         t, y, f, ay = t_new, y_new, k6, ay_new
         if events:
             g_new = [ev(t, y) for ev in events]
-            active = [i for i, (d, a, b) in enumerate(zip(directions, g, g_new))
-                      if (d > 0 and a <= 0 <= b) or (d < 0 and a >= 0 >= b) or (d == 0 and (a <= 0 <= b or a >= 0 >= b))]
+            # scipy's find_active_events: rising (a <= 0 <= b) if direction >= 0, falling if <= 0
+            active = [i for i, (up, down, a, b) in enumerate(zip(rising, falling, g, g_new))
+                      if (up and a <= 0.0 <= b) or (down and a >= 0.0 >= b)]
             if active:
                 def on_step(tt, ev):
                     return ev(tt, _interp(t_prev, h, y_prev, K, tt))

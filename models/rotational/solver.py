@@ -20,7 +20,7 @@ How it works (a hybrid simulation, no regularisation, no fixed step):
   :class:`Fixed` flange does not move. The constraint torque of a stuck clutch or a gear is found by
   cutting the group's tree at that part: ``sum_{k in subtree} r_k (J_k a_k - T_k) = r_q * tau_q``.
 * In each mode the right-hand side ``f(t, x)`` is a handful of scalar equations on the flat state
-  ``x = [w (bodies), phi (bodies), phi_rel (compliant parts), dissipated energy (compliant parts,
+  ``x = [w (bodies), phi_rel (compliant parts), phi (bodies), dissipated energy (compliant parts,
   clutches), work (sources)]``, generated as straight-line Python per mode (:meth:`Model._make_rhs`)
   and integrated by Dormand-Prince RK45 with event location -- :mod:`models.rotational._rk45`, the
   algorithm of ``scipy.integrate.solve_ivp(method="RK45")`` without its per-step overhead; any
@@ -236,10 +236,12 @@ class Model:
             self.K_cl[self.ia_cl[e], e] += 1.0
             self.K_cl[self.ib_cl[e], e] -= 1.0
         self.src_body = [idx(s.body) for s in self.sources]
-        # state layout
+        # state layout: what the right-hand side reads (speeds, relative angles) comes first, so the
+        # integrator forms stage states only for those (see _rk45.integrate, n_read)
         self.sl_w = slice(0, n)
-        self.sl_phi = slice(n, 2 * n)
-        self.sl_tw = slice(2 * n, 2 * n + m)
+        self.sl_tw = slice(n, n + m)
+        self.sl_phi = slice(n + m, 2 * n + m)
+        self.n_read = n + m
         self.sl_esp = slice(2 * n + m, 2 * n + 2 * m)
         self.sl_ecl = slice(2 * n + 2 * m, 2 * n + 2 * m + nc)
         self.sl_src = slice(2 * n + 2 * m + nc, 2 * n + 2 * m + nc + len(self.sources))
@@ -378,7 +380,7 @@ class Model:
         p_sp = (tau_sp - tau_c) * wrel_sp
         p_cl = tau_cl * wrel_cl
         p_src = tau_src * w[self.src_body] if self.sources else tau_src
-        dx = np.concatenate([a, w, wrel_sp, p_sp, p_cl, p_src], axis=0)
+        dx = np.concatenate([a, wrel_sp, w, p_sp, p_cl, p_src], axis=0)
         if not full:
             return dx
         resid = self.J0[:, None] * a - T
@@ -428,8 +430,9 @@ class Model:
 
         The text names the parameters (``c0``, ``J1``, ...) and the namespace holds their values and
         the signal functions, so the text depends only on the model's structure and its compiled
-        code is shared by every model of that structure (compiling costs ~2 ms, a run ~15 ms).
-        State layout as in :class:`Model`: ``x[i]`` speeds, ``x[2n+e]`` relative angles.
+        code is shared by every model of that structure (compiling takes ~2 ms, a sizeable part of a run).
+        State layout as in :class:`Model`: ``x[i]`` speeds, ``x[n+e]`` relative angles. No text from
+        the user (part names) enters the source: only indices, fixed words and parameter names.
         """
         n, nc = self.n, len(self.clutches)
         ns: dict[str, Any] = {}
@@ -437,12 +440,13 @@ class Model:
         terms: list[list[str]] = [[] for _ in range(n)]  # torque terms on each body, in summation order
         dtw, p_sp, p_cl, p_src = [], [], ["0.0"] * nc, []
         for e, part in enumerate(self.compliant):
-            ia, ib, ix = int(self.ia_sp[e]), int(self.ib_sp[e]), 2 * n + e
+            ia, ib, ix = int(self.ia_sp[e]), int(self.ib_sp[e]), self.sl_tw.start + e
             bh = float(self.bh_sp[e, 0])
             ns.update({f"c{e}": float(self.c_sp[e, 0]), f"d{e}": float(self.d_sp[e, 0]),
                        f"phi0_{e}": float(self.phi0_sp[e, 0]), f"bh{e}": bh, f"nbh{e}": -bh})
             tc, ts, wr = f"tau_c{e}", f"tau_s{e}", f"wr_s{e}"
-            body += [f"# compliant part {e} ({type(part).__name__}), body {ia} -> body {ib}",
+            kind = "ElastoBacklash" if isinstance(part, ElastoBacklash) else "SpringDamper"
+            body += [f"# compliant part {e} ({kind}), body {ia} -> body {ib}",
                      f"{wr} = x[{ib}] - x[{ia}]", f"dphi = x[{ix}] - phi0_{e}", f"tau_d = d{e} * {wr}"]
             if bh <= 0.0:
                 body += [f"{tc} = c{e} * dphi", f"{ts} = {tc} + tau_d"]
@@ -503,7 +507,7 @@ class Model:
             for k in members:
                 acc[k] = f"r{k} * q{g}"
         body += [f"a{k} = {acc[k]}" for k in range(n)]
-        dx = [f"a{k}" for k in range(n)] + [f"x[{k}]" for k in range(n)] + dtw + p_sp + p_cl + p_src
+        dx = [f"a{k}" for k in range(n)] + dtw + [f"x[{k}]" for k in range(n)] + p_sp + p_cl + p_src
         text = "\n".join("    " + line for line in body)
         source = (f"def rhs(t, x):\n{text}\n    return [{', '.join(dx)}]\n\n\n"
                   f"def forces(t, x):\n{text}\n    return [{', '.join(f'T{k}' for k in range(n))}], "
@@ -621,7 +625,7 @@ class Model:
             bh = self.bh_sp[e, 0]
             if bh <= 0:
                 continue
-            ix = 2 * n + e
+            ix = self.sl_tw.start + e
             off = self.phi0_sp[e, 0]
             if side >= 0:
                 add(lambda t, x, ix=ix, off=off, bh=bh: x[ix] - off - bh, -1.0 if side == 1 else 1.0, ("gap+", e))
@@ -635,13 +639,14 @@ class Model:
 
     def initial_state(self) -> np.ndarray:
         x = np.zeros(self.nx)
+        phi = x[self.sl_phi]  # a view
         for i, b in enumerate(self.bodies):
             x[i] = b.w
-            x[self.n + i] = b.phi
+            phi[i] = b.phi
         if self.ig >= 0:
-            x[self.n + self.ig] = self.ground.phi0
+            phi[self.ig] = self.ground.phi0
         for e, p in enumerate(self.compliant):
-            x[self.sl_tw.start + e] = x[self.n + self._idx(p.b)] - x[self.n + self._idx(p.a)]
+            x[self.sl_tw.start + e] = phi[self._idx(p.b)] - phi[self._idx(p.a)]
         return x
 
     def simulate(self, t_end: float, t_start: float = 0.0, dt_out: float = 1e-3, rtol: float = 1e-6,
@@ -678,7 +683,7 @@ class Model:
             if method == "RK45":
                 # same algorithm as solve_ivp's RK45 without its per-step overhead (see _rk45)
                 seg = _rk45.integrate(rhs.on_lists, t, te, x.tolist(), rtol, atol_list, max_step,
-                                      evs, [ev.direction for ev in evs])
+                                      evs, [ev.direction for ev in evs], n_read=self.n_read)
                 status, nfev, message = seg.status, seg.nfev, seg.message
                 fired = tags[seg.event] if seg.status == 1 else None
                 t_new, x_new = float(seg.t[-1]), np.array(seg.y[-1])
@@ -773,7 +778,7 @@ class Model:
             _, out = self._eval(t, X, mode, full=True)
             tt.append(t)
             W.append(X[:nb])
-            PHI.append(X[n:n + nb])
+            PHI.append(X[self.sl_phi][:nb])
             A.append(out["a"][:nb])
             tau_sp.append(out["tau_sp"])
             tw.append(X[self.sl_tw])

@@ -397,7 +397,7 @@ def test_in_house_rk45_equals_scipy_rk45_with_events():
         ref = solve_ivp(rhs, (0.0, 2.0), x0, method="RK45", rtol=1e-6, atol=atol, events=events or None,
                         dense_output=True)
         seg = _rk45.integrate(rhs.on_lists, 0.0, 2.0, x0.tolist(), 1e-6, atol.tolist(), np.inf, events,
-                              [ev.direction for ev in events])
+                              [ev.direction for ev in events], n_read=model.n_read)
         assert seg.status == ref.status and seg.nfev == ref.nfev and len(seg.t) == ref.t.size
         rtol, atol_t = (1e-12, 1e-15) if tight else (1e-5, 1e-8)
         assert np.allclose(seg.t, ref.t, rtol=rtol, atol=atol_t)
