@@ -70,7 +70,8 @@ def _rms(v: list[float]) -> float:
 def _interp(t_old: float, h: float, y_old: list[float], K: list[list[float]], t: float) -> list[float]:
     """The step's quartic interpolant ``y_old + h * (K^T P) @ [x, x^2, x^3, x^4]``, ``x = (t - t_old)/h``."""
     x = (t - t_old) / h
-    b = (_P @ np.array([x, x * x, x ** 3, x ** 4])).tolist()  # weights of the 7 stages
+    x2 = x * x
+    b = (_P @ np.array([x, x2, x2 * x, x2 * x * x])).tolist()  # weights of the 7 stages
     return [y0 + h * (b[0] * k0 + b[2] * k2 + b[3] * k3 + b[4] * k4 + b[5] * k5 + b[6] * k6)
             for y0, k0, k2, k3, k4, k5, k6 in zip(y_old, K[0], K[2], K[3], K[4], K[5], K[6])]
 
@@ -204,6 +205,6 @@ def dense_states(seg: Segment, times: np.ndarray) -> np.ndarray:
     h = np.array(seg.h)
     k = np.clip(np.searchsorted(t_old, times, side="right") - 1, 0, len(h) - 1)
     x = (times - t_old[k]) / h[k]
-    powers = np.stack([x, x * x, x ** 3, x ** 4], axis=1)  # (points, 4)
+    powers = np.cumprod(np.repeat(x[:, None], 4, axis=1), axis=1)  # (points, 4): x, x^2, x^3, x^4
     y = np.array(seg.y_old)[k] + h[k, None] * np.einsum("pnj,pj->pn", Q[k], powers)
     return y.T
