@@ -51,6 +51,12 @@ function checkBounds(spec, v) {
   return null;
 }
 
+/** A default the server could not serialise (e.g. the text "PydanticUndefined") means "required, no default". */
+export function cleanDefault(v) {
+  if (typeof v === "string" && /^(PydanticUndefined|PydanticUndefinedType|Ellipsis)$/.test(v)) return null;
+  return v;
+}
+
 function valueText(v) {
   if (v === null || v === undefined) return "";
   if (Array.isArray(v)) return v.map((x) => (typeof x === "number" ? fmt(x, 8) : String(x))).join(", ");
@@ -69,7 +75,7 @@ export function paramField(spec, opts = {}) {
   const hintId = `${id}-hint`;
   const err = h("span.field-error", { id: errId, role: "alert" });
   const label = h("label", { for: id }, humanize(spec.name), spec.symbol ? [" ", symbolNode(spec.symbol)] : null);
-  const value = opts.value !== undefined ? opts.value : spec.default;
+  const value = opts.value !== undefined ? opts.value : cleanDefault(spec.default);
   let input;
   if (kind === "boolean") {
     input = h("input", { type: "checkbox", id, name: spec.name, checked: !!value, disabled: opts.readonly });
@@ -81,12 +87,12 @@ export function paramField(spec, opts = {}) {
       type: "text", id, name: spec.name, value: valueText(value), readonly: opts.readonly,
       inputmode: kind === "number" || kind === "integer" ? "decimal" : null,
       autocomplete: "off", spellcheck: "false",
-      placeholder: kind === "list" ? "e.g. 0, 0.5, 1" : opts.placeholder || null,
+      placeholder: kind === "list" ? "e.g. 0, 0.5, 1 (or 0; 0,5; 1)" : opts.placeholder || null,
     });
   }
   input.setAttribute("aria-describedby", `${hintId} ${errId}`);
   const bounds = boundsText(spec);
-  const hintParts = [spec.description, bounds ? `(${bounds})` : "", kind === "list" ? "comma-separated list" : ""];
+  const hintParts = [spec.description, bounds ? `(${bounds})` : "", kind === "list" ? "a list: 0, 0.5, 1 — or with decimal commas 0; 0,5; 1" : ""];
   const hint = h("span.hint", { id: hintId }, hintParts.filter(Boolean).join(" "));
   const unit = h("span.unit", { "aria-label": `unit ${unitText(spec.unit) || "none"}` }, unitLabel(spec.unit));
   const row = kind === "boolean"
@@ -111,7 +117,8 @@ export function paramField(spec, opts = {}) {
     const text = input.value.trim();
     if (text === "") return { empty: true, value: null };
     if (kind === "list") {
-      const parts = text.split(/[;,]\s*|\s+/).filter(Boolean).map((p) => p.trim());
+      // "0, 0.3, 0.6" or, with decimal commas, "0; 0,3; 0,6" (a ";" separates, so "," is decimal)
+      const parts = (text.includes(";") ? text.split(/\s*;\s*/) : text.split(/,\s*|\s+/)).filter(Boolean).map((p) => p.trim());
       const nums = parts.map(parseNumber);
       if (nums.every((x) => !Number.isNaN(x))) {
         const bad = nums.map((x) => checkBounds(spec, x)).find(Boolean);
@@ -131,7 +138,7 @@ export function paramField(spec, opts = {}) {
     if (kind === "boolean") input.checked = !!v;
     else input.value = valueText(v);
   }
-  return { el: row, name: spec.name, spec, input, read, setError, setValue };
+  return { el: row, name: spec.name, spec, input, unitEl: unit, hintEl: hint, read, setError, setValue };
 }
 
 /**

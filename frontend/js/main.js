@@ -6,7 +6,8 @@ import { session, loadSession, logout, isStaff } from "./session.js";
 import { loginView } from "./views/login.js";
 import { coursesView, courseView } from "./views/courses.js";
 import { assignmentLabView, sandboxListView, sandboxLabView } from "./views/lab.js";
-import { assignmentEditView, parametersView, gradebookView, studentAsView } from "./views/teach.js";
+import { assignmentEditView, parametersView, gradebookView, studentAsView, auditView } from "./views/teach.js";
+import { passwordView, passwordNudge, mustChangePassword } from "./views/account.js";
 
 const PUBLIC = new Set(["/login"]);
 
@@ -28,20 +29,34 @@ function header() {
       h("span.avatar", { "aria-hidden": "true" }, (u.name || u.username || "?").slice(0, 1).toUpperCase()),
       h("span", u.name || u.username));
     const out = h("button.menu-item", { type: "button", role: "menuitem", dataset: { testid: "logout" } }, "Sign out");
+    const pw = h("a.menu-item", { href: "#/account/password", role: "menuitem", dataset: { testid: "change-password" } },
+      "Change password", mustChangePassword(u) ? h("span.dot", { "aria-label": " (recommended)" }, " •") : null);
     const list = h("div.menu", { role: "menu", hidden: true },
-      h("p.menu-info", `${u.username} · ${u.role}`), out);
+      h("p.menu-info", `${u.username} · ${u.role}`), pw, out);
     const close = () => { list.hidden = true; btn.setAttribute("aria-expanded", "false"); };
     btn.addEventListener("click", () => {
       const open = list.hidden;
       list.hidden = !open;
       btn.setAttribute("aria-expanded", String(open));
-      if (open) out.focus();
+      if (open) pw.focus();
     });
-    list.addEventListener("keydown", (ev) => { if (ev.key === "Escape") { close(); btn.focus(); } });
-    document.addEventListener("click", (ev) => { if (!menu.contains(ev.target)) close(); });
+    const items = [pw, out];
+    list.addEventListener("keydown", (ev) => {
+      if (ev.key === "Escape") { close(); btn.focus(); return; }
+      const i = items.indexOf(document.activeElement);
+      if (ev.key === "ArrowDown" || ev.key === "ArrowUp") {
+        ev.preventDefault();
+        items[(i + (ev.key === "ArrowDown" ? 1 : items.length - 1)) % items.length].focus();
+      }
+    });
+    pw.addEventListener("click", close);
+    menu.addEventListener("focusout", (ev) => { if (!menu.contains(ev.relatedTarget)) close(); });
+    closeMenu = close;
     out.addEventListener("click", async () => { await logout(); navigate("#/login"); });
     append(menu, btn, list);
   }
+  let closeMenu = () => {};
+  document.addEventListener("click", (ev) => { if (!menu.contains(ev.target)) closeMenu(); });
   document.addEventListener("vdlab:session", update);
   document.addEventListener("vdlab:rendered", update);
   return bar;
@@ -54,7 +69,8 @@ function notFound() {
 async function main() {
   const outlet = h("main#main", { tabindex: "-1" });
   const skip = h("a.skip-link", { href: "#main", onclick: (ev) => { ev.preventDefault(); outlet.focus(); } }, "Skip to content");
-  document.body.replaceChildren(skip, header(), outlet, h("footer.footer", "vdlab · virtual vehicle-dynamics labs"));
+  const nudge = passwordNudge();
+  document.body.replaceChildren(skip, header(), h("div.page-top", nudge), outlet, h("footer.footer", "vdlab · virtual vehicle-dynamics labs"));
 
   setUnauthorizedHandler(() => {
     session.user = null;
@@ -73,6 +89,8 @@ async function main() {
   route("/teach/assignments/:id/parameters", parametersView);
   route("/teach/assignments/:id/gradebook", gradebookView);
   route("/teach/assignments/:id/students/:student", studentAsView);
+  route("/account/password", passwordView);
+  route("/teach/assignments/:id/audit", auditView);
   route("/", () => { navigate("#/courses", { replace: true }); return h("div"); });
   setNotFound(notFound);
 

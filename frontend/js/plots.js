@@ -14,41 +14,82 @@ function seriesLabel(s) {
   return s.label ? s.label : humanize(s.name);
 }
 
-function axisTitle(seriesList) {
-  // One series: "engine speed [rad/s]"; several: the legend names them, the axis gives the unit.
-  const units = [...new Set(seriesList.map((s) => unitText(s.unit)))].filter(Boolean).join(", ");
-  if (seriesList.length === 1) {
-    const name = seriesLabel(seriesList[0]);
-    const short = name.length > 38 ? `${name.slice(0, 36)}…` : name;
-    return units ? `${short} [${units}]` : short;
+/** An axis title for the x series: "Time [s]", "z [–]" (a dimensionless symbol keeps its case). */
+function xTitle(x) {
+  const name = x.label || (String(x.name).length <= 2 ? x.name : humanize(x.name));
+  return `${name} [${unitText(x.unit) || "–"}]`;
+}
+
+/** The plot title without its trailing remark: "Adhesion utilisation, laden" -> "Adhesion utilisation". */
+function titleStem(title) {
+  return String(title || "").split(/[,:(]/)[0].trim();
+}
+
+function axisTitle(seriesList, plotTitle) {
+  // One series: "engine speed [rad/s]"; several: the quantity from the plot title, with the unit.
+  const units = [...new Set(seriesList.map((s) => unitText(s.unit) || "–"))].join(", ");
+  if (!seriesList.length) return "";
+  let name;
+  if (seriesList.length === 1) name = seriesLabel(seriesList[0]);
+  else name = titleStem(plotTitle) || "";
+  const short = name.length > 34 ? `${name.slice(0, 32)}…` : name;
+  return short ? `${short} [${units}]` : `[${units}]`;
+}
+
+/** Reference lines (limits, corridors, ideal curves, analytic solutions) are drawn thin and dashed. */
+function isReference(name) {
+  return /^(limit|band|ideal|corridor|bound|requirement)|_(analytic|limit|upper|lower|ideal|reference)$/.test(name);
+}
+
+/** Series of one corridor share a colour: band_upper / band_lower -> "band". */
+function colourKey(name) {
+  return name.replace(/_(upper|lower|min|max|hi|lo)$/, "").replace(/^(upper|lower)_/, "");
+}
+
+/** Rows a horizontal legend needs at this width (plotly wraps entries like words). */
+function legendRows(names, width) {
+  let rows = 1;
+  let x = 0;
+  for (const n of names) {
+    const w = Math.min(width, 48 + n.length * 6.6);
+    if (x + w > width && x > 0) { rows += 1; x = 0; }
+    x += w;
   }
-  return units ? `[${units}]` : "";
+  return names.length ? rows : 0;
 }
 
 /**
  * Traces and layout for one declared plot over several runs.
  * runs: [{label, data: RunData}] (first = primary). Returns {traces, layout, xName}.
+ * A run whose dataset comes several times (a sweep) gets one colour per swept value, and each
+ * series its own dash, so "speed · ramp 0.3 s" is told apart from "speed · ramp 0.6 s".
  */
-export function buildFigure(plot, runs) {
+export function buildFigure(plot, runs, opts = {}) {
   const traces = [];
   const yUsed = [];
   const y2Used = [];
   let xSeries = null;
+  const allNames = [...(plot.y || []), ...(plot.y2 || [])];
+  const colourKeys = [...new Set(allNames.map(colourKey))];
   runs.forEach((run, ri) => {
     const datasets = (run.data.datasets || []).filter((d) => d.name === plot.dataset);
+    const sweep = datasets.length > 1;
     datasets.forEach((ds, di) => {
       const x = plot.x ? findSeries(ds, plot.x) : ds.x;
       if (!x) return;
       xSeries = xSeries || x;
-      const sweep = datasets.length > 1;
       const addTrace = (name, axis, si) => {
         const s = findSeries(ds, name);
         if (!s) return;
         (axis === "y2" ? y2Used : yUsed).push(s);
-        const colorIndex = sweep ? di : si;
+        const ref = isReference(name);
+        const colour = !sweep && /^ideal/.test(name) && ri === 0 ? "#343a40" : sweep ? PALETTE[(di + ri * datasets.length) % PALETTE.length]
+          : PALETTE[(colourKeys.indexOf(colourKey(name)) + ri * 3) % PALETTE.length];
+        const refDash = /^ideal/.test(name) ? "dot" : /^(band|corridor)/.test(name) ? "dash" : "dashdot";
+        const dash = sweep ? DASHES[si % DASHES.length] : ref ? refDash : DASHES[ri % DASHES.length];
         const parts = [seriesLabel(s)];
         if (sweep) parts.push(ds.label || `#${di + 1}`);
-        if (runs.length > 1) parts.push(run.label);
+        if (runs.length > 1) parts.push(`run ${run.label}`);
         traces.push({
           type: "scatter",
           mode: "lines",
@@ -56,9 +97,9 @@ export function buildFigure(plot, runs) {
           y: s.values,
           name: parts.join(" · "),
           yaxis: axis,
-          line: { color: PALETTE[colorIndex % PALETTE.length], dash: DASHES[ri % DASHES.length], width: 2 },
+          line: { color: colour, dash, width: ref && !sweep ? 1.5 : 2 },
           hovertemplate: `%{y:.4~g} ${unitText(s.unit)}<extra>${parts.join(" · ").replace(/</g, "&lt;")}</extra>`,
-          meta: { series: s.name, run: run.label, dataset: ds.name },
+          meta: { series: s.name, run: run.label, dataset: ds.name, sweep_index: sweep ? di : null },
         });
       };
       (plot.y || []).forEach((n, i) => addTrace(n, "y", i));
@@ -66,12 +107,23 @@ export function buildFigure(plot, runs) {
     });
   });
   const uniq = (list) => [...new Map(list.map((s) => [s.name, s])).values()];
+  const width = opts.width || 800;
+  const narrow = width < 560;
+  const rows = legendRows(traces.map((t) => t.name), width - 20);
+  const legendPx = rows * 19 + 6;
+  const plotPx = narrow ? 240 : 280;
+  const top = 44;
+  const axisPx = 52; // tick labels + x-axis title under the plot
+  const height = top + plotPx + axisPx + legendPx + 8;
   const layout = {
-    title: { text: plot.title || "", font: { size: 15 }, x: 0, xref: "paper", xanchor: "left", y: 0.98, yref: "container" },
-    margin: { l: 70, r: plot.y2 && plot.y2.length ? 70 : 24, t: 48, b: 96 },
-    xaxis: { title: { text: xSeries ? axisTitle([xSeries]) : "" }, type: plot.log_x ? "log" : "linear", zeroline: false },
-    yaxis: { title: { text: axisTitle(uniq(yUsed)) }, type: plot.log_y ? "log" : "linear", zeroline: false },
-    legend: { orientation: "h", x: 0, y: -0.2, yanchor: "top" },
+    height,
+    title: { text: plot.title || "", font: { size: narrow ? 13 : 15 }, x: 0, xref: "container", xanchor: "left", y: 1, yref: "container", yanchor: "top", pad: { t: 10, l: 12 } },
+    margin: { l: narrow ? 56 : 70, r: plot.y2 && plot.y2.length ? (narrow ? 56 : 70) : 20, t: top, b: axisPx + legendPx + 8 },
+    xaxis: { title: { text: xSeries ? xTitle(xSeries) : "", standoff: 6 }, type: plot.log_x ? "log" : "linear", zeroline: false, automargin: false },
+    yaxis: { title: { text: axisTitle(uniq(yUsed), plot.title) }, type: plot.log_y ? "log" : "linear", zeroline: false },
+    // the legend in pixels below the x-axis title: never on top of it, however many entries
+    legend: { orientation: "h", x: 0, xanchor: "left", y: -(axisPx + 2) / plotPx, yanchor: "top", font: { size: narrow ? 10.5 : 11.5 }, traceorder: "normal" },
+    showlegend: traces.length > 0,
     hovermode: "x unified",
     paper_bgcolor: "rgba(0,0,0,0)",
     plot_bgcolor: "#ffffff",
@@ -79,7 +131,7 @@ export function buildFigure(plot, runs) {
     shapes: [],
   };
   if (plot.y2 && plot.y2.length) {
-    layout.yaxis2 = { title: { text: axisTitle(uniq(y2Used)) }, overlaying: "y", side: "right", type: plot.log_y ? "log" : "linear", zeroline: false, showgrid: false };
+    layout.yaxis2 = { title: { text: axisTitle(uniq(y2Used), plot.title) }, overlaying: "y", side: "right", tickmode: "auto", type: plot.log_y ? "log" : "linear", zeroline: false, showgrid: false };
   }
   return { traces, layout, xName: xSeries ? xSeries.name : null };
 }
@@ -87,13 +139,17 @@ export function buildFigure(plot, runs) {
 export const PLOT_CONFIG = { responsive: true, displaylogo: false, modeBarButtonsToRemove: ["lasso2d", "select2d"] };
 
 export function drawPlot(div, plot, runs) {
-  const { traces, layout } = buildFigure(plot, runs);
+  const { traces, layout } = buildFigure(plot, runs, { width: div.clientWidth || 800 });
   if (!window.Plotly) {
     div.textContent = "plotly.js did not load";
     return Promise.resolve(div);
   }
   div.dataset.plotId = plot.id;
-  return window.Plotly.newPlot(div, traces, layout, PLOT_CONFIG);
+  div.style.height = `${layout.height}px`;
+  div.setAttribute("role", "img");
+  div.setAttribute("aria-label", `${plot.title || plot.id}: ${traces.map((t) => t.name).join("; ")}`);
+  const narrow = (div.clientWidth || 800) < 560;
+  return window.Plotly.newPlot(div, traces, layout, narrow ? { ...PLOT_CONFIG, displayModeBar: false } : PLOT_CONFIG);
 }
 
 /** The vertical time cursor (a layout shape) at x = t. */

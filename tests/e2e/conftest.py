@@ -110,18 +110,25 @@ def browser():
 class ConsoleLog:
     """Console errors and uncaught page errors of one page."""
 
+    def allow(self, status: int, path: str) -> None:
+        """A failed request this test provokes on purpose (e.g. a 422 shown next to a field)."""
+        self.allowed.append((status, path))
+
     def __init__(self, page):
         self.errors: list[str] = []
+        # The one failed request the app expects: GET /auth/me before sign-in (401), which Chromium
+        # logs as a resource error. A test that provokes an error answer on purpose (a 422 shown
+        # next to a field) declares it with allow(status, path); any other failed request counts.
+        self.allowed: list[tuple[int, str]] = [(401, "/api/v1/auth/me")]
         page.on("console", self._console)
         page.on("pageerror", lambda exc: self.errors.append(f"pageerror: {exc}"))
 
     def _console(self, msg):
         if msg.type == "error":
             text = msg.text
-            # The one failed request the app expects: GET /auth/me before sign-in (401), which
-            # Chromium logs as a resource error. Any other failed request counts.
-            url = (msg.location or {}).get("url", "")
-            if "Failed to load resource" in text and "401" in text and url.endswith("/api/v1/auth/me"):
+            url = (msg.location or {}).get("url", "").split("?")[0]
+            if "Failed to load resource" in text and any(
+                    f"status of {status}" in text and url.endswith(path) for status, path in self.allowed):
                 return
             self.errors.append(f"console.error: {text} @ {(msg.location or {}).get('url', '')}")
 

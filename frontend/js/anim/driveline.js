@@ -74,8 +74,13 @@ export function driveline(host, ctx) {
   function draw(i) {
     index = i;
     const g = surface.ctx;
-    const W = surface.width;
-    const H = surface.height;
+    // On a narrow screen the whole drawing is scaled down from a 640 px wide layout, so the
+    // labels keep their places instead of running into each other.
+    const k = surface.width < 640 ? surface.width / 640 : 1;
+    const W = surface.width / k;
+    const H = surface.height / k;
+    g.save();
+    g.scale(k, k);
     g.clearRect(0, 0, W, H);
     g.fillStyle = C.bg;
     g.fillRect(0, 0, W, H);
@@ -172,6 +177,7 @@ export function driveline(host, ctx) {
     g.fillStyle = C.shaft;
     g.fillRect(xS1, cy - 5, xV - xS1, 10);
     disc(g, xV, cy, r2, base, C.vehicle, "vehicle J₂", om2);
+    g.restore();
   }
   surface.onResize(() => draw(index));
   draw(0);

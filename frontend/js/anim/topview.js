@@ -56,6 +56,7 @@ export function vehicleTopview(host, ctx) {
   }
   if (!Number.isFinite(xmin)) { xmin = 0; xmax = 1; ymin = 0; ymax = 0; }
   let index = 0;
+  const isLocked = (k, side, i) => locks.some((lk) => lk.axle === k && (lk.side === null || lk.side === side) && finite(lk.values[i]) >= 0.5);
 
   function draw(i) {
     index = i;
@@ -123,20 +124,9 @@ export function vehicleTopview(host, ctx) {
     g.translate(ex, ey);
     g.rotate(-psi);
     g.scale(scale, scale);
-    // wheels
+    // body first, wheels on top (outlined) so a locked wheel is never hidden under the body
     const wl = Math.min(1.1, L * 0.12);
     const ww = Math.min(0.45, Wd * 0.18);
-    axles.forEach((ax, k) => {
-      for (const side of ["l", "r"]) {
-        const locked = locks.some((lk) => lk.axle === k && (lk.side === null || lk.side === side) && finite(lk.values[i]) >= 0.5);
-        g.save();
-        g.translate(ax, side === "l" ? track / 2 : -track / 2);
-        if (k === 0) g.rotate(steer);
-        g.fillStyle = locked ? "#e03131" : "#212529";
-        g.fillRect(-wl / 2, -ww / 2, wl, ww);
-        g.restore();
-      }
-    });
     g.fillStyle = "rgba(31, 95, 168, 0.85)";
     g.strokeStyle = "#0b3d6b";
     g.lineWidth = 0.08;
@@ -144,18 +134,35 @@ export function vehicleTopview(host, ctx) {
     g.strokeRect(-L / 2, -Wd / 2 + ww / 2, L, Wd - ww);
     g.fillStyle = "#e7f5ff"; // cab / front marker
     g.fillRect(L / 2 - Math.min(2, L * 0.2), -Wd / 2 + ww, Math.min(1.8, L * 0.18), Wd - 2 * ww);
+    axles.forEach((ax, k) => {
+      for (const side of ["l", "r"]) {
+        const locked = isLocked(k, side, i);
+        g.save();
+        g.translate(ax, side === "l" ? track / 2 : -track / 2);
+        if (k === 0) g.rotate(steer);
+        g.fillStyle = locked ? "#e03131" : "#212529";
+        g.strokeStyle = locked ? "#ffe3e3" : "#868e96";
+        g.lineWidth = 0.06;
+        g.fillRect(-wl / 2, -ww / 2, wl, ww);
+        g.strokeRect(-wl / 2, -ww / 2, wl, ww);
+        g.restore();
+      }
+    });
     g.restore();
     // readout
     g.fillStyle = "rgba(255,255,255,0.9)";
-    g.fillRect(8, 8, 210, locks.length ? 62 : 46);
+    g.fillRect(8, 8, 290, locks.length ? 62 : 46);
     g.fillStyle = "#1d2530"; g.textAlign = "left"; g.font = "12px system-ui, sans-serif";
     g.fillText(`x = ${fmt(finite(xs[i]), 4)} m, y = ${fmt(finite(ys[i]), 3)} m`, 16, 26);
-    g.fillText(SPEED ? `speed ${fmt(SPEED.values[i], 3)} m/s, yaw ${fmt(psi, 3)} rad` : `yaw ${fmt(psi, 3)} rad`, 16, 44);
+    g.fillText(SPEED ? `speed ${fmt(SPEED.values[i], 3)} m/s (${fmt(finite(SPEED.values[i]) * 3.6, 3)} km/h), yaw ${fmt(psi * 180 / Math.PI, 2)}°` : `yaw ${fmt(psi * 180 / Math.PI, 2)}°`, 16, 44);
     if (locks.length) {
-      const anyLocked = locks.some((lk) => finite(lk.values[i]) >= 0.5);
-      g.fillStyle = anyLocked ? "#e03131" : "#2b8a3e";
-      g.fillText(anyLocked ? "wheel(s) locked (red)" : "no wheel locked", 16, 62);
+      const names = axles.length === 2 ? ["front", "rear"] : axles.map((_a, k) => `axle ${k + 1}`);
+      const lockedAxles = names.filter((_n, k) => isLocked(k, "l", i) || isLocked(k, "r", i));
+      g.fillStyle = lockedAxles.length ? "#e03131" : "#2b8a3e";
+      g.fillText(lockedAxles.length ? `locked (red): ${lockedAxles.join(", ")} wheels` : "no wheel locked", 16, 62);
     }
+    surface.canvas.setAttribute("aria-label", `Top view of the vehicle at t = ${fmt(times[i], 3)} s: ${locks.some((lk) => finite(lk.values[i]) >= 0.5) ? "a wheel is locked (red)" : "no wheel locked"}`);
+    host.dataset.locked = String(locks.some((lk) => finite(lk.values[i]) >= 0.5));
   }
   surface.onResize(() => draw(index));
   draw(0);

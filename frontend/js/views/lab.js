@@ -2,7 +2,7 @@
 // Used for an assignment (my fixed parameters, graded tasks) and for the sandbox (all editable).
 import { h, append, clear, uniqueId } from "../dom.js";
 import { api, getLab, items } from "../api.js";
-import { fmt, fmtDate, fmtScore, humanize, unitLabel, unitText } from "../format.js";
+import { fmt, fmtDate, fmtScore, humanize, unitLabel, unitText, withUnit } from "../format.js";
 import { renderMarkdown, renderInline } from "../markdown.js";
 import { handleSubroutes, onLeave, navigate } from "../router.js";
 import { paramForm, paramTable, paramField } from "../forms.js";
@@ -183,6 +183,7 @@ function experimentView(ctx, exp) {
       h("p.hint", "Every parameter is editable here; empty fields use the lab's defaults."), paramsForm.el);
   }
   const inputsForm = paramForm(exp.inputs || [], { prefix: "inputs" });
+  linkSweepUnit(inputsForm, exp, lab);
   const runBtn = h("button.btn.primary.run", { type: "submit", dataset: { testid: "run" } }, "Run");
   const progress = h("progress", { max: 1, value: 0, hidden: true, "aria-label": "Run progress" });
   const status = h("p.status", { role: "status", "aria-live": "polite" });
@@ -248,8 +249,12 @@ function experimentView(ctx, exp) {
     const animCard = h("section.card.anim-card", { dataset: { testid: "animation" } });
     append(results, plotsHost);
     if (exp.animation) append(results, animCard);
-    append(results, h("div.two-col", metricsCard, dl));
-    for (const t of primary.run.tables || []) append(results, tableCard(t));
+    const tables = primary.run.tables || [];
+    const metricCount = metricsCard.querySelectorAll("tbody tr").length;
+    if (!metricCount && tables.length) append(results, dl); // a sweep: its table is the metrics
+    else if (metricCount > 6) append(results, metricsCard, dl);
+    else append(results, h("div.two-col", metricsCard, dl));
+    for (const t of tables) append(results, tableCard(t, exp, lab));
     for (const m of primary.data.matrices || []) append(results, matrixCard(m));
     if ((primary.run.messages || []).length) append(results, h("div.notice", primary.run.messages.map((m) => h("p", m))));
     const plots = exp.plots && exp.plots.length ? exp.plots : defaultPlots(primary.data);
@@ -420,10 +425,47 @@ function downloads(exp, primary) {
         link(`/runs/${run.id}/data`, "all signals", "json-all"))));
 }
 
-function tableCard(t) {
-  return h("section.card", h("h2", humanize(t.name)), h("div.table-wrap", h("table.data",
-    h("thead", h("tr", t.columns.map((c, i) => h("th", { scope: "col" }, humanize(c), t.units && unitText(t.units[i]) ? ` [${unitText(t.units[i])}]` : "")))),
-    h("tbody", t.rows.map((r) => h("tr", r.map((v) => h("td.num", fmt(v)))))))));
+function tableCard(t, exp, lab) {
+  // The first column names the row (a swept value, a load state): a row header. Numbers right-aligned
+  // under right-aligned headers, each header with its unit ("[–]" when dimensionless).
+  const rows = t.rows || [];
+  const numeric = (t.columns || []).map((_c, i) => rows.every((r) => r[i] === null || r[i] === undefined || typeof r[i] === "number"));
+  const label = (c) => {
+    const spec = [...((exp && exp.metrics) || []), ...((exp && exp.inputs) || []), ...((lab && lab.parameters) || [])].find((m) => m.name === c);
+    return (spec && spec.label) || humanize(c);
+  };
+  const cell = (v, i) => {
+    if (v === null || v === undefined) return h("td.num.null", { title: "no value" }, "—");
+    if (typeof v === "boolean") return h("td", { class: v ? "pass" : "fail" }, v ? "yes" : "no");
+    return h(numeric[i] ? "td.num" : "td", fmt(v));
+  };
+  const caption = t.name === "sweep" ? "One row per swept value; — means the value does not exist for that run (e.g. no lock-up)." : null;
+  return h("section.card.table-card", { dataset: { testid: `table-${t.name}` } }, h("h2", humanize(t.name)),
+    caption ? h("p.hint", caption) : null,
+    h("div.table-wrap", { tabindex: "0", role: "region", "aria-label": `${humanize(t.name)} table` }, h("table.data",
+      h("thead", h("tr", (t.columns || []).map((c, i) => h(numeric[i] ? "th.num" : "th", { scope: "col" }, label(c),
+        h("span.unit", ` [${unitText(t.units && t.units[i]) || "–"}]`))))),
+      h("tbody", rows.map((r) => h("tr", r.map((v, i) => (i === 0
+        ? h("th.num", { scope: "row" }, v === null || v === undefined ? "—" : fmt(v))
+        : cell(v, i)))))))));
+}
+
+/** Sweep experiments: the "values" field takes the unit and bounds of the chosen "variable". */
+function linkSweepUnit(form, exp, lab) {
+  const variable = form.byName.variable;
+  const values = form.byName.values;
+  if (!variable || !values || !values.unitEl) return;
+  const specs = [...(exp.inputs || []), ...(lab.parameters || [])];
+  const update = () => {
+    const name = variable.read().value;
+    const spec = specs.find((s) => s.name === name);
+    const u = spec ? unitText(spec.unit) : "";
+    values.unitEl.textContent = u || "–";
+    values.unitEl.setAttribute("aria-label", `unit ${u || "none"}`);
+    values.input.placeholder = "e.g. 0, 0.25, 0.5";
+  };
+  variable.input.addEventListener("change", update);
+  update();
 }
 
 function matrixCard(m) {
@@ -551,24 +593,29 @@ function taskView(task, n, saved, save, ctx) {
     const specs = designSpecs(task.design_schema);
     const values = saved && typeof saved === "object" ? saved : {};
     const f = paramForm(specs, { values, prefix: `answers.${task.id}` });
-    f.el.addEventListener("input", save);
-    f.el.addEventListener("change", save);
+    // The form starts from the lab's defaults: a design is an answer only once the student has
+    // touched it (or a saved draft exists), so an untouched design task is "not answered".
+    let touched = !!(saved && typeof saved === "object" && Object.keys(saved).length);
+    const edit = () => { touched = true; save(); };
+    f.el.addEventListener("input", edit);
+    f.el.addEventListener("change", edit);
     append(el, h("p", h("strong", `${n + 1}. `), prompt), h("p.hint", "Design task: fill in your design; it is checked against the requirements."), f.el, err, feedback);
-    raw = () => f.read().values;
+    raw = () => (touched ? f.read().values : null);
     answer = () => {
+      if (!touched) return { value: undefined };
       const r = f.read();
       if (Object.keys(r.errors).length) { f.showErrors(r.errors); return { error: "check the design fields" }; }
       return { value: Object.keys(r.values).length ? r.values : undefined };
     };
     setError = (m) => { err.textContent = m || ""; };
   } else {
-    const input = h("input", { id, type: "text", inputmode: "decimal", autocomplete: "off", value: typeof saved === "string" ? saved : "", "aria-describedby": `${id}-unit ${id}-err`, dataset: { testid: `answer-${task.id}` } });
+    const input = h("input", { id, type: "text", inputmode: "decimal", autocomplete: "off", value: typeof saved === "string" ? saved : "", "aria-describedby": `${id}-unit ${id}-hint ${id}-err`, dataset: { testid: `answer-${task.id}` } });
     err.id = `${id}-err`;
     input.addEventListener("input", save);
     const unit = unitText(task.unit);
     append(el, h("label.task-label", { for: id }, h("strong", `${n + 1}. `), prompt),
       h("div.input-unit", input, h("span.unit", { id: `${id}-unit` }, unitLabel(task.unit))),
-      h("span.hint", unit ? `Answer in ${unit} (decimal comma or point; you may type another unit, e.g. "12,5 kN").` : "Dimensionless number."),
+      h("span.hint", { id: `${id}-hint` }, unit ? `Answer in ${unit}; decimal comma or point. A value typed with another unit is converted.` : "Dimensionless number (no unit)."),
       err, feedback);
     raw = () => input.value;
     answer = () => ({ value: input.value.trim() === "" ? undefined : input.value.trim() });
@@ -581,9 +628,13 @@ function taskView(task, n, saved, save, ctx) {
     el.classList.add(r.correct ? "correct" : "wrong");
     append(feedback, h("p.verdict", r.correct ? "✔ correct" : "✘ not yet", r.score !== undefined && !r.correct && r.score > 0 ? ` (partial ${fmtScore(r.score)})` : "", old ? " — last attempt" : ""),
       r.feedback && r.feedback !== "correct" ? h("p", r.feedback) : null,
-      r.value !== undefined && r.value !== null ? h("p.muted", `read as ${fmt(r.value)} ${unitText(r.unit || task.unit)}`) : null,
+      typeof r.value === "number" ? h("p.muted", `read as ${withUnit(r.value, r.unit || task.unit)}`) : null,
       (r.hints || []).length ? h("ul.hints", r.hints.map((x) => h("li", x))) : null,
-      (r.checks || []).length ? h("ul.checks", r.checks.map((c) => h("li", { class: c.passed ? "ok" : "bad" }, c.passed ? "✔ " : "✘ ", c.name, c.detail ? `: ${c.detail}` : ""))) : null);
+      (r.checks || []).length ? h("ul.checks", { dataset: { testid: `checks-${task.id}` }, "aria-label": "Requirement checks" },
+        r.checks.map((c) => h("li", { class: c.passed ? "ok" : "bad", dataset: { check: c.name } },
+          h("span.check-mark", { "aria-hidden": "true" }, c.passed ? "✔ " : "✘ "),
+          h("span.visually-hidden", c.passed ? "passed: " : "failed: "),
+          h("strong", c.name), c.detail ? h("span.check-detail", ` — ${c.detail}`) : null))) : null);
   }
   return { task, el, raw, answer, setError, showResult };
 }

@@ -3,7 +3,7 @@ import { h, append, clear, uniqueId } from "../dom.js";
 import { api, getLab, items } from "../api.js";
 import { fmt, fmtDate, fmtScore, humanize, unitLabel, unitText } from "../format.js";
 import { navigate } from "../router.js";
-import { parseNumber, symbolNode, boundsText } from "../forms.js";
+import { parseNumber, symbolNode, boundsText, paramForm } from "../forms.js";
 import { renderInline } from "../markdown.js";
 
 function crumbs(course, assignment, here) {
@@ -14,7 +14,7 @@ function crumbs(course, assignment, here) {
 }
 
 function teacherTabs(id, current) {
-  const links = [["edit", "Settings"], ["parameters", "Parameter sets"], ["gradebook", "Gradebook"]];
+  const links = [["edit", "Settings"], ["parameters", "Parameter sets"], ["gradebook", "Gradebook"], ["audit", "Audit log"]];
   return h("nav.subnav", { "aria-label": "Assignment" }, links.map(([k, t]) =>
     h("a", { href: `#/teach/assignments/${id}/${k}`, "aria-current": k === current ? "page" : null }, t)));
 }
@@ -219,19 +219,101 @@ function setsOf(result) {
   }));
 }
 
+/**
+ * Edit one student's parameter values by hand (PUT /assignments/{id}/parameters/{student}).
+ * Errors of the server (422, fields "values.<name>") are shown next to their field. onSaved(set)
+ * gets the stored set with its new reference answers.
+ */
+export function parameterEditor(assignmentId, lab, set, { onSaved, onCancel } = {}) {
+  const who = set.student.name || set.student.username;
+  const form = paramForm(lab.parameters || [], { values: set.values, prefix: "values" });
+  const err = h("p.error", { role: "alert" });
+  const status = h("p.status", { role: "status", "aria-live": "polite" });
+  const save = h("button.btn.primary", { type: "submit", dataset: { testid: "save-parameters" } }, "Save values");
+  const headingId = uniqueId("edit-h");
+  const el = h("form.card.param-editor", { novalidate: true, "aria-labelledby": headingId, dataset: { testid: "parameter-editor", student: set.student.username } },
+    h("h2", { id: headingId, tabindex: "-1" }, `Edit parameters: ${who}`),
+    h("p.hint", "Values set by hand replace this student's drawn set (recorded in the audit log). Reference answers are recomputed. Hidden parameters are marked."),
+    form.el, err,
+    h("div.actions", save, h("button.btn.ghost", { type: "button", onclick: () => onCancel && onCancel() }, "Cancel")), status);
+  for (const f of form.fields) if (f.spec.hidden) f.el.classList.add("hidden-param-field");
+  el.addEventListener("submit", async (ev) => {
+    ev.preventDefault();
+    err.textContent = "";
+    status.textContent = "";
+    form.clearErrors();
+    const { values, errors } = form.read();
+    if (Object.keys(errors).length) { form.showErrors(errors); err.textContent = "Fix the values marked in red."; return; }
+    save.disabled = true;
+    try {
+      const saved = await api.put(`/assignments/${assignmentId}/parameters/${set.student.id}`, { values });
+      status.textContent = `Saved. Reference answers of ${who} were recomputed.`;
+      if (onSaved) onSaved(setsOf([saved])[0]);
+    } catch (e) {
+      if (e.status === 422 && e.fields.length) {
+        const rest = form.showErrors(e.fieldMap());
+        err.textContent = rest.length ? rest.join("; ") : "The server refused the values marked in red.";
+      } else err.textContent = e.message;
+    } finally {
+      save.disabled = false;
+    }
+  });
+  return el;
+}
+
+function csvImportForm(assignmentId, lab, onDone) {
+  const params = (lab.parameters || []).map((p) => p.name);
+  const fileInput = h("input", { type: "file", id: "params-file", accept: ".csv,.tsv,.txt,text/csv" });
+  const text = h("textarea", { id: "params-csv", rows: 4, spellcheck: "false", placeholder: `username,${params.slice(0, 3).join(",")}\nanna,${params.slice(0, 3).map(() => "…").join(",")}` });
+  const result = h("div.import-result", { role: "status", "aria-live": "polite", dataset: { testid: "import-result" } });
+  const err = h("p.error", { role: "alert" });
+  const form = h("form.card.params-import", { novalidate: true, dataset: { testid: "params-import" } },
+    h("h2", "Import parameter sets from CSV"),
+    h("p.hint", `Header: username, then any of ${params.join(", ")}. Separated by , ; or tab; decimal comma works. An exported file can be edited and imported again (its roll, seed and answer columns are ignored).`),
+    h("div.form-grid",
+      h("div.field", h("label", { for: "params-file" }, "CSV file"), fileInput),
+      h("div.field", h("label", { for: "params-csv" }, "or paste CSV"), text)),
+    err, h("div.actions", h("button.btn.primary", { type: "submit" }, "Import values")), result);
+  fileInput.addEventListener("change", async () => { if (fileInput.files[0]) text.value = await fileInput.files[0].text(); });
+  form.addEventListener("submit", async (ev) => {
+    ev.preventDefault();
+    err.textContent = "";
+    clear(result);
+    const csv = text.value.trim();
+    if (!csv) { err.textContent = "Choose a CSV file or paste its text."; text.focus(); return; }
+    try {
+      const res = await api.post(`/assignments/${assignmentId}/parameters.csv`, undefined, { body: csv + "\n", headers: { "Content-Type": "text/csv" } });
+      const updated = res.updated || [];
+      const errors = res.errors || [];
+      append(result,
+        h("p", { class: updated.length ? "ok-text" : "" }, updated.length ? `Updated ${updated.length} set(s): ${updated.map((u) => (typeof u === "string" ? u : u.username)).join(", ")}.` : "No set was updated."),
+        errors.length ? h("div", h("p.error", `${errors.length} line(s) were not imported:`),
+          h("ul.error.line-errors", errors.map((e) => h("li", { dataset: { line: e.line } }, h("strong", `line ${e.line}: `), e.message)))) : null);
+      if (updated.length) onDone();
+    } catch (e) {
+      err.textContent = e.message + (e.fields && e.fields.length ? `: ${e.fields.map((f) => `${f.field} ${f.message}`).join("; ")}` : "");
+    }
+  });
+  return form;
+}
+
 export async function parametersView({ id }) {
   const assignment = await api.get(`/assignments/${id}`);
   const lab = await getLab(assignment.lab || assignment.lab_id);
   const page = h("section", crumbs(assignment.course_id, assignment, "Parameter sets"), h("h1", `Parameter sets: ${assignment.title}`), teacherTabs(id, "parameters"));
-  const status = h("p.status", { role: "status" });
+  const status = h("p.status", { role: "status", "aria-live": "polite", dataset: { testid: "sets-status" } });
   const host = h("div.card");
+  const editorHost = h("div");
   const gen = h("button.btn.primary", { type: "button", dataset: { testid: "generate" } }, "Generate missing sets");
+  const rerollAll = h("button.btn.ghost", { type: "button", dataset: { testid: "reroll-all" } }, "Re-roll everyone…");
   append(page, h("div.actions", gen,
     h("a.btn", { href: api.url(`/assignments/${id}/parameters.csv`), download: "" }, "Download CSV"),
-    h("button.btn.ghost", { type: "button", onclick: async () => {
-      if (!confirm("Draw new parameters for every student? Their earlier answers stay graded against the old set.")) return;
-      try { await api.post(`/assignments/${id}/reroll`, { student_id: null }); status.textContent = "New sets drawn."; refresh(); } catch (e) { status.textContent = e.message; }
-    } }, "Re-roll everyone")), status, host);
+    rerollAll, h("a.btn.ghost", { href: `#/teach/assignments/${id}/audit` }, "Audit log")), status, host, editorHost);
+  append(page, csvImportForm(id, lab, () => refresh()));
+  rerollAll.addEventListener("click", async () => {
+    if (!confirm("Draw new parameters for every student? They get fresh attempts; earlier answers stay graded against the old sets.")) return;
+    try { const r = await api.post(`/assignments/${id}/reroll`, { student_id: null }); status.textContent = `New sets drawn for ${r.rerolled ?? "every"} student(s).`; refresh(); } catch (e) { status.textContent = e.message; }
+  });
   gen.addEventListener("click", async () => {
     try {
       const r = await api.post(`/assignments/${id}/parameters/generate`, {});
@@ -239,34 +321,125 @@ export async function parametersView({ id }) {
       refresh();
     } catch (e) { status.textContent = e.message; }
   });
-  async function refresh() {
-    const sets = setsOf(await api.get(`/assignments/${id}/parameters`));
+  const params = lab.parameters || [];
+  const tasks = (lab.tasks || []).filter((t) => t.kind !== "design");
+  let sets = [];
+  function rowFor(s) {
+    const who = s.student.name || s.student.username;
+    const edit = h("button.btn.small", { type: "button", "aria-label": `Edit parameters of ${who}`, dataset: { testid: "edit-set" } }, "Edit");
+    const reroll = h("button.btn.small.ghost", { type: "button", "aria-label": `Re-roll parameters of ${who}`, dataset: { testid: "reroll-one" } }, "Re-roll…");
+    edit.addEventListener("click", () => openEditor(s, edit));
+    reroll.addEventListener("click", async () => {
+      if (!confirm(`Draw new parameters for ${who}? They get fresh attempts; earlier answers stay graded against the old set.`)) return;
+      try {
+        const r = await api.post(`/assignments/${id}/reroll`, { student_id: s.student.id });
+        for (const n of setsOf(r && r.items ? r.items : [])) {
+          const i = sets.findIndex((x) => x.student.id === n.student.id);
+          if (i >= 0) sets[i] = n;
+        }
+        draw();
+        status.textContent = `New set drawn for ${who}.`;
+      } catch (e) { status.textContent = e.message; }
+    });
+    return h("tr", { dataset: { student: s.student.username } },
+      h("th", { scope: "row" }, who, h("div.muted", s.student.username), s.source === "manual" || s.source === "import" ? h("span.tag", s.source === "manual" ? "set by hand" : "imported") : null),
+      params.map((p) => h("td.num", { class: p.hidden ? "hidden-param" : "", dataset: { param: p.name } }, fmtAny(s.values[p.name]))),
+      tasks.map((t) => h("td.num", { dataset: { answer: t.id } }, fmtAny(s.answers[t.id]))),
+      h("td.actions", edit, " ", reroll));
+  }
+  function openEditor(s, opener) {
+    const ed = parameterEditor(id, lab, s, {
+      onSaved: (saved) => {
+        const i = sets.findIndex((x) => x.student.id === saved.student.id);
+        if (i >= 0) sets[i] = saved;
+        draw();
+        status.textContent = `Saved the values of ${saved.student.name || saved.student.username}; reference answers updated.`;
+      },
+      onCancel: () => { clear(editorHost); if (opener && opener.isConnected) opener.focus(); },
+    });
+    append(clear(editorHost), ed);
+    ed.querySelector("h2").focus();
+    ed.scrollIntoView({ block: "nearest" });
+  }
+  function draw() {
     clear(host);
     if (!sets.length) { append(host, h("p.empty", "No parameter sets yet. Generate them, or they are made when each student opens the assignment.")); return; }
-    const params = lab.parameters || [];
-    const tasks = (lab.tasks || []).filter((t) => t.kind !== "design");
-    append(host, h("div.table-wrap", h("table.data.sets", { dataset: { testid: "parameter-sets" } },
+    append(host, h("div.table-wrap", { tabindex: "0", role: "region", "aria-label": "Parameter sets (scrolls sideways)" }, h("table.data.sets", { dataset: { testid: "parameter-sets" } },
+      h("caption.visually-hidden", "Each student's parameter values and reference answers"),
       h("thead",
         h("tr", h("th", { scope: "col", rowspan: 2 }, "Student"),
           h("th.group", { scope: "colgroup", colspan: params.length }, "Parameters"),
-          tasks.length ? h("th.group", { scope: "colgroup", colspan: tasks.length }, "Reference answers") : null),
+          tasks.length ? h("th.group", { scope: "colgroup", colspan: tasks.length }, "Reference answers") : null,
+          h("th", { scope: "col", rowspan: 2 }, h("span.visually-hidden", "Actions"))),
         h("tr", params.map((p) => h("th", { scope: "col", title: p.description }, humanize(p.name), p.hidden ? " (hidden)" : "", h("div.unit", unitLabel(p.unit)))),
           tasks.map((t) => h("th", { scope: "col", title: t.prompt }, t.id, h("div.unit", unitLabel(t.unit)))))),
-      h("tbody", sets.map((s) => h("tr",
-        h("th", { scope: "row" }, s.student.name || s.student.username, h("div.muted", s.student.username)),
-        params.map((p) => h("td.num", { class: p.hidden ? "hidden-param" : "" }, fmtAny(s.values[p.name]))),
-        tasks.map((t) => h("td.num", fmtAny(s.answers[t.id])))))))));
+      h("tbody", sets.map(rowFor)))));
   }
-  await refresh();
+  async function load() {
+    sets = setsOf(await api.get(`/assignments/${id}/parameters`));
+    draw();
+  }
+  // After a write the server may still be storing it when the next request arrives (it commits
+  // after answering): read back after a short pause, so the table shows what was written.
+  const refresh = () => new Promise((res) => setTimeout(res, 250)).then(load);
+  await load();
   return page;
 }
 
-function fmtAny(v) {
+// ------------------------------------------------------------------------ audit log
+
+const ACTIONS = {
+  "parameters.set": "values set by hand",
+  "parameters.import": "values imported (CSV)",
+  "parameters.reroll": "re-rolled",
+  "parameters.generate": "sets generated",
+  "assignment.update": "settings changed",
+};
+
+function changesText(d) {
+  if (!d) return "";
+  if (d.changed && !Array.isArray(d.changed) && typeof d.changed === "object") {
+    return Object.entries(d.changed).map(([k, v]) => `${humanize(k)}: ${fmtAny(v && v.from)} → ${fmtAny(v && v.to)}`).join("; ");
+  }
+  if (Array.isArray(d.changed)) return `changed: ${d.changed.join(", ")}`;
+  if (d.from_roll !== undefined) return `roll ${d.from_roll} → ${d.to_roll}${d.scope === "all" ? " (everyone)" : ""}`;
+  return "";
+}
+
+export async function auditView({ id }) {
+  const assignment = await api.get(`/assignments/${id}`);
+  const [res, setsRaw] = await Promise.all([
+    api.get(`/assignments/${id}/audit?limit=200`),
+    api.get(`/assignments/${id}/parameters`).catch(() => []),
+  ]);
+  const who = Object.fromEntries(setsOf(setsRaw).map((s) => [s.student.id, s.student]));
+  const entries = items(res);
+  const page = h("section", crumbs(assignment.course_id, assignment, "Audit log"), h("h1", `Audit log: ${assignment.title}`), teacherTabs(id, "audit"),
+    h("p.muted", "Every change of parameter sets and settings, newest first."));
+  if (!entries.length) { append(page, h("p.empty.card", "Nothing recorded yet.")); return page; }
+  append(page, h("div.card.table-wrap", { tabindex: "0", role: "region", "aria-label": "Audit log" }, h("table.data.audit", { dataset: { testid: "audit" } },
+    h("thead", h("tr", ["When", "Who", "What", "Student", "Change"].map((x) => h("th", { scope: "col" }, x)))),
+    h("tbody", entries.map((e) => {
+      const st = e.student_id != null ? who[e.student_id] : null;
+      const d = e.details || {};
+      return h("tr", { dataset: { action: e.action } },
+        h("td", fmtDate(e.at)),
+        h("td", e.actor ? e.actor.name || e.actor.username : "system"),
+        h("td", ACTIONS[e.action] || e.action, d.line ? h("span.muted", ` (line ${d.line})`) : null),
+        h("td", st ? st.name || st.username : e.student_id != null ? `#${e.student_id}` : d.scope === "all" ? "everyone" : "—"),
+        h("td", changesText(d)));
+    })))));
+  if ((res.total || 0) > entries.length) append(page, h("p.hint", `Showing the newest ${entries.length} of ${res.total}.`));
+  return page;
+}
+
+function fmtAny(v, sig = 6) {
+  // Parameter values as stored (6 significant figures: 1234.5 stays 1234.5).
   if (v === undefined) return "";
   if (v === null) return "—";
-  if (Array.isArray(v)) return v.map((x) => fmt(x)).join(", ");
+  if (Array.isArray(v)) return v.map((x) => fmt(x, sig)).join(", ");
   if (typeof v === "object") return JSON.stringify(v);
-  return fmt(v);
+  return fmt(v, sig);
 }
 
 // ------------------------------------------------------------------------ gradebook
@@ -306,10 +479,10 @@ export async function gradebookView({ id }) {
         }),
         h("td.num", runsN),
         h("td.actions",
-          h("button.btn.small", { type: "button", onclick: () => showDetail(r) }, "Details"), " ",
+          h("button.btn.small", { type: "button", "aria-label": `Details of ${st.name || st.username}`, onclick: () => showDetail(r) }, "Details"), " ",
           st.id !== undefined ? h("a.btn.small.ghost", { href: `#/teach/assignments/${id}/students/${st.id}` }, "View as student") : null));
     })));
-  append(page, h("div.card.table-wrap", table), detailHost);
+  append(page, h("div.card.table-wrap", { tabindex: "0", role: "region", "aria-label": "Gradebook (scrolls sideways)" }, table), detailHost);
   function showDetail(r) {
     const st = r.student || {};
     const set = sets[st.id];
@@ -317,13 +490,23 @@ export async function gradebookView({ id }) {
       h("h2", `${st.name || st.username}`),
       h("div.two-col",
         h("div", h("h3", "Parameters"), set ? h("table.params", h("tbody", (lab.parameters || []).map((p) => h("tr",
-          h("th", { scope: "row" }, humanize(p.name), p.hidden ? h("span.tag", "hidden") : null), h("td.num", fmtAny(set.values[p.name])), h("td.unit", unitLabel(p.unit)))))) : h("p.empty", "No parameter set yet.")),
-        h("div", h("h3", "Answers"), h("table.data", h("thead", h("tr", ["Task", "Answer", "Reference", ""].map((x) => h("th", { scope: "col" }, x)))),
+          h("th", { scope: "row" }, humanize(p.name), p.hidden ? h("span.tag", "hidden") : null), h("td.num", fmtAny(set.values[p.name])), h("td.unit", unitLabel(p.unit)))))) : h("p.empty", "No parameter set yet."),
+          set ? h("button.btn.small", { type: "button", dataset: { testid: "detail-edit-parameters" }, onclick: (ev) => {
+            const opener = ev.currentTarget;
+            const ed = parameterEditor(id, lab, set, {
+              onSaved: (saved) => { sets[st.id] = saved; showDetail(r); const s2 = detailHost.querySelector("[data-testid=detail-saved]"); if (s2) s2.textContent = "Values saved; reference answers updated."; },
+              onCancel: () => { ed.remove(); opener.focus(); },
+            });
+            opener.after(ed);
+            ed.querySelector("h2").focus();
+          } }, "Edit parameters") : null,
+          h("p.status", { role: "status", "aria-live": "polite", dataset: { testid: "detail-saved" } })),
+        h("div", h("h3", "Answers"), h("div.table-wrap", { tabindex: "0", role: "region", "aria-label": "Answers" }, h("table.data", h("thead", h("tr", ["Task", "Answer", "Reference", ""].map((x) => h("th", { scope: "col" }, x)))),
           h("tbody", tasks.map((t) => {
             const c = (r.tasks || {})[t.id] || {};
             return h("tr", h("th", { scope: "row" }, t.id), h("td", c.answer === undefined || c.answer === null ? "—" : typeof c.answer === "object" ? JSON.stringify(c.answer) : String(c.answer)),
-              h("td.num", set ? `${fmtAny(set.answers[t.id])} ${unitText(t.unit)}` : ""), h("td", c.correct === undefined ? "" : c.correct ? "✔" : "✘"));
-          }))),
+              h("td.num", { dataset: { reference: t.id } }, set ? `${fmtAny(set.answers[t.id])} ${unitText(t.unit)}` : ""), h("td", c.correct === undefined ? "" : c.correct ? "✔" : "✘"));
+          })))),
           h("h3", "Runs"), Array.isArray(r.runs) && r.runs.length
             ? h("ul.plain", r.runs.map((run) => h("li", `#${run.id} ${run.experiment || ""} ${run.status || ""} ${fmtDate(run.created_at)}`)))
             : h("p.muted", `${Array.isArray(r.runs) ? 0 : r.runs ?? 0} run(s).`)))));
