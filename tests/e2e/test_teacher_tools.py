@@ -229,3 +229,52 @@ def test_truck_design_task_shows_feedback_per_check(live_server, new_page):
     feedback = task.locator("[data-testid=feedback-brake_design]").inner_text()
     assert "[object Object]" not in feedback and "null" not in feedback
     shot(page, "16-truck-design-feedback")
+
+
+OVERFLOW_JS = """() => {
+  const W = document.documentElement.clientWidth;
+  const bad = [];
+  for (const el of document.querySelectorAll('main *, header *')) {
+    if (el.closest('.table-wrap, .katex-display, .js-plotly-plot, .visually-hidden, [hidden]')) continue;
+    const r = el.getBoundingClientRect();
+    if (r.width && r.right > W + 1) bad.push(`${el.tagName.toLowerCase()}.${el.className}`);
+  }
+  return {scroll: document.documentElement.scrollWidth, width: W, bad: bad.slice(0, 10)};
+}"""
+
+
+def _no_horizontal_overflow(page, what):
+    o = page.evaluate(OVERFLOW_JS)
+    assert o["scroll"] <= o["width"] and not o["bad"], (what, o)
+
+
+@pytest.mark.skipif(not _has_lab("clutch-start"), reason="the clutch-start lab is not installed")
+def test_small_screen_pages(live_server, new_page):
+    """390 x 844 (a phone): login, course, lab execute, gradebook; only tables scroll sideways."""
+    make_person(live_server.app, "teacher", "phone_teacher", "pw-phone-teacher-secret")
+    t_page, _ = new_page(viewport=(390, 844))
+    t_page.goto(f"{live_server.url}/#/login")
+    t_page.wait_for_selector("#login-username")
+    _no_horizontal_overflow(t_page, "login")
+    shot(t_page, "m1-login-390")
+    sign_in(t_page, live_server.url, "phone_teacher", "pw-phone-teacher-secret")
+    cid, aid, students = _course_with_student(live_server, t_page, "clutch-start", n_students=1)
+    s = students[0]
+    page, _ = new_page(viewport=(390, 844))
+    sign_in(page, live_server.url, s["username"], s["password"], next_hash=f"/courses/{cid}")
+    page.wait_for_selector(f"a[href='#/assignments/{aid}/explore']")
+    _no_horizontal_overflow(page, "course")
+    shot(page, "m2-course-390")
+    page.goto(f"{live_server.url}/#/assignments/{aid}/execute")
+    page.click("[data-testid=run]")
+    page.wait_for_function(
+        "() => { const d = document.querySelector('.results .plot'); return d && d.data && d.data.length > 0; }", timeout=60_000)
+    page.wait_for_selector("[data-testid=anim-scrub]")
+    _no_horizontal_overflow(page, "execute")
+    shot(page, "m3-execute-390")
+    t_page.goto(f"{live_server.url}/#/teach/assignments/{aid}/gradebook")
+    t_page.wait_for_selector(f"[data-testid=gradebook] tr[data-student={s['username']}]")
+    t_page.locator(f"[data-testid=gradebook] tr[data-student={s['username']}]").get_by_role("button", name="Details").click()
+    t_page.wait_for_selector("[data-testid=student-detail]")
+    _no_horizontal_overflow(t_page, "gradebook")
+    shot(t_page, "m4-gradebook-390")

@@ -625,6 +625,10 @@ function taskView(task, n, saved, save, ctx) {
     clear(feedback);
     el.classList.remove("correct", "wrong");
     if (!r) return;
+    if (!r.correct && (r.submitted === null || r.submitted === undefined || r.submitted === "")) {
+      append(feedback, h("p.verdict.muted", "— not answered", old ? " in the last attempt" : ""));
+      return;
+    }
     el.classList.add(r.correct ? "correct" : "wrong");
     append(feedback, h("p.verdict", r.correct ? "✔ correct" : "✘ not yet", r.score !== undefined && !r.correct && r.score > 0 ? ` (partial ${fmtScore(r.score)})` : "", old ? " — last attempt" : ""),
       r.feedback && r.feedback !== "correct" ? h("p", r.feedback) : null,

@@ -270,7 +270,7 @@ function csvImportForm(assignmentId, lab, onDone) {
   const form = h("form.card.params-import", { novalidate: true, dataset: { testid: "params-import" } },
     h("h2", "Import parameter sets from CSV"),
     h("p.hint", `Header: username, then any of ${params.join(", ")}. Separated by , ; or tab; decimal comma works. An exported file can be edited and imported again (its roll, seed and answer columns are ignored).`),
-    h("div.form-grid",
+    h("div.import-fields",
       h("div.field", h("label", { for: "params-file" }, "CSV file"), fileInput),
       h("div.field", h("label", { for: "params-csv" }, "or paste CSV"), text)),
     err, h("div.actions", h("button.btn.primary", { type: "submit" }, "Import values")), result);
