@@ -4,10 +4,13 @@ from __future__ import annotations
 
 from contextlib import asynccontextmanager
 from pathlib import Path
+from typing import Literal
 
-from fastapi import FastAPI, Request
+from fastapi import FastAPI
 from fastapi.responses import FileResponse
 from fastapi.staticfiles import StaticFiles
+from pydantic import BaseModel
+from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
 from backend import errors
 from backend.api import assignments, auth, courses, labs, runs, users
@@ -41,22 +44,58 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.state.sessionmaker = init_database(settings.database_url)
     errors.install(app)
 
-    @app.middleware("http")
-    async def limit_body_size(request: Request, call_next):
-        length = request.headers.get("content-length")
-        if length and length.isdigit() and int(length) > settings.max_body_bytes:
-            return errors.body(413, "too_large", f"request body over {settings.max_body_bytes} bytes")
-        return await call_next(request)
+    app.add_middleware(BodySizeLimit, max_bytes=settings.max_body_bytes)
 
     for module in (auth, users, labs, runs, courses, assignments):
         app.include_router(module.router, prefix="/api/v1")
 
-    @app.get("/api/v1/health", tags=["meta"])
-    def health() -> dict:
-        return {"status": "ok"}
+    @app.get("/api/v1/health", tags=["meta"], response_model=HealthOut, summary="Liveness check (no sign-in)")
+    def health() -> HealthOut:
+        return HealthOut(status="ok")
 
     mount_frontend(app)
     return app
+
+
+class HealthOut(BaseModel):
+    status: Literal["ok"]
+
+
+class BodySizeLimit:
+    """413 for a request body over ``max_bytes``.
+
+    A Content-Length over the limit is refused before the app runs. A chunked request has no
+    Content-Length (and a client may lie in it), so the bytes are also counted as the app reads
+    them; past the limit, reading raises a 413 ``ApiError``, rendered by the error handlers like
+    any other error, and the rest of the body is never read.
+    """
+
+    def __init__(self, app: ASGIApp, max_bytes: int):
+        self.app, self.max_bytes = app, max_bytes
+
+    def _message(self) -> str:
+        return f"request body over {self.max_bytes} bytes"
+
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
+        if scope["type"] != "http":
+            await self.app(scope, receive, send)
+            return
+        length = dict(scope.get("headers") or ()).get(b"content-length", b"")
+        if length.isdigit() and int(length) > self.max_bytes:
+            await errors.body(413, "too_large", self._message())(scope, receive, send)
+            return
+        received = 0
+
+        async def counting_receive() -> Message:
+            nonlocal received
+            message = await receive()
+            if message["type"] == "http.request":
+                received += len(message.get("body", b""))
+                if received > self.max_bytes:
+                    raise errors.ApiError(413, self._message(), code="too_large")
+            return message
+
+        await self.app(scope, counting_receive, send)
 
 
 def mount_frontend(app: FastAPI) -> None:

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from typing import Annotated, Iterator
 
-from fastapi import Depends, Request
+from fastapi import Depends, Path, Request
 from fastapi.security import OAuth2PasswordBearer
 from sqlalchemy import select
 from sqlalchemy.orm import Session
@@ -45,6 +45,11 @@ def get_db(request: Request) -> Iterator[Session]:
 
 DB = Annotated[Session, Depends(get_db)]
 SettingsDep = Annotated[Settings, Depends(get_settings_dep)]
+
+# Ids and offsets are SQLite INTEGERs (64-bit): a larger number must be a 422, not an OverflowError (500)
+# when it is bound to a query. Every id in a path, a query or a body is bounded by MAX_ID.
+MAX_ID = 2**63 - 1
+IdPath = Annotated[int, Path(ge=1, le=MAX_ID)]
 
 
 def bearer_token(request: Request) -> str | None:

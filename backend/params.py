@@ -42,6 +42,9 @@ from backend.security import derive_seed
 from labs.base import Lab, LabError, field_meta
 
 
+MAX_GRID_POINTS = 1_000_000  # a generation range's (high - low) / step; more is a typo, and overflows the draw
+
+
 def _now() -> datetime:
     return datetime.now(timezone.utc)
 
@@ -68,7 +71,22 @@ def draw(lab: Lab, secret: str, assignment: Assignment, student_id: int, roll: i
         # e.g. overrides that are valid one by one but not together (a lab's cross-field rule)
         raise ApiError(409, f"this assignment's parameter overrides do not give a valid parameter set "
                             f"({_first_error(exc)}); the teacher must change them") from None
-    return seed, values, lab.reference_answers(values)
+    return seed, values, reference_answers(lab, values, 409, "parameter_overrides")
+
+
+# Values inside a parameter's bounds can still break a reference function (a gear ratio of 5e-324 squares
+# to 0 and divides by zero): that is a bad input of the teacher's, not an internal error.
+ARITHMETIC_ERRORS = (ArithmeticError, ValueError)  # ZeroDivision, Overflow, FloatingPoint; math domain errors
+
+
+def reference_answers(lab: Lab, values: Mapping[str, Any], status: int = 422, field: str = "values") -> dict[str, Any]:
+    """``lab.reference_answers(values)``; an arithmetic failure is an ApiError (422, or 409 for a draw)."""
+    try:
+        return lab.reference_answers(values)
+    except ARITHMETIC_ERRORS as exc:
+        message = (f"the reference answers cannot be computed from these parameter values "
+                   f"({type(exc).__name__}: {exc}); choose values less extreme")
+        raise ApiError(status, message, fields=[{"field": field, "message": message}]) from None
 
 
 def _first_error(exc: Exception) -> str:
@@ -210,6 +228,10 @@ def validate_overrides(lab: Lab, overrides: Mapping[str, Any] | None, prefix: st
             if step <= 0:
                 fields.append({"field": where, "message": f"step must be > 0, got {step:g}"})
                 continue
+            if (high - low) / step > MAX_GRID_POINTS:
+                fields.append({"field": f"{where}.step", "message": f"step {step:g} is too small: more than "
+                               f"{MAX_GRID_POINTS:,} values between low and high"})
+                continue
             bad = [(end, v, _check_value(lab, name, v)) for end, v in (("low", low), ("high", high))]
             bad = [(end, v, msg) for end, v, msg in bad if msg]
             if bad:
@@ -232,10 +254,12 @@ def validate_overrides(lab: Lab, overrides: Mapping[str, Any] | None, prefix: st
     # valid one by one; now together (a lab's cross-field rules), with a trial draw
     for trial in range(3):
         try:
-            lab.generate_parameters(np.random.default_rng(trial), clean)
+            values = lab.generate_parameters(np.random.default_rng(trial), clean)
         except (ValidationError, LabError) as exc:
             raise ApiError(422, f"the parameter overrides do not give a valid parameter set: {_first_error(exc)}",
                            fields=[{"field": prefix, "message": _first_error(exc)}]) from None
+        if trial == 0 and clean:  # and the tasks can be graded with them (one draw: references may simulate)
+            reference_answers(lab, values, 422, prefix)
     return clean
 
 
@@ -273,8 +297,9 @@ def _validated_values(lab: Lab, base: Mapping[str, Any], values: Mapping[str, An
 def _apply(row: ParameterSetRow, lab: Lab, values: dict[str, Any], source: str) -> dict[str, Any]:
     before = {"values": dict(row.values), "reference_answers": dict(row.reference_answers), "source": row.source,
               "roll": row.roll, "seed": row.seed}
+    answers = reference_answers(lab, values)  # before any change: a failure leaves the row as it was
     row.values = values
-    row.reference_answers = lab.reference_answers(values)
+    row.reference_answers = answers
     row.model_version = lab.version
     row.source = source
     row.updated_at = _now()
@@ -372,12 +397,12 @@ def import_csv(db: Session, secret: str, assignment: Assignment, text: str, acto
         row = get_or_create_parameter_set(db, secret, assignment, student)
         try:
             clean = _validated_values(lab, row.values, values, "csv")
+            before = _apply(row, lab, clean, "import")
         except ApiError as exc:
             errors.append({"line": line, "message": f"{username}: " + "; ".join(
                 f"{f['field'].split('.', 1)[-1]}: {f['message']}" for f in exc.fields) if exc.fields else str(exc.detail)})
             continue
         seen.add(username)
-        before = _apply(row, lab, clean, "import")
         audit(db, actor, "parameters.import", assignment, student.id,
               {"line": line, "changed": {k: {"from": before["values"].get(k), "to": clean[k]} for k in clean
                                          if before["values"].get(k) != clean[k]},

@@ -24,7 +24,7 @@ from sqlalchemy.orm import Session
 import labs
 from backend import exports, grading, params
 from backend.db.tables import Assignment, AuditEntry, Membership, ParameterSetRow, Submission, User
-from backend.deps import DB, CurrentUser, get_assignment_for, get_course_for, is_staff
+from backend.deps import DB, MAX_ID, CurrentUser, IdPath, get_assignment_for, get_course_for, is_staff
 from backend.errors import ERRORS, ApiError
 from labs.base import Lab, LabError
 
@@ -211,7 +211,7 @@ class ImportOut(BaseModel):
 
 
 class RerollIn(Strict):
-    student_id: int | None = None
+    student_id: int | None = Field(default=None, ge=1, le=MAX_ID)
 
 
 class RerollOut(BaseModel):
@@ -361,7 +361,7 @@ def _now() -> datetime:
 
 
 @router.post("/courses/{course_id}/assignments", response_model=AssignmentOut, status_code=201, responses={**ERRORS})
-def create_assignment(course_id: int, body: AssignmentCreate, user: CurrentUser, db: DB) -> AssignmentOut:
+def create_assignment(course_id: IdPath, body: AssignmentCreate, user: CurrentUser, db: DB) -> AssignmentOut:
     """Create an assignment from a lab (course teacher). Overrides and tolerances are checked against the lab."""
     get_course_for(db, user, course_id, "teacher")
     lab = _lab_or_422(body.lab)
@@ -376,8 +376,8 @@ def create_assignment(course_id: int, body: AssignmentCreate, user: CurrentUser,
 
 
 @router.get("/courses/{course_id}/assignments", response_model=AssignmentPage, responses={**ERRORS})
-def list_assignments(course_id: int, request: Request, user: CurrentUser, db: DB,
-                     limit: int = Query(50, ge=1), offset: int = Query(0, ge=0)) -> AssignmentPage:
+def list_assignments(course_id: IdPath, request: Request, user: CurrentUser, db: DB,
+                     limit: int = Query(50, ge=1), offset: int = Query(0, ge=0, le=MAX_ID)) -> AssignmentPage:
     """The course's assignments (members). Students also get their best score and attempts used."""
     get_course_for(db, user, course_id)
     from backend.deps import course_role
@@ -401,13 +401,13 @@ def list_assignments(course_id: int, request: Request, user: CurrentUser, db: DB
 
 
 @router.get("/assignments/{assignment_id}", response_model=AssignmentOut, responses={**ERRORS})
-def get_assignment(assignment_id: int, user: CurrentUser, db: DB) -> AssignmentOut:
+def get_assignment(assignment_id: IdPath, user: CurrentUser, db: DB) -> AssignmentOut:
     a, role = get_assignment_for(db, user, assignment_id)
     return _assignment_out(_maybe_lab(a.lab_id), a, staff=is_staff(role))
 
 
 @router.patch("/assignments/{assignment_id}", response_model=AssignmentOut, responses={**ERRORS})
-def patch_assignment(assignment_id: int, body: AssignmentPatch, user: CurrentUser, db: DB) -> AssignmentOut:
+def patch_assignment(assignment_id: IdPath, body: AssignmentPatch, user: CurrentUser, db: DB) -> AssignmentOut:
     """Change an assignment (course teacher). The lab can change only while no parameter set exists;
     new overrides apply to sets created from now on (re-roll to apply them to existing ones); new
     tolerances apply to submissions from now on (each submission keeps the tolerance it was graded with)."""
@@ -447,7 +447,7 @@ def patch_assignment(assignment_id: int, body: AssignmentPatch, user: CurrentUse
 
 
 @router.get("/assignments/{assignment_id}/me", response_model=MyAssignment, responses={**ERRORS})
-def my_assignment(assignment_id: int, request: Request, user: CurrentUser, db: DB) -> MyAssignment:
+def my_assignment(assignment_id: IdPath, request: Request, user: CurrentUser, db: DB) -> MyAssignment:
     """My parameters (visible ones only), the tasks, my attempts and scores. Creates my parameter set
     on first access; a reload or a second tab gets the same set. Staff get a preview set of their own."""
     a, role = get_assignment_for(db, user, assignment_id)
@@ -467,7 +467,7 @@ def my_assignment(assignment_id: int, request: Request, user: CurrentUser, db: D
 
 @router.post("/assignments/{assignment_id}/submissions", response_model=SubmissionOut, status_code=201,
              responses={**ERRORS})
-def submit(assignment_id: int, body: SubmissionCreate, request: Request, user: CurrentUser, db: DB) -> SubmissionOut:
+def submit(assignment_id: IdPath, body: SubmissionCreate, request: Request, user: CurrentUser, db: DB) -> SubmissionOut:
     """Submit answers: graded at once against my stored parameter set.
 
     A malformed answer or an unknown task is a 422 naming ``answers.<task>`` and uses no attempt.
@@ -511,9 +511,9 @@ def submit(assignment_id: int, body: SubmissionCreate, request: Request, user: C
 
 
 @router.get("/assignments/{assignment_id}/submissions", response_model=SubmissionPage, responses={**ERRORS})
-def list_submissions(assignment_id: int, request: Request, user: CurrentUser, db: DB,
-                     student: int | None = Query(None, description="teachers: one student's submissions"),
-                     limit: int = Query(50, ge=1), offset: int = Query(0, ge=0)) -> SubmissionPage:
+def list_submissions(assignment_id: IdPath, request: Request, user: CurrentUser, db: DB,
+                     student: int | None = Query(None, ge=-MAX_ID, le=MAX_ID, description="teachers: one student's submissions"),
+                     limit: int = Query(50, ge=1), offset: int = Query(0, ge=0, le=MAX_ID)) -> SubmissionPage:
     """Students: their own submissions. Teachers: everyone's, or one student's with ``?student=id``."""
     a, role = get_assignment_for(db, user, assignment_id)
     limit = _limit(request, limit)
@@ -547,7 +547,7 @@ def list_submissions(assignment_id: int, request: Request, user: CurrentUser, db
 
 
 @router.post("/assignments/{assignment_id}/parameters/generate", response_model=GenerateOut, responses={**ERRORS})
-def generate_parameters(assignment_id: int, request: Request, user: CurrentUser, db: DB) -> GenerateOut:
+def generate_parameters(assignment_id: IdPath, request: Request, user: CurrentUser, db: DB) -> GenerateOut:
     """Create the missing parameter set of every student of the course (existing ones are kept)."""
     a, _ = get_assignment_for(db, user, assignment_id, "teacher")
     _lab_of(a)
@@ -563,8 +563,8 @@ def _all_sets(db: Session, a: Assignment) -> list[tuple[ParameterSetRow, User]]:
 
 
 @router.get("/assignments/{assignment_id}/parameters", response_model=ParameterSetPage, responses={**ERRORS})
-def list_parameters(assignment_id: int, request: Request, user: CurrentUser, db: DB,
-                    limit: int = Query(50, ge=1), offset: int = Query(0, ge=0)) -> ParameterSetPage:
+def list_parameters(assignment_id: IdPath, request: Request, user: CurrentUser, db: DB,
+                    limit: int = Query(50, ge=1), offset: int = Query(0, ge=0, le=MAX_ID)) -> ParameterSetPage:
     """Every student's set with all values (hidden ones too) and the reference answers."""
     a, _ = get_assignment_for(db, user, assignment_id, "teacher")
     limit = _limit(request, limit)
@@ -576,8 +576,8 @@ def list_parameters(assignment_id: int, request: Request, user: CurrentUser, db:
 
 
 @router.get("/assignments/{assignment_id}/parameters.csv", response_class=Response, responses={
-    **ERRORS, 200: {"content": {"text/csv": {}}, "description": "username,roll,seed,<param>...,answer:<task>..."}})
-def parameters_csv(assignment_id: int, user: CurrentUser, db: DB,
+    **ERRORS, 200: {"content": {"text/csv": {"schema": {"type": "string"}}}, "description": "username,roll,seed,<param>...,answer:<task>..."}})
+def parameters_csv(assignment_id: IdPath, user: CurrentUser, db: DB,
                    seed: bool = Query(True, description="include the seed column")) -> Response:
     a, _ = get_assignment_for(db, user, assignment_id, "teacher")
     lab = _lab_of(a)
@@ -590,7 +590,7 @@ def parameters_csv(assignment_id: int, user: CurrentUser, db: DB,
 
 @router.put("/assignments/{assignment_id}/parameters/{student_id}", response_model=ParameterSetOut,
             responses={**ERRORS})
-def put_parameters(assignment_id: int, student_id: int, body: ManualValues, request: Request, user: CurrentUser,
+def put_parameters(assignment_id: IdPath, student_id: IdPath, body: ManualValues, request: Request, user: CurrentUser,
                    db: DB) -> ParameterSetOut:
     """Set some or all of one student's values by hand (validated; reference answers recomputed; audited)."""
     a, _ = get_assignment_for(db, user, assignment_id, "teacher")
@@ -621,7 +621,7 @@ async def _csv_text(request: Request) -> str:
                                                             "type": "object",
                                                             "properties": {"file": {"type": "string",
                                                                                     "format": "binary"}}}}}}})
-async def import_parameters(assignment_id: int, request: Request, user: CurrentUser, db: DB) -> ImportOut:
+async def import_parameters(assignment_id: IdPath, request: Request, user: CurrentUser, db: DB) -> ImportOut:
     """Import ``username,<param>,...`` (text/csv body or multipart ``file``); each line checked on its own,
     good lines applied, bad ones listed; audited. Columns roll, seed and answer:* of the export are ignored."""
     a, _ = get_assignment_for(db, user, assignment_id, "teacher")
@@ -631,7 +631,7 @@ async def import_parameters(assignment_id: int, request: Request, user: CurrentU
 
 
 @router.post("/assignments/{assignment_id}/reroll", response_model=RerollOut, responses={**ERRORS})
-def reroll(assignment_id: int, body: RerollIn, request: Request, user: CurrentUser, db: DB) -> RerollOut:
+def reroll(assignment_id: IdPath, body: RerollIn, request: Request, user: CurrentUser, db: DB) -> RerollOut:
     """New values for one student (``student_id``) or everyone (null): roll + 1, new seed; audited.
     Earlier submissions are kept, marked with the roll they were graded against."""
     a, _ = get_assignment_for(db, user, assignment_id, "teacher")
@@ -652,23 +652,23 @@ def _gradebook(db: Session, a: Assignment) -> dict[str, Any]:
 
 
 @router.get("/assignments/{assignment_id}/gradebook", response_model=GradebookOut, responses={**ERRORS})
-def gradebook(assignment_id: int, user: CurrentUser, db: DB) -> GradebookOut:
+def gradebook(assignment_id: IdPath, user: CurrentUser, db: DB) -> GradebookOut:
     """Students x tasks: attempts, best score, and per task the result of the best submission."""
     a, _ = get_assignment_for(db, user, assignment_id, "teacher")
     return GradebookOut(**_gradebook(db, a))
 
 
 @router.get("/assignments/{assignment_id}/gradebook.csv", response_class=Response, responses={
-    **ERRORS, 200: {"content": {"text/csv": {}}, "description": "username,name,email,attempts,best_score,<task>..."}})
-def gradebook_csv(assignment_id: int, user: CurrentUser, db: DB) -> Response:
+    **ERRORS, 200: {"content": {"text/csv": {"schema": {"type": "string"}}}, "description": "username,name,email,attempts,best_score,<task>..."}})
+def gradebook_csv(assignment_id: IdPath, user: CurrentUser, db: DB) -> Response:
     a, _ = get_assignment_for(db, user, assignment_id, "teacher")
     return Response(exports.gradebook_csv(_gradebook(db, a)), media_type="text/csv; charset=utf-8",
                     headers={"Content-Disposition": f'attachment; filename="assignment-{a.id}-gradebook.csv"'})
 
 
 @router.get("/assignments/{assignment_id}/audit", response_model=AuditPage, responses={**ERRORS})
-def audit_log(assignment_id: int, request: Request, user: CurrentUser, db: DB,
-              limit: int = Query(50, ge=1), offset: int = Query(0, ge=0)) -> AuditPage:
+def audit_log(assignment_id: IdPath, request: Request, user: CurrentUser, db: DB,
+              limit: int = Query(50, ge=1), offset: int = Query(0, ge=0, le=MAX_ID)) -> AuditPage:
     """Re-rolls, manual values, imports and assignment changes, newest first."""
     a, _ = get_assignment_for(db, user, assignment_id, "teacher")
     limit = _limit(request, limit)

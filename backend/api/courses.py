@@ -17,7 +17,7 @@ from sqlalchemy import select
 from backend import accounts
 from backend.api.users import UserOut
 from backend.db.tables import Course, Membership, User
-from backend.deps import DB, CurrentUser, get_course_for, require_global_role
+from backend.deps import DB, CurrentUser, IdPath, get_course_for, require_global_role
 from backend.errors import ERRORS, ApiError
 
 router = APIRouter(tags=["courses"])
@@ -113,13 +113,13 @@ def list_courses(user: CurrentUser, db: DB) -> list[CourseOut]:
 
 
 @router.get("/courses/{course_id}", response_model=CourseOut, responses={**ERRORS}, summary="One course (members)")
-def get_course(course_id: int, user: CurrentUser, db: DB) -> CourseOut:
+def get_course(course_id: IdPath, user: CurrentUser, db: DB) -> CourseOut:
     return _course_out(db, user, get_course_for(db, user, course_id))
 
 
 @router.get("/courses/{course_id}/members", response_model=list[MemberOut], responses={**ERRORS},
             summary="The roster (course teacher)")
-def list_members(course_id: int, user: CurrentUser, db: DB) -> list[MemberOut]:
+def list_members(course_id: IdPath, user: CurrentUser, db: DB) -> list[MemberOut]:
     course = get_course_for(db, user, course_id, "teacher")
     rows = db.execute(select(Membership, User).join(User, User.id == Membership.user_id)
                       .where(Membership.course_id == course.id).order_by(Membership.role.desc(), User.username)).all()
@@ -128,7 +128,7 @@ def list_members(course_id: int, user: CurrentUser, db: DB) -> list[MemberOut]:
 
 @router.post("/courses/{course_id}/members", response_model=MemberAdded, status_code=201, responses={**ERRORS},
              summary="Add a member, creating a student account if the username is new (course teacher)")
-def add_member(course_id: int, body: MemberAdd, user: CurrentUser, db: DB, response: Response) -> MemberAdded:
+def add_member(course_id: IdPath, body: MemberAdd, user: CurrentUser, db: DB, response: Response) -> MemberAdded:
     """201 when the membership is new, 200 when the account was already a member (its role is set
     to ``role``). An existing account keeps its name and email. New teacher accounts: admins only."""
     course = get_course_for(db, user, course_id, "teacher")
@@ -168,7 +168,7 @@ _CSV_BODY = {
 
 @router.post("/courses/{course_id}/members.csv", response_model=RosterReport, responses={**ERRORS},
              openapi_extra=_CSV_BODY, summary="Import a roster CSV as course students (course teacher)")
-def import_members(course_id: int, user: CurrentUser, db: DB,
+def import_members(course_id: IdPath, user: CurrentUser, db: DB,
                    data: Annotated[bytes, Depends(_upload)]) -> RosterReport:
     """Valid lines are applied, invalid lines are reported with their line numbers and not applied.
     A file that is not a roster at all (no ``username`` header) is a 422 and nothing is written.
@@ -181,7 +181,7 @@ def import_members(course_id: int, user: CurrentUser, db: DB,
 
 @router.delete("/courses/{course_id}/members/{user_id}", status_code=204, response_class=Response,
                responses={**ERRORS}, summary="Remove a member (course teacher)")
-def remove_member(course_id: int, user_id: int, user: CurrentUser, db: DB) -> Response:
+def remove_member(course_id: IdPath, user_id: IdPath, user: CurrentUser, db: DB) -> Response:
     course = get_course_for(db, user, course_id, "teacher")
     accounts.remove_member(db, course, user_id)
     return Response(status_code=204)

@@ -13,7 +13,7 @@ from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
 from backend.db.tables import Assignment, Run, User
-from backend.deps import DB, CurrentUser, SettingsDep, course_role, is_staff
+from backend.deps import DB, MAX_ID, CurrentUser, IdPath, SettingsDep, course_role, is_staff
 from backend.errors import ERRORS, ApiError
 from backend.results import DataSelectionError, data_csv, data_json, unpack, visible_parameters
 from labs import registry
@@ -37,7 +37,8 @@ class RunCreate(BaseModel):
     parameters: dict[str, Any] = Field(default_factory=dict,
                                        description="parameter values; defaults (or your stored set) for missing ones")
     inputs: dict[str, Any] = Field(default_factory=dict, description="experiment inputs; defaults for missing ones")
-    assignment: int | None = Field(default=None, description="run with your stored parameter set of this assignment")
+    assignment: int | None = Field(default=None, ge=1, le=MAX_ID,
+                                   description="run with your stored parameter set of this assignment")
 
 
 class MetricOut(BaseModel):
@@ -217,11 +218,11 @@ async def create_run(body: RunCreate, request: Request, response: Response, db: 
 
 @router.get("/runs", response_model=RunPage, responses={**ERRORS})
 def list_runs(db: DB, user: CurrentUser, settings: SettingsDep, request: Request,
-              assignment: int | None = Query(None, description="only runs of this assignment"),
+              assignment: int | None = Query(None, ge=-MAX_ID, le=MAX_ID, description="only runs of this assignment"),
               lab: str | None = Query(None, description="only runs of this lab"),
               experiment: str | None = Query(None, description="only runs of this experiment"),
               status: Literal["queued", "running", "done", "failed"] | None = Query(None),
-              limit: int = Query(50, ge=1), offset: int = Query(0, ge=0)) -> dict:
+              limit: int = Query(50, ge=1), offset: int = Query(0, ge=0, le=MAX_ID)) -> dict:
     """My runs, newest first."""
     limit = min(limit, settings.page_size_max)
     where = [Run.user_id == user.id]
@@ -241,16 +242,17 @@ def list_runs(db: DB, user: CurrentUser, settings: SettingsDep, request: Request
 
 
 @router.get("/runs/{run_id}", response_model=RunOut, responses={**ERRORS})
-def get_run(run_id: int, db: DB, user: CurrentUser, request: Request) -> dict:
+def get_run(run_id: IdPath, db: DB, user: CurrentUser, request: Request) -> dict:
     """One run: status, progress 0..1, metrics, dataset and signal names with units, error."""
     run = readable_run(db, user, run_id)
     return run_out(db, user, run, request.app.state.runner.live_progress(run.id))
 
 
 @router.get("/runs/{run_id}/data", response_model=RunData,
-            responses={200: {"content": {"text/csv": {}}, "description": "RunData JSON, or CSV with ?format=csv"},
+            responses={200: {"content": {"text/csv": {"schema": {"type": "string"}}},
+                             "description": "RunData JSON, or CSV with ?format=csv"},
                        **ERRORS})
-def get_run_data(run_id: int, db: DB, user: CurrentUser,
+def get_run_data(run_id: IdPath, db: DB, user: CurrentUser,
                  format: Literal["json", "csv"] = Query("json", description="json (every dataset) or csv (one)"),
                  dataset: str | None = Query(None, description="csv: dataset name or 0-based index (default: first)"),
                  signals: str | None = Query(None, description="comma-separated series names to pick")) -> Response:

@@ -10,7 +10,7 @@ from sqlalchemy import func, select
 
 from backend import accounts
 from backend.db.tables import User
-from backend.deps import DB, CurrentUser, SettingsDep, require_global_role
+from backend.deps import DB, MAX_ID, CurrentUser, SettingsDep, require_global_role
 from backend.errors import ERRORS, ApiError
 
 router = APIRouter(tags=["users"])
@@ -66,7 +66,7 @@ def list_users(
     db: DB,
     settings: SettingsDep,
     limit: Annotated[int, Query(ge=1)] = 50,
-    offset: Annotated[int, Query(ge=0)] = 0,
+    offset: Annotated[int, Query(ge=0, le=MAX_ID)] = 0,
     role: Literal["admin", "teacher", "student"] | None = None,
 ) -> UserPage:
     require_global_role(user, "admin")
