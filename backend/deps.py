@@ -32,6 +32,11 @@ def get_settings_dep(request: Request) -> Settings:
 
 
 def get_db(request: Request) -> Iterator[Session]:
+    """One session per request, committed when the route returns.
+
+    Used with ``scope="function"`` so the commit happens *before* the response is sent: a client
+    never gets a 200 for a write that then fails to commit, and its next request sees the write.
+    """
     db = request.app.state.sessionmaker()
     try:
         yield db
@@ -43,7 +48,7 @@ def get_db(request: Request) -> Iterator[Session]:
         db.close()
 
 
-DB = Annotated[Session, Depends(get_db)]
+DB = Annotated[Session, Depends(get_db, scope="function")]
 SettingsDep = Annotated[Settings, Depends(get_settings_dep)]
 
 # Ids and offsets are SQLite INTEGERs (64-bit): a larger number must be a 422, not an OverflowError (500)
