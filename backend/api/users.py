@@ -17,7 +17,7 @@ router = APIRouter(tags=["users"])
 
 
 class UserOut(BaseModel):
-    """``User`` = {id, username, name, email, role}."""
+    """``User`` = {id, username, name, email, role, must_change_password}."""
 
     model_config = ConfigDict(from_attributes=True)
     id: int
@@ -25,6 +25,7 @@ class UserOut(BaseModel):
     name: str
     email: str
     role: Literal["admin", "teacher", "student"]
+    must_change_password: bool = False  # signed in with a one-time password: the app asks for a new one
 
 
 class UserCreate(BaseModel):

@@ -38,7 +38,8 @@ def test_token_login_good_password(app, client):
     assert r.status_code == 200, r.text
     body = r.json()
     assert body["token_type"] == "bearer" and body["access_token"]
-    assert body["user"] == {"id": p.id, "username": "sam", "name": "Sam", "email": "sam@example.org", "role": "student"}
+    assert body["user"] == {"id": p.id, "username": "sam", "name": "Sam", "email": "sam@example.org", "role": "student",
+                            "must_change_password": False}
     assert datetime.fromisoformat(body["expires_at"].replace("Z", "+00:00")) > datetime.now(timezone.utc)
     me = client.get(f"{API}/auth/me", headers={"Authorization": f"Bearer {body['access_token']}"})
     assert me.status_code == 200 and me.json()["username"] == "sam"
@@ -294,7 +295,7 @@ def test_users_routes_by_role(app, client, people):
     assert r.status_code == 200
     page = r.json()
     assert page["total"] == 7 and page["limit"] == 2 and page["offset"] == 1 and len(page["items"]) == 2
-    assert set(page["items"][0]) == {"id", "username", "name", "email", "role"}
+    assert set(page["items"][0]) == {"id", "username", "name", "email", "role", "must_change_password"}
     assert client.get(f"{API}/users", headers=teacher.headers).status_code == 403
     assert client.get(f"{API}/users", headers=alice.headers).status_code == 403
 
@@ -311,3 +312,18 @@ def test_openapi_documents_auth(client):
     assert spec["paths"]["/api/v1/auth/me"]["get"].get("security")
     assert spec["paths"]["/api/v1/courses"]["get"].get("security")
     assert not spec["paths"]["/api/v1/auth/token"]["post"].get("security")
+
+
+def test_one_time_password_must_be_changed_flag(app, client, people):
+    r = client.post(f"{API}/users", headers=people["teacher"].headers, json={"username": "fresh", "role": "student"})
+    assert r.status_code == 201, r.text
+    one_time = r.json()["password"]
+    token = token_login(client, "fresh", one_time).json()["access_token"]
+    headers = {"Authorization": f"Bearer {token}"}
+    assert client.get(f"{API}/auth/me", headers=headers).json()["must_change_password"] is True
+    r = client.post(f"{API}/auth/password", headers=headers,
+                    json={"current_password": one_time, "new_password": "a-new-password-9"})
+    assert r.status_code == 204
+    token = token_login(client, "fresh", "a-new-password-9").json()["access_token"]
+    me = client.get(f"{API}/auth/me", headers={"Authorization": f"Bearer {token}"}).json()
+    assert me["must_change_password"] is False
