@@ -97,7 +97,7 @@ def parameter_specs(model: type[BaseModel]) -> list[dict[str, Any]]:
                 "symbol": meta.get("symbol"),
                 "type": prop.get("type", "string" if "enum" in prop or "$ref" in prop else None),
                 "enum": _enum_values(schema, prop),
-                "default": info.default,
+                "default": info.get_default(call_default_factory=True),
                 "minimum": prop.get("minimum"),
                 "maximum": prop.get("maximum"),
                 "exclusive_minimum": prop.get("exclusiveMinimum"),
