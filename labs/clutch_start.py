@@ -103,6 +103,20 @@ class VehicleStartInputs(ExperimentInputs):
     road_load: bool = Field(False, description="rolling resistance and aerodynamic drag on the vehicle")
     duration: float = param(3.0, unit="s", gt=0, le=60, description="simulated time")
 
+    @field_validator("clutch_ramp_time")
+    @classmethod
+    def _step_or_resolvable_ramp(cls, value: float) -> float:
+        check_ramp_time(value)
+        return value
+
+
+MIN_RAMP_TIME = 1e-4  # s: shorter ramps are steps to the solver (its event times cannot resolve them)
+
+
+def check_ramp_time(value: float) -> None:
+    if 0 < value < MIN_RAMP_TIME:
+        raise ValueError(f"a ramp time must be 0 (a step) or at least {MIN_RAMP_TIME} s")
+
 
 SWEEP_VARIABLES = ("clutch_ramp_time", "backlash", "shaft_stiffness", "clutch_torque")
 _SWEEP_BOUNDS = {"clutch_ramp_time": (0.0, 20.0, True), "backlash": (0.0, 2.0, True),
@@ -122,6 +136,8 @@ class SweepInputs(VehicleStartInputs):
         var = info.data.get("variable", "clutch_ramp_time")
         low, high, low_incl = _SWEEP_BOUNDS[var]
         for v in values:
+            if var == "clutch_ramp_time":
+                check_ramp_time(v)
             if not (math.isfinite(v) and (v >= low if low_incl else v > low) and v <= high):
                 rel = ">=" if low_incl else ">"
                 raise ValueError(f"{var} value {v} out of range: need {rel} {low} and <= {high}")

@@ -189,3 +189,14 @@ def test_task_references_are_finite_and_come_from_the_simulation():
     for t in LAB.tasks:
         assert t.unit and t.rtol > 0
     assert vehicle_inertia(LAB.validate_parameters(P)) == pytest.approx(j2())
+
+
+@pytest.mark.parametrize("experiment, inputs", [
+    ("vehicle-start", {"clutch_ramp_time": 5e-324, "road_load": True}),
+    ("sweep", {"variable": "clutch_ramp_time", "values": [0.0, 1e-9]}),
+])
+def test_a_ramp_too_short_to_resolve_is_refused_naming_the_field(experiment, inputs):
+    with pytest.raises(ValidationError) as err:
+        LAB.run(experiment, {}, inputs)
+    assert "ramp time must be 0 (a step) or at least" in str(err.value)
+    assert ("clutch_ramp_time" if experiment == "vehicle-start" else "values") in str(err.value)
