@@ -25,6 +25,7 @@ import labs
 from backend import exports, grading, params
 from backend.db.tables import Assignment, AuditEntry, Membership, ParameterSetRow, Submission, User
 from backend.deps import DB, MAX_ID, CurrentUser, IdPath, get_assignment_for, get_course_for, is_staff
+from backend.api.labs import TaskOut, task_out
 from backend.errors import ERRORS, ApiError
 from labs.base import Lab, LabError
 
@@ -111,17 +112,6 @@ class AssignmentPage(BaseModel):
     limit: int
     offset: int
 
-
-class TaskOut(BaseModel):
-    id: str
-    prompt: str
-    unit: str
-    rtol: float
-    atol: float
-    kind: Literal["numeric", "design"]
-    design_schema: dict[str, Any] | None
-    weight: float
-    hint: str = ""
 
 
 class TaskResult(BaseModel):
@@ -320,9 +310,7 @@ def _tasks_out(lab: Lab, a: Assignment) -> list[TaskOut]:
     out = []
     for t in lab.tasks:
         tol = grading.tolerance_for(t, a.tolerances)
-        out.append(TaskOut(id=t.id, prompt=t.prompt, unit=t.unit, rtol=tol["rtol"], atol=tol["atol"], kind=t.kind,
-                           design_schema=t.design_inputs.model_json_schema() if t.design_inputs else None,
-                           weight=t.weight, hint=t.hint))
+        out.append(task_out(t, tol["rtol"], tol["atol"]))
     return out
 
 

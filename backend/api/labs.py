@@ -13,7 +13,7 @@ from pydantic_core import to_jsonable_python
 from backend.deps import CurrentUser
 from backend.errors import ERRORS
 from labs import get_lab, registry
-from labs.base import Lab, parameter_specs
+from labs.base import Lab, Task, parameter_specs
 
 router = APIRouter(tags=["labs"])
 
@@ -86,6 +86,15 @@ class TaskOut(BaseModel):
     kind: Literal["numeric", "design"]
     design_schema: dict[str, Any] | None
     weight: float
+    hint: str = ""
+
+
+def task_out(t: Task, rtol: float | None = None, atol: float | None = None) -> TaskOut:
+    """A task as the API shows it; an assignment passes its own tolerances."""
+    return TaskOut(id=t.id, prompt=t.prompt, unit=t.unit, rtol=t.rtol if rtol is None else rtol,
+                   atol=t.atol if atol is None else atol, kind=t.kind,
+                   design_schema=t.design_inputs.model_json_schema() if t.design_inputs is not None else None,
+                   weight=t.weight, hint=t.hint)
 
 
 class LabSummary(BaseModel):
@@ -148,11 +157,7 @@ def lab_detail(lab: Lab, hide_hidden: bool) -> dict[str, Any]:
             "plots": [dataclasses.asdict(p) for p in e.plots],
             "animation": dataclasses.asdict(e.animation) if e.animation else None,
         })
-    tasks = [{
-        "id": t.id, "prompt": t.prompt, "unit": t.unit, "rtol": t.rtol, "atol": t.atol, "kind": t.kind,
-        "design_schema": t.design_inputs.model_json_schema() if t.design_inputs is not None else None,
-        "weight": t.weight,
-    } for t in lab.tasks]
+    tasks = [task_out(t).model_dump() for t in lab.tasks]
     return {
         **{k: v for k, v in lab_summary(lab).items() if k not in ("experiments", "tasks")},
         "parameters": _specs(lab.parameters, hide_hidden),

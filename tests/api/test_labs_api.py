@@ -140,7 +140,7 @@ def test_lab_detail_for_a_teacher_has_everything(client, teacher):
 
     tasks = {t["id"]: t for t in lab["tasks"]}
     assert tasks["frequency"] == {"id": "frequency", "prompt": "Natural frequency?", "unit": "Hz", "rtol": 0.02,
-                                  "atol": 0.0, "kind": "numeric", "design_schema": None, "weight": 1.0}
+                                  "atol": 0.0, "kind": "numeric", "design_schema": None, "weight": 1.0, "hint": ""}
     assert tasks["design"]["kind"] == "design" and tasks["design"]["weight"] == 2.0
     assert tasks["design"]["design_schema"]["properties"]["stiffness"]["exclusiveMinimum"] == 0
     assert set(lab["texts"]) >= {"explore", "execute", "evaluate"}
