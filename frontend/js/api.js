@@ -19,10 +19,6 @@ export class ApiError extends Error {
 }
 
 let onUnauthorized = () => {};
-// The server may answer a request sent right after sign-in before it has stored the new login
-// (seen as a lone 401 just after a 200 from /auth/login): such a 401 is retried once.
-let signedInAt = 0;
-export function noteSignedIn() { signedInAt = Date.now(); }
 export function setUnauthorizedHandler(fn) { onUnauthorized = fn; }
 
 export function csrfToken() {
@@ -61,10 +57,6 @@ export async function request(method, path, opts = {}) {
     resp = await fetch(BASE + path, { method, headers, body, credentials: "same-origin" });
   } catch (err) {
     throw new ApiError(0, "network", "the server cannot be reached; check the connection and try again");
-  }
-  if (resp.status === 401 && !opts.retried && Date.now() - signedInAt < 3000 && !path.startsWith("/auth/login")) {
-    await new Promise((res) => setTimeout(res, 250));
-    return request(method, path, { ...opts, retried: true });
   }
   if (!resp.ok) {
     const err = await errorFrom(resp);

@@ -101,7 +101,7 @@ def test_add_members(client, people, course):
     body = r.json()
     assert body["role"] == "student" and body["password"]
     assert body["user"] == {"id": body["user"]["id"], "username": "newbie", "name": "New Bie",
-                            "email": "nb@example.org", "role": "student"}
+                            "email": "nb@example.org", "role": "student", "must_change_password": True}
     assert token_login(client, "newbie", body["password"]).status_code == 200
     # An existing account is just enrolled: no password, its name stays.
     r = client.post(f"{API}/courses/{cid}/members", headers=teacher.headers, json={"username": "alice", "name": "X"})

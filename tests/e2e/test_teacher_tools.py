@@ -18,6 +18,8 @@ import itertools
 
 import pytest
 
+from backend.db.tables import User
+
 from tests.e2e.conftest import make_person, shot, sign_in
 from tests.e2e.test_course_flow import api_json
 
@@ -48,8 +50,11 @@ def _course_with_student(live_server, page, lab_id: str, n_students: int = 2):
 
 
 def test_change_password_from_the_user_menu(live_server, new_page):
-    # a password shaped like the server's one-time passwords: the app nudges to change it
-    make_person(live_server.app, "student", "pwchanger", "abcd-efgh-jkmn-pqrs")
+    # an account with a one-time password: the server flags it and the app nudges to change it
+    person = make_person(live_server.app, "student", "pwchanger", "abcd-efgh-jkmn-pqrs")
+    with live_server.app.state.sessionmaker() as db:
+        db.get(User, person.id).must_change_password = True
+        db.commit()
     page, log = new_page()
     log.allow(422, "/api/v1/auth/password")  # the wrong current password, on purpose
     sign_in(page, live_server.url, "pwchanger", "abcd-efgh-jkmn-pqrs")

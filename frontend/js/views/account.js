@@ -6,28 +6,19 @@ import { session } from "../session.js";
 
 const MIN = 8;
 
-/**
- * Whether to nudge the user to change the password. The server may say so (`must_change_password`
- * on the user); when it does not say, we remember a sign-in that used a one-time-looking password
- * (the server's generated ones are groups of letters and digits joined by dashes).
- */
+/** Whether to nudge the user to change the password: the server says so for one-time passwords. */
 export function mustChangePassword(user = session.user) {
-  if (!user) return false;
-  if (typeof user.must_change_password === "boolean") return user.must_change_password;
-  return localStorage.getItem(`vdlab:otp:${user.username}`) === "1";
+  return Boolean(user && user.must_change_password);
 }
 
-export function rememberSignIn(username, password, user) {
-  const key = `vdlab:otp:${username}`;
-  if (user && typeof user.must_change_password === "boolean") { localStorage.removeItem(key); return; }
+/** A new sign-in shows the nudge again even if "Later" was clicked in an earlier one. */
+export function rememberSignIn() {
   sessionStorage.removeItem("vdlab:nudge-later");
-  if (/^[a-hj-km-np-z2-9]{4}(-[a-hj-km-np-z2-9]{4}){3}$/.test(password)) localStorage.setItem(key, "1");
 }
 
 function markChanged(user) {
   if (!user) return;
-  localStorage.removeItem(`vdlab:otp:${user.username}`);
-  if (typeof user.must_change_password === "boolean") user.must_change_password = false;
+  user.must_change_password = false;
   document.dispatchEvent(new CustomEvent("vdlab:session"));
 }
 

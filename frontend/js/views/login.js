@@ -1,5 +1,5 @@
 import { h } from "../dom.js";
-import { api, noteSignedIn } from "../api.js";
+import { api } from "../api.js";
 import { navigate } from "../router.js";
 import { session, loadSession } from "../session.js";
 import { rememberSignIn } from "./account.js";
@@ -26,10 +26,9 @@ export async function loginView(_params, query) {
     submit.textContent = "Signing in…";
     try {
       const res = await api.post("/auth/login", { username: user.value.trim(), password: pass.value }, { quiet401: true });
-      noteSignedIn();
       if (res && res.csrf_token) sessionStorage.setItem("vdlab_csrf", res.csrf_token);
       session.user = res.user || (await loadSession());
-      rememberSignIn(user.value.trim(), pass.value, session.user);
+      rememberSignIn();
       document.dispatchEvent(new CustomEvent("vdlab:session"));
       navigate(`#${next}`, { replace: true });
     } catch (e) {

@@ -309,16 +309,16 @@ export async function parametersView({ id }) {
   append(page, h("div.actions", gen,
     h("a.btn", { href: api.url(`/assignments/${id}/parameters.csv`), download: "" }, "Download CSV"),
     rerollAll, h("a.btn.ghost", { href: `#/teach/assignments/${id}/audit` }, "Audit log")), status, host, editorHost);
-  append(page, csvImportForm(id, lab, () => refresh()));
+  append(page, csvImportForm(id, lab, () => load()));
   rerollAll.addEventListener("click", async () => {
     if (!confirm("Draw new parameters for every student? They get fresh attempts; earlier answers stay graded against the old sets.")) return;
-    try { const r = await api.post(`/assignments/${id}/reroll`, { student_id: null }); status.textContent = `New sets drawn for ${r.rerolled ?? "every"} student(s).`; refresh(); } catch (e) { status.textContent = e.message; }
+    try { const r = await api.post(`/assignments/${id}/reroll`, { student_id: null }); status.textContent = `New sets drawn for ${r.rerolled ?? "every"} student(s).`; load(); } catch (e) { status.textContent = e.message; }
   });
   gen.addEventListener("click", async () => {
     try {
       const r = await api.post(`/assignments/${id}/parameters/generate`, {});
       status.textContent = `Created ${r.created ?? 0} set(s); ${r.existing ?? 0} existed already.`;
-      refresh();
+      load();
     } catch (e) { status.textContent = e.message; }
   });
   const params = lab.parameters || [];
@@ -379,9 +379,6 @@ export async function parametersView({ id }) {
     sets = setsOf(await api.get(`/assignments/${id}/parameters`));
     draw();
   }
-  // After a write the server may still be storing it when the next request arrives (it commits
-  // after answering): read back after a short pause, so the table shows what was written.
-  const refresh = () => new Promise((res) => setTimeout(res, 250)).then(load);
   await load();
   return page;
 }
