@@ -14,7 +14,7 @@ submissions to the assignment (credit earned before a re-roll is kept).
 from __future__ import annotations
 
 from datetime import datetime, timezone
-from typing import Any, Literal
+from typing import Any
 
 from fastapi import APIRouter, Query, Request, Response
 from pydantic import BaseModel, ConfigDict, Field, field_validator
@@ -26,6 +26,7 @@ from backend import exports, grading, params
 from backend.db.tables import Assignment, AuditEntry, Membership, ParameterSetRow, Submission, User
 from backend.deps import DB, MAX_ID, CurrentUser, IdPath, get_assignment_for, get_course_for, is_staff
 from backend.api.labs import TaskOut, task_out
+from backend.api.uploads import CsvUpload, csv_request_body
 from backend.errors import ERRORS, ApiError
 from labs.base import Lab, LabError
 
@@ -586,34 +587,14 @@ def put_parameters(assignment_id: IdPath, student_id: IdPath, body: ManualValues
     return _set_out(row, db.get(User, student_id))
 
 
-async def _csv_text(request: Request) -> str:
-    ctype = request.headers.get("content-type", "")
-    if ctype.startswith("multipart/form-data"):
-        form = await request.form()
-        upload = form.get("file")
-        if upload is None or isinstance(upload, str):
-            raise ApiError(422, "send the CSV as the multipart field 'file'",
-                           fields=[{"field": "file", "message": "missing"}])
-        data = await upload.read()
-    else:
-        data = await request.body()
-    try:
-        return data.decode("utf-8-sig")
-    except UnicodeDecodeError:
-        raise ApiError(422, "the CSV must be UTF-8 text") from None
-
-
 @router.post("/assignments/{assignment_id}/parameters.csv", response_model=ImportOut, responses={**ERRORS},
-             openapi_extra={"requestBody": {"content": {"text/csv": {"schema": {"type": "string"}},
-                                                        "multipart/form-data": {"schema": {
-                                                            "type": "object",
-                                                            "properties": {"file": {"type": "string",
-                                                                                    "format": "binary"}}}}}}})
-async def import_parameters(assignment_id: IdPath, request: Request, user: CurrentUser, db: DB) -> ImportOut:
+             openapi_extra=csv_request_body("header `username,<parameter>,...` (the parameters CSV export can be edited "
+                                            "and sent back)", "username,vehicle_mass\nanna,1450\n"))
+def import_parameters(assignment_id: IdPath, request: Request, user: CurrentUser, db: DB,
+                      text: CsvUpload) -> ImportOut:
     """Import ``username,<param>,...`` (text/csv body or multipart ``file``); each line checked on its own,
     good lines applied, bad ones listed; audited. Columns roll, seed and answer:* of the export are ignored."""
     a, _ = get_assignment_for(db, user, assignment_id, "teacher")
-    text = await _csv_text(request)
     result = params.import_csv(db, _secret(request), a, text, user)
     return ImportOut(**result)
 

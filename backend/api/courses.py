@@ -8,17 +8,18 @@ in course B. Admins can do everything.
 from __future__ import annotations
 
 from datetime import datetime
-from typing import Annotated, Literal
+from typing import Literal
 
-from fastapi import APIRouter, Depends, Request, Response
+from fastapi import APIRouter, Response
 from pydantic import BaseModel, ConfigDict, Field
 from sqlalchemy import select
 
 from backend import accounts
 from backend.api.users import UserOut
 from backend.db.tables import Course, Membership, User
+from backend.api.uploads import CsvUpload, csv_request_body
 from backend.deps import DB, CurrentUser, IdPath, get_course_for, require_global_role
-from backend.errors import ERRORS, ApiError
+from backend.errors import ERRORS
 
 router = APIRouter(tags=["courses"])
 
@@ -139,43 +140,19 @@ def add_member(course_id: IdPath, body: MemberAdd, user: CurrentUser, db: DB, re
     return MemberAdded(user=UserOut.model_validate(member), role=result.membership.role, password=result.password)
 
 
-async def _upload(request: Request) -> bytes:
-    """The CSV from a multipart field ``file`` or from the raw body (text/csv)."""
-    content_type = request.headers.get("content-type", "")
-    if content_type.startswith("multipart/form-data"):
-        form = await request.form()
-        upload = form.get("file")
-        if upload is None or isinstance(upload, str):
-            message = "send the roster as the multipart field 'file' (or as a text/csv body)"
-            raise ApiError(422, message, fields=[{"field": "file", "message": message}])
-        return await upload.read()
-    return await request.body()
-
-
-_CSV_BODY = {
-    "requestBody": {
-        "required": True,
-        "description": "header `username,name,email` (name and email may be left out; ',' or ';' separated)",
-        "content": {
-            "multipart/form-data": {"schema": {"type": "object", "required": ["file"],
-                                               "properties": {"file": {"type": "string", "format": "binary"}}}},
-            "text/csv": {"schema": {"type": "string"},
-                         "example": "username,name,email\nanna,Anna Berg,anna@example.org\n"},
-        },
-    }
-}
+_CSV_BODY = csv_request_body("header `username,name,email` (name and email may be left out; ',' or ';' separated)",
+                             "username,name,email\nanna,Anna Berg,anna@example.org\n")
 
 
 @router.post("/courses/{course_id}/members.csv", response_model=RosterReport, responses={**ERRORS},
              openapi_extra=_CSV_BODY, summary="Import a roster CSV as course students (course teacher)")
-def import_members(course_id: IdPath, user: CurrentUser, db: DB,
-                   data: Annotated[bytes, Depends(_upload)]) -> RosterReport:
+def import_members(course_id: IdPath, user: CurrentUser, db: DB, text: CsvUpload) -> RosterReport:
     """Valid lines are applied, invalid lines are reported with their line numbers and not applied.
     A file that is not a roster at all (no ``username`` header) is a 422 and nothing is written.
     New accounts get one-time passwords (shown only in this answer); existing accounts are enrolled
     as students; members already in the course are left as they are."""
     course = get_course_for(db, user, course_id, "teacher")
-    report = accounts.import_roster(db, course, data)
+    report = accounts.import_roster(db, course, text)
     return RosterReport(created=report.created, added=report.added, errors=report.errors)
 
 

@@ -594,7 +594,6 @@ class Model:
 
     def _events(self, mode: _Mode, sides: list[int], forces):
         events, tags = [], []
-        n = self.n
 
         def add(fn, direction, tag):
             fn.terminal = True
@@ -769,7 +768,7 @@ class Model:
         return f"{self.clutches[j].name}: {text}{after}"
 
     def _outputs(self, ts, xs, keys, sides, events, nseg, nrhs) -> Result:
-        n, m, nc = self.n, len(self.compliant), len(self.clutches)
+        m, nc = len(self.compliant), len(self.clutches)
         nb = len(self.bodies)
         tt, W, PHI, A = [], [], [], []
         tau_sp, tw, wr_sp, tau_cl, wr_cl, tau_src, tau_g, mode_cl, mode_bl = ([] for _ in range(9))
