@@ -42,25 +42,25 @@ class TruckBrakingParameters(ParameterSet):
     mass_laden: float = param(18000.0, unit="kg", description="total mass, laden", gt=2000, le=40000,
                               gen=(16000, 18000, 50), hidden=True, symbol="m_l")
     cg_x_unladen: float = param(1.694, unit="m", description="front axle to CoG, unladen", gt=0, le=7.0,
-                                gen=(1.5, 1.85, 0.01), hidden=True, symbol="l_1u")
+                                gen=(1.5, 1.85, 0.01), hidden=True, symbol="l_{1,u}")
     cg_x_laden: float = param(2.75, unit="m", description="front axle to CoG, laden", gt=0, le=7.0,
-                              gen=(2.25, 2.65, 0.01), hidden=True, symbol="l_1l")
+                              gen=(2.25, 2.65, 0.01), hidden=True, symbol="l_{1,l}")
     cg_height_unladen: float = param(0.95, unit="m", description="CoG height, unladen", gt=0.6, le=3.0,
                                      gen=(0.85, 1.05, 0.01), hidden=True, symbol="h_u")
     cg_height_laden: float = param(1.40, unit="m", description="CoG height, laden", gt=0.6, le=3.0,
                                    gen=(1.2, 1.5, 0.01), hidden=True, symbol="h_l")
     road_mu_peak: float = param(0.8, unit="-", description="road adhesion, peak", gt=0.1, le=1.2,
-                                gen=(0.75, 0.9, 0.01), symbol="mu_p")
+                                gen=(0.75, 0.9, 0.01), symbol="\\mu_p")
     road_mu_slide: float = param(0.65, unit="-", description="road adhesion, locked wheel sliding", gt=0.05, le=1.2,
-                                 gen=(0.6, 0.7, 0.01), symbol="mu_s")
+                                 gen=(0.6, 0.7, 0.01), symbol="\\mu_s")
     yaw_inertia_unladen: float = param(40000.0, unit="kg m^2", description="yaw moment of inertia, unladen",
-                                       gt=1000, le=1e6, symbol="I_zu")
+                                       gt=1000, le=1e6, symbol="I_{z,u}")
     yaw_inertia_laden: float = param(90000.0, unit="kg m^2", description="yaw moment of inertia, laden",
-                                     gt=1000, le=1e6, symbol="I_zl")
+                                     gt=1000, le=1e6, symbol="I_{z,l}")
     cornering_coefficient: float = param(6.0, unit="1/rad", description="axle cornering stiffness per newton of axle load",
-                                         ge=3.0, le=15.0, symbol="C_alpha/N")
+                                         ge=3.0, le=15.0, symbol="C_\\alpha/N")
     pressure_time_constant: float = param(0.25, unit="s", description="brake pressure build-up time constant", gt=0.01,
-                                          le=2.0, symbol="tau")
+                                          le=2.0, symbol="\\tau")
     track: float = param(2.05, unit="m", description="track width (animation and brake imbalance)", gt=1.0, le=3.0)
     scale_resolution: float = param(10.0, unit="kg", description="axle scale resolution", ge=0.0, le=500.0,
                                     teacher_set=True)
