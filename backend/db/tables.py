@@ -115,6 +115,12 @@ class Assignment(Base):
     tolerances: Mapped[dict[str, Any]] = mapped_column(default=dict)
     # {param: value} or {param: {"low", "high", "step"}}
     parameter_overrides: Mapped[dict[str, Any]] = mapped_column(default=dict)
+    # what a wrong numeric answer's feedback says: "correct" (correct or not), "direction" (and too
+    # high / too low), "distance" (and how far off, in %); see backend.grading.FEEDBACK_POLICIES
+    feedback: Mapped[str] = mapped_column(String(16), default="direction", server_default="direction")
+    # how attempts make a score: "best_attempt" (the best single submission) or "best_per_task"
+    # (each task's best result over all submissions); see backend.grading.SCORING_POLICIES
+    scoring: Mapped[str] = mapped_column(String(16), default="best_per_task", server_default="best_per_task")
     created_at: Mapped[datetime] = mapped_column(default=utcnow)
 
 
