@@ -167,7 +167,10 @@ class Model:
 
     def __init__(self, components: Sequence[Any]):
         bodies: list[Inertia] = []
-        self.ground: Fixed | None = None
+        # Every Fixed flange is tied to the world: kinematically they are one ground node (w = 0,
+        # any torque), but each keeps its own angle phi0, which sets the start twist of the parts
+        # fixed to it (see initial_state). Kept in order of first appearance.
+        self.fixed: list[Fixed] = []
         self.gears: list[IdealGear] = []
         self.compliant: list[SpringDamper | ElastoBacklash] = []
         self.clutches: list[Clutch] = []
@@ -176,7 +179,8 @@ class Model:
             if isinstance(comp, Inertia):
                 bodies.append(comp)
             elif isinstance(comp, Fixed):
-                self.ground = self.ground or comp
+                if comp not in self.fixed:
+                    self.fixed.append(comp)
             elif isinstance(comp, IdealGear):
                 self.gears.append(comp)
             elif isinstance(comp, (SpringDamper, ElastoBacklash)):
@@ -190,7 +194,8 @@ class Model:
         for part in [*self.gears, *self.compliant, *self.clutches]:
             for body in (part.a, part.b):
                 if isinstance(body, Fixed):
-                    self.ground = self.ground or body
+                    if body not in self.fixed:
+                        self.fixed.append(body)
                 elif body not in bodies:
                     bodies.append(body)
         for s in self.sources:
@@ -203,10 +208,11 @@ class Model:
                                                               *self.sources]]
         if len(set(names)) != len(names):
             raise ModelError(f"component names must be unique: {names}")
-        # internal body list: inertias, then one ground body if any Fixed flange is used
-        self.n = n = len(bodies) + (1 if self.ground is not None else 0)
-        self.ig = len(bodies) if self.ground is not None else -1
-        J = np.array([b.J for b in bodies] + ([0.0] if self.ground is not None else []))
+        # internal body list: inertias, then one ground node if any Fixed flange is used
+        grounded = bool(self.fixed)
+        self.n = n = len(bodies) + (1 if grounded else 0)
+        self.ig = len(bodies) if grounded else -1
+        J = np.array([b.J for b in bodies] + ([0.0] if grounded else []))
         self.J0 = J
         self._index = {id(b): i for i, b in enumerate(bodies)}
 
@@ -638,14 +644,16 @@ class Model:
 
     def initial_state(self) -> np.ndarray:
         x = np.zeros(self.nx)
-        phi = x[self.sl_phi]  # a view
+        phi = x[self.sl_phi]  # a view; the ground node's entry stays 0 (it never moves)
         for i, b in enumerate(self.bodies):
             x[i] = b.w
             phi[i] = b.phi
-        if self.ig >= 0:
-            phi[self.ig] = self.ground.phi0
+
+        def start_angle(body) -> float:  # a Fixed flange sits at its own phi0, not the ground node's
+            return float(body.phi0) if isinstance(body, Fixed) else float(body.phi)
+
         for e, p in enumerate(self.compliant):
-            x[self.sl_tw.start + e] = phi[self._idx(p.b)] - phi[self._idx(p.a)]
+            x[self.sl_tw.start + e] = start_angle(p.b) - start_angle(p.a)
         return x
 
     def simulate(self, t_end: float, t_start: float = 0.0, dt_out: float = 1e-3, rtol: float = 1e-6,

@@ -316,6 +316,34 @@ def test_brake_to_fixed_holds_then_breaks_away():
     assert np.allclose(res.a("b")[late], np.minimum(10 * res.t[late], 10.0) - 4.0, atol=1e-9)
 
 
+def test_each_fixed_flange_keeps_its_own_angle_in_any_order():
+    """Issue 14 item 9: a spring to a Fixed flange at phi0 = 0.5 with the body at 0.5 is relaxed,
+    whichever Fixed flange the component list names first."""
+    for order in ((0, 1), (1, 0)):
+        f = [Fixed("f1", phi0=0.0), Fixed("f2", phi0=0.5)]
+        b = Inertia("b", 1.0, phi=0.5)
+        res = Model([f[order[0]], f[order[1]], b, SpringDamper("s", f[1], b, c=100.0)]).simulate(0.5)
+        assert res.phi_rel("s")[0] == 0.0
+        assert np.max(np.abs(res.w("b"))) == 0.0
+
+
+def test_body_between_two_fixed_flanges_oscillates_about_the_weighted_angle():
+    """Springs c1 to a wall at phi01 and c2 to a wall at phi02: the body (start phi = 0, at rest)
+    swings about phi_eq = (c1 phi01 + c2 phi02)/(c1 + c2) with omega = sqrt((c1 + c2)/J):
+    phi(t) = phi_eq (1 - cos(omega t)) (hand solution)."""
+    J, c1, c2, phi01, phi02 = 2.0, 30.0, 50.0, -0.2, 0.6
+    for swap in (False, True):
+        w1, w2 = Fixed("wall1", phi0=phi01), Fixed("wall2", phi0=phi02)
+        b = Inertia("b", J)
+        parts = [SpringDamper("s1", w1, b, c=c1), SpringDamper("s2", b, w2, c=c2)]
+        res = Model([b, *(parts[::-1] if swap else parts)]).simulate(2.0, dt_out=1e-3, rtol=1e-9, atol=1e-10)
+        phi_eq = (c1 * phi01 + c2 * phi02) / (c1 + c2)
+        om = math.sqrt((c1 + c2) / J)
+        assert np.allclose(res.phi("b"), phi_eq * (1 - np.cos(om * res.t)), atol=1e-6)
+        assert res.phi_rel("s1")[0] == pytest.approx(0.0 - phi01)
+        assert res.phi_rel("s2")[0] == pytest.approx(phi02 - 0.0)
+
+
 def test_massless_body_without_inertia_is_rejected():
     a = Inertia("a", 0.0)
     b = Inertia("b", 1.0)
