@@ -119,6 +119,11 @@ def check_limits(settings: Settings, experiment, inputs_model, inputs: Mapping[s
 
 
 def _same_value(a: Any, b: Any) -> bool:
+    if isinstance(a, str) and isinstance(b, (int, float)) and not isinstance(b, bool):
+        try:  # a number sent as text, as pydantic would read it
+            a = float(a)
+        except ValueError:
+            return False
     if isinstance(a, bool) or isinstance(b, bool):
         return a is b
     if isinstance(a, (int, float)) and isinstance(b, (int, float)):
@@ -369,10 +374,13 @@ class RunService:
         run = Run(user_id=user.id, assignment_id=assignment_id, lab_id=lab_obj.id, experiment_id=exp.id,
                   parameters=full, inputs=inputs_full, status=STATUS_QUEUED, progress=0.0,
                   model_version=lab_obj.version, cache_key=key)
-        source = db.scalars(
-            select(Run).where(Run.cache_key == key, Run.status == STATUS_DONE, Run.model_version == lab_obj.version,
-                              Run.lab_id == lab_obj.id, Run.data.is_not(None)).order_by(Run.id).limit(1)
-        ).first()
+        same = [Run.cache_key == key, Run.status == STATUS_DONE, Run.model_version == lab_obj.version,
+                Run.lab_id == lab_obj.id, Run.data.is_not(None)]
+        if assignment_id is None:
+            # a sandbox run never reuses an assignment run: "cached" (or its speed) would tell a student
+            # that the parameters they guessed are exactly someone's hidden values
+            same.append(Run.assignment_id.is_(None))
+        source = db.scalars(select(Run).where(*same).order_by(Run.id).limit(1)).first()
         if source is not None:
             now = utcnow()
             run.status, run.progress = STATUS_DONE, 1.0
@@ -407,24 +415,34 @@ class RunService:
 
     def _assignment_parameters(self, db: Session, lab: Lab, assignment, student: User,
                                sent: Mapping[str, Any]) -> dict[str, Any]:
-        """The student's stored set; a sent value that differs from it is a 403 naming the parameter."""
+        """The student's stored set; a sent value that differs from it is a 403 naming the parameter.
+
+        The answer must not depend on a hidden value: every hidden key is refused the same way
+        (whatever its value), and visible keys are compared one by one with the stored value before
+        any validation, so no bound or cross-field rule ("mass_laden must be greater than
+        mass_unladen") is ever evaluated with a sent value next to a hidden one.
+        """
         try:
             from backend.params import get_or_create_parameter_set
         except ImportError:  # pragma: no cover - params.py is built alongside
             raise ApiError(409, "per-student parameter sets are not available on this server yet") from None
+        unknown = [name for name in sent if name not in lab.parameters.model_fields]
+        if unknown:  # depends on the lab only
+            valid = ", ".join(lab.parameters.model_fields)
+            raise ApiError(422, f"unknown parameter(s) {', '.join(map(repr, unknown))}; valid: {valid}",
+                           fields=[{"field": f"parameters.{n}", "message": f"unknown parameter; valid: {valid}"}
+                                   for n in unknown])
         row = get_or_create_parameter_set(db, self.secret, assignment, student)
-        stored = dict(row.values)
-        full = self._validate_parameters(lab, {**stored, **dict(sent)})
-        stored_full = self._validate_parameters(lab, stored)
+        stored_full = self._validate_parameters(lab, dict(row.values))
         hidden = lab.hidden_parameters()
-        locked = [name for name in sent if not _same_value(full.get(name), stored_full.get(name))]
+        locked = [name for name in sent if name in hidden or not _same_value(sent[name], stored_full.get(name))]
         if locked:
             fields = []
             for name in locked:
                 shown = "" if name in hidden else f" ({stored_full[name]!r})"
                 fields.append({"field": f"parameters.{name}",
                                "message": f"locked by assignment {assignment.id}: your stored value{shown} is used; "
-                                          "leave it out or send the same value"})
+                                          + ("leave it out" if name in hidden else "leave it out or send the same value")})
             raise ApiError(403, f"parameter {', '.join(map(repr, locked))} is locked by the assignment; "
                                 "omit 'parameters' to use your own set", code="locked", fields=fields)
         return stored_full

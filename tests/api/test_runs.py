@@ -654,8 +654,9 @@ def test_sending_the_stored_value_is_fine_a_different_one_is_403(client, app, us
     r = post_run(client, alice, assignment=course["assignment"], parameters={"gain": values["gain"] + 1})
     assert r.status_code == 403 and "gain" in r.json()["error"]["message"]
     assert str(values["gain"]) not in json.dumps(r.json())  # the hidden value does not leak
+    # a hidden key is refused alike whatever its value, even an invalid one (issue 11.1)
     r = post_run(client, alice, assignment=course["assignment"], parameters={"gain": "NaN"})
-    assert r.status_code == 422
+    assert r.status_code == 403 and field_names(r) == ["parameters.gain"]
 
 
 def test_assignment_runs_need_a_member_of_the_course(client, app, users, course):

@@ -1,0 +1,93 @@
+"""Hidden parameters cannot be probed through POST /runs (issue 11.1).
+
+With an assignment, the answer to a sent parameter must not depend on a hidden value: a hidden key
+is refused the same way whatever its value, and no bound or cross-field rule is evaluated with a
+sent value next to a hidden one. A sandbox run never reports a cache hit on an assignment run.
+"""
+
+from __future__ import annotations
+
+import pytest
+
+from tests.conftest import enrol
+
+API = "/api/v1"
+LAB_ID = "truck-braking"
+HIDDEN = {"mass_unladen": 8230.0, "mass_laden": 17340.0, "cg_x_unladen": 1.737, "cg_x_laden": 2.513,
+          "cg_height_unladen": 0.973, "cg_height_laden": 1.387}
+VISIBLE = {"wheelbase": 4.6, "tyre_radius": 0.5}
+
+
+@pytest.fixture
+def setup(app, client, people):
+    t, alice = people["teacher"], people["alice"]
+    r = client.post(f"{API}/courses", headers=t.headers, json={"code": "VD9", "title": "Vehicle dynamics"})
+    cid = r.json()["id"]
+    enrol(app, cid, alice, "student")
+    r = client.post(f"{API}/courses/{cid}/assignments", headers=t.headers, json={"lab": LAB_ID, "title": "Truck"})
+    aid = r.json()["id"]
+    r = client.put(f"{API}/assignments/{aid}/parameters/{alice.id}", headers=t.headers,
+                   json={"values": {**HIDDEN, **VISIBLE}})
+    assert r.status_code == 200, r.text
+    return aid, alice
+
+
+def _post(client, person, aid, parameters, inputs=None, experiment="axle-scales"):
+    r = client.post(f"{API}/runs", headers=person.headers,
+                    json={"lab": LAB_ID, "experiment": experiment, "assignment": aid, "parameters": parameters,
+                          "inputs": inputs or {}})
+    return r.status_code, r.json()
+
+
+@pytest.mark.parametrize("name", sorted(HIDDEN))
+def test_a_hidden_key_is_refused_alike_whatever_its_value(client, setup, name):
+    aid, alice = setup
+    bad_inputs = {"acceleration": 99.0}  # invalid: before the fix the right value answered 422, a wrong one 403
+    right = _post(client, alice, aid, {name: HIDDEN[name]}, bad_inputs)
+    wrong = _post(client, alice, aid, {name: HIDDEN[name] * 1.01}, bad_inputs)
+    assert right == wrong
+    assert right[0] == 403 and right[1]["error"]["code"] == "locked"
+    assert str(HIDDEN[name]) not in str(right[1])
+
+
+def test_no_cross_field_rule_answers_with_a_hidden_value(client, setup):
+    aid, alice = setup
+    # mass_unladen above / below the hidden mass_laden; before the fix only the first said
+    # "mass_laden must be greater than mass_unladen" (bisection found it to 1 kg in 14 requests)
+    above = _post(client, alice, aid, {"mass_unladen": HIDDEN["mass_laden"] + 1})
+    below = _post(client, alice, aid, {"mass_unladen": HIDDEN["mass_laden"] - 1})
+    assert above == below and above[0] == 403
+    # a visible parameter in a rule with a hidden one: cg_x_laden < wheelbase
+    short = _post(client, alice, aid, {"wheelbase": HIDDEN["cg_x_laden"] - 0.01})
+    long = _post(client, alice, aid, {"wheelbase": HIDDEN["cg_x_laden"] + 0.01})
+    assert short[0] == long[0] == 403
+    assert short[1]["error"]["fields"][0]["field"] == long[1]["error"]["fields"][0]["field"] == "parameters.wheelbase"
+    assert "cg_x" not in str(short[1]) and "cg_x" not in str(long[1])
+
+
+def test_the_stored_visible_value_is_accepted_and_unknown_keys_are_422(client, setup):
+    aid, alice = setup
+    ok = client.post(f"{API}/runs?wait=60", headers=alice.headers,
+                     json={"lab": LAB_ID, "experiment": "axle-scales", "assignment": aid,
+                           "parameters": {"wheelbase": 4.6, "tyre_radius": "0.5"}})
+    assert ok.status_code == 201, ok.text
+    status, body = _post(client, alice, aid, {"no_such": 1})
+    assert status == 422 and body["error"]["fields"][0]["field"] == "parameters.no_such"
+
+
+def test_a_sandbox_run_with_the_hidden_values_is_not_a_cache_hit(client, setup):
+    aid, alice = setup
+    first = client.post(f"{API}/runs?wait=60", headers=alice.headers,
+                        json={"lab": LAB_ID, "experiment": "axle-scales", "assignment": aid})
+    assert first.status_code == 201 and first.json()["status"] == "done", first.text
+    with client.app.state.sessionmaker() as db:
+        from backend.db.tables import Run
+
+        full = db.get(Run, first.json()["id"]).parameters
+    guess = client.post(f"{API}/runs?wait=60", headers=alice.headers,
+                        json={"lab": LAB_ID, "experiment": "axle-scales", "parameters": full})
+    assert guess.status_code == 201, guess.text
+    assert guess.json()["cached"] is False  # a hit would confirm the guess
+    again = client.post(f"{API}/runs?wait=60", headers=alice.headers,
+                        json={"lab": LAB_ID, "experiment": "axle-scales", "parameters": full})
+    assert again.json()["cached"] is True  # sandbox runs still share the cache among themselves
