@@ -1,0 +1,320 @@
+"""Trim, linearisation, eigen-analysis, frequency responses and the Dymola ``dslin.mat`` format.
+
+A nonlinear model here is a pair of flat functions ``f(x, u) -> dx/dt`` and ``g(x, u) -> y`` over
+numpy arrays. This module
+
+- trims it: solves ``f(x, u) = 0`` for the free states (``scipy.optimize.root``) and reports the
+  residual ``max |f(x0, u0)|``;
+- linearises it about ``(x0, u0)`` by central differences with step control (below), giving a
+  python-control ``StateSpace`` with state, input and output names;
+- reports its eigenvalues with damping ratio and undamped natural frequency;
+- gives Bode data (magnitude in dB, phase in degrees, unwrapped) through python-control;
+- writes and reads ``dslin.mat`` exactly as Dymola does (MATLAB v4 through ``scipy.io``, checked
+  byte for byte against a file Dymola wrote, see tests/models/test_linear.py).
+
+Why central differences are hand-written: scipy has no Jacobian-with-error-estimate for a vector
+function of a vector (``scipy.differentiate.jacobian`` exists only from scipy 1.15 and evaluates the
+function on stacked arrays, which our scalar-loop right-hand sides do not accept cheaply). The step
+control is Richardson's: per column, the central difference with steps h and h/2 is combined to
+O(h^4) and the difference of the two estimates is the error estimate; a column whose estimate is
+large relative to its entries is retried with a smaller step.
+"""
+
+from __future__ import annotations
+
+import io
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable, Sequence
+
+import control
+import numpy as np
+import scipy.io
+from scipy.optimize import root
+
+RHS = Callable[[np.ndarray, np.ndarray], np.ndarray]
+
+
+# --------------------------------------------------------------------------------------------
+# Trim
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass
+class TrimResult:
+    x: np.ndarray
+    u: np.ndarray
+    residual: float  # max |f(x, u)| over every state derivative
+    success: bool
+    message: str
+
+
+def trim(f: RHS, x0: np.ndarray, u0: np.ndarray, free: Sequence[int] | None = None, tol: float = 1e-8,
+         scale: np.ndarray | None = None) -> TrimResult:
+    """A steady state: solve ``f(x, u0)[free] = 0`` for ``x[free]`` from the guess ``x0``.
+
+    States not in ``free`` stay at their guess (e.g. positions, heading, which do not settle); the
+    reported residual is still over every derivative that is not a position's (the caller passes
+    ``free`` as the states whose derivative must vanish). ``scale`` rescales the unknowns (typical
+    magnitudes) so that one tolerance fits metres, radians and newtons alike.
+    """
+    x0 = np.asarray(x0, dtype=float).copy()
+    u0 = np.asarray(u0, dtype=float)
+    idx = np.arange(x0.size) if free is None else np.asarray(free, dtype=int)
+    s = np.ones(idx.size) if scale is None else np.asarray(scale, dtype=float)[idx]
+
+    def residual(z: np.ndarray) -> np.ndarray:
+        x = x0.copy()
+        x[idx] = z * s
+        return f(x, u0)[idx]
+
+    sol = root(residual, x0[idx] / s, method="hybr", options={"xtol": 1e-13})
+    x = x0.copy()
+    x[idx] = sol.x * s
+    # polish with Newton steps on the finite-difference Jacobian: hybr stops at its xtol, the bar is
+    # on the residual
+    for _ in range(5):
+        r = f(x, u0)[idx]
+        if np.max(np.abs(r)) <= tol * 1e-2:
+            break
+        J = jacobian(lambda z: f(_put(x, idx, z), u0)[idx], x[idx]).J
+        try:
+            x[idx] = x[idx] - np.linalg.solve(J, r)
+        except np.linalg.LinAlgError:
+            break
+    res = float(np.max(np.abs(f(x, u0)[idx])))
+    return TrimResult(x=x, u=u0.copy(), residual=res, success=res <= tol, message=str(sol.message))
+
+
+def _put(x: np.ndarray, idx: np.ndarray, z: np.ndarray) -> np.ndarray:
+    y = x.copy()
+    y[idx] = z
+    return y
+
+
+# --------------------------------------------------------------------------------------------
+# Jacobians by central differences with step control
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass
+class Jacobian:
+    J: np.ndarray
+    error: np.ndarray  # per-entry error estimate (|D(h) - D(h/2)| / 15 for the Richardson value)
+    steps: np.ndarray  # the step used per column
+
+
+def jacobian(fun: Callable[[np.ndarray], np.ndarray], z0: np.ndarray, rel_step: float = 1e-4,
+             typical: np.ndarray | None = None, max_halvings: int = 3) -> Jacobian:
+    """dfun/dz at z0: Richardson-extrapolated central differences, one column at a time.
+
+    The step of column j is ``rel_step * max(|z_j|, typical_j)``; with h and h/2 the O(h^2) errors
+    cancel (``(4 D(h/2) - D(h)) / 3``). When the two estimates disagree by more than 1e-6 of the
+    column's size the step is halved (up to ``max_halvings`` times) and the best column kept.
+    """
+    z0 = np.asarray(z0, dtype=float)
+    typ = np.ones_like(z0) if typical is None else np.asarray(typical, dtype=float)
+    f0 = np.asarray(fun(z0), dtype=float)
+    J = np.zeros((f0.size, z0.size))
+    err = np.zeros_like(J)
+    steps = np.zeros(z0.size)
+
+    def central(j: int, h: float) -> np.ndarray:
+        zp = z0.copy()
+        zm = z0.copy()
+        zp[j] += h
+        zm[j] -= h
+        return (np.asarray(fun(zp)) - np.asarray(fun(zm))) / (2 * h)
+
+    for j in range(z0.size):
+        h = rel_step * max(abs(z0[j]), typ[j])
+        best = None
+        for _ in range(max_halvings + 1):
+            d1 = central(j, h)
+            d2 = central(j, h / 2)
+            col = (4 * d2 - d1) / 3
+            e = np.abs(d2 - d1) / 15
+            size = max(float(np.max(np.abs(col))), 1e-300)
+            if best is None or np.max(e) < np.max(best[1]):
+                best = (col, e, h)
+            if np.max(e) <= 1e-6 * size:
+                break
+            h /= 4
+        J[:, j], err[:, j], steps[j] = best
+    return Jacobian(J=J, error=err, steps=steps)
+
+
+# --------------------------------------------------------------------------------------------
+# Linearisation
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass
+class Eigen:
+    values: np.ndarray  # complex
+    damping: np.ndarray  # -Re / |lambda| (1 for a real stable pole, -1 for a real unstable one)
+    natural_frequency: np.ndarray  # |lambda| in rad/s
+
+
+def eigen(A: np.ndarray) -> Eigen:
+    lam = np.linalg.eigvals(np.asarray(A, dtype=float))
+    order = np.lexsort((lam.imag, -lam.real))  # least stable first
+    lam = lam[order]
+    wn = np.abs(lam)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        zeta = np.where(wn > 0, -lam.real / np.where(wn > 0, wn, 1.0), -1.0)  # a zero pole counts as undamped-unstable edge
+    zeta = np.where(wn > 0, zeta, 0.0)
+    return Eigen(values=lam, damping=zeta, natural_frequency=wn)
+
+
+@dataclass
+class Linearisation:
+    sys: control.StateSpace
+    x0: np.ndarray
+    u0: np.ndarray
+    y0: np.ndarray
+    error: float  # largest Richardson error estimate relative to the largest entry of [A B; C D]
+
+    @property
+    def eigen(self) -> Eigen:
+        return eigen(self.sys.A)
+
+
+def linearise(f: RHS, g: Callable[[np.ndarray, np.ndarray], np.ndarray], x0: np.ndarray, u0: np.ndarray,
+              states: Sequence[str], inputs: Sequence[str], outputs: Sequence[str],
+              x_typical: np.ndarray | None = None, u_typical: np.ndarray | None = None,
+              rel_step: float = 1e-4) -> Linearisation:
+    """A, B, C, D of ``dx/dt = f(x, u)``, ``y = g(x, u)`` about (x0, u0) as a named StateSpace."""
+    x0 = np.asarray(x0, dtype=float)
+    u0 = np.asarray(u0, dtype=float)
+    nx, nu = x0.size, u0.size
+    z0 = np.concatenate([x0, u0])
+    typ = np.concatenate([np.ones(nx) if x_typical is None else x_typical,
+                          np.ones(nu) if u_typical is None else u_typical])
+
+    def both(z: np.ndarray) -> np.ndarray:
+        x, u = z[:nx], z[nx:]
+        return np.concatenate([f(x, u), g(x, u)])
+
+    jac = jacobian(both, z0, rel_step=rel_step, typical=typ)
+    J = jac.J
+    A, B, C, D = J[:nx, :nx], J[:nx, nx:], J[nx:, :nx], J[nx:, nx:]
+    sys = control.ss(A, B, C, D, states=list(states), inputs=list(inputs), outputs=list(outputs))
+    rel_err = float(np.max(jac.error) / max(np.max(np.abs(J)), 1e-300))
+    return Linearisation(sys=sys, x0=x0, u0=u0, y0=np.asarray(g(x0, u0), dtype=float), error=rel_err)
+
+
+def dc_gain(sys: control.StateSpace) -> np.ndarray:
+    """Steady-state gain D - C A^-1 B (solve, not inverse)."""
+    return sys.D - sys.C @ np.linalg.solve(sys.A, sys.B)
+
+
+def subsystem(sys: control.StateSpace, inputs: Sequence[str], outputs: Sequence[str]) -> control.StateSpace:
+    """The named inputs and outputs of ``sys`` (the state vector is kept)."""
+    iu = [sys.input_labels.index(n) for n in inputs]
+    iy = [sys.output_labels.index(n) for n in outputs]
+    return control.ss(sys.A, sys.B[:, iu], sys.C[iy, :], sys.D[np.ix_(iy, iu)], states=list(sys.state_labels),
+                      inputs=list(inputs), outputs=list(outputs))
+
+
+# --------------------------------------------------------------------------------------------
+# Frequency responses
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass
+class Bode:
+    omega: np.ndarray  # rad/s
+    magnitude_db: np.ndarray
+    phase_deg: np.ndarray  # unwrapped, continuous from the low-frequency end
+
+
+def bode(sys: control.StateSpace, omega: np.ndarray, input: int | str = 0, output: int | str = 0) -> Bode:
+    """Magnitude (dB) and unwrapped phase (deg) of one channel of ``sys`` at ``omega`` (rad/s).
+
+    The phase starts on the branch of the steady-state gain (0 deg for a positive gain, -180 for a
+    negative one), as MATLAB's ``bode`` shows it.
+    """
+    i = sys.input_labels.index(input) if isinstance(input, str) else input
+    o = sys.output_labels.index(output) if isinstance(output, str) else output
+    omega = np.asarray(omega, dtype=float)
+    # python-control evaluates C (j w I - A)^-1 B + D by a Hessenberg solve per frequency
+    resp = control.frequency_response(sys[o, i], omega)
+    h = np.asarray(resp.complex).reshape(-1)
+    mag = 20 * np.log10(np.maximum(np.abs(h), 1e-300))
+    phase = np.unwrap(np.angle(h))
+    # put the lowest frequency on the principal branch (-180, 180]
+    phase -= 2 * np.pi * np.round((phase[0] - np.angle(h[0])) / (2 * np.pi))
+    return Bode(omega=omega, magnitude_db=mag, phase_deg=np.degrees(phase))
+
+
+# --------------------------------------------------------------------------------------------
+# dslin.mat (Dymola's linearisation result)
+# --------------------------------------------------------------------------------------------
+
+DSLIN_CLASS = ("AlinearSystem", "1.0", "Generated by Dymosim", "binNormal")
+
+
+def _char_matrix(rows: Sequence[str]) -> np.ndarray:
+    """Dymola's char layout: rows as wide as the longest, a shorter row ends in NUL then spaces."""
+    width = max(1, max(len(r) for r in rows))
+    a = np.full((len(rows), width), " ", dtype="U1")
+    for i, r in enumerate(rows):
+        text = r + ("\0" if len(r) < width else "")
+        for j, c in enumerate(text):
+            a[i, j] = c
+    return a
+
+
+def _char_rows(a: np.ndarray) -> list[str]:
+    a = np.atleast_2d(np.asarray(a))
+    out = []
+    for row in a:
+        text = "".join(str(c) if str(c) else "\0" for c in row)
+        out.append(text.split("\0", 1)[0].rstrip())
+    return out
+
+
+def write_dslin(target: str | Path | io.BytesIO, sys: control.StateSpace) -> None:
+    """Write ``sys`` as Dymola's dslin.mat: MATLAB v4 with Aclass, nx (int32), ABCD, xuyName."""
+    for label in (*sys.state_labels, *sys.input_labels, *sys.output_labels):
+        try:
+            label.encode("latin-1")
+        except UnicodeEncodeError:
+            raise ValueError(f"name {label!r} is not latin-1 (MATLAB v4 char matrices are 8-bit)") from None
+    abcd = np.block([[sys.A, sys.B], [sys.C, sys.D]]).astype(float)
+    names = [*sys.state_labels, *sys.input_labels, *sys.output_labels]
+    scipy.io.savemat(target, {"Aclass": _char_matrix(DSLIN_CLASS), "nx": np.array([[sys.nstates]], dtype=np.int32),
+                              "xuyName": _char_matrix(names), "ABCD": abcd}, format="4")
+
+
+def read_dslin(source: str | Path | io.BytesIO) -> control.StateSpace:
+    """Read a dslin.mat (Dymola or :func:`write_dslin`) into a named StateSpace.
+
+    Follows ModelicaRes ``readlin`` (which replaces Dymola's tloadlin.m): check Aclass, transpose
+    everything when it says "binTrans", split ABCD at nx.
+    """
+    d = scipy.io.loadmat(source, chars_as_strings=False)
+    missing = [k for k in ("Aclass", "nx", "ABCD", "xuyName") if k not in d]
+    if missing:
+        raise ValueError(f"not a dslin file: missing {', '.join(missing)}")
+    aclass = _char_rows(d["Aclass"])
+    trans = len(aclass) > 3 and aclass[3] == "binTrans"
+    if aclass[0] != "AlinearSystem" and not (trans and _char_rows(d["Aclass"].T)[0] == "AlinearSystem"):
+        raise ValueError(f"not a dslin file: Aclass starts with {aclass[0]!r}")
+    abcd = np.atleast_2d(np.asarray(d["ABCD"], dtype=float))
+    names_raw = d["xuyName"]
+    if trans:
+        abcd, names_raw = abcd.T, names_raw.T
+    nx = int(np.asarray(d["nx"]).reshape(-1)[0])
+    nu = abcd.shape[1] - nx
+    ny = abcd.shape[0] - nx
+    names = _char_rows(names_raw)
+    A, B, C, D = abcd[:nx, :nx], abcd[:nx, nx:], abcd[nx:, :nx], abcd[nx:, nx:]
+    return control.ss(A, B, C, D, states=names[:nx], inputs=names[nx:nx + nu], outputs=names[nx + nu:nx + nu + ny])
+
+
+def dslin_bytes(sys: control.StateSpace) -> bytes:
+    buf = io.BytesIO()
+    write_dslin(buf, sys)
+    return buf.getvalue()
