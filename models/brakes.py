@@ -149,9 +149,9 @@ class BrakeSystem:
                     self.rear_gain * np.maximum(p2 - self.threshold, 0.0))
         return (self.front_gain * max(p_in - self.threshold, 0.0), self.rear_gain * max(p2 - self.threshold, 0.0))
 
-    def pressure_grid(self, rear_load: float, n: int = 1201) -> np.ndarray:
-        """Demand pressures 0..p_max including every kink of T_1(p), T_2(p) (so linear
-        interpolation between grid points is exact)."""
+    def pressure_kinks(self, rear_load: float) -> list[float]:
+        """Demand pressures strictly inside (0, p_max) where T_1(p) or T_2(p) changes slope: the
+        threshold on the front, where the rear pressure reaches the threshold, the valve's knee."""
         kinks = [self.threshold] + self.valve.breakpoints(rear_load)
         if isinstance(self.valve, ProportionalValve):
             kinks.append(self.threshold / self.valve.ratio(rear_load))
@@ -159,9 +159,13 @@ class BrakeSystem:
             pk = self.valve.knee(rear_load)
             if pk < self.threshold and self.valve.ratio > 0:
                 kinks.append(pk + (self.threshold - pk) / self.valve.ratio)
+        return sorted({float(k) for k in kinks if 0.0 < k < self.max_pressure})
+
+    def pressure_grid(self, rear_load: float, n: int = 1201) -> np.ndarray:
+        """Demand pressures 0..p_max including every kink of T_1(p), T_2(p) (so linear
+        interpolation between grid points is exact)."""
         grid = np.linspace(0.0, self.max_pressure, n)
-        extra = [k for k in kinks if 0.0 < k < self.max_pressure]
-        return np.unique(np.concatenate([grid, np.asarray(extra, dtype=float)]))
+        return np.unique(np.concatenate([grid, np.asarray(self.pressure_kinks(rear_load), dtype=float)]))
 
 
 def lag_step(p: float, p_cmd: float, dt: float, tau: float) -> float:

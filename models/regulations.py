@@ -10,12 +10,14 @@ nothing regulatory is written in this code. Formulas (braking-regulations.md sec
 from __future__ import annotations
 
 import json
+import math
 from dataclasses import dataclass, field
 from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+from scipy.optimize import brentq, minimize_scalar
 
 from models.brakes import BrakeSystem
 
@@ -174,55 +176,130 @@ class ConditionResult:
     extra: dict[str, Any] = field(default_factory=dict)
 
 
+def kink_rates(brakes: BrakeSystem, m: float, l1: float, L: float, g: float) -> np.ndarray:
+    """Braking rates where f_1(z) or f_2(z) changes slope (threshold, valve knee, rear cut-in),
+    and z_max at full application pressure (the last entry)."""
+    P2 = m * g * l1 / L
+    p = np.array([*brakes.pressure_kinks(P2), brakes.max_pressure], dtype=float)
+    T1, T2 = brakes.axle_forces(p, P2)
+    return (T1 + T2) / (m * g)
+
+
+def _worst(z: np.ndarray, values: np.ndarray, sel: np.ndarray, fun) -> tuple[float, float]:
+    """(smallest value, its z) of a condition's slack over the selected samples.
+
+    The samples hold every range end, kink and z_max, so between two neighbouring samples the
+    slack is smooth (f_i is a ratio of two linear functions of z there) and its smallest value is
+    either a sample or a stationary point next to the smallest sample: that neighbourhood is searched
+    with scipy's bounded Brent method, and the smaller of the two is kept.
+    """
+    idx = np.nonzero(sel)[0]
+    if idx.size == 0:
+        return float("nan"), float("nan")
+    pos = int(np.argmin(values[idx]))
+    best, z_best = float(values[idx[pos]]), float(z[idx[pos]])
+    lo, hi = float(z[idx[max(pos - 1, 0)]]), float(z[idx[min(pos + 1, idx.size - 1)]])
+    if hi > lo:
+        opt = minimize_scalar(lambda x: float(fun(np.array([x]))[0]), bounds=(lo, hi), method="bounded",
+                              options={"xatol": 1e-12})
+        if opt.success and opt.fun < best:
+            best, z_best = float(opt.fun), float(opt.x)
+    return best, z_best
+
+
+def _with_point(ranges: list[list[float]], worst: float, z_worst: float) -> list[list[float]]:
+    """A violation found only between the samples is still reported, as a one-point range."""
+    if worst < -TOL and not any(a <= round(z_worst, 4) <= b for a, b in ranges):
+        ranges = sorted([*ranges, [round(z_worst, 4), round(z_worst, 4)]])
+    return ranges
+
+
+TOL = 1e-12  # slack below -TOL fails
+
+
 def check_compliance(brakes: BrakeSystem, m: float, l1: float, h: float, L: float, mu_peak: float,
                      rules: Rules | None = None, dz: float = 0.001) -> list[ConditionResult]:
-    """The three conditions for one load state: braking_rate (A), lock_sequence (B or B'), type0."""
+    """The three conditions for one load state: braking_rate (A), lock_sequence (B or B'), type0.
+
+    Evaluated on a z grid of step ``dz`` plus, exactly, every range end of the rules, every kink of
+    f_1, f_2 and z_max (full pressure), where a violation may sit alone; the smallest slack of each
+    condition is then refined between its neighbouring samples (see :func:`_worst`).
+    """
     r = rules or load_rules()
     g = r.g
     z_hi = max(r.a_z_max, r.rear_upper_z)
-    z = np.round(np.arange(0.0, z_hi + dz / 2, dz), 10)
+    grid = np.round(np.arange(0.0, z_hi + dz / 2, dz), 10)
+    ends = [r.a_z_at_k_min, r.a_z_max, r.b_z_min, r.b_z_max, r.band_z_min, r.band_z_max, r.rear_z0, r.rear_upper_z]
+    special = np.concatenate([np.asarray(ends, dtype=float), kink_rates(brakes, m, l1, L, g)])
+    z = np.unique(np.concatenate([grid, special[(special >= 0.0) & (special <= z_hi)]]))
     c = adhesion_curves(brakes, m, l1, h, L, g, z)
+
+    def curves(zz):
+        cz = adhesion_curves(brakes, m, l1, h, L, g, zz)
+        return cz.f1, cz.f2
+
     reach = np.isfinite(c.f1)  # z reachable with the available pressure
     fmax = np.fmax(c.f1, c.f2)
     results: list[ConditionResult] = []
 
+    def inside(lo: float, hi: float) -> np.ndarray:
+        return (z >= lo - TOL) & (z <= hi + TOL) & reach
+
     # (A) braking rate
-    sel = (z >= r.a_z_at_k_min - 1e-12) & (z <= r.a_z_max + 1e-12) & reach
-    lim = r.braking_rate_limit(z)
-    slack = np.where(sel, lim - fmax, np.inf)
-    bad = sel & (slack < -1e-12)
-    margin = float(np.min(slack[sel])) if sel.any() else float("nan")
+    def slack_a(zz):
+        f1, f2 = curves(zz)
+        return r.braking_rate_limit(zz) - np.fmax(f1, f2)
+
+    sel = inside(r.a_z_at_k_min, r.a_z_max)
+    slack = np.where(sel, r.braking_rate_limit(z) - fmax, np.inf)
+    margin, z_a = _worst(z, slack, sel, slack_a)
+    bad = sel & (slack < -TOL)
     results.append(ConditionResult(
-        "braking_rate", not bad.any(), margin, _ranges(z, bad),
+        "braking_rate", not margin < -TOL, margin, _with_point(_ranges(z, bad), margin, z_a),
         f"max(f1, f2) <= {r.a_k_min:g} + (z - {r.a_z_at_k_min:g})/{r.a_slope:g} for z in "
-        f"[{r.a_z_at_k_min:g}, {r.a_z_max:g}]"))
+        f"[{r.a_z_at_k_min:g}, {r.a_z_max:g}]", {"z_worst": z_a}))
 
     # (B) front above rear, or (B') band + rear line
-    selb = (z >= r.b_z_min - 1e-12) & (z <= r.b_z_max + 1e-12) & reach
+    def diff_b(zz):
+        f1, f2 = curves(zz)
+        return f1 - f2
+
+    def dev_band(zz):
+        f1, f2 = curves(zz)
+        return r.band - np.fmax(np.abs(f1 - zz), np.abs(f2 - zz))
+
+    def slack_rear(zz):
+        return r.rear_line(zz) - curves(zz)[1]
+
+    selb = inside(r.b_z_min, r.b_z_max)
     diff = np.where(selb, c.f1 - c.f2, np.inf)
-    bad_b = selb & (diff < -1e-12)
-    margin_b = float(np.min(diff[selb])) if selb.any() else float("nan")
-    selband = (z >= r.band_z_min - 1e-12) & (z <= r.band_z_max + 1e-12) & reach
+    margin_b, z_b = _worst(z, diff, selb, diff_b)
+    ranges_b = _with_point(_ranges(z, selb & (diff < -TOL)), margin_b, z_b)
+    b_ok = not margin_b < -TOL
+    selband = inside(r.band_z_min, r.band_z_max)
     dev = np.where(selband, r.band - np.fmax(np.abs(c.f1 - z), np.abs(c.f2 - z)), np.inf)
-    selrear = (z >= r.rear_z0 - 1e-12) & (z <= r.rear_upper_z + 1e-12) & reach
+    selrear = inside(r.rear_z0, r.rear_upper_z)
     rslack = np.where(selrear, r.rear_line(z) - c.f2, np.inf)
-    bad_alt = (selband & (dev < -1e-12)) | (selrear & (rslack < -1e-12))
-    m_alt = min(float(np.min(dev[selband])) if selband.any() else np.inf,
-                float(np.min(rslack[selrear])) if selrear.any() else np.inf)
-    alt_ok = not bad_alt.any()
-    extra_b = {"front_first_passed": not bad_b.any(), "front_first_margin": margin_b,
+    m_band, z_band = _worst(z, dev, selband, dev_band)
+    m_rear, z_rear = _worst(z, rslack, selrear, slack_rear)
+    bad_alt = (selband & (dev < -TOL)) | (selrear & (rslack < -TOL))
+    ranges_alt = _with_point(_with_point(_ranges(z, bad_alt), m_band, z_band), m_rear, z_rear)
+    m_alt = min(np.inf if math.isnan(m_band) else m_band, np.inf if math.isnan(m_rear) else m_rear)
+    alt_ok = not m_alt < -TOL
+    extra_b = {"front_first_passed": b_ok, "front_first_margin": margin_b,
                "alternative_passed": alt_ok, "alternative_margin": m_alt,
-               "alternative_failing_ranges": _ranges(z, bad_alt)}
-    if not bad_b.any():
+               "alternative_failing_ranges": ranges_alt}
+    if b_ok:
         results.append(ConditionResult(
             "lock_sequence", True, margin_b, [],
             f"f1 >= f2 for z in [{r.b_z_min:g}, {r.b_z_max:g}]", {"route": "B", **extra_b}))
     else:
+        both = _with_point(_ranges(z, (selb & (diff < -TOL)) | bad_alt), margin_b, z_b)
         results.append(ConditionResult(
-            "lock_sequence", alt_ok, m_alt if alt_ok else margin_b, [] if alt_ok else _ranges(z, bad_b | bad_alt),
-            f"f1 >= f2 for z in [{r.b_z_min:g}, {r.b_z_max:g}] fails at z in {_ranges(z, bad_b)}; "
+            "lock_sequence", alt_ok, m_alt if alt_ok else margin_b, [] if alt_ok else both,
+            f"f1 >= f2 for z in [{r.b_z_min:g}, {r.b_z_max:g}] fails at z in {ranges_b}; "
             f"alternative: |f - z| <= {r.band:g} there and f2 <= {r.rear_k0:g} + (z - {r.rear_z0:g})/{r.rear_slope:g} "
-            f"for z in [{r.rear_z0:g}, {r.rear_upper_z:g}] " + ("passes" if alt_ok else f"fails at z in {_ranges(z, bad_alt)}"),
+            f"for z in [{r.rear_z0:g}, {r.rear_upper_z:g}] " + ("passes" if alt_ok else f"fails at z in {ranges_alt}"),
             {"route": "B'" if alt_ok else "none", **extra_b}))
 
     # Type-0: deceleration at full pressure, where adhesion allows
@@ -233,7 +310,7 @@ def check_compliance(brakes: BrakeSystem, m: float, l1: float, h: float, L: floa
     z_req = min(r.mfdd_min / g, z_adh)
     margin_t = (z_ach - z_req) * g
     results.append(ConditionResult(
-        "type0", bool(z_ach >= z_req - 1e-12), float(margin_t), [] if z_ach >= z_req else [[round(z_ach, 4), round(z_req, 4)]],
+        "type0", bool(z_ach >= z_req - TOL), float(margin_t), [] if z_ach >= z_req else [[round(z_ach, 4), round(z_req, 4)]],
         f"deceleration without lock-up at {brakes.max_pressure:g} bar: {z_ach * g:.2f} m/s^2 "
         f"(z = {z_ach:.3f}; full pressure gives z = {z_full:.3f}, first lock at z = {z_lock:.3f}); "
         f"required {z_req * g:.2f} m/s^2 = min({r.mfdd_min:g}, what line (A) guarantees at k = {mu_peak:g})",
@@ -243,9 +320,15 @@ def check_compliance(brakes: BrakeSystem, m: float, l1: float, h: float, L: floa
 
 def first_lock_rate(brakes: BrakeSystem, m: float, l1: float, h: float, L: float, g: float,
                     mu: float, n: int = 2001) -> float:
-    """The braking rate z at which the first axle reaches adhesion mu (inf if not up to p_max)."""
-    c = adhesion_curves(brakes, m, l1, h, L, g, np.linspace(0.0, adhesion_curves(brakes, m, l1, h, L, g,
-                        np.zeros(1)).z_max, n))
+    """The braking rate z at which the first axle reaches adhesion mu (inf if not up to p_max).
+
+    Samples z (with every kink and z_max) for the first one where max(f_1, f_2) > mu, then solves
+    max(f_1, f_2) = mu exactly in that interval (scipy ``brentq``; the function is continuous).
+    """
+    kinks = kink_rates(brakes, m, l1, L, g)
+    z_max = float(kinks[-1])
+    z = np.unique(np.concatenate([np.linspace(0.0, z_max, n), kinks[(kinks > 0.0) & (kinks <= z_max)]]))
+    c = adhesion_curves(brakes, m, l1, h, L, g, z)
     fmax = np.fmax(c.f1, c.f2)
     over = np.nonzero(fmax > mu)[0]
     if over.size == 0:
@@ -253,9 +336,12 @@ def first_lock_rate(brakes: BrakeSystem, m: float, l1: float, h: float, L: float
     i = int(over[0])
     if i == 0:
         return 0.0
-    # linear interpolation of the crossing
-    t = (mu - fmax[i - 1]) / (fmax[i] - fmax[i - 1])
-    return float(c.z[i - 1] + t * (c.z[i] - c.z[i - 1]))
+
+    def excess(zz: float) -> float:
+        cz = adhesion_curves(brakes, m, l1, h, L, g, np.array([zz]))
+        return float(np.fmax(cz.f1, cz.f2)[0]) - mu
+
+    return float(brentq(excess, float(z[i - 1]), float(z[i]), xtol=1e-14, rtol=4 * np.finfo(float).eps))
 
 
 def mfdd(speed_kmh: np.ndarray, distance: np.ndarray, v0_kmh: float, rules: Rules | None = None) -> float | None:
