@@ -177,6 +177,19 @@ def _scale(value_n: float, g: float, resolution: float, noise: float, rng: np.ra
     return kg * g
 
 
+def _scale_signal(values_n: np.ndarray, g: float, resolution: float, noise: float,
+                  rng: np.random.Generator) -> tuple[np.ndarray, float]:
+    """A load history as an axle scale shows it: one noise draw for the run (the scale's zero error) and
+    its resolution. Returns (signal in N, the offset in kg). Why: an exact load history gives the hidden
+    mass and CoG to the last digit (m = (W1 + W2)/g at rest), bypassing the errors the teacher set; the
+    offset is drawn once, not per sample, so averaging a signal does not remove it."""
+    offset = float(rng.normal(0.0, noise)) if noise > 0 else 0.0
+    kg = np.asarray(values_n, dtype=float) / g + offset
+    if resolution > 0:
+        kg = np.round(kg / resolution) * resolution
+    return kg * g, offset
+
+
 def run_axle_scales(p: TruckBrakingParameters, i: AxleScalesInputs, progress) -> Result:
     truck = pitch_truck(p, i.load_state)
     g = truck.g
@@ -184,8 +197,11 @@ def run_axle_scales(p: TruckBrakingParameters, i: AxleScalesInputs, progress) ->
     progress(0.9)
     settled = t >= t[-1] - 1.0
     rng = np.random.default_rng(_seed(p, i))
-    w1 = _scale(float(np.mean(W1[settled])), g, p.scale_resolution, p.scale_noise, rng)
-    w2 = _scale(float(np.mean(W2[settled])), g, p.scale_resolution, p.scale_noise, rng)
+    # the reading and the plotted history carry the same scale error (one offset per axle and run)
+    W1, off1 = _scale_signal(W1, g, p.scale_resolution, p.scale_noise, rng)
+    W2, off2 = _scale_signal(W2, g, p.scale_resolution, p.scale_noise, rng)
+    w1 = _scale(float(np.mean(W1[settled])), g, p.scale_resolution, 0.0, rng)
+    w2 = _scale(float(np.mean(W2[settled])), g, p.scale_resolution, 0.0, rng)
     a_meas = round(float(np.mean(acc[settled])), 2)
     res = Result(
         metrics={
@@ -295,7 +311,11 @@ def simulate_straight(p: TruckBrakingParameters, i: StraightBrakingInputs, progr
 
 def run_straight_braking(p: TruckBrakingParameters, i: StraightBrakingInputs, progress) -> Result:
     run, r = simulate_straight(p, i, progress)
-    sig = run.signals
+    sig = dict(run.signals)
+    # axle loads as the scales would show them (they give mass and CoG at t = 0 otherwise)
+    rng = np.random.default_rng(_seed(p, i))
+    for name in ("load_front", "load_rear"):
+        sig[name], _ = _scale_signal(sig[name], r.g, p.scale_resolution, p.scale_noise, rng)
     units = {n: (u, lab) for n, u, lab in SIGNALS}
     series = [Series(n, units[n][0], sig[n], units[n][1]) for n, _, _ in SIGNALS]
     series.append(Series("speed_kmh", "km/h", sig["speed"] * 3.6, "speed"))

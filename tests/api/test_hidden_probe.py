@@ -91,3 +91,46 @@ def test_a_sandbox_run_with_the_hidden_values_is_not_a_cache_hit(client, setup):
     again = client.post(f"{API}/runs?wait=60", headers=alice.headers,
                         json={"lab": LAB_ID, "experiment": "axle-scales", "parameters": full})
     assert again.json()["cached"] is True  # sandbox runs still share the cache among themselves
+
+
+# --------------------------------------------------------------------------------------------
+# signals: hidden quantities reach a student only through the measurements meant for them
+# --------------------------------------------------------------------------------------------
+
+G = 9.81
+
+
+def _data(client, person, run_id):
+    r = client.get(f"{API}/runs/{run_id}/data", headers=person.headers)
+    assert r.status_code == 200, r.text
+    return {s["name"]: s["values"] for s in r.json()["datasets"][0]["series"]}
+
+
+def _exact_static_loads(state: str) -> tuple[float, float]:
+    m, l1, L = HIDDEN[f"mass_{state}"], HIDDEN[f"cg_x_{state}"], VISIBLE["wheelbase"]
+    return m * G * (L - l1) / L, m * G * l1 / L
+
+
+@pytest.mark.parametrize("experiment, inputs, names", [
+    ("straight-braking", {"load_state": "laden", "duration": 3.0}, ("load_front", "load_rear")),
+    ("axle-scales", {"load_state": "laden"}, ("axle_load_front", "axle_load_rear")),
+])
+def test_load_signals_carry_the_scale_error(client, setup, experiment, inputs, names):
+    """Before the fix load_front/load_rear at t = 0 gave (W1 + W2)/g = the hidden mass and L W2/(W1 + W2) =
+    the hidden CoG position to the last digit, bypassing the scale's 10 kg resolution and 5 kg noise."""
+    aid, alice = setup
+    r = client.post(f"{API}/runs?wait=60", headers=alice.headers,
+                    json={"lab": LAB_ID, "experiment": experiment, "assignment": aid, "inputs": inputs})
+    assert r.status_code == 201 and r.json()["status"] == "done", r.text
+    series = _data(client, alice, r.json()["id"])
+    w1, w2 = series[names[0]][0], series[names[1]][0]
+    exact1, exact2 = _exact_static_loads("laden")
+    resolution = 10.0  # kg, the lab default the teacher left
+    for w, exact in ((w1, exact1), (w2, exact2)):
+        kg = w / G
+        assert abs(kg / resolution - round(kg / resolution)) < 1e-6, kg  # on the scale's grid
+        assert abs(kg - exact / G) < 5 * 5.0 + resolution  # within the noise the teacher set
+    mass = (w1 + w2) / G
+    cg_x = VISIBLE["wheelbase"] * w2 / (w1 + w2)
+    assert abs(mass - HIDDEN["mass_laden"]) > 1e-3 or abs(cg_x - HIDDEN["cg_x_laden"]) > 1e-6
+    assert abs(mass - HIDDEN["mass_laden"]) < 60  # still a measurement of the truck
