@@ -23,12 +23,16 @@ install: $(STAMP)
 install-test: $(TEST_STAMP)
 
 # Debian's Chromium for the browser tests (a test tool's own browser download does not work offline).
+# A user without it gets the browser tests skipped, with the reason; under CI (CI set, e.g. CI=true) a missing
+# browser fails here and in the tests, so a green CI always means the browser tests ran.
+CI_STRICT := $(filter-out false False FALSE 0 no,$(CI))
 browser:
 	@command -v chromium >/dev/null 2>&1 || { \
 	  if [ "$$(id -u)" = 0 ]; then \
 	    { apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium >/dev/null; } \
-	      || echo "could not install chromium: the browser tests will be skipped"; \
-	  else echo "chromium is missing: sudo apt-get install chromium (browser tests will be skipped)"; fi; }
+	      || { echo "could not install chromium"; [ -z "$(CI_STRICT)" ] || exit 1; echo "the browser tests will be skipped"; }; \
+	  else echo "chromium is missing: sudo apt-get install chromium"; [ -z "$(CI_STRICT)" ] || exit 1; \
+	    echo "the browser tests will be skipped"; fi; }
 
 run: $(STAMP)
 	$(BIN)/vdlab demo

@@ -8,6 +8,7 @@ errors; a test fails when any were seen.
 
 from __future__ import annotations
 
+import os
 import shutil
 import socket
 import threading
@@ -27,6 +28,18 @@ def chromium_path() -> str | None:
         if found:
             return found
     return "/usr/bin/chromium" if Path("/usr/bin/chromium").exists() else None
+
+
+def strict_ci() -> bool:
+    """CI=true (or any value but false/0/no): the browser tests must run, never be skipped."""
+    return os.environ.get("CI", "").strip().lower() not in ("", "false", "0", "no")
+
+
+def browser_unavailable(reason: str):
+    """A user without a browser gets a skip with the reason; CI gets a failure (green means they ran)."""
+    if strict_ci():
+        pytest.fail(f"{reason} (CI is set: the browser tests may not be skipped)", pytrace=False)
+    pytest.skip(reason)
 
 
 def pytest_collection_modifyitems(items):
@@ -53,7 +66,7 @@ class LiveServer:
         self.thread = threading.Thread(target=self.server.run, daemon=True)
 
     def start(self) -> "LiveServer":
-        import httpx
+        import httpx2 as httpx
 
         self.thread.start()
         deadline = time.monotonic() + 30
@@ -96,11 +109,11 @@ def live_server(tmp_path_factory):
 def browser():
     exe = chromium_path()
     if not exe:
-        pytest.skip("Chromium is not installed (make browser, or apt-get install chromium): browser tests skipped")
+        browser_unavailable("Chromium is not installed (make browser, or apt-get install chromium): browser tests skipped")
     try:
         from playwright.sync_api import sync_playwright
     except ImportError:
-        pytest.skip("playwright (Python) is not installed: pip install -e '.[test]'")
+        browser_unavailable("playwright (Python) is not installed: pip install -e '.[test]'")
     with sync_playwright() as p:
         b = p.chromium.launch(executable_path=exe, args=CHROMIUM_ARGS)
         yield b
