@@ -9,6 +9,8 @@ Worker processes import this module by the run functions' module name.
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 
 from labs.base import (
@@ -44,6 +46,8 @@ class DrivelineParams(ParameterSet):
 class StartInputs(ExperimentInputs):
     duration: float = param(2.0, unit="s", description="simulated time", gt=0, le=20)
     with_backlash: bool = param(False, unit="-", description="show a backlash gap")
+    worker_hold: float = param(0.0, unit="s", description="keep the worker busy this long (tests of queued runs)",
+                               ge=0, le=10)
 
 
 def lockup_time(p: DrivelineParams) -> float:
@@ -53,6 +57,8 @@ def lockup_time(p: DrivelineParams) -> float:
 
 
 def start_run(p: DrivelineParams, i: StartInputs, progress) -> Result:
+    if i.worker_hold:
+        time.sleep(i.worker_hold)
     t = np.linspace(0.0, i.duration, 401)
     tl = lockup_time(p)
     a1 = (p.engine_torque - p.clutch_torque) / p.engine_inertia

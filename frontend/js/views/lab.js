@@ -204,7 +204,9 @@ function experimentView(ctx, exp) {
   let plotDivs = [];
   let anim = null;
   let player = null;
-  onLeave(() => { if (player) player.destroy(); if (anim && anim.destroy) anim.destroy(); plotDivs.forEach(purge); });
+  let left = false;        // the page changed: stop following runs
+  let running = false;     // a run started here is being followed (Run is inert meanwhile)
+  onLeave(() => { left = true; if (player) player.destroy(); if (anim && anim.destroy) anim.destroy(); plotDivs.forEach(purge); });
 
   function runLabel(r) {
     return `#${r.id}`;
@@ -288,20 +290,42 @@ function experimentView(ctx, exp) {
     append(card, player.el);
   }
 
+  const unfinished = (r) => r.status === "queued" || r.status === "running";
+  /** Poll one run until it ends (or the page changes), showing its state in the run row. */
   async function pollUntilDone(run) {
     let r = run;
-    while (r.status === "queued" || r.status === "running") {
+    progress.hidden = false;
+    while (unfinished(r)) {
       progress.value = r.progress || 0;
-      status.textContent = r.status === "queued" ? "Waiting for a worker…" : `Running… ${Math.round((r.progress || 0) * 100)} %`;
+      status.textContent = `Run #${r.id}: ` + (r.status === "queued" ? "waiting for a worker…" : `running… ${Math.round((r.progress || 0) * 100)} %`);
       await new Promise((res) => setTimeout(res, 250));
-      if (!root.isConnected) return r;
+      if (left) return r;
       r = await api.get(`/runs/${r.id}`);
+      const k = runs.findIndex((x) => x.id === r.id);
+      if (k >= 0 && runs[k].status !== r.status) { runs[k] = r; renderRunsList(); }
     }
+    progress.value = 1;
+    progress.hidden = true;
     return r;
+  }
+  /** A run has ended: report it and show it (alone) in the plots. */
+  async function finished(run) {
+    runs[runs.findIndex((x) => x.id === run.id)] = run;
+    if (run.status === "failed") {
+      status.textContent = "";
+      append(err, h("p", `Run #${run.id} failed: ${run.error || "unknown error"}`));
+    } else if (run.status === "done") {
+      status.textContent = `Run #${run.id} done${run.cached ? " (from cache)" : ""}${run.wall_time_s != null ? ` in ${fmt(run.wall_time_s, 2)} s` : ""}.`;
+      selected.clear();
+      selected.add(run.id);
+    } else status.textContent = `Run #${run.id} ${run.status}.`;
+    renderRunsList();
+    await showResults();
   }
 
   form.addEventListener("submit", async (ev) => {
     ev.preventDefault();
+    if (running) return;
     clear(err);
     inputsForm.clearErrors();
     if (paramsForm) paramsForm.clearErrors();
@@ -315,7 +339,10 @@ function experimentView(ctx, exp) {
     }
     const body = { lab: lab.id, experiment: exp.id, inputs: inp.values, parameters: par.values, assignment: graded ? Number(assignment.id) : null };
     if (graded) delete body.parameters;
-    runBtn.disabled = true;
+    // Run stays focusable while the run is followed (a disabled button drops the keyboard focus to
+    // the page body): it is marked aria-disabled and a second press is ignored.
+    running = true;
+    runBtn.setAttribute("aria-disabled", "true");
     progress.hidden = false;
     progress.value = 0;
     status.textContent = "Starting…";
@@ -324,18 +351,7 @@ function experimentView(ctx, exp) {
       runs.unshift(run);
       renderRunsList();
       run = await pollUntilDone(run);
-      runs[runs.indexOf(runs.find((x) => x.id === run.id))] = run;
-      progress.value = 1;
-      if (run.status === "failed") {
-        status.textContent = "";
-        append(err, h("p", `Run #${run.id} failed: ${run.error || "unknown error"}`));
-      } else {
-        status.textContent = `Run #${run.id} done${run.cached ? " (from cache)" : ""}${run.wall_time_s != null ? ` in ${fmt(run.wall_time_s, 2)} s` : ""}.`;
-        selected.clear();
-        selected.add(run.id);
-      }
-      renderRunsList();
-      await showResults();
+      if (!left) await finished(run);
     } catch (e) {
       status.textContent = "";
       if (e.status === 422 && e.fields.length) {
@@ -348,12 +364,14 @@ function experimentView(ctx, exp) {
         append(err, h("p", e.message));
       }
     } finally {
-      runBtn.disabled = false;
+      running = false;
+      runBtn.removeAttribute("aria-disabled");
       progress.hidden = true;
     }
   });
 
-  // earlier runs of this experiment
+  // earlier runs of this experiment: the newest finished one is shown; unfinished ones (a reload
+  // while a run waited for a worker) are followed until they end, then shown.
   (async () => {
     try {
       const q = graded ? `?assignment=${assignment.id}&limit=50` : `?lab=${encodeURIComponent(lab.id)}&limit=50`;
@@ -361,10 +379,17 @@ function experimentView(ctx, exp) {
       mine.sort((a, b) => b.id - a.id);
       for (const r of mine) if (!runs.some((x) => x.id === r.id)) runs.push(r);
       runs.sort((a, b) => b.id - a.id);
-      if (!selected.size && runs.length && runs[0].status === "done") { selected.add(runs[0].id); renderRunsList(); await showResults(); }
+      const lastDone = runs.find((r) => r.status === "done");
+      if (!selected.size && lastDone) { selected.add(lastDone.id); renderRunsList(); await showResults(); }
       else renderRunsList();
+      for (const r of runs.filter(unfinished).reverse()) {
+        if (left) return;
+        const end = await pollUntilDone(r);
+        if (!left && !unfinished(end)) await finished(end);
+      }
     } catch (e) {
       renderRunsList();
+      if (!left) append(err, h("p", `Earlier runs could not be loaded: ${e.message}`));
     }
   })();
   renderRunsList();
@@ -478,8 +503,26 @@ function matrixCard(m) {
 
 function storageKey(ctx) { return `vdlab:answers:${ctx.assignment ? ctx.assignment.id : `sandbox:${ctx.lab.id}`}`; }
 
-function loadAnswers(ctx) {
-  try { return JSON.parse(localStorage.getItem(storageKey(ctx)) || "{}"); } catch { return {}; }
+/** This browser's draft: {attempt, answers}; attempt = the number of attempts it was typed after. */
+function loadDraft(ctx) {
+  try {
+    const d = JSON.parse(localStorage.getItem(storageKey(ctx)) || "{}");
+    return d && typeof d.answers === "object" && d.answers ? d : { attempt: null, answers: {} };
+  } catch { return { attempt: null, answers: {} }; }
+}
+
+/**
+ * The answers the fields start from. The server's last submission is the truth in every browser;
+ * a draft of this browser wins only when it was typed after that submission (same attempt count),
+ * so an unsent edit survives a reload but never hides what was submitted elsewhere.
+ */
+export function startingAnswers(lastSubmission, draft, attemptsUsed) {
+  const submitted = {};
+  for (const [id, r] of Object.entries((lastSubmission && lastSubmission.results) || {})) {
+    if (r && r.submitted !== null && r.submitted !== undefined && r.submitted !== "") submitted[id] = r.submitted;
+  }
+  const fresh = draft && draft.attempt === (attemptsUsed ?? 0);
+  return fresh ? { ...submitted, ...draft.answers } : submitted;
 }
 
 function designSpecs(schema) {
@@ -506,11 +549,15 @@ function buildEvaluate(panel, ctx) {
   if (texts.evaluate) append(panel, h("article.card", renderMarkdown(h("div"), texts.evaluate)));
   const tasks = (me && me.tasks) || lab.tasks || [];
   if (!tasks.length) { append(panel, h("p.empty", "This lab has no tasks.")); return; }
-  const saved = loadAnswers(ctx);
+  const subsSorted = graded ? (me.submissions || []).slice().sort((a, b) => b.attempt - a.attempt) : [];
+  const draft = loadDraft(ctx);
+  const saved = graded ? startingAnswers(subsSorted[0], draft, subsSorted.length ? subsSorted[0].attempt : 0)
+    : draft.answers;
   const save = () => {
     const out = {};
-    for (const t of taskViews) out[t.task.id] = t.raw();
-    localStorage.setItem(storageKey(ctx), JSON.stringify(out));
+    for (const t of taskViews) { const v = t.raw(); if (v !== null && v !== undefined && v !== "") out[t.task.id] = v; }
+    const attempt = graded ? Math.max(0, ...(me.submissions || []).map((x) => x.attempt || 0)) : null;
+    localStorage.setItem(storageKey(ctx), JSON.stringify({ attempt, answers: out }));
   };
   const taskViews = tasks.map((task, n) => taskView(task, n, saved[task.id], save, ctx));
   const summary = h("div.summary", { role: "status", "aria-live": "polite", dataset: { testid: "submission-summary" } });
@@ -528,9 +575,8 @@ function buildEvaluate(panel, ctx) {
       h("tbody", subs.map((s) => h("tr", h("td", s.attempt), h("td", fmtDate(s.created_at)), h("td.num", fmtScore(s.score)))))));
   }
   if (graded) {
-    const subs = (me.submissions || []).slice().sort((a, b) => b.attempt - a.attempt);
-    showHistory(subs);
-    if (subs[0] && subs[0].results) taskViews.forEach((t) => t.showResult(subs[0].results[t.task.id], true));
+    showHistory(subsSorted);
+    if (subsSorted[0] && subsSorted[0].results) taskViews.forEach((t) => t.showResult(subsSorted[0].results[t.task.id], true));
   }
   form.addEventListener("submit", async (ev) => {
     ev.preventDefault();
