@@ -1,0 +1,433 @@
+"""A nonlinear handling car with 31 states: sprung body, four unsprung masses, wheel spin, transient
+tyres, a compliant steering system with Ackermann geometry, toe and camber changing with wheel
+travel, Magic Formula tyres (``models.magic_formula``, combined slip with camber) and drag.
+
+State vector (``STATES``, SI units, body axes x forward, y left, z up; ISO signs):
+
+====  ==========================================================================================
+0-2   v_x, v_y (velocity of the car's centre of gravity), r (yaw rate)
+3-4   phi, p: body roll angle (about x: + = left side up, the roll of a left turn) and roll rate
+5-6   theta, q: body pitch angle (about y: + = nose down) and pitch rate
+7-8   z, w: body heave (from static) and its rate
+9-16  z_u, w_u of the unsprung masses FL, FR, RL, RR (vertical, from static)
+17-20 omega: wheel spin speeds
+21-24 kappa': transient longitudinal slip per wheel (relaxation length sigma_kappa)
+25-28 alpha': transient slip angle per wheel (relaxation length sigma_alpha)
+29-30 delta_s, d delta_s/dt: the steering's mean road-wheel angle behind the steering compliance
+====  ==========================================================================================
+
+Inputs: u = [delta_H] (steering-wheel angle); the drive torque (front-wheel drive, split equally)
+is a parameter of the operating point (:attr:`HandlingCar.drive_torque`), found by the trim.
+Position and heading are not states (they do not enter the dynamics); :func:`path` integrates them.
+
+Equations (small body angles; the planar motion of the whole car, the sprung body's roll about a
+roll axis at the roll-centre height and pitch about the ground):
+
+- m a_x + m_s h_s dq/dt = sum F_x - F_drag,      (J_y + m_s h_s^2) dq/dt + m_s h_s a_x = M_y + m_s g h_s theta
+- m a_y - m_s h' dp/dt  = sum F_y,               (J_x + m_s h'^2) dp/dt - m_s h' a_y = M_x + m_s g h' phi
+  with a_x = dv_x/dt - v_y r, a_y = dv_y/dt + v_x r, h' = h_s - h_roll axis;
+- J_z dr/dt = sum (x_i F_y,i - y_i F_x,i) (x_i of a force at its contact point: the front forces act
+  a trail behind the axle); J_z = J_z,sprung + sum m_u (x_i^2 + y_i^2) + m_s dx_s^2;
+- heave m_s dw/dt = sum F_s,i - m_s g; suspension force F_s,i = F_s0,i + k d_i + c dd_i/dt
+  (+ anti-roll bar), compression d_i = z_u,i - (z + y_i phi - x_i theta);
+- unsprung m_u dw_u/dt = F_z,i - F_s,i - m_u g + the roll-centre couple (each axle's lateral force
+  acts on the body at the roll centre, so the axle carries F_y,axle h_rc / t as a vertical pair);
+- tyre load F_z,i = F_z0,i - k_t z_u,i - c_t w_u,i (>= 0);
+- wheel I_w d omega/dt = T_i - R_e F_x,i - f_r F_z,i R_e;
+- transient slip sigma_k d kappa'/dt = -(V_x - omega R_e) - |V_x| kappa',
+  sigma_a d alpha'/dt = V_cy - |V_x| alpha' (wheel-axis contact velocities);
+- steering J_s d^2 delta_s/dt^2 = k_s (delta_H / i_s - delta_s) - c_s d delta_s/dt - sum t_f F_y,front;
+- road-wheel angles: delta_i = delta_s +- Ackermann (t/(2L)) delta_s |delta_s| - s_i (toe_0 + toe gain d_i),
+  camber (ISO, about x) gamma_i = phi - s_i (camber_0 + camber gain d_i), s = +1 left, -1 right.
+
+The right-hand tyres are mirror images of the left ones (F_y(alpha, gamma) -> -F_y(-alpha, -gamma)),
+as a car carries them, so the car is symmetric and drives straight with the wheel centred.
+Simplifications, said once: drag acts at ground level (no pitch moment); anti-dive/-squat and the
+unsprung masses' own lateral inertia couple are left out; the trail is a constant (mechanical plus
+pneumatic, the tyre's aligning moment is not modelled otherwise); the sprung centre of gravity
+shifts the total one only along x.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from models.linear import Linearisation, TrimResult, linearise, trim
+from models.magic_formula import MagicFormulaTyre
+
+G = 9.81
+WHEELS = ("fl", "fr", "rl", "rr")
+STATES = (["vx", "vy", "yaw_rate_state", "roll", "roll_rate", "pitch", "pitch_rate", "heave", "heave_rate"]
+          + [f"z_u_{w}" for w in WHEELS] + [f"w_u_{w}" for w in WHEELS] + [f"omega_{w}" for w in WHEELS]
+          + [f"kappa_{w}" for w in WHEELS] + [f"alpha_{w}" for w in WHEELS] + ["steer", "steer_rate"])
+N_STATES = len(STATES)
+IX = {n: i for i, n in enumerate(STATES)}
+SIDE = np.array([1.0, -1.0, 1.0, -1.0])  # +1 left, -1 right
+FRONT = np.array([True, True, False, False])
+
+
+@dataclass(frozen=True)
+class CarParameters:
+    """A small compact car (front-wheel drive). Lengths in m, masses in kg, SI throughout."""
+
+    wheelbase: float = 2.55
+    sprung_cg_to_front: float = 1.00  # f_s, the sprung body's CG behind the front axle
+    sprung_mass: float = 1100.0
+    unsprung_mass_front: float = 40.0  # per wheel (wheel, brake, upright, half the links)
+    unsprung_mass_rear: float = 35.0
+    track_front: float = 1.48
+    track_rear: float = 1.46
+    sprung_cg_height: float = 0.55
+    roll_centre_front: float = 0.05
+    roll_centre_rear: float = 0.10
+    sprung_roll_inertia: float = 450.0  # J_x about the sprung CG
+    sprung_pitch_inertia: float = 1800.0  # J_y
+    sprung_yaw_inertia: float = 1700.0  # J_z
+    spring_front: float = 28e3  # N/m at the wheel
+    spring_rear: float = 22e3
+    damper_front: float = 2.6e3  # N s/m at the wheel
+    damper_rear: float = 2.3e3
+    anti_roll_front: float = 18e3  # N m/rad roll stiffness of the bar
+    anti_roll_rear: float = 6e3
+    tyre_vertical_stiffness: float = 200e3
+    tyre_vertical_damping: float = 150.0
+    rolling_radius: float = 0.30
+    wheel_spin_inertia: float = 1.0
+    steering_ratio: float = 16.0
+    steering_stiffness: float = 12e3  # N m/rad, referred to the road-wheel angle
+    steering_inertia: float = 2.5  # kg m^2 about the kingpins, both wheels
+    steering_damping: float = 160.0  # N m s/rad
+    trail_front: float = 0.045  # m, mechanical + pneumatic
+    trail_rear: float = 0.02
+    ackermann: float = 0.5  # fraction of full Ackermann geometry
+    toe_front: float = math.radians(0.05)  # static toe-in per wheel
+    toe_rear: float = math.radians(0.15)
+    toe_gain_front: float = -0.02  # rad of toe-in per m of compression (front: toe-out in bump)
+    toe_gain_rear: float = 0.06  # rear: toe-in in bump (roll understeer)
+    camber_front: float = math.radians(-0.8)  # static, automotive sign (- = top inward)
+    camber_rear: float = math.radians(-1.2)
+    camber_gain_front: float = -0.4  # rad per m of compression (more negative in bump)
+    camber_gain_rear: float = -0.3
+    drag_area: float = 0.68  # c_d A [m^2]
+    air_density: float = 1.2
+    cornering_scale_front: float = 1.0  # multiplies the tyre's PKY1 on the front axle
+    cornering_scale_rear: float = 1.0
+    road_mu: float = 1.0  # friction scale (lambda_mu)
+    tyre: MagicFormulaTyre = field(default_factory=MagicFormulaTyre.pacejka_205_60r15)
+
+    # -- derived ------------------------------------------------------------------------------
+
+    @property
+    def mass(self) -> float:
+        return self.sprung_mass + 2 * (self.unsprung_mass_front + self.unsprung_mass_rear)
+
+    @property
+    def cg_to_front(self) -> float:
+        """f of the whole car (sprung body plus unsprung masses at the axles)."""
+        return (self.sprung_mass * self.sprung_cg_to_front + 2 * self.unsprung_mass_rear * self.wheelbase) / self.mass
+
+    @property
+    def cg_to_rear(self) -> float:
+        return self.wheelbase - self.cg_to_front
+
+    @property
+    def unsprung_yaw_inertia(self) -> float:
+        """sum m_u (x_i^2 + y_i^2) about the car's CG: the unsprung parts' share of J_z."""
+        f, b = self.cg_to_front, self.cg_to_rear
+        return (2 * self.unsprung_mass_front * (f**2 + (self.track_front / 2) ** 2)
+                + 2 * self.unsprung_mass_rear * (b**2 + (self.track_rear / 2) ** 2))
+
+    @property
+    def yaw_inertia(self) -> float:
+        dx = self.sprung_cg_to_front - self.cg_to_front
+        return self.sprung_yaw_inertia + self.unsprung_yaw_inertia + self.sprung_mass * dx**2
+
+
+class HandlingCar:
+    """The car's right-hand side ``rhs(x, u)`` and outputs at one drive torque and road friction."""
+
+    def __init__(self, p: CarParameters, drive_torque: float = 0.0):
+        self.p = p
+        self.drive_torque = float(drive_torque)
+        f, b, L = p.cg_to_front, p.cg_to_rear, p.wheelbase
+        self.x_pos = np.array([f, f, -b, -b])  # wheel positions from the car's CG
+        self.y_pos = np.array([p.track_front, -p.track_front, p.track_rear, -p.track_rear]) / 2
+        fs = p.sprung_cg_to_front
+        self.x_sprung = np.array([fs, fs, fs - L, fs - L])  # from the sprung CG (pitch arms)
+        self.track = np.array([p.track_front, p.track_front, p.track_rear, p.track_rear])
+        self.m_u = np.array([p.unsprung_mass_front] * 2 + [p.unsprung_mass_rear] * 2)
+        self.k_s = np.array([p.spring_front] * 2 + [p.spring_rear] * 2)
+        self.c_s = np.array([p.damper_front] * 2 + [p.damper_rear] * 2)
+        self.h_rc = np.array([p.roll_centre_front] * 2 + [p.roll_centre_rear] * 2)
+        self.trail = np.array([p.trail_front] * 2 + [p.trail_rear] * 2)
+        self.x_force = self.x_pos - self.trail  # the tyre forces act a trail behind the wheel centre
+        self.toe0 = np.array([p.toe_front] * 2 + [p.toe_rear] * 2)
+        self.toe_gain = np.array([p.toe_gain_front] * 2 + [p.toe_gain_rear] * 2)
+        self.camber0 = np.array([p.camber_front] * 2 + [p.camber_rear] * 2)
+        self.camber_gain = np.array([p.camber_gain_front] * 2 + [p.camber_gain_rear] * 2)
+        # static corner loads of the sprung body, and the tyre loads
+        self.F_s0 = p.sprung_mass * G * np.array([(L - fs) / L] * 2 + [fs / L] * 2) / 2
+        self.F_z0 = self.F_s0 + self.m_u * G
+        # roll axis height at the sprung CG
+        self.h_roll = p.roll_centre_front + (p.roll_centre_rear - p.roll_centre_front) * fs / L
+        self.h_arm = p.sprung_cg_height - self.h_roll
+        tyre = p.tyre
+        # one call for all four wheels: PKY1 as a per-wheel array (the MF module's arithmetic
+        # broadcasts over its coefficients as over its slips), front and rear scaled apart
+        scale = np.array([p.cornering_scale_front] * 2 + [p.cornering_scale_rear] * 2)
+        self.tyres = replace(tyre, pky1=tyre.pky1 * scale)
+        # relaxation lengths at the static loads: in a steady state the slip-rate numerators vanish,
+        # so their load dependence does not enter the linearisation; it saves two calls per RHS
+        sig_k, sig_a = self.tyres.relaxation_lengths(self.F_z0)
+        self.sigma_kappa = np.maximum(sig_k, 0.02)
+        self.sigma_alpha = np.maximum(sig_a, 0.05)
+        self.m = p.mass
+        self.Jz = p.yaw_inertia
+        self.mu = p.road_mu
+
+    # -- geometry -----------------------------------------------------------------------------
+
+    def wheel_angles(self, steer: float, d: np.ndarray) -> np.ndarray:
+        p = self.p
+        ack = p.ackermann * p.track_front / (2 * p.wheelbase) * steer * abs(steer)
+        delta = np.array([steer + ack, steer - ack, 0.0, 0.0])
+        return delta - SIDE * (self.toe0 + self.toe_gain * d)
+
+    def cambers(self, roll: float, d: np.ndarray) -> np.ndarray:
+        return roll - SIDE * (self.camber0 + self.camber_gain * d)
+
+    # -- the right-hand side ------------------------------------------------------------------
+
+    def evaluate(self, x: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, dict]:
+        p = self.p
+        vx, vy, r, phi, pr, th, q, z, w = x[:9]
+        z_u, w_u, omega, kap, alp = x[9:13], x[13:17], x[17:21], x[21:25], x[25:29]
+        steer, steer_rate = x[29], x[30]
+        delta_H = u[0]
+
+        # suspension
+        z_b = z + self.y_pos * phi - self.x_sprung * th
+        zd_b = w + self.y_pos * pr - self.x_sprung * q
+        d = z_u - z_b
+        dd = w_u - zd_b
+        F_s = self.F_s0 + self.k_s * d + self.c_s * dd
+        arb_f = p.anti_roll_front * (d[0] - d[1]) / p.track_front**2
+        arb_r = p.anti_roll_rear * (d[2] - d[3]) / p.track_rear**2
+        F_s = F_s + np.array([arb_f, -arb_f, arb_r, -arb_r])
+        Fz = np.maximum(self.F_z0 - p.tyre_vertical_stiffness * z_u - p.tyre_vertical_damping * w_u, 0.0)
+
+        # tyres: angles, contact velocities, forces
+        delta = self.wheel_angles(steer, d)
+        gamma = self.cambers(phi, d)
+        vxw_b = vx - r * self.y_pos
+        vyw_b = vy + r * self.x_pos
+        c, s = np.cos(delta), np.sin(delta)
+        Vx = vxw_b * c + vyw_b * s
+        Vy = -vxw_b * s + vyw_b * c
+        Re = p.rolling_radius
+        # right tyres mirrored: evaluate them at (-alpha, -gamma) and flip Fy
+        a_eval = SIDE * alp
+        g_eval = SIDE * gamma
+        Fx_t, Fy_t = self.tyres.forces(kap, a_eval, Fz, g_eval, self.mu)
+        Fy_t = Fy_t * SIDE
+        Fx_b = Fx_t * c - Fy_t * s
+        Fy_b = Fx_t * s + Fy_t * c
+
+        # transient slip (relaxation)
+        aVx = np.abs(Vx)
+        dkap = (-(Vx - omega * Re) - aVx * kap) / self.sigma_kappa
+        dalp = (Vy - aVx * alp) / self.sigma_alpha
+
+        # wheels: front-wheel drive, torque split equally
+        T = np.array([0.5, 0.5, 0.0, 0.0]) * self.drive_torque
+        f_r = p.tyre.qsy1
+        domega = (T - Re * Fx_t - f_r * Fz * Re * np.tanh(omega / 0.5)) / p.wheel_spin_inertia
+
+        # body: planar + pitch + roll
+        drag = 0.5 * p.air_density * p.drag_area * vx * abs(vx)
+        FX = float(Fx_b.sum()) - drag
+        FY = float(Fy_b.sum())
+        MZ = float(self.x_force @ Fy_b - self.y_pos @ Fx_b)
+        ms, hs, ha = p.sprung_mass, p.sprung_cg_height, self.h_arm
+        MY = float(-(self.x_sprung @ F_s)) + ms * G * hs * th
+        MX = float(self.y_pos @ F_s) + ms * G * ha * phi
+        Jy = p.sprung_pitch_inertia + ms * hs**2
+        Jx = p.sprung_roll_inertia + ms * ha**2
+        m = self.m
+        # [m, ms hs; ms hs, Jy] [a_x, dq] = [FX, MY]
+        det = m * Jy - (ms * hs) ** 2
+        a_x = (Jy * FX - ms * hs * MY) / det
+        dq = (m * MY - ms * hs * FX) / det
+        # [m, -ms ha; -ms ha, Jx] [a_y, dp] = [FY, MX]
+        det = m * Jx - (ms * ha) ** 2
+        a_y = (Jx * FY + ms * ha * MX) / det
+        dp = (m * MX + ms * ha * FY) / det
+        dvx = a_x + vy * r
+        dvy = a_y - vx * r
+        dr = MZ / self.Jz
+        dw = (float(F_s.sum()) - ms * G) / ms
+
+        # unsprung: roll-centre couple of each axle's lateral force (outer wheel loaded)
+        Fy_front, Fy_rear = Fy_b[0] + Fy_b[1], Fy_b[2] + Fy_b[3]
+        couple = np.array([Fy_front, Fy_front, Fy_rear, Fy_rear]) * self.h_rc / self.track * SIDE
+        dw_u = (Fz - F_s - self.m_u * G + couple) / self.m_u
+
+        # steering: compliance between the steering wheel and the road wheels, aligning torque
+        M_align = -float(self.trail[:2] @ Fy_t[:2])
+        dsteer_rate = (p.steering_stiffness * (delta_H / p.steering_ratio - steer) - p.steering_damping * steer_rate
+                       + M_align) / p.steering_inertia
+
+        dx = np.empty(N_STATES)
+        dx[:9] = [dvx, dvy, dr, pr, dp, q, dq, w, dw]
+        dx[9:13] = w_u
+        dx[13:17] = dw_u
+        dx[17:21] = domega
+        dx[21:25] = dkap
+        dx[25:29] = dalp
+        dx[29] = steer_rate
+        dx[30] = dsteer_rate
+        info = {"Fz": Fz, "Fx": Fx_t, "Fy": Fy_t, "Fy_body": Fy_b, "delta": delta, "gamma": gamma, "a_x": a_x,
+                "a_y": a_y, "suspension_force": F_s, "compression": d, "drag": drag}
+        return dx, info
+
+    def rhs(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
+        return self.evaluate(x, u)[0]
+
+    def outputs(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """[yaw rate, lateral acceleration (dv_y/dt + v_x r), lateral velocity]."""
+        dx = self.rhs(x, u)
+        return np.array([x[2], dx[1] + x[0] * x[2], x[1]])
+
+
+OUTPUTS = ["yaw_rate", "lateral_acceleration", "lateral_velocity"]
+INPUTS = ["steering_wheel_angle"]
+
+
+def initial_guess(p: CarParameters, speed: float) -> np.ndarray:
+    x = np.zeros(N_STATES)
+    x[0] = speed
+    x[17:21] = speed / p.rolling_radius
+    return x
+
+
+@dataclass
+class OperatingPoint:
+    car: HandlingCar
+    x: np.ndarray
+    u: np.ndarray
+    trim: TrimResult
+
+    @property
+    def info(self) -> dict:
+        return self.car.evaluate(self.x, self.u)[1]
+
+
+def trim_car(p: CarParameters, speed: float, steering_wheel_angle: float = 0.0,
+             guess: OperatingPoint | None = None) -> OperatingPoint:
+    """The steady state at forward speed ``speed`` and a constant steering-wheel angle.
+
+    Unknowns: every state except v_x (held at ``speed``) and the drive torque; equations: every
+    state derivative. The residual is max |dx/dt| (reported as ``trim.residual``).
+    """
+    if not speed > 0:
+        raise ValueError("speed must be positive")
+    u = np.array([float(steering_wheel_angle)])
+    if guess is not None:
+        x0 = guess.x.copy()
+        x0[0] = speed
+        T0 = guess.car.drive_torque
+    else:
+        x0 = initial_guess(p, speed)
+        drag = 0.5 * p.air_density * p.drag_area * speed**2
+        T0 = (drag + p.tyre.qsy1 * p.mass * G) * p.rolling_radius
+    free = np.array([i for i in range(N_STATES) if i != 0])
+    car = HandlingCar(p, T0)
+
+    def f_aug(zz: np.ndarray, _u: np.ndarray) -> np.ndarray:
+        x = x0.copy()
+        x[free] = zz[:-1]
+        car.drive_torque = zz[-1]
+        return car.rhs(x, u)
+
+    z0 = np.concatenate([x0[free], [T0]])
+    scale = np.concatenate([np.maximum(np.abs(z0[:-1]), 1e-3), [max(abs(T0), 10.0)]])
+    tr = trim(f_aug, z0, u, scale=scale, tol=1e-8)
+    x = x0.copy()
+    x[free] = tr.x[:-1]
+    car.drive_torque = float(tr.x[-1])
+    res = float(np.max(np.abs(car.rhs(x, u))))
+    return OperatingPoint(car=car, x=x, u=u, trim=TrimResult(x=x, u=u, residual=res, success=res <= 1e-8,
+                                                             message=tr.message))
+
+
+def linearise_car(op: OperatingPoint) -> Linearisation:
+    """A, B, C, D about the operating point: input the steering-wheel angle, outputs yaw rate,
+    lateral acceleration and lateral velocity (drive torque held at its trim value)."""
+    typical = np.maximum(np.abs(op.x), 1e-3)
+    return linearise(op.car.rhs, op.car.outputs, op.x, op.u, STATES, INPUTS, OUTPUTS, x_typical=typical,
+                     u_typical=np.array([0.01]), rel_step=1e-5)
+
+
+# --------------------------------------------------------------------------------------------
+# Time responses
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass
+class TimeResponse:
+    t: np.ndarray
+    x: np.ndarray  # (N_STATES, n)
+    steering_wheel_angle: np.ndarray
+    info: dict  # per-sample arrays: Fz (4, n), Fy, delta, gamma, a_y ...
+    path: dict  # x, y, heading over time
+
+
+def simulate(op: OperatingPoint, steering: callable, t_end: float, n_out: int = 501,
+             road_mu: float | None = None, drive_torque: float | None = None, progress=None) -> TimeResponse:
+    """Integrate from the operating point with the steering-wheel angle ``steering(t)`` [rad].
+
+    Explicit Runge-Kutta (RK45): with relaxation-length tyres the stiffest mode is a few hundred
+    1/s at these speeds, which an explicit method steps through cheaply (reference, section 7).
+    """
+    p = op.car.p if road_mu is None else replace(op.car.p, road_mu=road_mu)
+    car = HandlingCar(p, op.car.drive_torque if drive_torque is None else drive_torque)
+    t_eval = np.linspace(0.0, t_end, n_out)
+    u = np.zeros(1)
+    last = [0.0]
+
+    def f(t, x):
+        u[0] = steering(t)
+        if progress is not None and t - last[0] > 0.05 * t_end:
+            last[0] = t
+            progress(min(0.95, t / t_end))
+        return car.rhs(x, u)
+
+    sol = solve_ivp(f, (0.0, t_end), op.x, method="RK45", t_eval=t_eval, rtol=1e-5, atol=1e-7, max_step=0.02)
+    if not sol.success:
+        raise RuntimeError(f"integration failed: {sol.message}")
+    sw = np.array([steering(t) for t in sol.t])
+    keys = ("Fz", "Fy", "Fx", "delta", "gamma")
+    info = {k: np.zeros((4, sol.t.size)) for k in keys}
+    a_y = np.zeros(sol.t.size)
+    for j in range(sol.t.size):
+        dx, inf = car.evaluate(sol.y[:, j], np.array([sw[j]]))
+        for k in keys:
+            info[k][:, j] = inf[k]
+        a_y[j] = dx[1] + sol.y[0, j] * sol.y[2, j]
+    info["a_y"] = a_y
+    return TimeResponse(t=sol.t, x=sol.y, steering_wheel_angle=sw, info=info, path=path(sol.t, sol.y))
+
+
+def path(t: np.ndarray, x: np.ndarray) -> dict:
+    """Heading and position in road axes, integrated from the body velocities (trapezoidal rule)."""
+    from scipy.integrate import cumulative_trapezoid
+
+    heading = cumulative_trapezoid(x[2], t, initial=0.0)
+    vx_road = x[0] * np.cos(heading) - x[1] * np.sin(heading)
+    vy_road = x[0] * np.sin(heading) + x[1] * np.cos(heading)
+    return {"heading": heading, "x": cumulative_trapezoid(vx_road, t, initial=0.0),
+            "y": cumulative_trapezoid(vy_road, t, initial=0.0)}
