@@ -1,13 +1,16 @@
 """Gradebook and parameter-set exports: the data (JSON-ready dicts) and their CSV files.
 
 CSV is written with the ``csv`` module (RFC 4180 quoting). Text cells that a spreadsheet would
-run as a formula (starting with ``=``, ``+``, ``@``, tab or CR) get a leading ``'``; numbers are
-written as they are (``repr`` precision) so a file parsed back gives the stored values.
+run as a formula (starting with ``=``, ``+``, ``-``, ``@``, tab, CR or LF, or their full-width
+forms, as OWASP's CSV-injection advice lists them) get a leading ``'``; numbers are written as they
+are (``repr`` precision) so a file parsed back gives the stored values.
 
-Gradebook rules: a student's ``best_score`` is the best score of any of their submissions to the
-assignment (also those made before a re-roll: credit once earned is kept); the per-task columns
-come from that best submission (the latest of equal scores); ``attempts`` counts the attempts on
-the current parameter set (a re-roll gives fresh attempts).
+Gradebook rules: the assignment's scoring policy (``backend.grading.credited``) decides a
+student's ``best_score`` and the per-task columns: each task's best result over all attempts
+("best_per_task", the default) or the best single submission ("best_attempt", the latest of equal
+scores). Submissions made before a re-roll count too (credit once earned is kept); ``attempts``
+counts the attempts on the current parameter set (a re-roll gives fresh attempts). The JSON
+gradebook, the CSV and the student's own page use the same function, so they show the same thing.
 """
 
 from __future__ import annotations
@@ -21,7 +24,7 @@ from sqlalchemy.orm import Session
 
 from backend.db.tables import Assignment, ParameterSetRow, Run, Submission, User
 
-_FORMULA_START = ("=", "+", "@", "\t", "\r")
+_FORMULA_START = ("=", "+", "-", "@", "\t", "\r", "\n", "\uff1d", "\uff0b", "\uff0d", "\uff20")
 
 
 def _cell(value: Any) -> Any:
@@ -54,16 +57,13 @@ def user_dict(user: User) -> dict[str, Any]:
 # --------------------------------------------------------------------------------------------
 
 
-def best_submission(submissions: Sequence[Submission]) -> Submission | None:
-    best = None
-    for s in submissions:  # ordered by id: the latest of equal scores wins
-        if best is None or s.score >= best.score:
-            best = s
-    return best
-
-
 def build_gradebook(db: Session, assignment: Assignment, students: Sequence[User], task_ids: Sequence[str]) -> dict[str, Any]:
-    """{tasks, rows: [{student, attempts, best_score, tasks: {task: {correct, score, answer}}, runs}]}."""
+    """{tasks, scoring, rows: [{student, attempts, best_score, tasks: {task: {correct, score, answer, attempt}}, runs}]}."""
+    from backend.grading import DEFAULT_SCORING, credited
+    from labs import registry
+
+    lab = registry().get(assignment.lab_id)
+    policy = assignment.scoring or DEFAULT_SCORING
     subs: dict[int, list[Submission]] = {}
     for s in db.scalars(select(Submission).where(Submission.assignment_id == assignment.id).order_by(Submission.id)):
         subs.setdefault(s.student_id, []).append(s)
@@ -75,25 +75,22 @@ def build_gradebook(db: Session, assignment: Assignment, students: Sequence[User
     for student in students:
         mine = subs.get(student.id, [])
         roll = rolls.get(student.id)
-        best = best_submission(mine)
-        tasks: dict[str, Any] = {}
-        for t in task_ids:
-            r = (best.results.get(t) if best else None) or {}
-            tasks[t] = {"correct": r.get("correct") if best else None, "score": r.get("score") if best else None,
-                        "answer": r.get("submitted") if best else None}
+        credit = credited(lab, mine, policy)
         rows.append({
             "student": user_dict(student),
             "attempts": sum(1 for s in mine if s.roll == roll),
             "attempts_total": len(mine),
-            "best_score": best.score if best else None,
-            "tasks": tasks,
+            "best_score": credit["score"],
+            "tasks": {t: credit["tasks"].get(t) or {"correct": None, "score": None, "answer": None, "attempt": None}
+                      for t in task_ids},
             "runs": int(runs.get(student.id, 0)),
         })
-    return {"tasks": list(task_ids), "rows": rows}
+    return {"tasks": list(task_ids), "scoring": policy, "rows": rows}
 
 
 def gradebook_csv(gradebook: Mapping[str, Any]) -> str:
-    """``username,name,email,attempts,best_score,<task>...`` (task cells: the score 0..1 of the best submission)."""
+    """``username,name,email,attempts,best_score,<task>...`` (task cells: the credited score 0..1 of each
+    task under the assignment's scoring policy, as in the JSON gradebook)."""
     tasks = list(gradebook["tasks"])
     header = ["username", "name", "email", "attempts", "best_score", *tasks]
     rows = []

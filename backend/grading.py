@@ -24,11 +24,17 @@ Grading (:func:`grade_numeric`)
     correct iff ``|s - t| <= max(atol, rtol*|t|)`` (tolerance relative to the true value, as
     PrairieLearn and MATLAB Grader do; exactly at the edge is correct -- a few ulps of float
     rounding are forgiven so that ``0.303`` vs ``0.3`` at 1 % is on the edge, not outside it).
-    Feedback: ``correct``, or ``off by 12 % (too high)`` (for t = 0: ``off by 0.5 N``), with hints
+    Feedback, as the assignment's policy says (:data:`FEEDBACK_POLICIES`): ``correct`` or
+    ``incorrect``; with "direction" (the default) ``incorrect (too high)``; with "distance" ``off by
+    12 % (too high)`` (for t = 0: ``off by 0.5 N``). In every mode, hints
     for typical slips: wrong sign, a factor 10^n (n = ±1..±6; "N vs kN" for forces), rpm vs rad/s
     (60/2π), Hz vs rad/s (2π), km/h vs m/s (3.6), degrees vs radians (180/π), g vs m/s² (9.81).
     Angular speed vs frequency is converted with 2π rad per cycle (pint alone would take
     1 rad/s = 1 Hz); a plain 1/s or 1/min for an angular speed is refused as ambiguous.
+
+Several attempts (:func:`credited`)
+    The assignment's scoring policy (:data:`SCORING_POLICIES`): each task's best result over all
+    attempts (default, as PrairieLearn keeps the best per question), or the best single attempt.
 """
 
 from __future__ import annotations
@@ -371,11 +377,24 @@ def slip_hints(value: float, reference: float, rtol: float, atol: float, unit: s
     return hints
 
 
-def grade_numeric(value: float | None, reference: float | None, rtol: float, atol: float, unit: str = "") -> dict[str, Any]:
+# What a wrong numeric answer's feedback says, chosen by the teacher per assignment. "How far off"
+# gives the reference to better than the tolerance (two attempts solve any task: s / (1 + off)), so
+# the default says only the direction; "correct" says only correct or not (as an exam would). The
+# slip hints (sign, rpm vs rad/s, 10^n...) stay in every mode: they fire only when the answer is
+# right up to that slip, so they tell no more than "correct" would.
+FEEDBACK_POLICIES = ("correct", "direction", "distance")
+DEFAULT_FEEDBACK = "direction"
+
+
+def grade_numeric(value: float | None, reference: float | None, rtol: float, atol: float, unit: str = "",
+                  feedback: str = "distance") -> dict[str, Any]:
     """Grade one parsed value against the reference -> {correct, score, feedback, hints}.
 
-    ``None`` on either side means "does not exist": correct only when both are None.
+    ``None`` on either side means "does not exist": correct only when both are None. ``feedback``
+    (see :data:`FEEDBACK_POLICIES`) says how much a wrong answer's feedback tells.
     """
+    if feedback not in FEEDBACK_POLICIES:
+        raise ValueError(f"feedback must be one of {', '.join(FEEDBACK_POLICIES)}, not {feedback!r}")
     if reference is None or (isinstance(reference, float) and not math.isfinite(reference)):
         if value is None:
             return {"correct": True, "score": 1.0, "feedback": "correct", "hints": []}
@@ -388,14 +407,19 @@ def grade_numeric(value: float | None, reference: float | None, rtol: float, ato
     t, s = float(reference), float(value)
     if within(s, t, rtol, atol):
         return {"correct": True, "score": 1.0, "feedback": "correct", "hints": []}
-    if t != 0:
+    hints = slip_hints(s, t, rtol, atol, unit)
+    if feedback == "correct":
+        text = "incorrect"
+    elif feedback == "direction":
+        text = f"incorrect ({'too high' if s > t else 'too low'})"
+    elif t != 0:
         pct = (s - t) / abs(t) * 100
         size = f"{abs(pct):.3g}" if abs(pct) < 1000 else f"{abs(pct):.0f}"
-        feedback = f"off by {size} % ({'too high' if s > t else 'too low'})"
+        text = f"off by {size} % ({'too high' if s > t else 'too low'})"
     else:
         u = "" if unit.strip() in ("", "-") else f" {unit.strip()}"
-        feedback = f"off by {_fmt(abs(s - t))}{u} (the expected value is 0)"
-    return {"correct": False, "score": 0.0, "feedback": feedback, "hints": slip_hints(s, t, rtol, atol, unit)}
+        text = f"off by {_fmt(abs(s - t))}{u} (the expected value is 0)"
+    return {"correct": False, "score": 0.0, "feedback": text, "hints": hints}
 
 
 # --------------------------------------------------------------------------------------------
@@ -477,7 +501,8 @@ def _submitted_text(raw: Any) -> Any:
 
 
 def grade_submission(lab: Lab, params: Mapping[str, Any], reference_answers: Mapping[str, Any],
-                     answers: Mapping[str, Any], tolerances: Mapping[str, Any] | None = None) -> dict[str, Any]:
+                     answers: Mapping[str, Any], tolerances: Mapping[str, Any] | None = None,
+                     feedback: str = "distance") -> dict[str, Any]:
     """Parse and grade a whole submission.
 
     Returns ``{"score": 0..1, "parsed": {task: value}, "results": {task: {...}}}`` where each result
@@ -516,10 +541,75 @@ def grade_submission(lab: Lab, params: Mapping[str, Any], reference_answers: Map
             results[task.id] = result
             continue  # not auto-graded: left out of the weighted score
         else:
-            g = grade_numeric(parsed[task.id], reference_answers[task.id], tol["rtol"], tol["atol"], task.unit)
+            g = grade_numeric(parsed[task.id], reference_answers[task.id], tol["rtol"], tol["atol"], task.unit,
+                              feedback)
             result = {**base, "value": parsed[task.id], **g}
         results[task.id] = result
         total_w += task.weight
         earned += task.weight * result["score"]
     score = earned / total_w if total_w > 0 else 0.0
     return {"score": score, "parsed": parsed, "results": results}
+
+
+# --------------------------------------------------------------------------------------------
+# several attempts: what counts
+# --------------------------------------------------------------------------------------------
+
+# How attempts make the assignment's score, chosen by the teacher per assignment:
+# - "best_per_task": each task counts with its best result over all attempts (PrairieLearn keeps the
+#   best score per question); a student who solves the numeric tasks in one attempt and the design
+#   tasks in another has solved them all. The default.
+# - "best_attempt": the best single submission counts, with its per-task results (an exam-like
+#   "hand in one complete answer").
+# Either way the score never goes down, and credit earned before a re-roll is kept.
+SCORING_POLICIES = ("best_attempt", "best_per_task")
+DEFAULT_SCORING = "best_per_task"
+
+
+def counted_tasks(lab: Lab) -> list[Task]:
+    """The tasks that make the weighted score (as :func:`grade_submission` counts them)."""
+    return [t for t in lab.tasks if t.kind == "design" or t.reference is not None]
+
+
+def _task_entry(result: Mapping[str, Any] | None, attempt: int | None) -> dict[str, Any]:
+    result = result or {}
+    return {"correct": result.get("correct"), "score": result.get("score"), "answer": result.get("submitted"),
+            "attempt": attempt}
+
+
+def credited(lab: Lab | None, submissions: list[Any], policy: str = DEFAULT_SCORING) -> dict[str, Any]:
+    """The score and per-task results that count for one student under ``policy``.
+
+    ``submissions`` (ordered oldest first) have ``score``, ``results`` {task: {correct, score,
+    submitted}} and ``attempt``. Returns ``{"score": 0..1 or None, "tasks": {task: {correct, score,
+    answer, attempt}}}``; ``attempt`` says which attempt a task's credit comes from. Without
+    submissions every value is None. Ties go to the latest attempt.
+    """
+    if policy not in SCORING_POLICIES:
+        raise ValueError(f"scoring must be one of {', '.join(SCORING_POLICIES)}, not {policy!r}")
+    task_ids = [t.id for t in lab.tasks] if lab is not None else []
+    if not submissions:
+        return {"score": None, "tasks": {t: _task_entry(None, None) for t in task_ids}}
+    if policy == "best_attempt" or lab is None:
+        best = None
+        for s in submissions:
+            if best is None or s.score >= best.score:
+                best = s
+        return {"score": best.score,
+                "tasks": {t: _task_entry(best.results.get(t), best.attempt) for t in task_ids}}
+    tasks: dict[str, dict[str, Any]] = {}
+    for t in task_ids:
+        entry = _task_entry(None, None)
+        for s in submissions:
+            r = s.results.get(t)
+            if r is None or r.get("feedback") == "not answered":
+                continue
+            if entry["score"] is None or float(r.get("score") or 0.0) >= float(entry["score"] or 0.0):
+                entry = _task_entry(r, s.attempt)
+        if entry["score"] is None:  # never answered: as the latest submission shows it
+            entry = _task_entry(submissions[-1].results.get(t), None)
+        tasks[t] = entry
+    counted = counted_tasks(lab)
+    total = sum(t.weight for t in counted)
+    earned = sum(t.weight * float(tasks[t.id]["score"] or 0.0) for t in counted)
+    return {"score": earned / total if total > 0 else 0.0, "tasks": tasks}

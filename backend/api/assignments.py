@@ -7,14 +7,15 @@ course gets 404, a student on a teacher route 403. Students never see hidden par
 reference answers, and never anything of another student (404).
 
 Attempts and scores: ``attempts_used`` counts the submissions on the student's current parameter
-set (a teacher's re-roll gives fresh attempts); ``best_score`` is the best of all the student's
-submissions to the assignment (credit earned before a re-roll is kept).
+set (a teacher's re-roll gives fresh attempts); ``best_score`` follows the assignment's scoring
+policy over all the student's submissions (``grading.credited``: each task's best result, or the
+best single attempt; credit earned before a re-roll is kept).
 """
 
 from __future__ import annotations
 
 from datetime import datetime, timezone
-from typing import Any
+from typing import Any, Literal
 
 from fastapi import APIRouter, Query, Request, Response
 from pydantic import BaseModel, ConfigDict, Field, field_validator
@@ -41,6 +42,14 @@ class Strict(BaseModel):
     model_config = ConfigDict(extra="forbid")
 
 
+FeedbackPolicy = Literal["correct", "direction", "distance"]  # grading.FEEDBACK_POLICIES
+ScoringPolicy = Literal["best_attempt", "best_per_task"]  # grading.SCORING_POLICIES
+FEEDBACK_DOC = ("what a wrong numeric answer's feedback says: correct (correct or not), direction (and too high / "
+                "too low; default), distance (and how far off in %: gives the answer to better than the tolerance)")
+SCORING_DOC = ("how attempts make the score: best_per_task (each task's best result over all attempts; default) "
+               "or best_attempt (the best single submission)")
+
+
 class Tolerance(Strict):
     rtol: float | None = Field(default=None, ge=0, le=1, allow_inf_nan=False)
     atol: float | None = Field(default=None, ge=0, allow_inf_nan=False)
@@ -59,6 +68,8 @@ class AssignmentCreate(Strict):
     description: str = Field(default="", max_length=20_000)
     due_at: datetime | None = None
     max_attempts: int | None = Field(default=None, ge=1, le=1000)
+    feedback: FeedbackPolicy = Field(default=grading.DEFAULT_FEEDBACK, description=FEEDBACK_DOC)
+    scoring: ScoringPolicy = Field(default=grading.DEFAULT_SCORING, description=SCORING_DOC)
     tolerances: dict[str, Tolerance] = Field(default_factory=dict)
     parameter_overrides: dict[str, Any] = Field(default_factory=dict,
                                                 description="param -> fixed value, or {low, high, step}")
@@ -82,6 +93,8 @@ class AssignmentPatch(Strict):
     description: str | None = Field(default=None, max_length=20_000)
     due_at: datetime | None = None
     max_attempts: int | None = Field(default=None, ge=1, le=1000)
+    feedback: FeedbackPolicy | None = Field(default=None, description=FEEDBACK_DOC)
+    scoring: ScoringPolicy | None = Field(default=None, description=SCORING_DOC)
     tolerances: dict[str, Tolerance] | None = None
     parameter_overrides: dict[str, Any] | None = None
 
@@ -99,6 +112,8 @@ class AssignmentOut(BaseModel):
     description: str
     due_at: datetime | None
     max_attempts: int | None
+    feedback: FeedbackPolicy = grading.DEFAULT_FEEDBACK
+    scoring: ScoringPolicy = grading.DEFAULT_SCORING
     tolerances: dict[str, dict[str, float | None]]
     parameter_overrides: dict[str, Any]
     created_at: datetime
@@ -155,6 +170,9 @@ class MyAssignment(BaseModel):
     attempts_left: int | None
     best_score: float | None
     submissions: list[SubmissionOut]
+    # per task what counts under the assignment's scoring policy (as the gradebook shows it):
+    # {task: {correct, score, answer, attempt}}
+    credited: dict[str, dict[str, Any]] = {}
 
 
 class SubmissionCreate(Strict):
@@ -221,6 +239,7 @@ class GradebookRow(BaseModel):
 
 class GradebookOut(BaseModel):
     tasks: list[str]
+    scoring: ScoringPolicy = grading.DEFAULT_SCORING
     rows: list[GradebookRow]
 
 
@@ -295,7 +314,8 @@ def _assignment_out(lab: Lab | None, a: Assignment, staff: bool, **extra: Any) -
         overrides = {k: v for k, v in overrides.items() if k not in hidden}
     return AssignmentOut(
         id=a.id, course_id=a.course_id, lab=a.lab_id, title=a.title, description=a.description, due_at=a.due_at,
-        max_attempts=a.max_attempts, tolerances=dict(a.tolerances or {}), parameter_overrides=overrides,
+        max_attempts=a.max_attempts, feedback=a.feedback or grading.DEFAULT_FEEDBACK,
+        scoring=a.scoring or grading.DEFAULT_SCORING, tolerances=dict(a.tolerances or {}), parameter_overrides=overrides,
         created_at=a.created_at, **extra,
     )
 
@@ -323,7 +343,7 @@ def _my_submissions(db: Session, assignment_id: int, student_id: int) -> list[Su
 def _progress(a: Assignment, subs: list[Submission], roll: int | None) -> tuple[int, int | None, float | None]:
     used = sum(1 for s in subs if roll is not None and s.roll == roll)
     left = None if a.max_attempts is None else max(0, a.max_attempts - used)
-    best = max((s.score for s in subs), default=None)
+    best = grading.credited(_maybe_lab(a.lab_id), subs, a.scoring or grading.DEFAULT_SCORING)["score"]
     return used, left, best
 
 
@@ -357,7 +377,8 @@ def create_assignment(course_id: IdPath, body: AssignmentCreate, user: CurrentUs
     tolerances = _check_tolerances(lab, body.tolerances)
     overrides = params.validate_overrides(lab, body.parameter_overrides)
     a = Assignment(course_id=course_id, lab_id=lab.id, title=body.title, description=body.description,
-                   due_at=body.due_at, max_attempts=body.max_attempts, tolerances=tolerances,
+                   due_at=body.due_at, max_attempts=body.max_attempts, feedback=body.feedback, scoring=body.scoring,
+                   tolerances=tolerances,
                    parameter_overrides=overrides)
     db.add(a)
     db.flush()
@@ -418,6 +439,9 @@ def patch_assignment(assignment_id: IdPath, body: AssignmentPatch, user: Current
         a.parameter_overrides = params.validate_overrides(lab, body.parameter_overrides or {})
     elif "lab" in changes:
         a.parameter_overrides = params.validate_overrides(lab, a.parameter_overrides or {})
+    for key in ("feedback", "scoring"):  # a new policy applies to the gradebook at once, to feedback from now on
+        if changes.get(key) is not None:
+            setattr(a, key, changes[key])
     for key in ("title", "description", "due_at", "max_attempts"):
         if key in changes:
             value = changes[key]
@@ -451,6 +475,7 @@ def my_assignment(assignment_id: IdPath, request: Request, user: CurrentUser, db
         tasks=_tasks_out(lab, a),
         attempts_used=used, attempts_left=left, best_score=best,
         submissions=[_submission_out(s, row.roll, left, best) for s in subs],
+        credited=grading.credited(lab, subs, a.scoring or grading.DEFAULT_SCORING)["tasks"],
     )
 
 
@@ -476,7 +501,8 @@ def submit(assignment_id: IdPath, body: SubmissionCreate, request: Request, user
     if left is not None and left <= 0:
         raise ApiError(409, f"no attempts left ({used} of {a.max_attempts} used)", code="no_attempts_left")
     try:
-        graded = grading.grade_submission(lab, row.values, row.reference_answers, body.answers, a.tolerances)
+        graded = grading.grade_submission(lab, row.values, row.reference_answers, body.answers, a.tolerances,
+                                          a.feedback or grading.DEFAULT_FEEDBACK)
     except grading.AnswersInvalid as exc:
         db.commit()  # keep the parameter set if this request created it; no submission is stored
         raise ApiError(422, f"some answers cannot be read (no attempt used): {exc}", fields=exc.fields) from None
@@ -494,7 +520,7 @@ def submit(assignment_id: IdPath, body: SubmissionCreate, request: Request, user
         db.rollback()
         raise ApiError(409, f"no attempts left ({a.max_attempts} of {a.max_attempts} used)", code="no_attempts_left")
     s.attempt = used_now  # the tolerance used is stored per task in results[task]["tolerance"]
-    best = max(best if best is not None else 0.0, s.score)
+    best = grading.credited(lab, [*subs, s], a.scoring or grading.DEFAULT_SCORING)["score"]
     left = None if a.max_attempts is None else max(0, a.max_attempts - used_now)
     return _submission_out(s, row.roll, left, best)
 

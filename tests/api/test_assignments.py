@@ -166,6 +166,9 @@ def test_submission_flow(client, people, assignment):
     aid, alice = assignment["id"], people["alice"]
     set_values(client, people, aid, alice, mass=1500.0, speed=20.0, friction=0.7)
     force = 1500 * 0.7 * G
+    # the teacher lets this assignment say how far off (the default says only the direction)
+    assert client.patch(f"{API}/assignments/{aid}", headers=people["teacher"].headers,
+                        json={"feedback": "distance"}).status_code == 200
     # wrong: a factor 1000 off
     r = submit(client, aid, alice, {"brake_force": f"{force / 1000:.3f}"})
     assert r.status_code == 201, r.text
