@@ -154,7 +154,7 @@ def test_run_prints_metrics_and_writes_csv(toy_lab, tmp_path, capsys):
     accel = next(l for l in out.splitlines() if l.startswith("accel"))
     assert accel.split()[:3] == ["accel", "0.4", "m/s^2"]
     assert next(l for l in out.splitlines() if l.startswith("damped")).split()[1] == "true"
-    rows = list(csv.reader(out_csv.open()))
+    rows = list(csv.reader(out_csv.read_text().splitlines()))
     assert rows[0] == ["time [s]", "v [m/s]"] and len(rows) == 12
     assert float(rows[-1][1]) == pytest.approx(0.4)
 
@@ -166,7 +166,7 @@ def test_run_lists_and_several_datasets(toy_lab, tmp_path, capsys):
     assert doc["inputs"]["gains"] == [1.0, 2.5] and doc["metrics"]["accel"]["unit"] == "m/s^2"
     files = sorted(p.name for p in tmp_path.glob("sweep-*.csv"))
     assert files == ["sweep-time-gain_1.csv", "sweep-time-gain_2.5.csv"]
-    rows = list(csv.reader((tmp_path / "sweep-time-gain_2.5.csv").open()))
+    rows = list(csv.reader((tmp_path / "sweep-time-gain_2.5.csv").read_text().splitlines()))
     assert rows[0] == ["time [s]", "v [m/s]"] and float(rows[-1][1]) == pytest.approx(2.5 * 10 / 100)
 
 
@@ -205,7 +205,7 @@ def test_run_clutch_start_headless(tmp_path, capsys):
     assert "metric" in out and "value" in out
     paths = [out_csv] if out_csv.exists() else sorted(tmp_path.glob("f-*.csv"))
     assert paths
-    rows = list(csv.DictReader(paths[0].open()))
+    rows = list(csv.DictReader(paths[0].read_text().splitlines()))
     assert rows and all(k.endswith("]") for k in rows[0])
     assert all(float(v) == float(v) for v in rows[-1].values() if v)
     # A value out of range names the field.

@@ -13,12 +13,13 @@ from backend.errors import ApiError
 async def _csv_upload_text(request: Request) -> str:
     """The uploaded CSV as text (UTF-8 with or without BOM, else Windows-1252)."""
     if request.headers.get("content-type", "").startswith("multipart/form-data"):
-        form = await request.form()
-        upload = form.get("file")
-        if upload is None or isinstance(upload, str):
-            message = "send the CSV as the multipart field 'file' (or as a text/csv body)"
-            raise ApiError(422, message, fields=[{"field": "file", "message": message}])
-        return decode_csv(await upload.read())
+        # The context closes the spooled upload files (else each upload leaks one: ResourceWarning).
+        async with request.form() as form:
+            upload = form.get("file")
+            if upload is None or isinstance(upload, str):
+                message = "send the CSV as the multipart field 'file' (or as a text/csv body)"
+                raise ApiError(422, message, fields=[{"field": "file", "message": message}])
+            return decode_csv(await upload.read())
     return decode_csv(await request.body())
 
 
