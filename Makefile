@@ -41,7 +41,8 @@ run: $(STAMP)
 test: $(TEST_STAMP) browser
 	$(BIN)/python -m pytest
 
-bench: $(STAMP)
+# The benchmarks drive the app through Starlette's TestClient, which needs httpx2 (a test extra).
+bench: $(TEST_STAMP)
 	for f in benchmarks/bench_*.py; do $(BIN)/python $$f || exit 1; done
 
 clean:
