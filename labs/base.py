@@ -236,6 +236,7 @@ class Plot:
     log_x: bool = False
     log_y: bool = False
     x: str | None = None  # default: the dataset's x
+    mode: Literal["lines", "markers"] = "lines"  # "markers": points, e.g. a pole map (real vs imaginary part)
 
 
 @dataclass

@@ -73,14 +73,33 @@ def closed_loop(vehicle: control.StateSpace, speed: float, driver: PreviewDriver
 class LoopPoles:
     eigen: Eigen
     stable: bool
-    dominant_damping: float  # the least damping ratio among the oscillatory poles (or all poles)
-    dominant_frequency: float  # natural frequency of that pole [rad/s]
+    dominant_damping: float  # damping ratio of the dominant pole (see loop_poles)
+    dominant_frequency: float  # its natural frequency [rad/s]
+    dominant_pole: complex
+    least_damping: float  # the smallest damping ratio of any pole (suspension modes included)
+
+
+def modal_peaks(sys: control.StateSpace) -> tuple[np.ndarray, np.ndarray]:
+    """Eigenvalues and each mode's peak contribution |r_k| / |Re lambda_k| to the SISO response
+    (r_k = C v_k w_k^H B / (w_k^H v_k), the residue of the pole): a mode the input does not excite
+    or the output does not see (heave and pitch in a lateral loop) has a zero contribution."""
+    import scipy.linalg
+
+    lam, W, V = scipy.linalg.eig(sys.A, left=True, right=True)
+    res = np.array([abs((sys.C @ V[:, k])[0] * (W[:, k].conj() @ sys.B)[0] / (W[:, k].conj() @ V[:, k]))
+                    for k in range(lam.size)])
+    return lam, res / np.maximum(np.abs(lam.real), 1e-12)
 
 
 def loop_poles(loop: control.StateSpace) -> LoopPoles:
+    """Closed-loop poles. The dominant pole is the one whose resonance contributes most to
+    |y / y_ref| (largest |residue| / |Re lambda|): the driver-vehicle mode, not a wheel-hop or
+    heave mode the loop neither excites nor sees."""
     e = eigen(loop.A)
-    osc = np.abs(e.values.imag) > 1e-9
-    pick = osc if osc.any() else np.ones_like(osc)
-    idx = np.flatnonzero(pick)[np.argmin(e.damping[pick])]
-    return LoopPoles(eigen=e, stable=bool(np.all(e.values.real < 0)), dominant_damping=float(e.damping[idx]),
-                     dominant_frequency=float(e.natural_frequency[idx]))
+    lam, peak = modal_peaks(loop)
+    k = int(np.argmax(peak))
+    dom = complex(lam[k])
+    wn = abs(dom)
+    return LoopPoles(eigen=e, stable=bool(np.all(e.values.real < 0)),
+                     dominant_damping=float(-dom.real / wn) if wn > 0 else 0.0, dominant_frequency=float(wn),
+                     dominant_pole=dom, least_damping=float(np.min(e.damping)))

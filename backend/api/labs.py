@@ -56,6 +56,7 @@ class PlotOut(BaseModel):
     y2: list[str] = []
     log_x: bool = False
     log_y: bool = False
+    mode: Literal["lines", "markers"] = "lines"
 
 
 class AnimationOut(BaseModel):

@@ -92,7 +92,8 @@ export function buildFigure(plot, runs, opts = {}) {
         if (runs.length > 1) parts.push(`run ${run.label}`);
         traces.push({
           type: "scatter",
-          mode: "lines",
+          mode: plot.mode === "markers" ? "markers" : "lines",
+          marker: plot.mode === "markers" ? { color: colour, size: 8, symbol: ["x", "circle-open", "diamond-open", "square-open"][(di + ri) % 4] } : undefined,
           x: x.values,
           y: s.values,
           name: parts.join(" · "),
@@ -124,7 +125,7 @@ export function buildFigure(plot, runs, opts = {}) {
     // the legend in pixels below the x-axis title: never on top of it, however many entries
     legend: { orientation: "h", x: 0, xanchor: "left", y: -(axisPx + 2) / plotPx, yanchor: "top", font: { size: narrow ? 10.5 : 11.5 }, traceorder: "normal" },
     showlegend: traces.length > 0,
-    hovermode: "x unified",
+    hovermode: plot.mode === "markers" ? "closest" : "x unified",
     paper_bgcolor: "rgba(0,0,0,0)",
     plot_bgcolor: "#ffffff",
     font: { family: "system-ui, -apple-system, Segoe UI, Roboto, sans-serif", size: 12, color: "#1d2530" },
