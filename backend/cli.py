@@ -40,6 +40,8 @@ def _fail(message: str, code: int = 1) -> int:
 # serve
 # --------------------------------------------------------------------------------------------
 
+MAX_HEADER_BYTES = 64 * 1024  # a browser's cookies and a bearer token need a few KB
+
 
 def cmd_serve(args: argparse.Namespace) -> int:
     import uvicorn
@@ -50,8 +52,12 @@ def cmd_serve(args: argparse.Namespace) -> int:
     app = create_app(settings)  # applies pending migrations
     print(f"vdlab: serving http://{args.host}:{args.port} (database {settings.database_url}, "
           f"{settings.workers} simulation workers)", flush=True)
+    # h11, not httptools: httptools has no limit on the request head, so a 10 MB header was read
+    # into memory and answered 200 (the body limit does not cover headers). h11 refuses a head
+    # larger than --max-header-bytes with 400 and closes the connection.
     uvicorn.run(app, host=args.host, port=args.port, proxy_headers=args.proxy_headers,
-                forwarded_allow_ips=args.forwarded_allow_ips)
+                forwarded_allow_ips=args.forwarded_allow_ips, http="h11",
+                h11_max_incomplete_event_size=args.max_header_bytes)
     return 0
 
 
@@ -362,6 +368,8 @@ def build_parser() -> argparse.ArgumentParser:
     serve.add_argument("--proxy-headers", action="store_true",
                        help="trust X-Forwarded-For from --forwarded-allow-ips (behind a reverse proxy)")
     serve.add_argument("--forwarded-allow-ips", default="127.0.0.1", metavar="IPS")
+    serve.add_argument("--max-header-bytes", type=int, default=MAX_HEADER_BYTES, metavar="N",
+                       help=f"largest request line + headers accepted (default {MAX_HEADER_BYTES})")
     serve.set_defaults(func=cmd_serve)
 
     demo = sub.add_parser("demo", help="seed the demo course VD101 (idempotent) and print its accounts")
