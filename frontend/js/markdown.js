@@ -48,7 +48,16 @@ function extractMath(src) {
         const tex = src.slice(i + open, close);
         out.push(renderMath(tex.trim(), display));
         const mark = `@@MATH${out.length - 1}@@`;
-        text += display ? `\n\n${mark}\n\n` : mark;
+        if (display) {
+          // A display equation is a block of its own, indented like the line it sits on: inside a
+          // list item it stays in that item (at column 0 it would end the list).
+          const lineStart = text.lastIndexOf("\n") + 1;
+          const indent = (/^[ \t]*/.exec(text.slice(lineStart)) || [""])[0];
+          const atLineStart = text.length - lineStart === indent.length;
+          const prevBlank = lineStart === 0 || /\n[ \t]*\n$/.test(text.slice(0, lineStart)) || /^[ \t]*\n$/.test(text.slice(0, lineStart));
+          const before = !atLineStart ? `\n\n${indent}` : prevBlank ? "" : `\n${indent}`;
+          text += `${before}${mark}\n\n${indent}`;
+        } else text += mark;
         i = close + open;
         continue;
       }

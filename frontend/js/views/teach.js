@@ -48,11 +48,11 @@ export async function assignmentEditView({ course, id }) {
   const paramsHost = h("div");
   const tolHost = h("div");
   const err = h("p.error", { role: "alert" });
-  const field = (k, label, hint) => h("div.field", h("label", { for: f[k].id }, label), f[k], hint ? h("span.hint", hint) : null, errs[k]);
+  const field = (k, label, hint, cls) => h("div.field", { class: cls || null }, h("label", { for: f[k].id }, label), f[k], hint ? h("span.hint", hint) : null, errs[k]);
   const form = h("form.card", { novalidate: true, dataset: { testid: "assignment-form" } },
     h("div.form-grid",
-      field("lab", "Lab", existing ? "The lab of an assignment cannot change." : null),
-      field("title", "Title"),
+      field("lab", "Lab", existing ? "The lab of an assignment cannot change." : null, "wide"),
+      field("title", "Title", null, "wide"),
       field("due", "Due (your local time)", "Empty: no due date."),
       field("attempts", "Maximum attempts", "Empty: unlimited.")),
     field("description", "Description for the students"),
@@ -136,12 +136,15 @@ function paramOverrideRow(p, current) {
   mode.value = current === undefined || current === null ? "default" : isRange ? "range" : "fixed";
   const lowOrValue = numInput(`${base}-v`, isRange ? current.low : current ?? "", `${humanize(p.name)}: value or low`);
   const high = numInput(`${base}-hi`, isRange ? current.high : "", `${humanize(p.name)}: high`);
-  const step = numInput(`${base}-st`, isRange ? current.step : p.gen ? p.gen.step : "", `${humanize(p.name)}: step`);
+  const step = numInput(`${base}-st`, isRange ? current.step : "", `${humanize(p.name)}: step`);
   const err = h("span.field-error", { role: "alert" });
+  // Only the fields the mode uses are shown: none for the lab's range, one value when fixed, low,
+  // high and step for an own range (the step then starts from the lab's step).
   const sync = () => {
     const m = mode.value;
-    lowOrValue.disabled = m === "default";
-    high.disabled = step.disabled = m !== "range";
+    lowOrValue.disabled = lowOrValue.hidden = m === "default";
+    high.disabled = step.disabled = high.hidden = step.hidden = m !== "range";
+    if (m === "range" && step.value === "" && p.gen) step.value = fmt(p.gen.step, 6);
     lowOrValue.placeholder = m === "range" ? "low" : m === "fixed" ? "value" : "";
   };
   mode.addEventListener("change", sync);
@@ -150,7 +153,9 @@ function paramOverrideRow(p, current) {
   const el = h("tr", { dataset: { param: p.name } },
     h("th", { scope: "row" }, humanize(p.name), p.symbol ? [" ", symbolNode(p.symbol)] : null, p.hidden ? h("span.tag", "hidden") : null, p.teacher_set ? h("span.tag", "exercise") : null,
       h("div.hint", boundsText(p))),
-    h("td", mode), h("td", lowOrValue, err), h("td", high), h("td", step), h("td.unit", unitLabel(p.unit)));
+    h("td", { dataset: { label: "Mode" } }, mode), h("td", { dataset: { label: "Value / low" } }, lowOrValue, err),
+    h("td", { dataset: { label: "High" } }, high), h("td", { dataset: { label: "Step" } }, step),
+    h("td.unit", { dataset: { label: "Unit" } }, unitLabel(p.unit)));
   if (bool || p.enum) { high.remove(); step.remove(); mode.options[2].disabled = true; }
   function setError(m) { err.textContent = m || ""; }
   function read() {
