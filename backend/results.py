@@ -270,6 +270,62 @@ def data_csv(result: Result, dataset: str | None = None, signals: Iterable[str] 
 
 
 # --------------------------------------------------------------------------------------------
+# Matrices for MATLAB: state spaces as Dymola's dslin.mat, other matrices as MATLAB v4 variables
+# --------------------------------------------------------------------------------------------
+
+
+def state_space_groups(result: Result) -> dict[str, dict[str, Matrix]]:
+    """Matrices named A, B, C, D (optionally ``A:<system>`` ...) grouped by system name ('' for none)."""
+    groups: dict[str, dict[str, Matrix]] = {}
+    for m in result.matrices:
+        letter, _, system = m.name.partition(":")
+        if letter in ("A", "B", "C", "D"):
+            groups.setdefault(system, {})[letter] = m
+    return {k: v for k, v in groups.items() if set(v) == {"A", "B", "C", "D"}}
+
+
+def data_mat(result: Result, system: str | None = None) -> tuple[bytes, str]:
+    """(file bytes, file stem). A run with a state space (matrices A, B, C, D whose rows and
+    columns name states, inputs and outputs) gives Dymola's dslin.mat for ``system`` (default: the
+    first); a run with other matrices gives each as a MATLAB v4 variable with ``<name>_rows`` and
+    ``<name>_cols`` name matrices."""
+    import control
+    import scipy.io
+
+    from models.linear import char_matrix, dslin_bytes
+
+    if not result.matrices:
+        raise DataSelectionError("format", "this run returns no matrices; format=mat needs a run that does "
+                                           "(e.g. a linearisation)")
+    groups = state_space_groups(result)
+    if groups:
+        names = list(groups)
+        if system is None or system == "":
+            system = names[0]
+        if system not in groups:
+            raise DataSelectionError("system", f"unknown system {system!r}; valid: "
+                                               + ", ".join(repr(n) for n in names))
+        g = groups[system]
+        sys = control.ss(g["A"].values, g["B"].values, g["C"].values, g["D"].values, states=list(g["A"].rows),
+                         inputs=list(g["B"].cols), outputs=list(g["C"].rows))
+        try:
+            return dslin_bytes(sys), "dslin"
+        except ValueError as exc:  # a name MATLAB v4 cannot hold (not latin-1)
+            raise DataSelectionError("format", str(exc)) from None
+    if system:
+        raise DataSelectionError("system", "this run has no state space (matrices A, B, C, D)")
+    out: dict[str, Any] = {}
+    for m in result.matrices:
+        key = "".join(c if c.isalnum() else "_" for c in m.name)[:50] or "M"
+        out[key] = np.atleast_2d(np.asarray(m.values, dtype=float))
+        out[f"{key}_rows"] = char_matrix(list(m.rows) or [""])
+        out[f"{key}_cols"] = char_matrix(list(m.cols) or [""])
+    buf = io.BytesIO()
+    scipy.io.savemat(buf, out, format="4")
+    return buf.getvalue(), "matrices"
+
+
+# --------------------------------------------------------------------------------------------
 # Parameters a student may see
 # --------------------------------------------------------------------------------------------
 

@@ -15,7 +15,7 @@ from sqlalchemy.orm import Session
 from backend.db.tables import Assignment, Run, User
 from backend.deps import DB, MAX_ID, CurrentUser, IdPath, SettingsDep, course_role, is_staff
 from backend.errors import ERRORS, ApiError
-from backend.results import DataSelectionError, data_csv, data_json, unpack, visible_parameters
+from backend.results import DataSelectionError, data_csv, data_json, data_mat, unpack, visible_parameters
 from labs import registry
 from labs.base import Lab
 
@@ -249,13 +249,19 @@ def get_run(run_id: IdPath, db: DB, user: CurrentUser, request: Request) -> dict
 
 
 @router.get("/runs/{run_id}/data", response_model=RunData,
-            responses={200: {"content": {"text/csv": {"schema": {"type": "string"}}},
-                             "description": "RunData JSON, or CSV with ?format=csv"},
+            responses={200: {"content": {"text/csv": {"schema": {"type": "string"}},
+                                         "application/x-matlab-data": {"schema": {"type": "string", "format": "binary"}}},
+                             "description": "RunData JSON, CSV with ?format=csv, MATLAB v4 with ?format=mat"},
                        **ERRORS})
 def get_run_data(run_id: IdPath, db: DB, user: CurrentUser,
-                 format: Literal["json", "csv"] = Query("json", description="json (every dataset) or csv (one)"),
+                 format: Literal["json", "csv", "mat"] = Query(
+                     "json", description="json (every dataset), csv (one) or mat (the matrices: a state space as "
+                                         "Dymola's dslin.mat, MATLAB v4)"),
                  dataset: str | None = Query(None, description="csv: dataset name or 0-based index (default: first)"),
-                 signals: str | None = Query(None, description="comma-separated series names to pick")) -> Response:
+                 signals: str | None = Query(None, description="comma-separated series names to pick"),
+                 system: str | None = Query(None, max_length=200,
+                                            description="mat: which state space when a run has several (the name "
+                                                        "after ':' in A:<name>; default: the first)")) -> Response:
     """The arrays of a finished run. Non-finite numbers are null in JSON and empty cells in CSV."""
     run = readable_run(db, user, run_id)
     if run.status != "done" or run.summary is None:
@@ -264,6 +270,11 @@ def get_run_data(run_id: IdPath, db: DB, user: CurrentUser,
     result = unpack(run.summary, run.data)
     picked = [s for s in (signals or "").split(",") if s.strip()] or None  # empty: every series
     try:
+        if format == "mat":
+            blob, stem = data_mat(result, system)
+            filename = f"{stem}.mat" if stem == "dslin" else f"run-{run.id}-{run.lab_id}-{run.experiment_id}.mat"
+            return Response(blob, media_type="application/x-matlab-data",
+                            headers={"Content-Disposition": f'attachment; filename="{filename}"'})
         if format == "csv":
             text = data_csv(result, dataset, picked)
             filename = f"run-{run.id}-{run.lab_id}-{run.experiment_id}.csv"

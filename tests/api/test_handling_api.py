@@ -1,0 +1,101 @@
+"""The handling lab through the HTTP API: a student's linearisation downloads as Dymola's
+dslin.mat (GET /runs/{id}/data?format=mat) holding the same matrices and names as the JSON, a run
+with several state spaces picks one with ?system=, a run without matrices is a 422 naming the
+field, and the hidden parameters never reach the student."""
+
+from __future__ import annotations
+
+import io
+import math
+import re
+
+import numpy as np
+import pytest
+import scipy.io
+
+from models.linear import read_dslin
+from tests.conftest import enrol
+
+API = "/api/v1"
+LAB_ID = "handling-linear"
+HIDDEN = {"sprung_cg_to_front": 1.037, "steering_ratio": 17.3, "cornering_scale_front": 0.937,
+          "cornering_scale_rear": 1.063}
+
+
+@pytest.fixture
+def setup(app, client, people):
+    t, alice = people["teacher"], people["alice"]
+    r = client.post(f"{API}/courses", headers=t.headers, json={"code": "VD4", "title": "Vehicle dynamics"})
+    assert r.status_code == 201, r.text
+    cid = r.json()["id"]
+    enrol(app, cid, alice, "student")
+    r = client.post(f"{API}/courses/{cid}/assignments", headers=t.headers, json={"lab": LAB_ID, "title": "Handling"})
+    assert r.status_code == 201, r.text
+    aid = r.json()["id"]
+    r = client.put(f"{API}/assignments/{aid}/parameters/{alice.id}", headers=t.headers, json={"values": HIDDEN})
+    assert r.status_code == 200, r.text
+    return aid, alice
+
+
+def _run(client, person, aid, experiment, inputs=None):
+    r = client.post(f"{API}/runs?wait=60", headers=person.headers,
+                    json={"lab": LAB_ID, "experiment": experiment, "assignment": aid, "inputs": inputs or {}})
+    assert r.status_code == 201, r.text
+    body = r.json()
+    assert body["status"] == "done", body
+    return body
+
+
+def test_linearisation_downloads_as_dslin_mat(client, setup):
+    aid, alice = setup
+    run = _run(client, alice, aid, "linearise", {"speed": 25.0, "points": 50})
+    assert not (set(HIDDEN) & set(run["parameters"]))
+    data = client.get(f"{API}/runs/{run['id']}/data", headers=alice.headers).json()
+    mats = {m["name"]: m for m in data["matrices"]}
+    r = client.get(f"{API}/runs/{run['id']}/data?format=mat", headers=alice.headers)
+    assert r.status_code == 200, r.text
+    assert 'filename="dslin.mat"' in r.headers["content-disposition"]
+    raw = scipy.io.loadmat(io.BytesIO(r.content), chars_as_strings=True)
+    assert set(raw) >= {"Aclass", "nx", "ABCD", "xuyName"}
+    assert raw["nx"].dtype == np.int32 and int(raw["nx"][0, 0]) == len(mats["A"]["rows"]) == 31
+    sys = read_dslin(io.BytesIO(r.content))
+    np.testing.assert_array_equal(sys.A, np.array(mats["A"]["values"]))
+    np.testing.assert_array_equal(sys.B, np.array(mats["B"]["values"]))
+    np.testing.assert_array_equal(sys.C, np.array(mats["C"]["values"]))
+    np.testing.assert_array_equal(sys.D, np.array(mats["D"]["values"]))
+    assert list(sys.state_labels) == mats["A"]["rows"]
+    assert list(sys.input_labels) == ["steering_wheel_angle"]
+    assert list(sys.output_labels) == ["yaw_rate", "lateral_acceleration"]
+
+
+def test_several_state_spaces_pick_one_by_system(client, setup):
+    aid, alice = setup
+    run = _run(client, alice, aid, "driver-loop", {"preview_times": [0.8, 0.4], "points": 30})
+    r = client.get(f"{API}/runs/{run['id']}/data?format=mat&system=T_p 0.4 s", headers=alice.headers)
+    assert r.status_code == 200, r.text
+    loop = read_dslin(io.BytesIO(r.content))
+    data = client.get(f"{API}/runs/{run['id']}/data", headers=alice.headers).json()
+    a = next(m for m in data["matrices"] if m["name"] == "A:T_p 0.4 s")
+    np.testing.assert_array_equal(loop.A, np.array(a["values"]))
+    assert list(loop.input_labels) == ["y_ref"] and list(loop.output_labels) == ["y"]
+    r = client.get(f"{API}/runs/{run['id']}/data?format=mat&system=nope", headers=alice.headers)
+    assert r.status_code == 422
+    assert "system" in r.text and "T_p 0.8 s" in r.text
+
+
+def test_mat_of_a_run_without_matrices_is_a_422_naming_format(client, setup):
+    aid, alice = setup
+    run = _run(client, alice, aid, "straight-ahead", {"speed": 20.0})
+    r = client.get(f"{API}/runs/{run['id']}/data?format=mat", headers=alice.headers)
+    assert r.status_code == 422
+    assert "format" in r.text and "no matrices" in r.text
+
+
+def test_hidden_values_stay_hidden(client, setup):
+    aid, alice = setup
+    r = client.get(f"{API}/assignments/{aid}/me", headers=alice.headers)
+    assert r.status_code == 200, r.text
+    text = r.text
+    numbers = [float(x) for x in re.findall(r"-?\d+(?:\.\d+)?(?:[eE][-+]?\d+)?", text)]
+    for name, value in HIDDEN.items():
+        assert name not in text or not any(math.isclose(x, value, abs_tol=1e-9) for x in numbers), name
