@@ -343,7 +343,9 @@ def check_login_allowed(db: Session, username: str, client: str, settings: Setti
     since = now - timedelta(seconds=settings.login_window_s)
     username = normalize_username(username)[:64]
     window = settings.login_window_s
-    client_limit = getattr(settings, "login_client_max_failures", None) or settings.login_max_failures
+    # per account at login_max_failures; per address only at the much higher login_client_max_failures
+    # (a class behind one NAT address must not be locked out by one student's typos)
+    client_limit = settings.login_client_max_failures
     account_at = _retry_at(db, LoginFailure.username, username, since, settings.login_max_failures, window)
     client_at = _retry_at(db, LoginFailure.client, client[:64], since, client_limit, window)
     retry_at = max((t for t in (account_at, client_at) if t is not None), default=None)
@@ -353,12 +355,9 @@ def check_login_allowed(db: Session, username: str, client: str, settings: Setti
     what = "for this account" if account_at is not None else "from your address"
     if account_at is not None and client_at is not None:
         what = "for this account and from your address"
-    raise ApiError(
-        429,
-        f"too many failed sign-ins {what}; try again in {seconds} s "
-        f"(after {retry_at.strftime('%H:%M:%S')} UTC)",
-        headers={"Retry-After": str(seconds)},
-    )
+    # one sentence with the wait in seconds: a clock time would be in the server's zone, not the reader's
+    raise ApiError(429, f"too many failed sign-ins {what}; try again in {seconds} s",
+                   headers={"Retry-After": str(seconds)})
 
 
 def record_login_failure(db: Session, username: str, client: str, settings: Settings) -> None:

@@ -24,10 +24,12 @@ class Settings(BaseSettings):
     max_output_points: int = Field(default=2_000_000, gt=0, description="most numbers one run may return")
     max_sweep_values: int = 25
     max_body_bytes: int = 1_000_000
-    login_max_failures: int = 5  # per account and per client, within login_window_s
+    login_max_failures: int = 5  # per account, within login_window_s
     login_window_s: float = 300.0
-    # Per client address when set (a classroom behind one NAT address may want more); else login_max_failures.
-    login_client_max_failures: int | None = Field(default=None, ge=1)
+    # Per client address, much higher than per account: a classroom shares one NAT address, and one
+    # student's typos must not lock out the class (30 students with a few typos each stay far below
+    # 200 in five minutes); it still stops one address from guessing across many accounts.
+    login_client_max_failures: int = Field(default=200, ge=1)
     page_size_max: int = 200
 
 

@@ -192,6 +192,7 @@ def test_rate_limit_per_account(app, client, limit):
 
 
 def test_rate_limit_per_client(app, client, limit):
+    app.state.settings.login_client_max_failures = limit  # low for the test (the default is far higher)
     for i in range(limit):
         assert token_login(client, f"guess{i}", "wrong-password").status_code == 401
     p = make_user(app)
@@ -212,6 +213,7 @@ def test_per_client_limit_can_be_set_apart(app, client, limit):
 
 
 def test_success_does_not_clear_other_accounts_client_count(app, client, limit):
+    app.state.settings.login_client_max_failures = limit  # low for the test (the default is far higher)
     mine = make_user(app)
     for i in range(limit - 1):
         assert token_login(client, f"victim{i}", "wrong-password").status_code == 401

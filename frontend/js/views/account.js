@@ -99,7 +99,7 @@ export function passwordView(_params, query) {
         if (key) { setErr(key, m); shown = true; }
       }
       if (shown) (map.current_password ? cur : neu).focus();
-      else formErr.textContent = e.status === 429 ? `Too many wrong attempts. ${e.message}` : e.message;
+      else formErr.textContent = e.status === 429 ? `${e.message.charAt(0).toUpperCase()}${e.message.slice(1)}.` : e.message; // 429: the server says it once, with the wait in seconds
     } finally {
       submit.disabled = false;
     }

@@ -32,7 +32,7 @@ export async function loginView(_params, query) {
       document.dispatchEvent(new CustomEvent("vdlab:session"));
       navigate(`#${next}`, { replace: true });
     } catch (e) {
-      err.textContent = e.status === 401 ? "Wrong username or password." : e.status === 429 ? `Too many failed attempts. ${e.message}` : e.message;
+      err.textContent = e.status === 401 ? "Wrong username or password." : e.status === 429 ? `${e.message.charAt(0).toUpperCase()}${e.message.slice(1)}.` : e.message; // 429: the server says it once, with the wait in seconds
       pass.select();
     } finally {
       submit.disabled = false;
