@@ -419,7 +419,8 @@ PLOTS = [
     Plot("vehicle_speed", "Vehicle speed", "time", ["vehicle_speed"]),
 ]
 ANIMATION = Animation(kind="driveline", dataset="time",
-                      signals={"angle_engine": "phi_1", "angle_vehicle": "phi_2", "shaft_twist": "shaft_twist",
+                      signals={"angle_engine": "phi_1", "angle_vehicle": "phi_2",
+                               "omega_engine": "omega_1", "omega_vehicle": "omega_2", "shaft_twist": "shaft_twist",
                                "clutch_torque": "clutch_torque", "backlash_gap": "backlash_gap"})
 
 LAB = Lab(

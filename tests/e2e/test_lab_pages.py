@@ -148,3 +148,33 @@ def test_every_lab_appears_from_its_declarations(live_server, signed_in, lab_id)
     shot(page, f"lab-{lab_id}-execute")
     page.get_by_role("tab", name="Evaluate").click()
     assert page.locator("#panel-evaluate .task").count() == len(lab.tasks)
+
+
+def test_driveline_shows_the_declared_speeds_and_never_derives_them(live_server, signed_in):
+    """omega_1 = 200, omega_2 = 0 at t = 0 drawn as 200 and 0; with angles alone no speed is made up."""
+    page = signed_in
+    page.goto(f"{live_server.url}/#/sandbox")
+    page.wait_for_selector("main h1")
+    texts = page.evaluate("""async () => {
+        const { driveline } = await import('/js/anim/driveline.js');
+        const drawn = [];
+        const fillText = CanvasRenderingContext2D.prototype.fillText;
+        CanvasRenderingContext2D.prototype.fillText = function (t, ...rest) { drawn.push(String(t)); return fillText.call(this, t, ...rest); };
+        const times = [0, 0.1, 0.2];
+        const angles = { angle_engine: { values: [0, 19.99, 39.99] }, angle_vehicle: { values: [0, 0.0065, 0.026] } };
+        const run = (roles) => {
+            drawn.length = 0;
+            const host = document.createElement('div');
+            host.style.width = '700px';
+            document.querySelector('main').append(host);
+            const a = driveline(host, { times, roles, options: {} });
+            a.draw(0);
+            a.destroy(); host.remove();
+            return drawn.filter((t) => t.startsWith('ω')).slice(0, 2);
+        };
+        const withSpeeds = run({ ...angles, omega_engine: { values: [200, 200, 200] }, omega_vehicle: { values: [0, 0.13, 0.26] } });
+        const anglesOnly = run(angles);
+        CanvasRenderingContext2D.prototype.fillText = fillText;
+        return { withSpeeds, anglesOnly };
+    }""")
+    assert texts == {"withSpeeds": ["ω = 200 rad/s", "ω = 0 rad/s"], "anglesOnly": []}, texts

@@ -2,7 +2,8 @@
 // its torque as a bar, the drive shaft drawn with (exaggerated) twist, and the backlash gap.
 //
 // Roles (any subset; labs map them to their series):
-//   angle_engine | angle_1, angle_vehicle | angle_2   (rad)    or   omega_engine | omega_1, omega_vehicle | omega_2 (rad/s)
+//   angle_engine | angle_1, angle_vehicle | angle_2 (rad) turn the discs (integrated from the speeds
+//   when absent); omega_engine | omega_1, omega_vehicle | omega_2 (rad/s) are the speeds shown
 //   clutch_torque (N*m), shaft_torque (N*m), shaft_twist (rad), backlash_gap | gap (rad, position in the gap)
 // Options: clutch_capacity (N*m), backlash (rad, total gap), shaft_stiffness (N*m/rad).
 import { autoCanvas, integrate, maxAbs, pick } from "./index.js";
@@ -10,26 +11,16 @@ import { fmt } from "../format.js";
 
 const C = { ink: "#1d2530", muted: "#6b7480", engine: "#1f5fa8", vehicle: "#2b8a3e", clutch: "#d9480f", shaft: "#868e96", bg: "#f6f8fa", ok: "#2b8a3e" };
 
-function differentiate(t, y) {
-  const n = y.length;
-  const out = new Float64Array(n);
-  for (let i = 0; i < n; i++) {
-    const a = Math.max(0, i - 1);
-    const b = Math.min(n - 1, i + 1);
-    out[i] = b > a ? (y[b] - y[a]) / (t[b] - t[a]) : 0;
-  }
-  return out;
-}
-
 export function driveline(host, ctx) {
   const { times, roles, options } = ctx;
   const surface = autoCanvas(host, "Driveline animation: engine disc, clutch, drive shaft and vehicle disc");
   const n = times.length;
   const a1 = pick(roles, "angle_engine", "angle_1", "phi_1");
   const a2 = pick(roles, "angle_vehicle", "angle_2", "phi_2");
-  // speeds: declared, or the derivative of the declared angles
-  const w1 = pick(roles, "omega_engine", "omega_1", "engine_speed") || (a1 ? { values: differentiate(times, a1.values) } : null);
-  const w2 = pick(roles, "omega_vehicle", "omega_2", "vehicle_speed_clutch_side") || (a2 ? { values: differentiate(times, a2.values) } : null);
+  // Speeds are shown only as the lab's own speed signals: a speed differentiated from sampled
+  // angles is off at every kink (lock-up, the start) and would contradict the plots.
+  const w1 = pick(roles, "omega_engine", "omega_1", "engine_speed");
+  const w2 = pick(roles, "omega_vehicle", "omega_2", "vehicle_speed_clutch_side");
   const ang1 = a1 ? a1.values : w1 ? integrate(times, w1.values) : new Float64Array(n);
   const ang2 = a2 ? a2.values : w2 ? integrate(times, w2.values) : new Float64Array(n);
   const mc = pick(roles, "clutch_torque");
