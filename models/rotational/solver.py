@@ -105,6 +105,7 @@ class Result:
     n_segments: int = 0
     n_rhs: int = 0
     segments: list = field(default_factory=list)  # (start time, clutch modes, rhs evaluations) per segment
+    j_: np.ndarray | None = None  # jerk da/dt of every body (see Model._jerk)
 
     def _b(self, name: str) -> int:
         try:
@@ -123,6 +124,14 @@ class Result:
     def a(self, name: str) -> np.ndarray:
         """Angular acceleration of a body (rad/s^2)."""
         return self.a_[self._b(name)]
+
+    def jerk(self, name: str) -> np.ndarray:
+        """Jerk (rate of change of the angular acceleration) of a body (rad/s^3).
+
+        Inside a segment the right-hand limit; at a segment's last point (an event) the left-hand limit,
+        so the jump at a backlash contact or a clutch lock-up shows between the two points at that time.
+        """
+        return self.j_[self._b(name)]
 
     def tau(self, name: str) -> np.ndarray:
         """Torque of a part: ``tau`` of two-flange parts (flange_b.tau), the source torque of a source."""
@@ -598,7 +607,7 @@ class Model:
                 sides.append(0)
         return new, sides, x
 
-    def _events(self, mode: _Mode, sides: list[int], forces):
+    def _events(self, mode: _Mode, sides: list[int], forces, x: np.ndarray | None = None):
         events, tags = [], []
 
         def add(fn, direction, tag):
@@ -632,10 +641,21 @@ class Model:
                 continue
             ix = self.sl_tw.start + e
             off = self.phi0_sp[e, 0]
+            # A segment that starts on an edge (e.g. a driveline at rest with the lash against a flank)
+            # would see g = 0 at both ends of every step while nothing moves, which the sign test counts
+            # as an event, again and again. Such an edge is watched 2*tol beyond the start point, in the
+            # direction it must be crossed (tol as in _settle, 1e-9*b/2): the same side after the crossing.
+            tol2 = 2e-9 * bh
+            dphi = None if x is None else float(x[ix]) - off
+            hi, lo = bh, -bh
+            if dphi is not None and abs(dphi - bh) <= tol2 / 2:
+                hi = bh - tol2 if side == 1 else bh + tol2
+            if dphi is not None and abs(dphi + bh) <= tol2 / 2:
+                lo = -bh + tol2 if side == -1 else -bh - tol2
             if side >= 0:
-                add(lambda t, x, ix=ix, off=off, bh=bh: x[ix] - off - bh, -1.0 if side == 1 else 1.0, ("gap+", e))
+                add(lambda t, x, ix=ix, off=off, hi=hi: x[ix] - off - hi, -1.0 if side == 1 else 1.0, ("gap+", e))
             if side <= 0:
-                add(lambda t, x, ix=ix, off=off, bh=bh: x[ix] - off + bh, 1.0 if side == -1 else -1.0, ("gap-", e))
+                add(lambda t, x, ix=ix, off=off, lo=lo: x[ix] - off - lo, 1.0 if side == -1 else -1.0, ("gap-", e))
         return events, tags
 
     # ---------------------------------------------------------------------------------------
@@ -685,7 +705,7 @@ class Model:
             te = float(nxt[0]) if nxt.size else t_end
 
             rhs, forces = self._make_rhs(mode)
-            evs, tags = self._events(mode, sides, forces)
+            evs, tags = self._events(mode, sides, forces, x)
 
             if method == "RK45":
                 # same algorithm as solve_ivp's RK45 without its per-step overhead (see _rk45)
@@ -775,14 +795,34 @@ class Model:
         after = "" if key is None else " -> " + MODE_NAMES[key[j]]
         return f"{self.clutches[j].name}: {text}{after}"
 
+    def _jerk(self, t: np.ndarray, X: np.ndarray, dX: np.ndarray, mode: _Mode) -> np.ndarray:
+        """da/dt of every body along the trajectory of one segment (columns of ``X`` at times ``t``).
+
+        A directional difference of the accelerations along the flow, ``(a(t + h, X + h dX) - a(t, X))/h``:
+        the equations are piecewise (contact laws, min/max, clutch commands with kinks), so there is no
+        closed derivative to write once; along the flow the difference is the one-sided derivative.
+        Forward (right-hand limit) at every point but the segment's last, backward (left-hand limit)
+        there, so each side of an event keeps its own value. Step ``h`` = 1e-7 s: truncation
+        ~h*|d2a/dt2|, rounding ~eps*|a|/h, both far below the jerks of a driveline.
+        """
+        n = self.n
+        h = 1e-7
+        fwd = self._eval(t + h, X + h * dX, mode)[:n]
+        j = (fwd - dX[:n]) / h
+        if t.size > 1:
+            back = self._eval(t[-1:] - h, X[:, -1:] - h * dX[:, -1:], mode)[:n]
+            j[:, -1] = (dX[:n, -1] - back[:, 0]) / h
+        return j
+
     def _outputs(self, ts, xs, keys, sides, events, nseg, nrhs) -> Result:
         m, nc = len(self.compliant), len(self.clutches)
         nb = len(self.bodies)
-        tt, W, PHI, A = [], [], [], []
+        tt, W, PHI, A, JK = [], [], [], [], []
         tau_sp, tw, wr_sp, tau_cl, wr_cl, tau_src, tau_g, mode_cl, mode_bl = ([] for _ in range(9))
         for t, X, key, side in zip(ts, xs, keys, sides):
             mode = self._compile(key)
-            _, out = self._eval(t, X, mode, full=True)
+            dX, out = self._eval(t, X, mode, full=True)
+            JK.append(self._jerk(t, X, dX, mode)[:nb])
             tt.append(t)
             W.append(X[:nb])
             PHI.append(X[self.sl_phi][:nb])
@@ -804,7 +844,7 @@ class Model:
         tau_cl, wr_cl, mode_cl = cat(tau_cl, nc), cat(wr_cl, nc), cat(mode_cl, nc)
         tau_src, tau_g, mode_bl = cat(tau_src, len(self.sources)), cat(tau_g, len(self.gears)), cat(mode_bl, m)
         res = Result(t=t, body_names=[b.name for b in self.bodies], w_=np.concatenate(W, axis=1),
-                     phi_=np.concatenate(PHI, axis=1), a_=np.concatenate(A, axis=1),
+                     phi_=np.concatenate(PHI, axis=1), a_=np.concatenate(A, axis=1), j_=np.concatenate(JK, axis=1),
                      element_names=[p.name for p in [*self.gears, *self.compliant, *self.clutches, *self.sources]],
                      tau_={}, w_rel_={}, phi_rel_={}, mode_={}, energy_={},
                      kinetic=0.5 * np.sum(self.J0[:nb, None] * X[:nb] ** 2, axis=0),

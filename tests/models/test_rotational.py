@@ -216,6 +216,57 @@ def test_shunt_peak_is_at_first_contact_after_lockup():
     assert res.energy_balance()["relative_error"] < 1e-4
 
 
+def test_jerk_of_a_spring_mass_equals_the_closed_form():
+    """phi = A cos(w t), w = sqrt(c/J): the jerk is d^3 phi/dt^3 = A w^3 sin(w t)."""
+    b = Inertia("b", 2.0, phi=0.1)
+    res = Model([b, SpringDamper("s", Fixed(), b, c=50.0)]).simulate(1.0, rtol=1e-10, atol=1e-12)
+    assert np.allclose(res.jerk("b"), 0.1 * 5.0**3 * np.sin(5.0 * res.t), rtol=0, atol=1e-6)
+
+
+def test_jerk_jumps_to_twice_c_times_the_impact_speed_at_a_backlash_contact():
+    """A body coasting at w0 from the centre of the gap meets the flank at t = (b/2)/w0. In contact
+    tau = tau_c + max(tau_c, tau_d) on the - side, = 2 tau_c while |tau_c| < |d w_rel|, so the jerk
+    jumps from 0 to -2 c w0 / J (ElastoBacklash rule, hand derivative)."""
+    J, c, d, bl, w0 = 0.5, 400.0, 5.0, 0.2, 3.0
+    body = Inertia("body", J, w=w0)
+    res = Model([body, ElastoBacklash("lash", body, Fixed(), c=c, d=d, backlash=bl)]).simulate(
+        0.2, dt_out=1e-3, rtol=1e-9, atol=1e-10)
+    t_hit = next(te for te, what in res.events if what == "lash: edge -b/2 -> contact -")
+    # (the edge is found on the interpolant of the step that crossed it: exact to the tolerance)
+    assert t_hit == pytest.approx(bl / 2 / w0, rel=1e-7)
+    at = np.nonzero(res.t == t_hit)[0]
+    assert at.size == 2  # the gap side and the contact side of the event
+    assert res.jerk("body")[at[0]] == 0.0
+    assert res.jerk("body")[at[1]] == pytest.approx(-2 * c * w0 / J, rel=1e-6)
+
+
+def test_start_at_rest_with_the_lash_on_a_flank_crosses_the_whole_gap():
+    """A driveline at rest with the lash against the coast flank (phi_rel = +b/2), clutch ramped from 0
+    (free at t = 0): nothing may fire while nothing moves. The clutch slides (the engine is far faster)
+    with M_K t/T on the disc alone, so the disc crosses the whole gap b at
+    t_c = (6 T J_d b / M_K)^(1/3) with w_c = M_K t_c^2/(2 T J_d) (hand solution), the vehicle still at
+    rest; then the vehicle's jerk jumps to 2 c w_c / J_2."""
+    Jd, J2, MK, T, bl, c = 0.005, 1.1, 150.0, 0.3, 0.1, 150.0
+    engine = Inertia("engine", 0.25, w=200.0)
+    disc = Inertia("disc", Jd, phi=-bl / 2)
+    vehicle = Inertia("vehicle", J2)
+    shaft = ElastoBacklash("shaft", disc, vehicle, c=c, d=0.5, backlash=bl)
+    model = Model([engine, disc, vehicle, ConstantTorque("Me", engine, 110.0), shaft,
+                   Clutch("clutch", engine, disc, fn_max=MK, mu=1.0, f_normalized=Ramp(1.0, T))])
+    assert model.initial_state()[model.sl_tw.start] == pytest.approx(bl / 2, abs=1e-15)
+    res = model.simulate(0.1, dt_out=1e-3, rtol=1e-9, atol=1e-10)
+    t_c = (6 * T * Jd * bl / MK) ** (1 / 3)
+    w_c = MK * t_c**2 / (2 * T * Jd)
+    contact = [te for te, what in res.events if what == "shaft: edge -b/2 -> contact -"]
+    assert contact[0] == pytest.approx(t_c, rel=1e-6)
+    before = res.t < contact[0]
+    assert np.all(res.w("vehicle")[before] == 0.0)
+    k = np.nonzero(res.t == contact[0])[0][-1]
+    assert res.w("disc")[k] == pytest.approx(w_c, rel=1e-6)
+    assert res.jerk("vehicle")[k] == pytest.approx(2 * c * w_c / J2, rel=1e-5)
+    assert res.energy_balance()["relative_error"] < 1e-6
+
+
 # ---------------------------------------------------------------------------------------------
 # CoupledClutches-like chain: every mode, momentum on every locked group
 # ---------------------------------------------------------------------------------------------
