@@ -100,6 +100,9 @@ class VehicleStartInputs(ExperimentInputs):
     clutch_engage_time: float = param(0.0, unit="s", ge=0, le=20, description="time the clutch starts to engage")
     flexible_shaft: bool = Field(False, description="elastic drive shaft (shuffle)")
     with_backlash: bool = Field(False, description="backlash in the transmission (shunt); implies a flexible shaft")
+    lash_at_start: Literal["coast", "centre"] = Field(
+        "coast", description="where the backlash rests when the car stands: against the coast flank (the whole "
+                             "gap b to cross before the drive flanks meet) or in the centre of the gap (b/2)")
     road_load: bool = Field(False, description="rolling resistance and aerodynamic drag on the vehicle")
     duration: float = param(3.0, unit="s", gt=0, le=60, description="simulated time")
 
@@ -174,7 +177,11 @@ def build_model(p: ClutchStartParameters, i: VehicleStartInputs) -> tuple[Model,
     comps: list[object] = [engine, gear_in, wheel, ConstantTorque("engine_torque", engine, p.engine_torque),
                            IdealGear("gear", gear_in, wheel, ratio=p.gear_ratio)]
     if flexible:
-        disc = Inertia("disc", DISC_INERTIA_FRACTION * p.engine_inertia)
+        # At rest the lash lies against a flank; on the coast flank the disc side is b/2 behind the
+        # centre of the gap (phi_rel = phi_gear - phi_disc = +b/2) and must turn through b before the
+        # drive flanks meet (see lash_at_start).
+        lash = p.backlash / 2 if i.with_backlash and i.lash_at_start == "coast" else 0.0
+        disc = Inertia("disc", DISC_INERTIA_FRACTION * p.engine_inertia, phi=-lash)
         clutch = Clutch("clutch", engine, disc, fn_max=p.clutch_torque, mu=1.0, f_normalized=command)
         if i.with_backlash:
             shaft = ElastoBacklash("shaft", disc, gear_in, c=p.shaft_stiffness, d=p.shaft_damping,
@@ -221,6 +228,46 @@ def _shuffle_frequency(t: np.ndarray, w_rel: np.ndarray, t_lock: float) -> tuple
     return float((tc.size - 1) / (2.0 * (tc[-1] - tc[0]))), ""
 
 
+def _shunt(t: np.ndarray, jerk: np.ndarray, alpha: np.ndarray, w_rel: np.ndarray, clutch_mode: np.ndarray,
+           events: list[tuple[float, str]], p: ClutchStartParameters) -> tuple[Metric, Metric]:
+    """The shunt: the jerk and the acceleration peak of the vehicle at a backlash contact.
+
+    After each "gap -> contact" event the window runs from the contact to the first change of sign
+    of the jerk (the first acceleration peak the impact causes), at most half a period of the contact
+    oscillation (shaft stiffness between the inertia that closed the gap -- the disc while the clutch
+    slides, engine and disc when it is stuck -- and J_2) and at most to the next event. Each metric
+    is the largest over all contacts; the note names the contact and its impact speed.
+    """
+    J1, Jd, J2 = p.engine_inertia, DISC_INERTIA_FRACTION * p.engine_inertia, vehicle_inertia(p)
+    times = [te for te, _ in events]
+    peaks = []  # (jerk peak, acceleration peak, time, flank, impact speed)
+    for n, (te, what) in enumerate(events):
+        if not (what.startswith("shaft:") and "-> contact" in what):
+            continue
+        k0 = int(np.searchsorted(t, te, side="right")) - 1  # the first point of the contact segment
+        J_up = J1 + Jd if clutch_mode[k0] == STUCK else Jd
+        half_period = math.pi / math.sqrt(p.shaft_stiffness * (1.0 / J_up + 1.0 / J2))
+        t_stop = min(te + half_period, times[n + 1] if n + 1 < len(times) else t[-1])
+        k1 = max(k0 + 1, min(int(np.searchsorted(t, t_stop, side="right")) - 1, t.size - 1))
+        s0 = np.sign(jerk[k0])
+        flips = np.nonzero(np.sign(jerk[k0 + 1:k1 + 1]) == -s0)[0] if s0 != 0 else np.array([], dtype=int)
+        win = slice(k0, (k0 + 1 + int(flips[0]) if flips.size else k1) + 1)
+        flank = "drive" if what.endswith("contact -") else "coast"
+        peaks.append((float(np.max(np.abs(jerk[win]))), float(np.max(np.abs(alpha[win]))), te, flank,
+                      float(abs(w_rel[k0]))))
+    name_j, name_a = "shunt: jerk at the backlash contact", "shunt: acceleration peak at the backlash contact"
+    if not peaks:
+        why = "no backlash contact in this run (switch on with_backlash)"
+        return Metric(None, "rad/s^3", name_j, note=why), Metric(None, "rad/s^2", name_a, note=why)
+
+    def where(pk) -> str:
+        return f"{pk[3]} flanks meet at t = {pk[2]:.4f} s with a relative speed of {pk[4]:.3g} rad/s"
+
+    pj, pa = max(peaks, key=lambda pk: pk[0]), max(peaks, key=lambda pk: pk[1])
+    return (Metric(pj[0], "rad/s^3", name_j, note=where(pj)),
+            Metric(pa[1], "rad/s^2", name_a, note=where(pa) + "; largest |alpha_2| up to the first peak after it"))
+
+
 def simulate_vehicle_start(p: ClutchStartParameters, i: VehicleStartInputs) -> Result:
     """Run one vehicle start; the signals, metrics and messages of the ``vehicle-start`` experiment."""
     model, parts = build_model(p, i)
@@ -245,6 +292,7 @@ def simulate_vehicle_start(p: ClutchStartParameters, i: VehicleStartInputs) -> R
         Series("omega_1", "rad/s", w1, "engine speed"),
         Series("omega_2", "rad/s", w2, "vehicle speed at the clutch shaft"),
         Series("alpha_2", "rad/s^2", res.a("gear_input"), "vehicle acceleration at the clutch shaft"),
+        Series("jerk_2", "rad/s^3", res.jerk("gear_input"), "vehicle jerk at the clutch shaft"),
         Series("clutch_torque", "N*m", clutch_tau, "clutch torque"),
         Series("shaft_torque", "N*m", shaft_tau, "drive shaft torque (clutch side)"),
         Series("vehicle_speed", "m/s", res.w("vehicle") * p.wheel_radius, "vehicle speed"),
@@ -280,8 +328,10 @@ def simulate_vehicle_start(p: ClutchStartParameters, i: VehicleStartInputs) -> R
     metrics["clutch_energy"] = Metric(float(res.energy("clutch")[-1]), "J", "clutch friction energy")
     a2 = res.a("gear_input")
     k = int(np.argmax(np.abs(a2)))
-    metrics["peak_alpha_2"] = Metric(float(abs(a2[k])), "rad/s^2", "peak vehicle acceleration (shunt)",
+    metrics["peak_alpha_2"] = Metric(float(abs(a2[k])), "rad/s^2", "peak vehicle acceleration",
                                      note=f"|alpha_2| is largest at t = {t[k]:.4f} s")
+    metrics["shunt_jerk"], metrics["shunt_acceleration"] = _shunt(t, res.jerk("gear_input"), a2, w_rel_shaft,
+                                                                  res.mode("clutch"), res.events, p)
     if not flexible:
         metrics["shuffle_frequency"] = Metric(None, "Hz", "shuffle frequency",
                                               note="rigid driveline: no shaft compliance, no shuffle")
@@ -305,7 +355,8 @@ def run_vehicle_start(p: ClutchStartParameters, i: VehicleStartInputs, progress:
     return result
 
 
-SWEEP_METRICS = ("lockup_time", "clutch_energy", "peak_alpha_2", "shuffle_frequency", "energy_balance_error")
+SWEEP_METRICS = ("lockup_time", "clutch_energy", "peak_alpha_2", "shunt_jerk", "shunt_acceleration",
+                 "shuffle_frequency", "energy_balance_error")
 
 
 def run_sweep(p: ClutchStartParameters, i: SweepInputs, progress: ProgressFn = no_progress) -> Result:
@@ -331,7 +382,7 @@ def run_sweep(p: ClutchStartParameters, i: SweepInputs, progress: ProgressFn = n
         datasets.append(ds)
         rows.append([v] + [r.metrics[m].value for m in SWEEP_METRICS])
         progress((n + 1) / len(i.values))
-    units = [unit, "s", "J", "rad/s^2", "Hz", "-"]
+    units = [unit, "s", "J", "rad/s^2", "rad/s^3", "rad/s^2", "Hz", "-"]
     table = Table("sweep", [i.variable, *SWEEP_METRICS], units, rows)
     return Result(metrics={}, datasets=datasets, tables=[table], messages=messages)
 
@@ -359,8 +410,8 @@ def ref_shuffle_frequency(p: ClutchStartParameters) -> float | None:
     return _metric(p, "shuffle_frequency", flexible_shaft=True, duration=4.0)
 
 
-def ref_peak_shunt(p: ClutchStartParameters) -> float | None:
-    return _metric(p, "peak_alpha_2", flexible_shaft=True, with_backlash=True,
+def ref_shunt_jerk(p: ClutchStartParameters) -> float | None:
+    return _metric(p, "shunt_jerk", flexible_shaft=True, with_backlash=True, lash_at_start="coast",
                    clutch_ramp_time=p.assigned_ramp_time, duration=max(3.0, p.assigned_ramp_time + 3.0))
 
 
@@ -380,8 +431,9 @@ TASKS = [
     Task("shuffle_frequency", "Flexible shaft, no backlash, clutch step at t = 0, duration 4 s: the shuffle "
          "frequency after lock-up (simulate, or estimate from sqrt(c (J1 + J2) / (J1 J2)) / (2 pi)).",
          unit="Hz", rtol=0.03, reference=ref_shuffle_frequency),
-    Task("peak_shunt_acceleration", "Flexible shaft with backlash, clutch ramped over the assigned ramp time: the peak "
-         "vehicle acceleration |alpha_2| (the shunt).", unit="rad/s^2", rtol=0.05, reference=ref_peak_shunt),
+    Task("shunt_jerk", "Flexible shaft with backlash resting on the coast flank, clutch ramped over the assigned ramp "
+         "time (engaging at t = 0, duration assigned_ramp_time + 3 s): the shunt, the peak jerk of the vehicle when "
+         "the drive flanks meet.", unit="rad/s^3", rtol=0.05, reference=ref_shunt_jerk),
 ]
 
 # --------------------------------------------------------------------------------------------
@@ -392,6 +444,7 @@ SIGNALS = [
     SignalSpec("omega_1", "rad/s", "engine speed"),
     SignalSpec("omega_2", "rad/s", "vehicle speed at the clutch shaft"),
     SignalSpec("alpha_2", "rad/s^2", "vehicle acceleration at the clutch shaft"),
+    SignalSpec("jerk_2", "rad/s^3", "vehicle jerk at the clutch shaft"),
     SignalSpec("clutch_torque", "N*m", "clutch torque"),
     SignalSpec("shaft_torque", "N*m", "drive shaft torque"),
     SignalSpec("vehicle_speed", "m/s", "vehicle speed"),
@@ -408,6 +461,8 @@ METRICS = [
     MetricSpec("lockup_time", "s", "lock-up time"),
     MetricSpec("clutch_energy", "J", "clutch friction energy"),
     MetricSpec("peak_alpha_2", "rad/s^2", "peak vehicle acceleration"),
+    MetricSpec("shunt_jerk", "rad/s^3", "shunt: jerk at the backlash contact"),
+    MetricSpec("shunt_acceleration", "rad/s^2", "shunt: acceleration peak at the backlash contact"),
     MetricSpec("shuffle_frequency", "Hz", "shuffle frequency"),
     MetricSpec("energy_balance_error", "-", "energy balance error"),
 ]
@@ -416,6 +471,7 @@ PLOTS = [
          ["omega_1", "omega_2", "omega_1_analytic", "omega_2_analytic"]),
     Plot("torques", "Clutch and shaft torque", "time", ["clutch_torque", "shaft_torque"]),
     Plot("alpha_2", "Vehicle acceleration: shunt and shuffle (paper fig. 6)", "time", ["alpha_2"]),
+    Plot("jerk_2", "Vehicle jerk: the shunt at each backlash contact", "time", ["jerk_2"]),
     Plot("vehicle_speed", "Vehicle speed", "time", ["vehicle_speed"]),
 ]
 ANIMATION = Animation(kind="driveline", dataset="time",
@@ -428,7 +484,7 @@ LAB = Lab(
     title="Clutch: vehicle start, shuffle and shunt",
     summary="A friction clutch during a vehicle start: solve the two-inertia baseline by hand, compare with "
             "simulation, then add a ramped clutch, an elastic drive shaft (shuffle) and backlash (shunt).",
-    version="1",
+    version="2",  # 2: the lash rests on a flank at the start; shunt metrics at the backlash contact
     parameters=ClutchStartParameters,
     experiments=[
         Experiment("vehicle-start", "Vehicle start",

@@ -200,3 +200,84 @@ def test_a_ramp_too_short_to_resolve_is_refused_naming_the_field(experiment, inp
         LAB.run(experiment, {}, inputs)
     assert "ramp time must be 0 (a step) or at least" in str(err.value)
     assert ("clutch_ramp_time" if experiment == "vehicle-start" else "values") in str(err.value)
+
+
+# ---------------------------------------------------------------------------------------------
+# Issue 14 item 11: the shunt is measured at the backlash contact, and backlash changes it
+# ---------------------------------------------------------------------------------------------
+
+
+def _take_up_by_hand(p, b, ramp):
+    """Ramped clutch from t = 0, lash on the coast flank: the clutch slides (engine far faster) and its
+    torque M_K t/T turns the disc J_d alone through the whole gap b, the vehicle at rest:
+    t_c = (6 T J_d b / M_K)^(1/3), w_c = M_K t_c^2 / (2 T J_d); the ElastoBacklash law then starts with
+    tau = 2 c (phi_diff - b/2), so the jerk jumps to 2 c w_c / J_2."""
+    Jd = DISC_INERTIA_FRACTION * p["engine_inertia"]
+    t_c = (6 * ramp * Jd * b / p["clutch_torque"]) ** (1 / 3)
+    w_c = p["clutch_torque"] * t_c**2 / (2 * ramp * Jd)
+    return t_c, w_c, 2 * p["shaft_stiffness"] * w_c / j2(p)
+
+
+def test_ramped_start_shunt_is_the_jerk_at_the_take_up_contact_and_grows_with_backlash():
+    ramp = P["assigned_ramp_time"]
+    inputs = {"flexible_shaft": True, "with_backlash": True, "clutch_ramp_time": ramp, "duration": 3.0}
+    jerks, accels, peaks = [], [], []
+    for b in (0.02, 0.05, 0.1, 0.2):
+        res = LAB.run("vehicle-start", {**P, "backlash": b}, inputs)
+        t_c, w_c, jerk_c = _take_up_by_hand(P, b, ramp)
+        d = res.dataset("time")
+        t, jerk, w2, phi2 = d.x.values, d.get("jerk_2").values, d.get("omega_2").values, d.get("phi_2").values
+        contact = [m for m in res.messages if "shaft: edge -b/2 -> contact -" in m][0]
+        assert float(contact.split("=")[1].split("s:")[0]) == pytest.approx(t_c, rel=1e-3)  # printed to 5 digits
+        k = np.nonzero(t <= t_c * (1 + 1e-6))[0][-1]  # the first point in contact
+        # nothing reaches the vehicle before (to the tolerance of the step that crossed the edge)
+        assert np.all(np.abs(w2[:k]) < 1e-4) and np.all(np.abs(phi2[:k]) < 1e-6)
+        assert jerk[k] == pytest.approx(jerk_c, rel=1e-3)
+        assert res.metric("shunt_jerk") >= jerk[k] * (1 - 1e-9)  # the peak of the contact window
+        assert "drive flanks meet" in res.metrics["shunt_jerk"].note
+        jerks.append(res.metric("shunt_jerk"))
+        accels.append(res.metric("shunt_acceleration"))
+        peaks.append(res.metric("peak_alpha_2"))
+    assert all(a < b for a, b in zip(jerks, jerks[1:]))  # the effect of backlash on shunt magnitude
+    assert all(a < b for a, b in zip(accels, accels[1:]))
+    assert max(peaks) - min(peaks) < 1e-3 * max(peaks)  # the overall peak is the ramp, not the shunt
+
+
+def test_lash_in_the_centre_crosses_half_the_gap():
+    ramp, b = 0.5, 0.1
+    res = LAB.run("vehicle-start", {**P, "backlash": b}, {"with_backlash": True, "clutch_ramp_time": ramp,
+                                                          "lash_at_start": "centre"})
+    t_c, _, _ = _take_up_by_hand(P, b / 2, ramp)
+    note = res.metrics["shunt_jerk"].note
+    assert float(note.split("t = ")[1].split(" s")[0]) == pytest.approx(t_c, rel=1e-3)
+
+
+def test_no_backlash_no_shunt_metric():
+    res = LAB.run("vehicle-start", P, {"flexible_shaft": True})
+    assert res.metric("shunt_jerk") is None and "no backlash contact" in res.metrics["shunt_jerk"].note
+
+
+def test_a_strong_clutch_reopens_the_gap_after_lock_up_and_the_engine_closes_it():
+    """Lock-up shunt (course figure 6): if the clutch held far more than the locked driveline needs, the
+    shaft torque swings below zero after lock-up, the gap opens, and engine + disc (now one body)
+    close it again. Momentum of the locked driveline: with no external load the drive flanks meet
+    again, and the total angular momentum J1 w1 + J_d w_d + J2 w2 grows exactly by M_e t."""
+    p = {**P, "clutch_torque": 250.0, "backlash": 0.1}
+    res = LAB.run("vehicle-start", p, {"with_backlash": True, "clutch_ramp_time": 0.3, "duration": 1.5})
+    lock = res.metric("lockup_time")
+    contacts = [float(m.split("=")[1].split("s:")[0]) for m in res.messages if "-> contact -" in m]
+    assert any(tc > lock for tc in contacts)  # a drive-flank contact after lock-up
+    gaps = [float(m.split("=")[1].split("s:")[0]) for m in res.messages if "shaft: edge" in m and "-> gap" in m]
+    assert any(tg > lock for tg in gaps)  # the gap opened after lock-up
+    # the engine-side impact gives the larger acceleration peak: the shunt metric points there
+    shunt_at = float(res.metrics["shunt_acceleration"].note.split("t = ")[1].split(" s")[0])
+    assert shunt_at > lock and min(abs(shunt_at - tc) for tc in contacts) < 1e-4
+    d = res.dataset("time")
+    J1, Jd, J2 = P["engine_inertia"], DISC_INERTIA_FRACTION * P["engine_inertia"], j2(p)
+    w1, w2 = d.get("omega_1").values, d.get("omega_2").values
+    t = d.x.values
+    after = t > lock + 1e-9
+    # after lock-up the disc turns with the engine: L = (J1 + Jd) w1 + J2 w2 = L(lock) + Me (t - lock)
+    L = (J1 + Jd) * w1 + J2 * w2
+    k0 = np.nonzero(after)[0][0]
+    assert np.allclose(L[after], L[k0] + P["engine_torque"] * (t[after] - t[k0]), rtol=1e-5)
