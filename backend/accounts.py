@@ -8,8 +8,6 @@ on), which the CLI prints and the API turns into the JSON error shape.
 
 from __future__ import annotations
 
-import csv
-import io
 import math
 import re
 from dataclasses import dataclass, field
@@ -20,6 +18,7 @@ from sqlalchemy import delete, func, select
 from sqlalchemy.orm import Session
 
 from backend.config import Settings
+from backend.csvfiles import read_rows
 from backend.db.tables import Course, LoginFailure, Membership, User
 from backend.errors import ApiError
 from backend.security import hash_password, new_password
@@ -237,15 +236,6 @@ def decode_csv(data: bytes) -> str:
         return data.decode("cp1252", errors="replace")
 
 
-def _dialect(text: str) -> type[csv.Dialect] | csv.Dialect:
-    # Spreadsheets in decimal-comma locales (Sweden) save with ';'.
-    first = text.split("\n", 1)[0]
-    try:
-        return csv.Sniffer().sniff(first, delimiters=",;\t")
-    except csv.Error:
-        return csv.excel
-
-
 def import_roster(db: Session, course: Course, data: bytes | str) -> RosterReport:
     """Enrol every valid line of a ``username,name,email`` CSV as a course student.
 
@@ -259,11 +249,10 @@ def import_roster(db: Session, course: Course, data: bytes | str) -> RosterRepor
     text = decode_csv(data) if isinstance(data, bytes) else data
     if not text.strip():
         raise _invalid("file", "the file is empty; the first line must be the header username,name,email")
-    reader = csv.reader(io.StringIO(text), _dialect(text))
-    try:
-        rows = list(reader)
-    except csv.Error as exc:
-        raise _invalid("file", f"not a readable CSV file: {exc}") from exc
+    numbered = [(n, cells) for n, cells in read_rows(text) if any(c.strip() for c in cells)]
+    if not numbered:
+        raise _invalid("file", "the file is empty; the first line must be the header username,name,email")
+    rows = [cells for _n, cells in numbered]
     header = [h.strip().lower() for h in rows[0]]
     if "username" not in header:
         raise _invalid("file", f"the first line must be the header username,name,email (got {','.join(rows[0])!r})")
@@ -275,9 +264,7 @@ def import_roster(db: Session, course: Course, data: bytes | str) -> RosterRepor
     report = RosterReport()
     seen: dict[str, int] = {}
     plan: list[tuple[int, str, str, str]] = []
-    for line_no, cells in enumerate(rows[1:], start=2):
-        if not any(c.strip() for c in cells):
-            continue
+    for line_no, cells in numbered[1:]:
         if len(cells) > len(header):
             report.errors.append({"line": line_no, "message": f"{len(cells)} values for {len(header)} columns"})
             continue

@@ -23,8 +23,6 @@ holds the database lock until it commits.
 
 from __future__ import annotations
 
-import csv
-import io
 import math
 from datetime import datetime, timezone
 from typing import Any, Iterable, Mapping
@@ -36,6 +34,7 @@ from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
 import labs
+from backend.csvfiles import read_rows, unescape_formula
 from backend.db.tables import Assignment, AuditEntry, Membership, ParameterSetRow, User
 from backend.errors import ApiError, validation_fields
 from backend.security import derive_seed
@@ -352,14 +351,7 @@ def import_csv(db: Session, secret: str, assignment: Assignment, text: str, acto
     applied even when other lines are bad; an empty cell keeps the student's current value.
     """
     lab = lab_of(assignment)
-    dialect = csv.excel
-    sample = text[:4096]
-    try:
-        dialect = csv.Sniffer().sniff(sample, delimiters=",;\t")
-    except csv.Error:
-        pass
-    reader = csv.reader(io.StringIO(text.lstrip("\ufeff")), dialect)
-    rows = [(n, r) for n, r in enumerate(reader, start=1) if any(c.strip() for c in r)]
+    rows = [(n, r) for n, r in read_rows(text) if any(c.strip() for c in r)]
     if not rows:
         raise ApiError(422, "the CSV is empty; expected a header line username,<parameter>,...")
     header_line, header = rows[0]
@@ -385,7 +377,7 @@ def import_csv(db: Session, secret: str, assignment: Assignment, text: str, acto
         if len(cells) != len(header):
             errors.append({"line": line, "message": f"{len(cells)} cells; the header has {len(header)}"})
             continue
-        username = cells[0]
+        username = unescape_formula(cells[0])
         student = students.get(username)
         if student is None:
             errors.append({"line": line, "message": f"{username!r} is not a student of this course"})
