@@ -245,6 +245,8 @@ def bode(sys: control.StateSpace, omega: np.ndarray, input: int | str = 0, outpu
     phase = np.unwrap(np.angle(h))
     # put the lowest frequency on the principal branch (-180, 180]
     phase -= 2 * np.pi * np.round((phase[0] - np.angle(h[0])) / (2 * np.pi))
+    if h[0].real < 0 and phase[0] > 0:  # a negative gain starts near -180 deg, as MATLAB draws it
+        phase -= 2 * np.pi
     return Bode(omega=omega, magnitude_db=mag, phase_deg=np.degrees(phase))
 
 

@@ -1,0 +1,138 @@
+"""The 31-state handling car against balances it must satisfy (static loads from the lever rule,
+Newton's laws in steady cornering, its own linearisation), natural frequencies of its simple
+sub-systems, and the kinematic steering ratio on ice."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from models.linear import dc_gain, subsystem
+from models.vehicles.handling_car import (N_STATES, STATES, CarParameters, linearise_car, simulate, trim_car)
+
+P = CarParameters()
+G = 9.81
+
+
+@pytest.fixture(scope="module")
+def op30():
+    return trim_car(P, 30.0)
+
+
+@pytest.fixture(scope="module")
+def lin30(op30):
+    return linearise_car(op30)
+
+
+def test_state_count_and_names():
+    assert N_STATES >= 30 and len(set(STATES)) == N_STATES
+
+
+@pytest.mark.parametrize("speed", [5.0, 20.0, 40.0])
+def test_straight_trim_meets_the_residual_bar_and_the_lever_rule(speed):
+    op = trim_car(P, speed)
+    assert op.trim.residual <= 1e-8
+    Fz = op.info["Fz"]
+    assert Fz.sum() == pytest.approx(P.mass * G, rel=1e-9)
+    # the axle loads of a car whose CG is f behind the front axle (drag acts at ground level)
+    assert Fz[2] + Fz[3] == pytest.approx(P.mass * G * P.cg_to_front / P.wheelbase, rel=1e-6)
+    assert Fz[0] == pytest.approx(Fz[1], rel=1e-9)
+    # the drive torque balances drag and rolling resistance
+    drag = 0.5 * P.air_density * P.drag_area * speed**2
+    assert op.car.drive_torque == pytest.approx((drag + P.tyre.qsy1 * P.mass * G) * P.rolling_radius, rel=0.01)
+    assert abs(op.x[1]) < 1e-9 and abs(op.x[2]) < 1e-12
+
+
+def test_steady_cornering_obeys_newton(op30):
+    op = trim_car(P, 30.0, math.radians(30.0), guess=op30)
+    assert op.trim.residual <= 1e-8
+    info = op.info
+    vx, vy, r = op.x[:3]
+    # lateral: sum of body-axis tyre forces = m v r (steady: dv_y/dt = 0)
+    assert info["Fy_body"].sum() == pytest.approx(P.mass * vx * r, rel=1e-8)
+    # vertical: the loads still carry the weight; the outer (right) wheels carry more in a left turn
+    assert info["Fz"].sum() == pytest.approx(P.mass * G, rel=1e-8)
+    assert info["Fz"][1] > info["Fz"][0] and info["Fz"][3] > info["Fz"][2]
+    # roll moment about the ground: the load transfer carries the sprung mass's inertia force at its
+    # CG height, its weight shifted sideways by the roll (h' phi) and the unsprung masses' inertia
+    # force, which the model passes through the roll centres
+    transfer = ((info["Fz"][1] - info["Fz"][0]) * P.track_front + (info["Fz"][3] - info["Fz"][2]) * P.track_rear) / 2
+    ay, phi = vx * r, op.x[3]
+    h_roll = P.roll_centre_front + (P.roll_centre_rear - P.roll_centre_front) * P.sprung_cg_to_front / P.wheelbase
+    h_arm = P.sprung_cg_height - h_roll
+    unsprung = 2 * (P.unsprung_mass_front * P.roll_centre_front + P.unsprung_mass_rear * P.roll_centre_rear)
+    expected = P.sprung_mass * ay * P.sprung_cg_height + P.sprung_mass * G * h_arm * phi + unsprung * ay
+    assert transfer == pytest.approx(expected, rel=0.01)
+    assert 0 < op.x[3]  # rolls with its left side up in a left turn
+
+
+def test_linear_yaw_gain_equals_nonlinear_steady_cornering_within_2_percent(op30, lin30):
+    """Quality bar: D - C A^-1 B against a steady-cornering trim at a small steering angle."""
+    gain = dc_gain(subsystem(lin30.sys, ["steering_wheel_angle"], ["yaw_rate", "lateral_acceleration"]))
+    for sw_deg in (2.0, 5.0):
+        sw = math.radians(sw_deg)
+        op = trim_car(P, 30.0, sw, guess=op30)
+        assert op.x[2] / sw == pytest.approx(gain[0, 0], rel=0.02)
+        assert op.x[0] * op.x[2] / sw == pytest.approx(gain[1, 0], rel=0.02)
+    # and much closer at a really small angle (the difference is the nonlinearity)
+    op = trim_car(P, 30.0, 1e-4, guess=op30)
+    assert op.x[2] / 1e-4 == pytest.approx(gain[0, 0], rel=1e-4)
+
+
+def test_linearisation_does_not_depend_on_the_step(op30, lin30):
+    from models.linear import linearise
+    from models.vehicles.handling_car import INPUTS, OUTPUTS
+
+    other = linearise(op30.car.rhs, op30.car.outputs, op30.x, op30.u, STATES, INPUTS, OUTPUTS,
+                      x_typical=np.maximum(np.abs(op30.x), 1e-3), u_typical=np.array([0.01]), rel_step=1e-3)
+    scale = np.max(np.abs(lin30.sys.A))
+    assert np.max(np.abs(other.sys.A - lin30.sys.A)) <= 1e-7 * scale
+    assert lin30.error < 1e-8
+
+
+def test_eigenvalues_are_stable_and_show_the_wheel_hop_and_body_modes(lin30):
+    e = lin30.eigen
+    assert np.all(e.values.real < 0)
+    wn = e.natural_frequency
+    # wheel hop: the unsprung mass between the suspension spring and the tyre
+    hop = math.sqrt((P.spring_front + P.tyre_vertical_stiffness) / P.unsprung_mass_front)
+    assert np.min(np.abs(wn - hop)) / hop < 0.1
+    # body heave on the two springs in series (ride rate) per corner
+    ride_f = P.spring_front * P.tyre_vertical_stiffness / (P.spring_front + P.tyre_vertical_stiffness)
+    ride_r = P.spring_rear * P.tyre_vertical_stiffness / (P.spring_rear + P.tyre_vertical_stiffness)
+    heave = math.sqrt(2 * (ride_f + ride_r) / P.sprung_mass)
+    assert np.min(np.abs(wn - heave)) / heave < 0.15
+
+
+def test_step_steer_settles_on_the_steady_cornering_state(op30):
+    sw = math.radians(10.0)
+    tr = simulate(op30, lambda t: sw if t > 0.2 else 0.0, 6.0, n_out=301)
+    steady = trim_car(P, float(tr.x[0, -1]), sw, guess=op30)
+    assert tr.x[2, -1] == pytest.approx(steady.x[2], rel=0.01)
+    # the path curves left with the yaw
+    assert tr.path["y"][-1] > 0 and tr.path["heading"][-1] > 0
+
+
+def _ice_ratio(op, road_mu):
+    amp, freq = math.radians(30.0), 0.5
+    tr = simulate(op, lambda t: amp * math.sin(2 * math.pi * freq * t), 4.0, n_out=401, road_mu=road_mu,
+                  drive_torque=0.0)
+    mean_front = 0.5 * (tr.info["delta"][0] + tr.info["delta"][1])
+    keep = tr.t >= 2.0
+    t = tr.t[keep]
+    M = np.column_stack([np.sin(2 * math.pi * freq * t), np.cos(2 * math.pi * freq * t), np.ones(t.size)])
+    c, *_ = np.linalg.lstsq(M, mean_front[keep], rcond=None)
+    return amp / math.hypot(c[0], c[1]), tr
+
+
+def test_on_ice_the_road_wheels_follow_the_steering_wheel_by_the_steering_ratio():
+    op = trim_car(P, 10.0)
+    ratio, tr = _ice_ratio(op, 0.01)
+    # the little grip left still twists the steering compliance through the trail: the measured
+    # ratio is a little above the kinematic one, and tends to it as the friction vanishes
+    assert P.steering_ratio < ratio < 1.015 * P.steering_ratio
+    assert np.max(np.abs(tr.info["Fy"])) <= 0.0105 * np.max(tr.info["Fz"])
+    ratio_low, _ = _ice_ratio(op, 0.002)
+    assert ratio_low == pytest.approx(P.steering_ratio, rel=0.003)
