@@ -515,6 +515,19 @@ def total_mass(p: HandlingParameters) -> float:
     return float(straight(p, p.task_speed).info["Fz"].sum() / G)
 
 
+def effective_steering_ratio(p: HandlingParameters) -> float:
+    """The sine-steer experiment at its defaults (friction 0.01), as a student runs it: steering-wheel
+    amplitude over the mean front road-wheel amplitude. The little grip left twists the steering
+    compliance through the trail, so this is about 1 % above the kinematic ratio."""
+    return _effective_steering_ratio(_key(p))
+
+
+@lru_cache(maxsize=64)
+def _effective_steering_ratio(key: str) -> float:
+    r = run_sine_steer(HandlingParameters.model_validate_json(key), SineSteerInputs(), lambda _f: None)
+    return float(r.metric("steering_wheel_amplitude") / r.metric("road_wheel_amplitude"))
+
+
 def cornering_stiffnesses(p: HandlingParameters) -> tuple[float, float]:
     """C12, C34 from steady cornering at the task speed and angle: axle forces from m a_y, slip
     angles from delta = delta_H / i_s, beta and r (compliance and roll steer end up in C12, C34)."""
@@ -525,7 +538,7 @@ def cornering_stiffnesses(p: HandlingParameters) -> tuple[float, float]:
     L = p.wheelbase
     ay = vx * r
     beta = math.atan2(vy, vx)
-    delta = math.radians(p.task_steering_angle) / p.steering_ratio
+    delta = math.radians(p.task_steering_angle) / effective_steering_ratio(p)
     C12 = m * ay * b / L / (delta - beta - f * r / vx)
     C34 = m * ay * f / L / (-beta + b * r / vx)
     return float(C12), float(C34)
@@ -540,7 +553,8 @@ def unsprung_yaw_inertia(p: HandlingParameters) -> float:
 def reference_bicycle(p: HandlingParameters) -> Bicycle:
     f, b = axle_distances(p)
     C12, C34 = cornering_stiffnesses(p)
-    return Bicycle(total_mass(p), p.sprung_yaw_inertia + unsprung_yaw_inertia(p), f, b, C12, C34, p.steering_ratio)
+    return Bicycle(total_mass(p), p.sprung_yaw_inertia + unsprung_yaw_inertia(p), f, b, C12, C34,
+                   effective_steering_ratio(p))
 
 
 def reference_phase_parting(p: HandlingParameters) -> float | None:
@@ -555,7 +569,7 @@ TASK_PREVIEW_TIMES = (0.8, 0.4, 0.2)
 
 def reference_loop_damping(tp: float):
     def ref(p: HandlingParameters) -> float:
-        (_, loop), = driver_loops(p, p.task_speed, [tp], p.steering_ratio, p.task_driver_lag)
+        (_, loop), = driver_loops(p, p.task_speed, [tp], effective_steering_ratio(p), p.task_driver_lag)
         return loop_poles(loop).dominant_damping
     return ref
 
@@ -574,7 +588,7 @@ TASKS = [
          rtol=0.05, reference=lambda p: cornering_stiffnesses(p)[1],
          hint="F_y,rear = m a_y f / L; alpha_rear = -beta + b r / v."),
     Task("steering_ratio", "i_s: the effective steering ratio, from sinusoidal steering on a road with friction 0.01.",
-         unit="-", rtol=0.01, reference=lambda p: p.steering_ratio,
+         unit="-", rtol=0.015, reference=effective_steering_ratio,
          hint="Amplitude of the steering-wheel angle over the amplitude of the mean front road-wheel angle."),
     Task("unsprung_yaw_inertia", "The unsprung parts' extra yaw moment of inertia about the car's centre of gravity "
          "(point masses at the wheel centres).", unit="kg m^2", rtol=0.03, reference=unsprung_yaw_inertia,

@@ -1,0 +1,180 @@
+"""The handling lab as a student uses it: identify the bicycle from the lab's own experiments and
+compare it with the linearised complex model; the course's observations; the driver loop; the
+dslin.mat export; bad inputs; per-student parameter sets."""
+
+from __future__ import annotations
+
+import io
+import math
+
+import numpy as np
+import pytest
+from pydantic import ValidationError
+
+from backend.results import data_mat, pack, summarize, unpack
+from labs import get_lab
+from labs.handling_linear import WHEELS, HandlingParameters
+from models.linear import read_dslin
+
+LAB = get_lab("handling-linear")
+G = 9.81
+SPEED = 30.0
+
+
+def _run(experiment, inputs=None, params=None):
+    return LAB.run(experiment, {**LAB.default_parameters(), **(params or {})}, inputs or {})
+
+
+@pytest.fixture(scope="module")
+def identified():
+    """Bicycle parameters found the student's way, from the lab's experiments only."""
+    p = HandlingParameters()
+    r = _run("straight-ahead", {"speed": SPEED})
+    Fz = [r.metric(f"normal_force_{w}") for w in WHEELS]
+    m = sum(Fz) / G
+    L = p.wheelbase
+    f = L * (Fz[2] + Fz[3]) / (m * G)
+    b = L - f
+    r = _run("sine-steer")
+    i_s = r.metric("steering_wheel_amplitude") / r.metric("road_wheel_amplitude")
+    sw = p.task_steering_angle
+    r = _run("steady-cornering", {"speed": SPEED, "steering_wheel_angle": sw})
+    ay, yr = r.metric("lateral_acceleration"), r.metric("yaw_rate")
+    beta = math.radians(r.metric("body_slip_angle"))
+    delta = math.radians(sw) / i_s
+    C12 = m * ay * b / L / (delta - beta - f * yr / SPEED)
+    C34 = m * ay * f / L / (-beta + b * yr / SPEED)
+    J_unsprung = (2 * p.unsprung_mass_front * (f**2 + (p.track_front / 2) ** 2)
+                  + 2 * p.unsprung_mass_rear * (b**2 + (p.track_rear / 2) ** 2))
+    return {"mass": m, "yaw_inertia": p.sprung_yaw_inertia + J_unsprung, "front_distance": f, "rear_distance": b,
+            "front_stiffness": C12, "rear_stiffness": C34, "steering_ratio": i_s, "_unsprung": J_unsprung}
+
+
+def test_identified_answers_are_graded_correct(identified):
+    ref = LAB.reference_answers(LAB.default_parameters())
+    mine = {"front_distance": identified["front_distance"], "rear_distance": identified["rear_distance"],
+            "front_cornering_stiffness": identified["front_stiffness"],
+            "rear_cornering_stiffness": identified["rear_stiffness"], "steering_ratio": identified["steering_ratio"],
+            "unsprung_yaw_inertia": identified["_unsprung"]}
+    for task_id, value in mine.items():
+        t = LAB.task(task_id)
+        assert abs(value - ref[task_id]) <= max(t.atol, t.rtol * abs(ref[task_id])), task_id
+    # the hidden truth they approximate: the lever rule and the kinematic steering ratio
+    p = HandlingParameters()
+    m = p.sprung_mass + 2 * (p.unsprung_mass_front + p.unsprung_mass_rear)
+    f_true = (p.sprung_mass * p.sprung_cg_to_front + 2 * p.unsprung_mass_rear * p.wheelbase) / m
+    assert identified["front_distance"] == pytest.approx(f_true, abs=1e-6)
+    assert identified["steering_ratio"] == pytest.approx(p.steering_ratio, rel=0.015)
+
+
+def test_identified_bicycle_matches_the_complex_model_within_1_dB_below_1_rad_s(identified):
+    """Quality bar: parameters identified as a student would give a bicycle within 1 dB below 1 rad/s."""
+    inputs = {k: v for k, v in identified.items() if not k.startswith("_")}
+    r = _run("bicycle", {**inputs, "speeds": [10.0, 20.0, 30.0, 40.0], "omega_min": 0.1, "omega_max": 300.0,
+                         "points": 400})
+    for v in ("10", "20", "30", "40"):
+        assert r.metric(f"max_magnitude_difference_below_1_{v}") <= 1.0
+        assert r.metric(f"bicycle_yaw_rate_gain_{v}") == pytest.approx(r.metric(f"complex_yaw_rate_gain_{v}"), rel=0.03)
+    # the bicycle's overlay datasets: one complex and one bicycle per speed
+    labels = [d.label for d in r.datasets if d.name == "bode"]
+    assert labels == [f"{m} {v} m/s" for v in (10, 20, 30, 40) for m in ("complex", "bicycle")]
+
+
+def test_course_observations_phase_departs_first_shape_holds_long(identified):
+    """Paper 5.3: the bicycle departs in phase first (from about 1 rad/s), in magnitude later
+    (about 4 rad/s), and keeps the shape up to about 70 rad/s. Measured here at 30 m/s."""
+    inputs = {k: v for k, v in identified.items() if not k.startswith("_")}
+    r = _run("bicycle", {**inputs, "speeds": [SPEED], "omega_min": 0.1, "omega_max": 300.0, "points": 600})
+    complex_, bike = [d for d in r.datasets if d.name == "bode"]
+    w = complex_.x.values
+    dph = np.abs(complex_.get("yaw_rate_phase").values - bike.get("yaw_rate_phase").values)
+    dmag = np.abs(complex_.get("yaw_rate_magnitude").values - bike.get("yaw_rate_magnitude").values)
+    at = lambda arr, x: float(np.interp(math.log(x), np.log(w), arr))  # noqa: E731
+    assert at(dph, 0.3) < 0.25  # together at low frequency
+    assert at(dph, 1.0) > 0.4  # the phase has started to part at 1 rad/s ...
+    assert at(dmag, 1.0) < 0.1  # ... while the magnitudes still agree
+    assert at(dmag, 4.0) > 0.3  # the magnitude parts from about 4 rad/s
+    assert np.max(dmag[w <= 70]) < 3.0  # and the shape holds to about 70 rad/s
+    part = r.metric("phase_parting_frequency_30")
+    assert 3.0 < part < 15.0
+    assert part == pytest.approx(LAB.reference_answers(LAB.default_parameters())["phase_parting_frequency"], rel=0.15)
+
+
+def test_driver_loop_resonance_grows_as_preview_time_falls():
+    """Paper 5.6 at 30 m/s with steering ratio 19: the peak grows from T_p 0.8 to 0.4 to 0.2 s, and
+    the closed-loop poles are reported with their damping."""
+    r = _run("driver-loop", {"speed": 30.0, "driver_steering_ratio": 19.0, "preview_times": [0.8, 0.4, 0.2]})
+    peaks = [r.metric(f"peak_magnitude_{t}") for t in ("0_8", "0_4", "0_2")]
+    assert peaks[0] < peaks[1] < peaks[2]
+    damping = [r.metric(f"damping_{t}") for t in ("0_8", "0_4", "0_2")]
+    assert damping[0] > damping[1] > damping[2]
+    assert all(r.metric(f"stable_{t}") for t in ("0_8", "0_4", "0_2"))  # with the default 0.05 s lag
+    poles = next(t for t in r.tables if t.name == "closed_loop_poles")
+    assert {row[0] for row in poles.rows} == {0.8, 0.4, 0.2}
+    # each loop follows a constant path offset: |y/y_ref| -> 0 dB at low frequency
+    for d in (d for d in r.datasets if d.name == "bode"):
+        assert d.get("magnitude").values[0] == pytest.approx(0.0, abs=0.05)
+
+
+def test_driver_loop_instability_is_reported_not_hidden():
+    r = _run("driver-loop", {"speed": 30.0, "driver_steering_ratio": 19.0, "preview_times": [0.8, 0.2],
+                             "driver_lag": 0.15})
+    assert r.metric("stable_0_8") is True
+    assert r.metric("stable_0_2") is False
+    assert r.metric("least_damping_0_2") < 0
+    assert any("UNSTABLE" in m and "0.2" in m for m in r.messages)
+    assert r.metrics["peak_magnitude_0_2"].note
+
+
+def test_linearise_exports_dslin_that_reads_back_into_the_same_system():
+    r = _run("linearise", {"speed": 25.0, "points": 40})
+    assert r.metric("trim_residual") <= 1e-8
+    assert r.metric("states") >= 30
+    stored = unpack(summarize(r), pack(r))  # through storage, as the API serves it
+    blob, stem = data_mat(stored)
+    assert stem == "dslin"
+    sys = read_dslin(io.BytesIO(blob))
+    mats = {m.name: m for m in r.matrices}
+    for k in "ABCD":
+        np.testing.assert_array_equal(getattr(sys, k), mats[k].values)
+    assert list(sys.state_labels) == mats["A"].rows
+    assert list(sys.output_labels) == ["yaw_rate", "lateral_acceleration"]
+    gain = r.metric("yaw_rate_gain")
+    sc = _run("steady-cornering", {"speed": 25.0, "steering_wheel_angle": 2.0})
+    assert sc.metric("yaw_rate") / math.radians(2.0) == pytest.approx(gain, rel=0.02)
+
+
+def test_step_steer_returns_the_animation_signals():
+    r = _run("step-steer", {"duration": 3.0})
+    exp = LAB.experiment("step-steer")
+    d = r.dataset("time")
+    for name in exp.animation.signals.values():
+        d.get(name)
+    assert r.metric("final_yaw_rate") > 0
+    assert np.max(np.abs(d.get("roll_angle").values)) > 0.1
+
+
+@pytest.mark.parametrize("experiment,inputs,field", [
+    ("driver-loop", {"preview_times": []}, "preview_times"),
+    ("driver-loop", {"preview_times": [0.01]}, "preview_times"),
+    ("bicycle", {"speeds": [0.0]}, "speeds"),
+    ("linearise", {"omega_min": 10.0, "omega_max": 5.0}, "omega"),
+    ("steady-cornering", {"speed": 1e9}, "speed"),
+    ("sine-steer", {"road_mu": 0.0}, "road_mu"),
+])
+def test_bad_inputs_name_the_field(experiment, inputs, field):
+    with pytest.raises(ValidationError) as err:
+        _run(experiment, inputs)
+    assert field in str(err.value)
+
+
+def test_parameter_sets_vary_and_give_finite_answers():
+    rng = np.random.default_rng(7)
+    sets = [LAB.generate_parameters(rng) for _ in range(2)]
+    assert sets[0] != sets[1]
+    for values in sets:
+        answers = LAB.reference_answers(values)
+        assert all(v is not None and math.isfinite(v) for v in answers.values()), answers
+        assert answers["steering_ratio"] == pytest.approx(values["steering_ratio"], rel=0.015)
+    with pytest.raises(ValidationError):
+        LAB.validate_parameters({"sprung_cg_to_front": 0.1})
