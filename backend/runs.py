@@ -104,15 +104,18 @@ def check_limits(settings: Settings, experiment, inputs_model, inputs: Mapping[s
     duration = simulated_duration(experiment, inputs_model)
     if duration is not None and (not math.isfinite(duration) or duration > settings.max_sim_duration_s):
         name = "inputs.duration" if "duration" in type(inputs_model).model_fields else "inputs"
-        message = (f"asks for {duration:g} s of simulated time; the limit is {settings.max_sim_duration_s:g} s "
-                   "(VDLAB_MAX_SIM_DURATION_S)")
+        # Said as the student sees it (a sweep's total is its values times the duration), never by
+        # the server setting's name, which a student cannot change.
+        total = " in total (number of values × duration)" if any(
+            isinstance(v, (list, tuple)) for v in inputs.values()) else ""
+        message = (f"asks for {duration:g} s of simulated time{total}; one run may simulate at most "
+                   f"{settings.max_sim_duration_s:g} s")
         raise ApiError(422, f"invalid inputs: {name}: {message}", fields=[{"field": name, "message": message}])
     fields = []
     for name, value in inputs.items():
         if isinstance(value, (list, tuple)) and len(value) > settings.max_sweep_values:
             fields.append({"field": f"inputs.{name}",
-                           "message": f"{len(value)} values; at most {settings.max_sweep_values} in one run "
-                                      "(VDLAB_MAX_SWEEP_VALUES)"})
+                           "message": f"{len(value)} values; at most {settings.max_sweep_values} in one run"})
     if fields:
         raise ApiError(422, "invalid inputs: " + "; ".join(f"{f['field']}: {f['message']}" for f in fields),
                        fields=fields)
@@ -426,12 +429,11 @@ class RunService:
             from backend.params import get_or_create_parameter_set
         except ImportError:  # pragma: no cover - params.py is built alongside
             raise ApiError(409, "per-student parameter sets are not available on this server yet") from None
-        unknown = [name for name in sent if name not in lab.parameters.model_fields]
-        if unknown:  # depends on the lab only
+        unknown = [name[:64] for name in sent if name not in lab.parameters.model_fields]
+        if unknown:  # depends on the lab only; the first few named (a 422 stays small however many came)
             valid = ", ".join(lab.parameters.model_fields)
-            raise ApiError(422, f"unknown parameter(s) {', '.join(map(repr, unknown))}; valid: {valid}",
-                           fields=[{"field": f"parameters.{n}", "message": f"unknown parameter; valid: {valid}"}
-                                   for n in unknown])
+            raise ApiError(422, f"unknown parameter(s) {', '.join(map(repr, unknown[:5]))}; valid: {valid}",
+                           fields=[{"field": f"parameters.{n}", "message": "unknown parameter"} for n in unknown[:10]])
         row = get_or_create_parameter_set(db, self.secret, assignment, student)
         stored_full = self._validate_parameters(lab, dict(row.values))
         hidden = lab.hidden_parameters()

@@ -10,7 +10,7 @@ from fastapi import APIRouter
 from pydantic import BaseModel
 from pydantic_core import to_jsonable_python
 
-from backend.deps import CurrentUser
+from backend.deps import CurrentUser, SettingsDep
 from backend.errors import ERRORS
 from labs import get_lab, registry
 from labs.base import Lab, Task, parameter_specs
@@ -107,6 +107,12 @@ class LabSummary(BaseModel):
     tasks: int
 
 
+class RunLimits(BaseModel):
+    """This server's limits on one run (a sweep counts every value's simulated time together)."""
+    max_sim_duration_s: float
+    max_sweep_values: int
+
+
 class LabDetail(BaseModel):
     id: str
     title: str
@@ -118,6 +124,8 @@ class LabDetail(BaseModel):
     tasks: list[TaskOut]
     texts: dict[str, str]
     diagram: list[dict[str, str]]
+    limits: RunLimits
+
 
 
 def lab_summary(lab: Lab) -> dict[str, Any]:
@@ -177,9 +185,11 @@ def list_labs(user: CurrentUser) -> list[dict[str, Any]]:
 
 
 @router.get("/labs/{lab_id}", response_model=LabDetail, responses={**ERRORS})
-def get_lab_detail(lab_id: str, user: CurrentUser) -> dict[str, Any]:
-    """Parameters (with units, bounds, generation ranges), experiments, tasks, texts and diagram.
+def get_lab_detail(lab_id: str, user: CurrentUser, settings: SettingsDep) -> dict[str, Any]:
+    """Parameters (with units, bounds, generation ranges), experiments, tasks, texts, diagram and the
+    server's run limits (so a form can say them before a run is refused).
 
     Students never get the default or the generation range of a hidden parameter.
     """
-    return lab_detail(get_lab(lab_id), hide_hidden=user.role == "student")
+    limits = {"max_sim_duration_s": settings.max_sim_duration_s, "max_sweep_values": settings.max_sweep_values}
+    return {**lab_detail(get_lab(lab_id), hide_hidden=user.role == "student"), "limits": limits}

@@ -20,22 +20,27 @@ function trimZeros(s) {
   return s.includes(".") ? s.replace(/\.?0+$/, "") : s;
 }
 
-/** Pretty unit: "N*m" -> "N·m", "kg*m^2" -> "kg·m²", "-" -> "". */
+/** Pretty unit: "N*m" -> "N·m", "kg*m^2" and "kg m^2" -> "kg·m²", "-" -> "". */
 export function unitText(unit) {
   if (!unit || unit === "-" || unit === "1") return "";
   const sup = { "2": "²", "3": "³", "-1": "⁻¹", "-2": "⁻²", "-3": "⁻³" };
-  return unit.replace(/\*/g, "·").replace(/\^(-?\d)/g, (m, d) => sup[d] ?? m);
+  return unit.trim().replace(/\s*\*\s*|\s+/g, "·").replace(/\^(-?\d)/g, (m, d) => sup[d] ?? m);
 }
 
 /** "12.5 N·m", or "12.5" when dimensionless (written as "12.5 (–)" is noisy). */
 export function withUnit(value, unit, sig = 4) {
   const u = unitText(unit);
-  return u ? `${fmt(value, sig)} ${u}` : fmt(value, sig);
+  return u ? `${fmt(value, sig)}\u00a0${u}` : fmt(value, sig); // no-break space: never a unit alone on a line
 }
 
 /** The unit shown next to an input: "–" for dimensionless so every number has a unit slot. */
 export function unitLabel(unit) {
   return unitText(unit) || "–";
+}
+
+/** "due 30 May 2031, 17:00" or "no due date". */
+export function dueText(iso) {
+  return iso ? `due ${fmtDate(iso)}` : "no due date";
 }
 
 export function fmtDate(iso) {
@@ -47,7 +52,7 @@ export function fmtDate(iso) {
 
 export function fmtScore(score) {
   if (score === null || score === undefined) return "—";
-  return `${Math.round(score * 1000) / 10} %`;
+  return `${Math.round(score * 1000) / 10}\u00a0%`; // no-break space: "57.1 %" never wraps
 }
 
 /** Title-case an identifier: "vehicle_mass" -> "Vehicle mass". */

@@ -25,15 +25,29 @@ function titleStem(title) {
   return String(title || "").split(/[,:(]/)[0].trim();
 }
 
-function axisTitle(seriesList, plotTitle) {
+function axisTitle(seriesList, plotTitle, maxChars = 34) {
   // One series: "engine speed [rad/s]"; several: the quantity from the plot title, with the unit.
   const units = [...new Set(seriesList.map((s) => unitText(s.unit) || "–"))].join(", ");
   if (!seriesList.length) return "";
   let name;
   if (seriesList.length === 1) name = seriesLabel(seriesList[0]);
   else name = titleStem(plotTitle) || "";
-  const short = name.length > 34 ? `${name.slice(0, 32)}…` : name;
-  return short ? `${short} [${units}]` : `[${units}]`;
+  // Never cut: a long name is set on two lines (plotly breaks at <br>), the unit on the second.
+  const text = name ? `${name} [${units}]` : `[${units}]`;
+  return text.length > maxChars ? twoLines(text) : text;
+}
+
+/** "vehicle acceleration at the clutch [rad/s²]" -> "vehicle acceleration<br>at the clutch [rad/s²]". */
+export function twoLines(text) {
+  const words = text.split(" ");
+  let best = null;
+  for (let k = 1; k < words.length; k++) {
+    const a = words.slice(0, k).join(" ");
+    const b = words.slice(k).join(" ");
+    const worst = Math.max(a.length, b.length);
+    if (!best || worst < best.worst) best = { worst, a, b };
+  }
+  return best ? `${best.a}<br>${best.b}` : text;
 }
 
 /** Reference lines (limits, corridors, ideal curves, analytic solutions) are drawn thin and dashed. */
@@ -116,12 +130,18 @@ export function buildFigure(plot, runs, opts = {}) {
   const top = 44;
   const axisPx = 52; // tick labels + x-axis title under the plot
   const height = top + plotPx + axisPx + legendPx + 8;
+  // y-axis titles wrap at what the plot's height holds (never longer than the axis, so never up
+  // into the plot title); a second line takes a little more margin
+  const maxChars = narrow ? 30 : 40;
+  const yText = axisTitle(uniq(yUsed), plot.title, maxChars);
+  const y2Text = plot.y2 && plot.y2.length ? axisTitle(uniq(y2Used), plot.title, maxChars) : "";
+  const extra = (t) => (t.includes("<br>") ? 15 : 0);
   const layout = {
     height,
     title: { text: plot.title || "", font: { size: narrow ? 13 : 15 }, x: 0, xref: "container", xanchor: "left", y: 1, yref: "container", yanchor: "top", pad: { t: 10, l: 12 } },
-    margin: { l: narrow ? 56 : 70, r: plot.y2 && plot.y2.length ? (narrow ? 56 : 70) : 20, t: top, b: axisPx + legendPx + 8 },
+    margin: { l: (narrow ? 56 : 70) + extra(yText), r: plot.y2 && plot.y2.length ? (narrow ? 56 : 70) + extra(y2Text) : 20, t: top, b: axisPx + legendPx + 8 },
     xaxis: { title: { text: xSeries ? xTitle(xSeries) : "", standoff: 6 }, type: plot.log_x ? "log" : "linear", zeroline: false, automargin: false },
-    yaxis: { title: { text: axisTitle(uniq(yUsed), plot.title) }, type: plot.log_y ? "log" : "linear", zeroline: false },
+    yaxis: { title: { text: yText }, type: plot.log_y ? "log" : "linear", zeroline: false },
     // the legend in pixels below the x-axis title: never on top of it, however many entries
     legend: { orientation: "h", x: 0, xanchor: "left", y: -(axisPx + 2) / plotPx, yanchor: "top", font: { size: narrow ? 10.5 : 11.5 }, traceorder: "normal" },
     showlegend: traces.length > 0,
@@ -132,7 +152,7 @@ export function buildFigure(plot, runs, opts = {}) {
     shapes: [],
   };
   if (plot.y2 && plot.y2.length) {
-    layout.yaxis2 = { title: { text: axisTitle(uniq(y2Used), plot.title) }, overlaying: "y", side: "right", tickmode: "auto", type: plot.log_y ? "log" : "linear", zeroline: false, showgrid: false };
+    layout.yaxis2 = { title: { text: y2Text }, overlaying: "y", side: "right", tickmode: "auto", type: plot.log_y ? "log" : "linear", zeroline: false, showgrid: false };
   }
   return { traces, layout, xName: xSeries ? xSeries.name : null };
 }

@@ -140,7 +140,7 @@ def test_teacher_and_student_do_a_lab(live_server, new_page):
     t_page.goto(f"{live_server.url}/#/teach/assignments/{assignment_id}/gradebook")
     t_page.wait_for_selector("[data-testid=gradebook] tr[data-student=stina]")
     row = t_page.locator("[data-testid=gradebook] tr[data-student=stina]")
-    assert row.locator("td.score").inner_text().strip() not in ("—", "0 %")
+    assert row.locator("td.score").inner_text().replace("\xa0", " ").strip() not in ("—", "0 %")
     row.get_by_role("button", name="Details").click()
     t_page.wait_for_selector("[data-testid=student-detail]")
     shot(t_page, "09-teacher-gradebook")

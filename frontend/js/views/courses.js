@@ -1,6 +1,6 @@
 // My courses; one course (students: assignments with due dates and scores; teachers: also the roster).
 import { h, append, clear, saveFile } from "../dom.js";
-import { api, items } from "../api.js";
+import { api, getLab, items } from "../api.js";
 import { fmtDate, fmtScore } from "../format.js";
 import { navigate } from "../router.js";
 import { session, isStaff } from "../session.js";
@@ -58,14 +58,17 @@ export async function courseView({ id }) {
   const page = h("section",
     h("nav.breadcrumb", { "aria-label": "Breadcrumb" }, h("a", { href: "#/courses" }, "Courses"), " / ", course.code),
     h("h1", course.title || course.code));
-  const table = assignmentsTable(assignments, teacher, id);
+  // the labs' titles, as the lab page shows them (an id is no name for a student)
+  const labTitles = Object.fromEntries(await Promise.all([...new Set(assignments.map((a) => a.lab || a.lab_id))]
+    .map((labId) => getLab(labId).then((l) => [labId, l.title], () => [labId, labId]))));
+  const table = assignmentsTable(assignments, teacher, id, labTitles);
   if (listError) append(table, h("p.error", `The assignments could not be loaded: ${listError.message}`));
   append(page, table);
   if (teacher) append(page, rosterSection(id));
   return page;
 }
 
-function assignmentsTable(assignments, teacher, courseId) {
+function assignmentsTable(assignments, teacher, courseId, labTitles = {}) {
   const card = h("section.card", h("div.card-head", h("h2", "Assignments"),
     teacher ? h("a.btn.primary", { href: `#/teach/courses/${courseId}/assignments/new`, dataset: { testid: "new-assignment" } }, "New assignment") : null));
   if (!assignments.length) {
@@ -85,14 +88,14 @@ function assignmentsTable(assignments, teacher, courseId) {
         ? h("td", h("a", { href: `#/teach/assignments/${a.id}/gradebook` }, a.title))
         : h("td", h("a", { href: `#/assignments/${a.id}/explore` }, a.title));
       if (teacher) {
-        return h("tr", name, h("td", a.lab || a.lab_id), due, h("td", a.max_attempts ?? "unlimited"),
+        return h("tr", name, h("td", labTitles[a.lab || a.lab_id] || a.lab || a.lab_id), due, h("td", a.max_attempts ?? "unlimited"),
           h("td.actions",
             h("a", { href: `#/teach/assignments/${a.id}/edit` }, "Edit"), " ",
             h("a", { href: `#/teach/assignments/${a.id}/parameters` }, "Parameters"), " ",
             h("a", { href: `#/teach/assignments/${a.id}/gradebook` }, "Gradebook")));
       }
       const used = a.attempts_used ?? 0;
-      return h("tr", name, h("td", a.lab || a.lab_id), due,
+      return h("tr", name, h("td", labTitles[a.lab || a.lab_id] || a.lab || a.lab_id), due,
         h("td", a.max_attempts ? `${used} of ${a.max_attempts}` : String(used)),
         h("td.num", fmtScore(a.my_best_score)));
     })))));

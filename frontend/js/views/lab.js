@@ -2,7 +2,7 @@
 // Used for an assignment (my fixed parameters, graded tasks) and for the sandbox (all editable).
 import { h, append, clear, uniqueId } from "../dom.js";
 import { api, getLab, items } from "../api.js";
-import { fmt, fmtDate, fmtScore, humanize, unitLabel, unitText, withUnit } from "../format.js";
+import { dueText, fmt, fmtDate, fmtScore, humanize, unitLabel, unitText, withUnit } from "../format.js";
 import { renderMarkdown, renderInline } from "../markdown.js";
 import { handleSubroutes, onLeave, navigate } from "../router.js";
 import { paramForm, paramTable, paramField } from "../forms.js";
@@ -64,7 +64,7 @@ export function labPage(ctx) {
       ctx.mode === "sandbox" && !assignment ? [h("a", { href: "#/sandbox" }, "Sandbox"), " / "] : [h("a", { href: "#/courses" }, "Courses"), " / "],
       assignment ? (assignment.title || lab.title) : lab.title),
     h("h1", assignment ? assignment.title : lab.title),
-    h("p.muted", assignment ? `${lab.title} · due ${fmtDate(assignment.due_at)}` : lab.summary || ""),
+    h("p.muted", assignment ? `${lab.title} · ${dueText(assignment.due_at)}` : lab.summary || ""),
     me ? attemptsBadge(me) : ctx.mode === "sandbox" ? h("p.badge", "Sandbox: ungraded, every parameter editable") : null);
   const tablist = h("div.tabs", { role: "tablist", "aria-label": "Lab sections" });
   const panels = {};
@@ -131,7 +131,7 @@ function buildExplore(panel, lab) {
   append(panel, h("div.explore-grid",
     h("article.card", text),
     lab.diagram && lab.diagram.length ? h("aside.card", h("h2", "The model"), diagramView(lab.diagram),
-      h("p.hint", "Components of the model, from the engine to the road.")) : null));
+      h("p.hint", "The components of the model and how they connect.")) : null));
 }
 
 // ----------------------------------------------------------------------------------- Execute
@@ -184,6 +184,7 @@ function experimentView(ctx, exp) {
   }
   const inputsForm = paramForm(exp.inputs || [], { prefix: "inputs" });
   linkSweepUnit(inputsForm, exp, lab);
+  noteSweepTotal(inputsForm, lab);
   const runBtn = h("button.btn.primary.run", { type: "submit", dataset: { testid: "run" } }, "Run");
   const progress = h("progress", { max: 1, value: 0, hidden: true, "aria-label": "Run progress" });
   const status = h("p.status", { role: "status", "aria-live": "polite" });
@@ -212,8 +213,11 @@ function experimentView(ctx, exp) {
     return `#${r.id}`;
   }
   function runTitle(r) {
-    const parts = Object.entries(r.inputs || {}).map(([k, v]) => {
+    // A switch reads as its name when on and is left out when off ("Flexible shaft", never
+    // "Flexible shaft false").
+    const parts = Object.entries(r.inputs || {}).filter(([, v]) => v !== false).map(([k, v]) => {
       const spec = (exp.inputs || []).find((s) => s.name === k);
+      if (v === true) return humanize(k);
       const val = typeof v === "number" ? fmt(v) : Array.isArray(v) ? v.map((x) => fmt(x)).join(", ") : String(v);
       return `${humanize(k)} ${val}${spec && unitText(spec.unit) ? " " + unitText(spec.unit) : ""}`;
     });
@@ -450,7 +454,7 @@ function downloads(exp, primary) {
         link(`/runs/${run.id}/data`, "all signals", "json-all"))));
 }
 
-function tableCard(t, exp, lab) {
+export function tableCard(t, exp, lab) {
   // The first column names the row (a swept value, a load state): a row header. Numbers right-aligned
   // under right-aligned headers, each header with its unit ("[–]" when dimensionless).
   const rows = t.rows || [];
@@ -468,8 +472,9 @@ function tableCard(t, exp, lab) {
   return h("section.card.table-card", { dataset: { testid: `table-${t.name}` } }, h("h2", humanize(t.name)),
     caption ? h("p.hint", caption) : null,
     h("div.table-wrap", { tabindex: "0", role: "region", "aria-label": `${humanize(t.name)} table` }, h("table.data",
+      // a unit only where there is a number to have one ("[–]" on a column of words says nothing)
       h("thead", h("tr", (t.columns || []).map((c, i) => h(numeric[i] ? "th.num" : "th", { scope: "col" }, label(c),
-        h("span.unit", ` [${unitText(t.units && t.units[i]) || "–"}]`))))),
+        numeric[i] || unitText(t.units && t.units[i]) ? h("span.unit", ` [${unitText(t.units && t.units[i]) || "–"}]`) : null)))),
       h("tbody", rows.map((r) => h("tr", r.map((v, i) => (i === 0
         ? h("th.num", { scope: "row" }, v === null || v === undefined ? "—" : fmt(v))
         : cell(v, i)))))))));
@@ -491,6 +496,15 @@ function linkSweepUnit(form, exp, lab) {
   };
   variable.input.addEventListener("change", update);
   update();
+}
+
+/** A sweep's values share one run's simulated-time budget: say the total next to the duration. */
+function noteSweepTotal(form, lab) {
+  const duration = form.byName.duration;
+  const max = lab.limits && lab.limits.max_sim_duration_s;
+  if (!duration || !max || !form.fields.some((f) => f.spec.type === "array")) return;
+  duration.hintEl.append(` A sweep simulates every value: number of values × duration ≤ ${fmt(max)} s in total.`);
+  duration.hintEl.dataset.testid = "sweep-total";
 }
 
 function matrixCard(m) {

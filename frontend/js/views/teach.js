@@ -1,16 +1,39 @@
 // Teacher pages: create / edit an assignment, parameter sets, gradebook, view as a student.
 import { h, append, clear, uniqueId } from "../dom.js";
 import { api, getLab, items } from "../api.js";
-import { fmt, fmtDate, fmtScore, humanize, unitLabel, unitText } from "../format.js";
+import { dueText, fmt, fmtDate, fmtScore, humanize, unitLabel, unitText } from "../format.js";
 import { navigate } from "../router.js";
 import { parseNumber, symbolNode, boundsText, paramForm } from "../forms.js";
 import { renderInline } from "../markdown.js";
 
+const courseCodes = new Map();
+
 function crumbs(course, assignment, here) {
+  // The course link reads as the course's code, as on the course page (filled in when known).
+  let courseLink = null;
+  if (course) {
+    courseLink = h("a", { href: `#/courses/${course}` }, "Course");
+    if (!courseCodes.has(course)) courseCodes.set(course, api.get(`/courses/${course}`).then((c) => c.code || c.title, () => null));
+    courseCodes.get(course).then((code) => { if (code) courseLink.textContent = code; });
+  }
   return h("nav.breadcrumb", { "aria-label": "Breadcrumb" },
     h("a", { href: "#/courses" }, "Courses"), " / ",
-    course ? [h("a", { href: `#/courses/${course}` }, "Course"), " / "] : null,
+    courseLink ? [courseLink, " / "] : null,
     assignment ? [h("span", assignment.title), " / "] : null, here);
+}
+
+/** Column headers for tasks: "Task 1", numbered as on the student's Evaluate tab, prompt as title. */
+function taskHeader(t, i, extra = null) {
+  return h("th", { scope: "col", title: plainPrompt(t), dataset: { task: t.id } }, `Task\u00a0${i + 1}`, extra);
+}
+
+function plainPrompt(t) {
+  return String(t.prompt || t.id).replace(/\$/g, "").replace(/\\[a-zA-Z]+/g, (m) => m.slice(1));
+}
+
+/** What "Task n" means, with the prompts rendered like on the Evaluate tab. */
+function taskLegend(tasks) {
+  return tasks.length ? h("ol.task-legend.hint", { "aria-label": "Tasks" }, tasks.map((t) => h("li", renderInline(h("span"), t.prompt || t.id)))) : null;
 }
 
 function teacherTabs(id, current) {
@@ -377,8 +400,8 @@ export async function parametersView({ id }) {
           tasks.length ? h("th.group", { scope: "colgroup", colspan: tasks.length }, "Reference answers") : null,
           h("th", { scope: "col", rowspan: 2 }, h("span.visually-hidden", "Actions"))),
         h("tr", params.map((p) => h("th", { scope: "col", title: p.description }, humanize(p.name), p.hidden ? " (hidden)" : "", h("div.unit", unitLabel(p.unit)))),
-          tasks.map((t) => h("th", { scope: "col", title: t.prompt }, t.id, h("div.unit", unitLabel(t.unit)))))),
-      h("tbody", sets.map(rowFor)))));
+          tasks.map((t, i) => taskHeader(t, i, h("div.unit", unitLabel(t.unit)))))),
+      h("tbody", sets.map(rowFor)))), taskLegend(tasks));
   }
   async function load() {
     sets = setsOf(await api.get(`/assignments/${id}/parameters`));
@@ -456,7 +479,7 @@ export async function gradebookView({ id }) {
   const sets = Object.fromEntries(setsOf(setsRaw).map((s) => [s.student.id, s]));
   const tasks = book.tasks && book.tasks.length ? book.tasks.map((t) => (typeof t === "string" ? (lab.tasks || []).find((x) => x.id === t) || { id: t } : t)) : lab.tasks || [];
   const page = h("section", crumbs(assignment.course_id, assignment, "Gradebook"), h("h1", `Gradebook: ${assignment.title}`), teacherTabs(id, "gradebook"),
-    h("p.muted", `${lab.title} · due ${fmtDate(assignment.due_at)} · ${assignment.max_attempts ?? "unlimited"} attempts`),
+    h("p.muted", `${lab.title} · ${dueText(assignment.due_at)} · ${assignment.max_attempts ?? "unlimited"} attempts`),
     h("div.actions",
       h("a.btn", { href: api.url(`/assignments/${id}/gradebook.csv`), download: `gradebook-${id}.csv`, dataset: { testid: "gradebook-csv" } }, "Export gradebook CSV"),
       h("a.btn.ghost", { href: api.url(`/assignments/${id}/parameters.csv`), download: `parameters-${id}.csv` }, "Export parameter sets CSV")));
@@ -465,7 +488,7 @@ export async function gradebookView({ id }) {
   const detailHost = h("div");
   const table = h("table.data.gradebook", { dataset: { testid: "gradebook" } },
     h("thead", h("tr", h("th", { scope: "col" }, "Student"), h("th", { scope: "col" }, "Attempts"), h("th", { scope: "col" }, "Best score"),
-      tasks.map((t) => h("th", { scope: "col", title: t.prompt || "" }, t.id)), h("th", { scope: "col" }, "Runs"), h("th", { scope: "col" }, ""))),
+      tasks.map((t, i) => taskHeader(t, i)), h("th", { scope: "col" }, "Runs"), h("th", { scope: "col" }, h("span.visually-hidden", "Actions")))),
     h("tbody", rows.map((r) => {
       const st = r.student || {};
       const runsN = Array.isArray(r.runs) ? r.runs.length : r.runs ?? 0;
@@ -484,7 +507,7 @@ export async function gradebookView({ id }) {
           h("button.btn.small", { type: "button", "aria-label": `Details of ${st.name || st.username}`, onclick: () => showDetail(r) }, "Details"), " ",
           st.id !== undefined ? h("a.btn.small.ghost", { href: `#/teach/assignments/${id}/students/${st.id}` }, "View as student") : null));
     })));
-  append(page, h("div.card.table-wrap", { tabindex: "0", role: "region", "aria-label": "Gradebook (scrolls sideways)" }, table), detailHost);
+  append(page, h("div.card.table-wrap", { tabindex: "0", role: "region", "aria-label": "Gradebook (scrolls sideways)" }, table, taskLegend(tasks)), detailHost);
   function showDetail(r) {
     const st = r.student || {};
     const set = sets[st.id];
@@ -504,9 +527,9 @@ export async function gradebookView({ id }) {
           } }, "Edit parameters") : null,
           h("p.status", { role: "status", "aria-live": "polite", dataset: { testid: "detail-saved" } })),
         h("div", h("h3", "Answers"), h("div.table-wrap", { tabindex: "0", role: "region", "aria-label": "Answers" }, h("table.data", h("thead", h("tr", ["Task", "Answer", "Reference", ""].map((x) => h("th", { scope: "col" }, x)))),
-          h("tbody", tasks.map((t) => {
+          h("tbody", tasks.map((t, i) => {
             const c = (r.tasks || {})[t.id] || {};
-            return h("tr", h("th", { scope: "row" }, t.id), h("td", c.answer === undefined || c.answer === null ? "—" : typeof c.answer === "object" ? JSON.stringify(c.answer) : String(c.answer)),
+            return h("tr", h("th", { scope: "row", title: plainPrompt(t) }, `Task\u00a0${i + 1}`), h("td", c.answer === undefined || c.answer === null ? "—" : typeof c.answer === "object" ? JSON.stringify(c.answer) : String(c.answer)),
               h("td.num", { dataset: { reference: t.id } }, set ? `${fmtAny(set.answers[t.id])} ${unitText(t.unit)}` : ""), h("td", c.correct === undefined ? "" : c.correct ? "✔" : "✘"));
           })))),
           h("h3", "Runs"), Array.isArray(r.runs) && r.runs.length

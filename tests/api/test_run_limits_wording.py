@@ -1,0 +1,29 @@
+"""Run limits as a student reads them: the lab says them before a run (beside the duration field),
+and a refused sweep says its total in the student's terms, never a server setting's name."""
+
+from __future__ import annotations
+
+API = "/api/v1"
+
+
+def test_lab_detail_carries_the_run_limits(app, client, people):
+    r = client.get(f"{API}/labs/clutch-start", headers=people["alice"].headers)
+    assert r.status_code == 200, r.text
+    assert r.json()["limits"] == {"max_sim_duration_s": app.state.settings.max_sim_duration_s,
+                                  "max_sweep_values": app.state.settings.max_sweep_values}
+
+
+def test_a_too_long_sweep_is_refused_in_the_students_terms(app, client, people):
+    limit = app.state.settings.max_sim_duration_s
+    duration = 60.0
+    values = [0.0, 0.5, 1.0]  # 3 x 60 s, over the limit (120 s by default)
+    assert duration * len(values) > limit >= duration
+    body = {"lab": "clutch-start", "experiment": "sweep",
+            "inputs": {"variable": "clutch_ramp_time", "values": values, "duration": duration}}
+    r = client.post(f"{API}/runs?wait=0", json=body, headers=people["alice"].headers)
+    assert r.status_code == 422, r.text
+    fields = r.json()["error"]["fields"]
+    assert fields and fields[0]["field"] == "inputs.duration"
+    message = fields[0]["message"]
+    assert "VDLAB_" not in r.text
+    assert "in total" in message and f"{limit:g} s" in message and f"{duration * len(values):g} s" in message
