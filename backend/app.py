@@ -6,6 +6,7 @@ from contextlib import asynccontextmanager
 from pathlib import Path
 from typing import Literal
 
+import anyio.to_thread
 from fastapi import FastAPI
 from fastapi.responses import FileResponse
 from fastapi.staticfiles import StaticFiles
@@ -13,6 +14,7 @@ from pydantic import BaseModel
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
 from backend import errors
+from backend.admission import AdmissionGate, Gate
 from backend.api import assignments, auth, courses, labs, runs, users
 from backend.config import Settings, get_settings, server_secret
 from backend.db.session import init_database
@@ -27,6 +29,15 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     async def lifespan(app: FastAPI):
         from backend.runs import RunService
 
+        size_thread_pool(settings.max_concurrent_requests)
+        # Import every lab (numpy, scipy, python-control...) and build the unit registry before the
+        # first request: they take seconds, and the first requests of a class arriving together
+        # would otherwise wait for them, holding their admission slots (or each build a registry).
+        import labs
+        from backend import grading
+
+        await anyio.to_thread.run_sync(labs.registry)
+        await anyio.to_thread.run_sync(grading.ureg)
         app.state.runner = RunService(settings, app.state.sessionmaker)
         try:
             yield
@@ -41,10 +52,13 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     )
     app.state.settings = settings
     app.state.secret = server_secret(settings)
-    app.state.sessionmaker = init_database(settings.database_url)
+    app.state.sessionmaker = init_database(settings.database_url, settings.max_concurrent_requests)
     errors.install(app)
 
     app.add_middleware(BodySizeLimit, max_bytes=settings.max_body_bytes)
+    app.state.admission = Gate(settings.max_concurrent_requests, settings.request_queue_timeout_s,
+                               settings.max_queued_requests)
+    app.add_middleware(AdmissionGate, gate=app.state.admission)  # outermost: before the body is read
 
     for module in (auth, users, labs, runs, courses, assignments):
         app.include_router(module.router, prefix="/api/v1")
@@ -55,6 +69,17 @@ def create_app(settings: Settings | None = None) -> FastAPI:
 
     mount_frontend(app)
     return app
+
+
+# Threads beyond the admitted requests: file reads of the static frontend, the occasional
+# run_in_threadpool of an async route, an exit hop (FastAPI runs those on their own limiter).
+SPARE_THREADS = 8
+
+
+def size_thread_pool(concurrent_requests: int) -> None:
+    """At least one AnyIO worker thread per admitted request (see backend.admission)."""
+    limiter = anyio.to_thread.current_default_thread_limiter()
+    limiter.total_tokens = max(limiter.total_tokens, concurrent_requests + SPARE_THREADS)
 
 
 class HealthOut(BaseModel):

@@ -31,6 +31,13 @@ class Settings(BaseSettings):
     # 200 in five minutes); it still stops one address from guessing across many accounts.
     login_client_max_failures: int = Field(default=200, ge=1)
     page_size_max: int = 200
+    # Admission (backend/admission.py): requests worked on at once; the thread pool and the database
+    # connection pool are sized from it, so a request let in never waits for either.
+    max_concurrent_requests: int = Field(default=16, ge=1, le=256,
+                                         description="requests the server works on at once; more wait in a queue")
+    request_queue_timeout_s: float = Field(default=10.0, gt=0,
+                                           description="longest wait in that queue before a 503 with Retry-After")
+    max_queued_requests: int = Field(default=2000, ge=0, description="longer queue: an immediate 503")
 
 
 @lru_cache(maxsize=1)

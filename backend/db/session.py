@@ -14,13 +14,32 @@ from sqlalchemy.orm import Session, sessionmaker
 MIGRATIONS_DIR = Path(__file__).with_name("migrations")
 
 
-def make_engine(database_url: str) -> Engine:
+# Connections beyond the admitted requests (backend.admission): the run dispatcher thread, start-up
+# and shutdown work, a CLI command sharing the engine.
+SPARE_CONNECTIONS = 4
+
+
+def pool_options(concurrent_requests: int | None) -> dict:
+    """Pool size for ``concurrent_requests`` admitted requests, each holding at most one connection.
+
+    With at least that many connections no admitted request ever waits for one (the wait that,
+    together with the thread pool, deadlocked the server in issue 8); the timeout is short because a
+    wait here now means a bug, not load.
+    """
+    if concurrent_requests is None:
+        return {}
+    return {"pool_size": concurrent_requests + SPARE_CONNECTIONS, "max_overflow": SPARE_CONNECTIONS,
+            "pool_timeout": 10}
+
+
+def make_engine(database_url: str, concurrent_requests: int | None = None) -> Engine:
     url = make_url(database_url)
     if url.get_backend_name() != "sqlite":
-        return create_engine(url, pool_pre_ping=True)
+        return create_engine(url, pool_pre_ping=True, **pool_options(concurrent_requests))
     if url.database and url.database != ":memory:":
         Path(url.database).parent.mkdir(parents=True, exist_ok=True)
-    engine = create_engine(url, connect_args={"check_same_thread": False, "timeout": 30})
+    options = pool_options(concurrent_requests) if url.database and url.database != ":memory:" else {}
+    engine = create_engine(url, connect_args={"check_same_thread": False, "timeout": 30}, **options)
 
     @event.listens_for(engine, "connect")
     def _sqlite_pragmas(dbapi_connection, _record) -> None:  # noqa: ANN001
@@ -48,14 +67,15 @@ def migrate(database_url: str) -> None:
 
 
 @lru_cache(maxsize=8)
-def engine_for(database_url: str) -> Engine:
-    return make_engine(database_url)
+def engine_for(database_url: str, concurrent_requests: int | None = None) -> Engine:
+    return make_engine(database_url, concurrent_requests)
 
 
-def session_factory(database_url: str) -> sessionmaker[Session]:
-    return sessionmaker(bind=engine_for(database_url), expire_on_commit=False)
+def session_factory(database_url: str, concurrent_requests: int | None = None) -> sessionmaker[Session]:
+    return sessionmaker(bind=engine_for(database_url, concurrent_requests), expire_on_commit=False)
 
 
-def init_database(database_url: str) -> sessionmaker[Session]:
+def init_database(database_url: str, concurrent_requests: int | None = None) -> sessionmaker[Session]:
+    """Migrate, then a session factory; ``concurrent_requests`` sizes the pool for a server."""
     migrate(database_url)
-    return session_factory(database_url)
+    return session_factory(database_url, concurrent_requests)
