@@ -8,7 +8,7 @@ Components (equations in each docstring; sign conventions in :mod:`models.rotati
 :class:`TimeTable`, :class:`Function`).
 
 :class:`Model` assembles any set of them; ``Model(...).simulate(t_end)`` returns a :class:`Result`
-with every body's ``w``/``phi``/``a`` and every part's ``tau``, ``w_rel``, ``mode`` and energy.
+with every body's ``w``/``phi``/``a``/``jerk`` and every part's ``tau``, ``w_rel``, ``mode`` and energy.
 """
 
 from models.rotational.components import (
