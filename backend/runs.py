@@ -121,6 +121,27 @@ def check_limits(settings: Settings, experiment, inputs_model, inputs: Mapping[s
                        fields=fields)
 
 
+def check_output_size(settings: Settings, lab: Lab, experiment, parameters: Mapping[str, Any], inputs_model) -> None:
+    """422 before simulating when the experiment declares its output size and it is over the limit.
+
+    ``Experiment.output_points`` is the lab's hook; an experiment without it is checked only after
+    its run (in the worker), as before.
+    """
+    if experiment.output_points is None:
+        return
+    try:
+        n = experiment.expected_points(lab.validate_parameters(parameters), inputs_model)
+    except Exception:  # noqa: BLE001 - a broken estimate must not refuse a run; the worker still checks
+        log.exception("output_points of %s/%s failed", lab.id, experiment.id)
+        return
+    if n is None or n <= settings.max_output_points:
+        return
+    name = "inputs.duration" if "duration" in type(inputs_model).model_fields else "inputs"
+    message = (f"the result would have {n} numbers, more than the limit of {settings.max_output_points} per run "
+               "(VDLAB_MAX_OUTPUT_POINTS); ask for a shorter duration, a coarser output step or fewer sweep values")
+    raise ApiError(422, f"invalid inputs: {name}: {message}", fields=[{"field": name, "message": message}])
+
+
 def _same_value(a: Any, b: Any) -> bool:
     if isinstance(a, str) and isinstance(b, (int, float)) and not isinstance(b, bool):
         try:  # a number sent as text, as pydantic would read it
@@ -372,6 +393,7 @@ class RunService:
             raise pydantic_422(exc, "inputs") from None
         inputs_full = inputs_model.model_dump(mode="json")
         check_limits(self.settings, exp, inputs_model, inputs_full)
+        check_output_size(self.settings, lab_obj, exp, full, inputs_model)
 
         key = cache_key(lab_obj, exp.id, full, inputs_full)
         run = Run(user_id=user.id, assignment_id=assignment_id, lab_id=lab_obj.id, experiment_id=exp.id,

@@ -281,6 +281,12 @@ class Experiment:
     ``run(params, inputs, progress)`` gets validated model instances and may call
     ``progress(fraction)`` with 0..1. ``duration`` (optional) tells the run limits how much
     simulated time an input asks for.
+
+    ``output_points(params, inputs)`` (optional, recommended wherever the output grid follows from
+    the inputs) returns how many numbers the result will hold, counted as
+    :meth:`Result.n_points` counts them (every x and series value of every dataset, every matrix
+    entry). The service refuses a run over its output limit with a 422 before simulating it;
+    without the hook it can only find out after the run. :func:`grid_points` helps.
     """
 
     id: str
@@ -293,6 +299,18 @@ class Experiment:
     plots: list[Plot] = field(default_factory=list)
     animation: Animation | None = None
     duration: Callable[[Any], float] | None = None
+    output_points: Callable[[Any, Any], int] | None = None
+
+    def expected_points(self, params: Any, inputs: Any) -> int | None:
+        """``output_points(params, inputs)`` as an int, None when the experiment does not declare it."""
+        if self.output_points is None:
+            return None
+        return int(self.output_points(params, inputs))
+
+
+def grid_points(duration: float, step: float) -> int:
+    """Samples of a grid 0, step, 2 step, ... up to and including ``duration`` (a float-safe count)."""
+    return int(math.floor(duration / step + 1e-9)) + 1
 
 
 # --------------------------------------------------------------------------------------------

@@ -17,6 +17,7 @@ from datetime import datetime, timezone
 import numpy as np
 import pytest
 from fastapi.testclient import TestClient
+from sqlalchemy import func, select
 
 import labs
 from backend.app import create_app
@@ -36,6 +37,7 @@ from labs.base import (
     SignalSpec,
     Table,
     Task,
+    grid_points,
     param,
 )
 from tests.conftest import Person, make_user
@@ -99,6 +101,10 @@ def big_run(p: FirstOrderParams, i: BigInputs, progress) -> Result:
     return Result(datasets=[Dataset("n", Series("n", "-", x), [Series("twice", "-", 2 * x)])])
 
 
+def step_points(p: FirstOrderParams, i: StepInputs) -> int:
+    return 3 * grid_points(i.duration, i.dt)  # time, y, log_y on the output grid
+
+
 class NoInputs(ExperimentInputs):
     pass
 
@@ -142,9 +148,11 @@ FIRST_ORDER = Lab(
     experiments=[
         Experiment("step", "Step response", "a step of the input", StepInputs, step_run,
                    signals=[SignalSpec("y", "-", "output")], metrics=[MetricSpec("final_value", "-")],
-                   plots=[Plot("y", "Output", "time", ["y"])]),
+                   plots=[Plot("y", "Output", "time", ["y"])], output_points=step_points),
         Experiment("sleep", "Sleep", "sleeps (wall time and progress tests)", SleepInputs, sleep_run),
         Experiment("big", "Big output", "returns many points", BigInputs, big_run),
+        Experiment("big-declared", "Big output, declared", "says how many points it returns", BigInputs, big_run,
+                   output_points=lambda p, i: 2 * i.points),
         Experiment("boom", "Failing model", "raises", NoInputs, boom_run),
         Experiment("crash", "Crashing model", "kills its process", NoInputs, crash_run),
         Experiment("sweep", "Sweep", "one dataset per time constant", SweepInputs, sweep_run),
@@ -495,6 +503,35 @@ def test_output_over_the_limit_fails_clearly(client, users):
     assert run["status"] == "failed"
     assert "60000 numbers" in run["error"] and "50000" in run["error"]
     assert post_run(client, alice, experiment="big", inputs={"points": 20_000}).json()["status"] == "done"
+
+
+def test_declared_output_over_the_limit_is_422_before_running(client, app, users):
+    alice = users["alice"]
+    r = post_run(client, alice, experiment="big-declared", inputs={"points": 30_000})  # 60 000 > 50 000
+    assert r.status_code == 422, r.text
+    assert field_names(r) == ["inputs"]
+    assert "60000 numbers" in r.json()["error"]["message"] and "VDLAB_MAX_OUTPUT_POINTS" in r.json()["error"]["message"]
+    with app.state.sessionmaker() as db:
+        assert db.scalar(select(func.count()).select_from(Run)) == 0  # refused: nothing stored, nothing run
+    assert post_run(client, alice, experiment="big-declared", inputs={"points": 25_000}).json()["status"] == "done"
+    # the step response's size follows from duration and output step: refused naming the duration
+    r = post_run(client, alice, inputs={"duration": 100.0, "dt": 0.005})  # 3 x 20 001 numbers
+    assert r.status_code == 422 and field_names(r) == ["inputs.duration"], r.text
+
+
+@pytest.mark.parametrize("duration, dt", [(2.0, 0.01), (1.0, 0.3), (0.7, 0.1), (3.0, 0.001), (1e-3, 1e-3)])
+def test_declared_output_size_is_the_size_of_the_result(duration, dt):
+    # the declared count against the arrays the run really returns (no server needed)
+    exp = FIRST_ORDER.experiment("step")
+    p, i = FIRST_ORDER.validate_parameters({}), StepInputs(duration=duration, dt=dt)
+    assert exp.expected_points(p, i) == exp.run(p, i, lambda f: None).n_points()
+
+
+def test_a_failing_output_estimate_does_not_refuse_the_run(client, users, monkeypatch):
+    exp = FIRST_ORDER.experiment("big-declared")
+    monkeypatch.setattr(exp, "output_points", lambda p, i: 1 / 0)
+    run = post_run(client, users["alice"], experiment="big-declared", inputs={"points": 10}).json()
+    assert run["status"] == "done"  # the estimate is the lab's bug; the worker's own check still applies
 
 
 def test_wait_zero_gives_202_then_poll_until_done_with_progress(client, users):
