@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 import re
+import unicodedata
 from dataclasses import dataclass, field
 from datetime import datetime, timedelta, timezone
 from typing import Literal
@@ -55,6 +56,26 @@ def email_problem(email: str) -> str | None:
     return None
 
 
+# Embedding, override and isolate controls reorder how text is shown ("Trojan Source"): a name or
+# title with U+202E displays differently from what is stored and sorted.
+_BIDI_CONTROLS = frozenset("\u202a\u202b\u202c\u202d\u202e\u2066\u2067\u2068\u2069")
+
+
+def text_problem(text: str, what: str, multiline: bool = False) -> str | None:
+    """Why a name or title is not acceptable (NUL and other control characters, bidirectional
+    overrides, lone surrogates; line breaks only where ``multiline``), or None."""
+    for ch in text:
+        if multiline and ch in "\t\n\r":
+            continue
+        category = unicodedata.category(ch)
+        if ch in _BIDI_CONTROLS:
+            return (f"{what} contains the bidirectional control character U+{ord(ch):04X}, which shows the text "
+                    "in another order than it is stored; remove it")
+        if category in ("Cc", "Cs") or (not multiline and category in ("Zl", "Zp")):
+            return f"{what} contains the control character U+{ord(ch):04X}; remove it"
+    return None
+
+
 def password_problem(password: str) -> str | None:
     if len(password) < PASSWORD_MIN:
         return f"the password needs at least {PASSWORD_MIN} characters"
@@ -97,6 +118,8 @@ def create_user(
     name, email = (name or "").strip(), (email or "").strip()
     if len(name) > 200:
         raise _invalid("name", "the name may have at most 200 characters")
+    if problem := text_problem(name, "the name"):
+        raise _invalid("name", problem)
     if problem := email_problem(email):
         raise _invalid("email", problem)
     generated = None
@@ -135,6 +158,8 @@ def create_course(db: Session, creator: User | None, code: str, title: str) -> C
         raise _invalid("code", "a course code has 1-64 letters, digits, '.', '_' or '-'")
     if db.scalar(select(Course.id).where(Course.code == code)) is not None:
         raise ApiError(409, f"a course with the code {code!r} exists", fields=[{"field": "code", "message": "taken"}])
+    if problem := text_problem(title, "the title"):
+        raise _invalid("title", problem)
     course = Course(code=code, title=title.strip(), created_by=creator.id if creator else None)
     db.add(course)
     db.flush()
@@ -272,6 +297,7 @@ def import_roster(db: Session, course: Course, data: bytes | str) -> RosterRepor
         username, name, email = normalize_username(cell("username")), cell("name"), cell("email")
         problem = username_problem(username) if username else "the username is empty"
         problem = problem or email_problem(email) or ("the name is over 200 characters" if len(name) > 200 else None)
+        problem = problem or text_problem(name, "the name")
         if problem is None and username in seen:
             problem = f"{username} is already on line {seen[username]}"
         if problem:

@@ -432,7 +432,9 @@ class AnswersInvalid(ValueError):
 
     def __init__(self, fields: list[dict[str, str]]):
         self.fields = fields
-        super().__init__("; ".join(f"{f['field']}: {f['message']}" for f in fields))
+        # the message names the first few; the fields list has them all (and is bounded itself)
+        more = f"; and {len(fields) - 5} more" if len(fields) > 5 else ""
+        super().__init__("; ".join(f"{f['field']}: {f['message']}" for f in fields[:5]) + more)
 
 
 def tolerance_for(task: Task, tolerances: Mapping[str, Any] | None) -> dict[str, float]:
@@ -450,6 +452,13 @@ def _design_fields(task: Task, exc: ValidationError) -> list[dict[str, str]]:
     return out
 
 
+MAX_NAMED_UNKNOWN = 10  # unknown answer keys named in a 422
+
+
+def _short(key: str, limit: int = 64) -> str:
+    return key if len(key) <= limit else key[:limit] + "…"
+
+
 def parse_submission(lab: Lab, answers: Mapping[str, Any]) -> dict[str, Any]:
     """Parse every answer; AnswersInvalid listing every bad field (nothing is graded then).
 
@@ -461,11 +470,17 @@ def parse_submission(lab: Lab, answers: Mapping[str, Any]) -> dict[str, Any]:
     tasks = {t.id: t for t in lab.tasks}
     fields: list[dict[str, str]] = []
     parsed: dict[str, Any] = {}
+    unknown = [k for k in answers if k not in tasks]
+    if unknown:
+        # one bounded answer however many unknown keys came (60,000 of them made a 422 29 times the
+        # request's size): the first few named, shortened, and the valid ids said once
+        for task_id in unknown[:MAX_NAMED_UNKNOWN]:
+            fields.append({"field": f"answers.{_short(task_id)}", "message": f"unknown task {_short(task_id)!r}"})
+        rest = len(unknown) - MAX_NAMED_UNKNOWN
+        fields[0]["message"] += f"; valid: {', '.join(tasks)}" + (f" ({rest} more unknown keys not listed)" if rest > 0 else "")
     for task_id, raw in answers.items():
         task = tasks.get(task_id)
         if task is None:
-            fields.append({"field": f"answers.{task_id}",
-                           "message": f"unknown task {task_id!r}; valid: {', '.join(tasks)}"})
             continue
         if raw is None or (isinstance(raw, str) and not raw.strip()):
             continue  # not answered

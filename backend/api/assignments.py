@@ -23,7 +23,7 @@ from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
 import labs
-from backend import exports, grading, params
+from backend import accounts, exports, grading, params
 from backend.db.tables import Assignment, AuditEntry, Membership, ParameterSetRow, Submission, User
 from backend.deps import DB, MAX_ID, CurrentUser, IdPath, get_assignment_for, get_course_for, is_staff
 from backend.api.labs import TaskOut, task_out
@@ -42,6 +42,7 @@ class Strict(BaseModel):
     model_config = ConfigDict(extra="forbid")
 
 
+MAX_KEYS = 200  # answers, tolerances, overrides, values: a lab has far fewer tasks and parameters
 FeedbackPolicy = Literal["correct", "direction", "distance"]  # grading.FEEDBACK_POLICIES
 ScoringPolicy = Literal["best_attempt", "best_per_task"]  # grading.SCORING_POLICIES
 FEEDBACK_DOC = ("what a wrong numeric answer's feedback says: correct (correct or not), direction (and too high / "
@@ -53,6 +54,13 @@ SCORING_DOC = ("how attempts make the score: best_per_task (each task's best res
 class Tolerance(Strict):
     rtol: float | None = Field(default=None, ge=0, le=1, allow_inf_nan=False)
     atol: float | None = Field(default=None, ge=0, allow_inf_nan=False)
+
+
+def _plain(v: str, what: str, multiline: bool = False) -> str:
+    """NUL, control and bidirectional-override characters are refused (422 naming the field)."""
+    if problem := accounts.text_problem(v, what, multiline):
+        raise ValueError(problem)
+    return v
 
 
 def _utc(v: datetime | None) -> datetime | None:
@@ -70,8 +78,8 @@ class AssignmentCreate(Strict):
     max_attempts: int | None = Field(default=None, ge=1, le=1000)
     feedback: FeedbackPolicy = Field(default=grading.DEFAULT_FEEDBACK, description=FEEDBACK_DOC)
     scoring: ScoringPolicy = Field(default=grading.DEFAULT_SCORING, description=SCORING_DOC)
-    tolerances: dict[str, Tolerance] = Field(default_factory=dict)
-    parameter_overrides: dict[str, Any] = Field(default_factory=dict,
+    tolerances: dict[str, Tolerance] = Field(default_factory=dict, max_length=MAX_KEYS)
+    parameter_overrides: dict[str, Any] = Field(default_factory=dict, max_length=MAX_KEYS,
                                                 description="param -> fixed value, or {low, high, step}")
 
     @field_validator("title")
@@ -79,7 +87,12 @@ class AssignmentCreate(Strict):
     def _title(cls, v: str) -> str:
         if not v.strip():
             raise ValueError("the title must not be blank")
-        return v.strip()
+        return _plain(v, "the title").strip()
+
+    @field_validator("description")
+    @classmethod
+    def _description(cls, v: str) -> str:
+        return _plain(v, "the description", multiline=True)
 
     @field_validator("due_at")
     @classmethod
@@ -95,8 +108,18 @@ class AssignmentPatch(Strict):
     max_attempts: int | None = Field(default=None, ge=1, le=1000)
     feedback: FeedbackPolicy | None = Field(default=None, description=FEEDBACK_DOC)
     scoring: ScoringPolicy | None = Field(default=None, description=SCORING_DOC)
-    tolerances: dict[str, Tolerance] | None = None
-    parameter_overrides: dict[str, Any] | None = None
+    tolerances: dict[str, Tolerance] | None = Field(default=None, max_length=MAX_KEYS)
+    parameter_overrides: dict[str, Any] | None = Field(default=None, max_length=MAX_KEYS)
+
+    @field_validator("title")
+    @classmethod
+    def _title(cls, v: str | None) -> str | None:
+        return None if v is None else _plain(v, "the title")
+
+    @field_validator("description")
+    @classmethod
+    def _description(cls, v: str | None) -> str | None:
+        return None if v is None else _plain(v, "the description", multiline=True)
 
     @field_validator("due_at")
     @classmethod
@@ -176,7 +199,7 @@ class MyAssignment(BaseModel):
 
 
 class SubmissionCreate(Strict):
-    answers: dict[str, Any] = Field(description='task id -> "12,5 kN" | 12.5 | {design object}')
+    answers: dict[str, Any] = Field(description='task id -> "12,5 kN" | 12.5 | {design object}', max_length=MAX_KEYS)
 
 
 class GenerateOut(BaseModel):
@@ -206,7 +229,7 @@ class ParameterSetPage(BaseModel):
 
 
 class ManualValues(Strict):
-    values: dict[str, Any]
+    values: dict[str, Any] = Field(max_length=MAX_KEYS)
 
 
 class ImportError_(BaseModel):

@@ -34,9 +34,11 @@ class RunCreate(BaseModel):
 
     lab: str = Field(description="lab id, see GET /labs")
     experiment: str = Field(description="experiment id of that lab")
-    parameters: dict[str, Any] = Field(default_factory=dict,
+    # max_length: a lab has a few dozen parameters; 60,000 unknown keys must not make a huge 422
+    parameters: dict[str, Any] = Field(default_factory=dict, max_length=200,
                                        description="parameter values; defaults (or your stored set) for missing ones")
-    inputs: dict[str, Any] = Field(default_factory=dict, description="experiment inputs; defaults for missing ones")
+    inputs: dict[str, Any] = Field(default_factory=dict, max_length=200,
+                                   description="experiment inputs; defaults for missing ones")
     assignment: int | None = Field(default=None, ge=1, le=MAX_ID,
                                    description="run with your stored parameter set of this assignment")
 
