@@ -50,7 +50,7 @@ class TrimResult:
 
 
 def trim(f: RHS, x0: np.ndarray, u0: np.ndarray, free: Sequence[int] | None = None, tol: float = 1e-8,
-         scale: np.ndarray | None = None) -> TrimResult:
+         scale: np.ndarray | None = None, vectorized: bool = False) -> TrimResult:
     """A steady state: solve ``f(x, u0)[free] = 0`` for ``x[free]`` from the guess ``x0``.
 
     States not in ``free`` stay at their guess (e.g. positions, heading, which do not settle); the
@@ -64,11 +64,16 @@ def trim(f: RHS, x0: np.ndarray, u0: np.ndarray, free: Sequence[int] | None = No
     s = np.ones(idx.size) if scale is None else np.asarray(scale, dtype=float)[idx]
 
     def residual(z: np.ndarray) -> np.ndarray:
+        if z.ndim == 2:  # columns of unknowns (vectorized f)
+            x = np.repeat(x0[:, None], z.shape[1], axis=1)
+            x[idx] = z * s[:, None]
+            return f(x, u0)[idx]
         x = x0.copy()
         x[idx] = z * s
         return f(x, u0)[idx]
 
-    sol = root(residual, x0[idx] / s, method="hybr", options={"xtol": 1e-13})
+    jac = (lambda z: jacobian(residual, z, vectorized=True).J) if vectorized else None
+    sol = root(residual, x0[idx] / s, method="hybr", jac=jac, options={"xtol": 1e-13})
     x = x0.copy()
     x[idx] = sol.x * s
     # polish with Newton steps on the finite-difference Jacobian: hybr stops at its xtol, the bar is
@@ -77,19 +82,13 @@ def trim(f: RHS, x0: np.ndarray, u0: np.ndarray, free: Sequence[int] | None = No
         r = f(x, u0)[idx]
         if np.max(np.abs(r)) <= tol * 1e-2:
             break
-        J = jacobian(lambda z: f(_put(x, idx, z), u0)[idx], x[idx]).J
+        J = jacobian(residual, x[idx] / s, vectorized=vectorized).J / s[None, :]
         try:
             x[idx] = x[idx] - np.linalg.solve(J, r)
         except np.linalg.LinAlgError:
             break
     res = float(np.max(np.abs(f(x, u0)[idx])))
     return TrimResult(x=x, u=u0.copy(), residual=res, success=res <= tol, message=str(sol.message))
-
-
-def _put(x: np.ndarray, idx: np.ndarray, z: np.ndarray) -> np.ndarray:
-    y = x.copy()
-    y[idx] = z
-    return y
 
 
 # --------------------------------------------------------------------------------------------
@@ -105,43 +104,48 @@ class Jacobian:
 
 
 def jacobian(fun: Callable[[np.ndarray], np.ndarray], z0: np.ndarray, rel_step: float = 1e-4,
-             typical: np.ndarray | None = None, max_halvings: int = 3) -> Jacobian:
-    """dfun/dz at z0: Richardson-extrapolated central differences, one column at a time.
+             typical: np.ndarray | None = None, max_halvings: int = 3, vectorized: bool = False) -> Jacobian:
+    """dfun/dz at z0: Richardson-extrapolated central differences.
 
     The step of column j is ``rel_step * max(|z_j|, typical_j)``; with h and h/2 the O(h^2) errors
     cancel (``(4 D(h/2) - D(h)) / 3``). When the two estimates disagree by more than 1e-6 of the
-    column's size the step is halved (up to ``max_halvings`` times) and the best column kept.
+    column's size the step is divided by 4 (up to ``max_halvings`` times) and the best column kept.
+    ``vectorized``: ``fun`` takes points as the columns of an (n, k) array and returns (m, k), so
+    every perturbed point of a round is one call.
     """
     z0 = np.asarray(z0, dtype=float)
+    n = z0.size
     typ = np.ones_like(z0) if typical is None else np.asarray(typical, dtype=float)
-    f0 = np.asarray(fun(z0), dtype=float)
-    J = np.zeros((f0.size, z0.size))
-    err = np.zeros_like(J)
-    steps = np.zeros(z0.size)
-
-    def central(j: int, h: float) -> np.ndarray:
-        zp = z0.copy()
-        zm = z0.copy()
-        zp[j] += h
-        zm[j] -= h
-        return (np.asarray(fun(zp)) - np.asarray(fun(zm))) / (2 * h)
-
-    for j in range(z0.size):
-        h = rel_step * max(abs(z0[j]), typ[j])
-        best = None
-        for _ in range(max_halvings + 1):
-            d1 = central(j, h)
-            d2 = central(j, h / 2)
-            col = (4 * d2 - d1) / 3
-            e = np.abs(d2 - d1) / 15
-            size = max(float(np.max(np.abs(col))), 1e-300)
-            if best is None or np.max(e) < np.max(best[1]):
-                best = (col, e, h)
-            if np.max(e) <= 1e-6 * size:
-                break
-            h /= 4
-        J[:, j], err[:, j], steps[j] = best
-    return Jacobian(J=J, error=err, steps=steps)
+    f0 = np.asarray(fun(z0[:, None])[:, 0] if vectorized else fun(z0), dtype=float)
+    J = np.zeros((f0.size, n))
+    err = np.full_like(J, np.inf)
+    steps = rel_step * np.maximum(np.abs(z0), typ)
+    used = steps.copy()
+    pending = np.arange(n)
+    for _ in range(max_halvings + 1):
+        k = pending.size
+        # columns: +h, -h, +h/2, -h/2 for every pending j
+        offsets = np.concatenate([steps[pending], -steps[pending], steps[pending] / 2, -steps[pending] / 2])
+        rows = np.tile(pending, 4)
+        Z = np.repeat(z0[:, None], 4 * k, axis=1)
+        Z[rows, np.arange(4 * k)] += offsets
+        F = (np.asarray(fun(Z), dtype=float) if vectorized
+             else np.column_stack([np.asarray(fun(Z[:, c]), dtype=float) for c in range(4 * k)]))
+        h = steps[pending]
+        d1 = (F[:, :k] - F[:, k:2 * k]) / (2 * h)
+        d2 = (F[:, 2 * k:3 * k] - F[:, 3 * k:]) / h
+        col = (4 * d2 - d1) / 3
+        e = np.abs(d2 - d1) / 15
+        better = np.max(e, axis=0) < np.max(err[:, pending], axis=0)
+        J[:, pending[better]] = col[:, better]
+        err[:, pending[better]] = e[:, better]
+        used[pending[better]] = h[better]
+        size = np.maximum(np.max(np.abs(col), axis=0), 1e-300)
+        pending = pending[np.max(e, axis=0) > 1e-6 * size]
+        if pending.size == 0:
+            break
+        steps[pending] /= 4
+    return Jacobian(J=J, error=err, steps=used)
 
 
 # --------------------------------------------------------------------------------------------
@@ -183,8 +187,11 @@ class Linearisation:
 def linearise(f: RHS, g: Callable[[np.ndarray, np.ndarray], np.ndarray], x0: np.ndarray, u0: np.ndarray,
               states: Sequence[str], inputs: Sequence[str], outputs: Sequence[str],
               x_typical: np.ndarray | None = None, u_typical: np.ndarray | None = None,
-              rel_step: float = 1e-4) -> Linearisation:
-    """A, B, C, D of ``dx/dt = f(x, u)``, ``y = g(x, u)`` about (x0, u0) as a named StateSpace."""
+              rel_step: float = 1e-4, vectorized: bool = False) -> Linearisation:
+    """A, B, C, D of ``dx/dt = f(x, u)``, ``y = g(x, u)`` about (x0, u0) as a named StateSpace.
+
+    ``vectorized``: f and g accept states and inputs as columns ((nx, k), (nu, k)).
+    """
     x0 = np.asarray(x0, dtype=float)
     u0 = np.asarray(u0, dtype=float)
     nx, nu = x0.size, u0.size
@@ -196,7 +203,7 @@ def linearise(f: RHS, g: Callable[[np.ndarray, np.ndarray], np.ndarray], x0: np.
         x, u = z[:nx], z[nx:]
         return np.concatenate([f(x, u), g(x, u)])
 
-    jac = jacobian(both, z0, rel_step=rel_step, typical=typ)
+    jac = jacobian(both, z0, rel_step=rel_step, typical=typ, vectorized=vectorized)
     J = jac.J
     A, B, C, D = J[:nx, :nx], J[:nx, nx:], J[nx:, :nx], J[nx:, nx:]
     sys = control.ss(A, B, C, D, states=list(states), inputs=list(inputs), outputs=list(outputs))

@@ -66,7 +66,7 @@ STATES = (["vx", "vy", "yaw_rate_state", "roll", "roll_rate", "pitch", "pitch_ra
           + [f"kappa_{w}" for w in WHEELS] + [f"alpha_{w}" for w in WHEELS] + ["steer", "steer_rate"])
 N_STATES = len(STATES)
 IX = {n: i for i, n in enumerate(STATES)}
-SIDE = np.array([1.0, -1.0, 1.0, -1.0])  # +1 left, -1 right
+SIDE = np.array([[1.0], [-1.0], [1.0], [-1.0]])  # +1 left, -1 right (a column: wheels x samples)
 FRONT = np.array([True, True, False, False])
 
 
@@ -154,23 +154,28 @@ class HandlingCar:
         self.p = p
         self.drive_torque = float(drive_torque)
         f, b, L = p.cg_to_front, p.cg_to_rear, p.wheelbase
-        self.x_pos = np.array([f, f, -b, -b])  # wheel positions from the car's CG
-        self.y_pos = np.array([p.track_front, -p.track_front, p.track_rear, -p.track_rear]) / 2
         fs = p.sprung_cg_to_front
-        self.x_sprung = np.array([fs, fs, fs - L, fs - L])  # from the sprung CG (pitch arms)
-        self.track = np.array([p.track_front, p.track_front, p.track_rear, p.track_rear])
-        self.m_u = np.array([p.unsprung_mass_front] * 2 + [p.unsprung_mass_rear] * 2)
-        self.k_s = np.array([p.spring_front] * 2 + [p.spring_rear] * 2)
-        self.c_s = np.array([p.damper_front] * 2 + [p.damper_rear] * 2)
-        self.h_rc = np.array([p.roll_centre_front] * 2 + [p.roll_centre_rear] * 2)
-        self.trail = np.array([p.trail_front] * 2 + [p.trail_rear] * 2)
+
+        def col(values) -> np.ndarray:  # per-wheel constants as columns: they broadcast over samples
+            return np.array(values, dtype=float).reshape(4, 1)
+
+        self.x_pos = col([f, f, -b, -b])  # wheel positions from the car's CG
+        self.y_pos = col([p.track_front / 2, -p.track_front / 2, p.track_rear / 2, -p.track_rear / 2])
+        self.x_sprung = col([fs, fs, fs - L, fs - L])  # from the sprung CG (pitch arms)
+        self.track = col([p.track_front, p.track_front, p.track_rear, p.track_rear])
+        self.m_u = col([p.unsprung_mass_front] * 2 + [p.unsprung_mass_rear] * 2)
+        self.k_s = col([p.spring_front] * 2 + [p.spring_rear] * 2)
+        self.c_s = col([p.damper_front] * 2 + [p.damper_rear] * 2)
+        self.h_rc = col([p.roll_centre_front] * 2 + [p.roll_centre_rear] * 2)
+        self.trail = col([p.trail_front] * 2 + [p.trail_rear] * 2)
         self.x_force = self.x_pos - self.trail  # the tyre forces act a trail behind the wheel centre
-        self.toe0 = np.array([p.toe_front] * 2 + [p.toe_rear] * 2)
-        self.toe_gain = np.array([p.toe_gain_front] * 2 + [p.toe_gain_rear] * 2)
-        self.camber0 = np.array([p.camber_front] * 2 + [p.camber_rear] * 2)
-        self.camber_gain = np.array([p.camber_gain_front] * 2 + [p.camber_gain_rear] * 2)
+        self.toe0 = col([p.toe_front] * 2 + [p.toe_rear] * 2)
+        self.toe_gain = col([p.toe_gain_front] * 2 + [p.toe_gain_rear] * 2)
+        self.camber0 = col([p.camber_front] * 2 + [p.camber_rear] * 2)
+        self.camber_gain = col([p.camber_gain_front] * 2 + [p.camber_gain_rear] * 2)
+        self.drive_split = col([0.5, 0.5, 0.0, 0.0])  # front-wheel drive, open differential
         # static corner loads of the sprung body, and the tyre loads
-        self.F_s0 = p.sprung_mass * G * np.array([(L - fs) / L] * 2 + [fs / L] * 2) / 2
+        self.F_s0 = p.sprung_mass * G * col([(L - fs) / L] * 2 + [fs / L] * 2) / 2
         self.F_z0 = self.F_s0 + self.m_u * G
         # roll axis height at the sprung CG
         self.h_roll = p.roll_centre_front + (p.roll_centre_rear - p.roll_centre_front) * fs / L
@@ -178,7 +183,7 @@ class HandlingCar:
         tyre = p.tyre
         # one call for all four wheels: PKY1 as a per-wheel array (the MF module's arithmetic
         # broadcasts over its coefficients as over its slips), front and rear scaled apart
-        scale = np.array([p.cornering_scale_front] * 2 + [p.cornering_scale_rear] * 2)
+        scale = np.array([p.cornering_scale_front] * 2 + [p.cornering_scale_rear] * 2).reshape(4, 1)
         self.tyres = replace(tyre, pky1=tyre.pky1 * scale)
         # relaxation lengths at the static loads: in a steady state the slip-rate numerators vanish,
         # so their load dependence does not enter the linearisation; it saves two calls per RHS
@@ -191,10 +196,11 @@ class HandlingCar:
 
     # -- geometry -----------------------------------------------------------------------------
 
-    def wheel_angles(self, steer: float, d: np.ndarray) -> np.ndarray:
+    def wheel_angles(self, steer: np.ndarray, d: np.ndarray) -> np.ndarray:
         p = self.p
-        ack = p.ackermann * p.track_front / (2 * p.wheelbase) * steer * abs(steer)
-        delta = np.array([steer + ack, steer - ack, 0.0, 0.0])
+        ack = p.ackermann * p.track_front / (2 * p.wheelbase) * steer * np.abs(steer)
+        zero = np.zeros_like(steer)
+        delta = np.array([steer + ack, steer - ack, zero, zero])
         return delta - SIDE * (self.toe0 + self.toe_gain * d)
 
     def cambers(self, roll: float, d: np.ndarray) -> np.ndarray:
@@ -203,6 +209,12 @@ class HandlingCar:
     # -- the right-hand side ------------------------------------------------------------------
 
     def evaluate(self, x: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, dict]:
+        """dx/dt and the tyre/suspension details at one state (N_STATES,) or at k states at once
+        (N_STATES, k) with inputs (1,) or (1, k): the vectorised form serves implicit solvers and
+        finite-difference Jacobians, one call for every column."""
+        single = np.ndim(x) == 1
+        x = np.asarray(x, dtype=float).reshape(N_STATES, -1)
+        u = np.asarray(u, dtype=float).reshape(1, -1)
         p = self.p
         vx, vy, r, phi, pr, th, q, z, w = x[:9]
         z_u, w_u, omega, kap, alp = x[9:13], x[13:17], x[17:21], x[21:25], x[25:29]
@@ -243,18 +255,18 @@ class HandlingCar:
         dalp = (Vy - aVx * alp) / self.sigma_alpha
 
         # wheels: front-wheel drive, torque split equally
-        T = np.array([0.5, 0.5, 0.0, 0.0]) * self.drive_torque
+        T = self.drive_split * self.drive_torque
         f_r = p.tyre.qsy1
         domega = (T - Re * Fx_t - f_r * Fz * Re * np.tanh(omega / 0.5)) / p.wheel_spin_inertia
 
         # body: planar + pitch + roll
-        drag = 0.5 * p.air_density * p.drag_area * vx * abs(vx)
-        FX = float(Fx_b.sum()) - drag
-        FY = float(Fy_b.sum())
-        MZ = float(self.x_force @ Fy_b - self.y_pos @ Fx_b)
+        drag = 0.5 * p.air_density * p.drag_area * vx * np.abs(vx)
+        FX = Fx_b.sum(axis=0) - drag
+        FY = Fy_b.sum(axis=0)
+        MZ = (self.x_force * Fy_b - self.y_pos * Fx_b).sum(axis=0)
         ms, hs, ha = p.sprung_mass, p.sprung_cg_height, self.h_arm
-        MY = float(-(self.x_sprung @ F_s)) + ms * G * hs * th
-        MX = float(self.y_pos @ F_s) + ms * G * ha * phi
+        MY = -(self.x_sprung * F_s).sum(axis=0) + ms * G * hs * th
+        MX = (self.y_pos * F_s).sum(axis=0) + ms * G * ha * phi
         Jy = p.sprung_pitch_inertia + ms * hs**2
         Jx = p.sprung_roll_inertia + ms * ha**2
         m = self.m
@@ -269,7 +281,7 @@ class HandlingCar:
         dvx = a_x + vy * r
         dvy = a_y - vx * r
         dr = MZ / self.Jz
-        dw = (float(F_s.sum()) - ms * G) / ms
+        dw = (F_s.sum(axis=0) - ms * G) / ms
 
         # unsprung: roll-centre couple of each axle's lateral force (outer wheel loaded)
         Fy_front, Fy_rear = Fy_b[0] + Fy_b[1], Fy_b[2] + Fy_b[3]
@@ -277,11 +289,11 @@ class HandlingCar:
         dw_u = (Fz - F_s - self.m_u * G + couple) / self.m_u
 
         # steering: compliance between the steering wheel and the road wheels, aligning torque
-        M_align = -float(self.trail[:2] @ Fy_t[:2])
+        M_align = -(self.trail[:2] * Fy_t[:2]).sum(axis=0)
         dsteer_rate = (p.steering_stiffness * (delta_H / p.steering_ratio - steer) - p.steering_damping * steer_rate
                        + M_align) / p.steering_inertia
 
-        dx = np.empty(N_STATES)
+        dx = np.empty_like(x)
         dx[:9] = [dvx, dvy, dr, pr, dp, q, dq, w, dw]
         dx[9:13] = w_u
         dx[13:17] = dw_u
@@ -292,6 +304,8 @@ class HandlingCar:
         dx[30] = dsteer_rate
         info = {"Fz": Fz, "Fx": Fx_t, "Fy": Fy_t, "Fy_body": Fy_b, "delta": delta, "gamma": gamma, "a_x": a_x,
                 "a_y": a_y, "suspension_force": F_s, "compression": d, "drag": drag}
+        if single:
+            return dx[:, 0], {k: (v[..., 0] if np.ndim(v) == 2 else float(v[0])) for k, v in info.items()}
         return dx, info
 
     def rhs(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
@@ -348,14 +362,16 @@ def trim_car(p: CarParameters, speed: float, steering_wheel_angle: float = 0.0,
     car = HandlingCar(p, T0)
 
     def f_aug(zz: np.ndarray, _u: np.ndarray) -> np.ndarray:
-        x = x0.copy()
-        x[free] = zz[:-1]
+        # unknowns: the free states and the drive torque; one point (n,) or columns (n, k)
+        x = np.repeat(x0[:, None], 1 if zz.ndim == 1 else zz.shape[1], axis=1)
+        x[free] = zz[:-1].reshape(free.size, -1)
         car.drive_torque = zz[-1]
-        return car.rhs(x, u)
+        out = car.rhs(x, u)
+        return out[:, 0] if zz.ndim == 1 else out
 
     z0 = np.concatenate([x0[free], [T0]])
     scale = np.concatenate([np.maximum(np.abs(z0[:-1]), 1e-3), [max(abs(T0), 10.0)]])
-    tr = trim(f_aug, z0, u, scale=scale, tol=1e-8)
+    tr = trim(f_aug, z0, u, scale=scale, tol=1e-8, vectorized=True)
     x = x0.copy()
     x[free] = tr.x[:-1]
     car.drive_torque = float(tr.x[-1])
@@ -369,7 +385,7 @@ def linearise_car(op: OperatingPoint) -> Linearisation:
     lateral acceleration and lateral velocity (drive torque held at its trim value)."""
     typical = np.maximum(np.abs(op.x), 1e-3)
     return linearise(op.car.rhs, op.car.outputs, op.x, op.u, STATES, INPUTS, OUTPUTS, x_typical=typical,
-                     u_typical=np.array([0.01]), rel_step=1e-5)
+                     u_typical=np.array([0.01]), rel_step=1e-5, vectorized=True)
 
 
 # --------------------------------------------------------------------------------------------
@@ -390,8 +406,9 @@ def simulate(op: OperatingPoint, steering: callable, t_end: float, n_out: int = 
              road_mu: float | None = None, drive_torque: float | None = None, progress=None) -> TimeResponse:
     """Integrate from the operating point with the steering-wheel angle ``steering(t)`` [rad].
 
-    Explicit Runge-Kutta (RK45): with relaxation-length tyres the stiffest mode is a few hundred
-    1/s at these speeds, which an explicit method steps through cheaply (reference, section 7).
+    BDF with the vectorised right-hand side: the wheel-spin / longitudinal-relaxation and wheel-hop
+    modes (|lambda| ~ 190 1/s) hold an explicit method to ~0.017 s steps (about 2500 RHS calls for
+    5 s); BDF needs a few hundred, and each finite-difference Jacobian is one vectorised call.
     """
     p = op.car.p if road_mu is None else replace(op.car.p, road_mu=road_mu)
     car = HandlingCar(p, op.car.drive_torque if drive_torque is None else drive_torque)
@@ -406,19 +423,15 @@ def simulate(op: OperatingPoint, steering: callable, t_end: float, n_out: int = 
             progress(min(0.95, t / t_end))
         return car.rhs(x, u)
 
-    sol = solve_ivp(f, (0.0, t_end), op.x, method="RK45", t_eval=t_eval, rtol=1e-5, atol=1e-7, max_step=0.02)
+    sol = solve_ivp(f, (0.0, t_end), op.x, method="BDF", t_eval=t_eval, rtol=1e-6, atol=1e-8, max_step=0.05,
+                    vectorized=True)
     if not sol.success:
         raise RuntimeError(f"integration failed: {sol.message}")
     sw = np.array([steering(t) for t in sol.t])
     keys = ("Fz", "Fy", "Fx", "delta", "gamma")
-    info = {k: np.zeros((4, sol.t.size)) for k in keys}
-    a_y = np.zeros(sol.t.size)
-    for j in range(sol.t.size):
-        dx, inf = car.evaluate(sol.y[:, j], np.array([sw[j]]))
-        for k in keys:
-            info[k][:, j] = inf[k]
-        a_y[j] = dx[1] + sol.y[0, j] * sol.y[2, j]
-    info["a_y"] = a_y
+    dx, inf = car.evaluate(sol.y, sw[None, :])  # every sample in one vectorised call
+    info = {k: inf[k] for k in keys}
+    info["a_y"] = dx[1] + sol.y[0] * sol.y[2]
     return TimeResponse(t=sol.t, x=sol.y, steering_wheel_angle=sw, info=info, path=path(sol.t, sol.y))
 
 
