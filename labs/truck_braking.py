@@ -278,9 +278,6 @@ def run_brake_design(p: TruckBrakingParameters, d: BrakeDesignInputs, progress) 
     res.metrics["all_pass"] = Metric(bool(all_pass), "-", "design passes every condition laden and unladen")
     res.tables.append(Table("conditions", ["load_state", "condition", "passed", "margin", "failing_z", "detail"],
                             ["-", "-", "-", "-", "-", "-"], rows))
-    unc = r.unconfirmed()
-    if unc:
-        res.messages.append("Not confirmed from the official R13 text (see models/data/ece_r13.json): " + ", ".join(unc))
     return res
 
 
@@ -478,7 +475,21 @@ _ADHESION_PLOTS = [
     for s in STATES
 ]
 
-LAB = Lab(
+class TruckBrakingLab(Lab):
+    """The lab, whose notes for teachers also list the R13 numbers the data file marks unconfirmed
+    (teachers judge how far to trust them; students never get this section)."""
+
+    def texts(self) -> dict[str, str]:
+        texts = super().texts()
+        unconfirmed = load_rules().unconfirmed()
+        if unconfirmed:
+            texts["teachers"] = (texts.get("teachers", "") + "\nNot confirmed from the official R13 text (see "
+                                 "`models/data/ece_r13.json` for the sources): "
+                                 + ", ".join(f"`{u}`" for u in unconfirmed) + ".\n")
+        return texts
+
+
+LAB = TruckBrakingLab(
     id="truck-braking",
     title="Truck braking: axle scales, brake design to ECE R13, lock-up",
     summary="Find a 4x2 truck's mass and centre of gravity on virtual axle scales, design its brakes with a "

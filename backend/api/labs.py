@@ -173,7 +173,8 @@ def lab_detail(lab: Lab, hide_hidden: bool) -> dict[str, Any]:
         "parameters_schema": _schema(lab.parameters, hide_hidden),
         "experiments": to_jsonable_python(experiments, fallback=str),
         "tasks": tasks,
-        "texts": lab.texts(),
+        # a lab text's "Teachers" section (notes on sources, grading) is for staff only
+        "texts": {k: v for k, v in lab.texts().items() if not (hide_hidden and k == "teachers")},
         "diagram": [dict(d) for d in lab.diagram],
     }
 

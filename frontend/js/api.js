@@ -85,8 +85,10 @@ export function items(result) {
   return [];
 }
 
-// Lab details rarely change: cache them for the page's life.
+// Lab details rarely change: cache them for the page's life (per signed-in user: what a lab
+// detail holds depends on the role, so signing out empties the cache).
 const labCache = new Map();
+export function clearLabCache() { labCache.clear(); }
 export function getLab(id) {
   if (!labCache.has(id)) {
     const p = api.get(`/labs/${encodeURIComponent(id)}`);

@@ -1,5 +1,5 @@
 // Who is signed in (null until known / when signed out).
-import { api } from "./api.js";
+import { api, clearLabCache } from "./api.js";
 
 export const session = { user: null, checked: false };
 
@@ -22,6 +22,7 @@ export function isStaff(user = session.user) {
 export async function logout() {
   try { await api.post("/auth/logout", {}, { quiet401: true }); } catch { /* already signed out */ }
   session.user = null;
+  clearLabCache();
   sessionStorage.removeItem("vdlab_csrf");
   document.dispatchEvent(new CustomEvent("vdlab:session"));
 }

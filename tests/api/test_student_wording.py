@@ -1,5 +1,6 @@
-"""Run limits as a student reads them: the lab says them before a run (beside the duration field),
-and a refused sweep says its total in the student's terms, never a server setting's name."""
+"""Wording a student reads from the API: run limits said before a run (beside the duration field),
+a refused sweep that says its total in the student's terms (never a server setting's name), and
+notes for teachers (where the R13 numbers come from) that only staff get."""
 
 from __future__ import annotations
 
@@ -27,3 +28,18 @@ def test_a_too_long_sweep_is_refused_in_the_students_terms(app, client, people):
     message = fields[0]["message"]
     assert "VDLAB_" not in r.text
     assert "in total" in message and f"{limit:g} s" in message and f"{duration * len(values):g} s" in message
+
+
+def test_r13_notice_is_for_teachers_only(client, people):
+    student = client.get(f"{API}/labs/truck-braking", headers=people["alice"].headers).json()["texts"]
+    teacher = client.get(f"{API}/labs/truck-braking", headers=people["teacher"].headers).json()["texts"]
+    assert "teachers" not in student
+    assert "Not confirmed from the official R13 text" in teacher["teachers"]
+    assert not any("models/" in text or "tests/" in text for text in student.values())
+
+
+def test_brake_design_results_carry_no_notice_for_teachers():
+    import labs
+
+    res = labs.registry()["truck-braking"].run("brake-design", {}, {})
+    assert not any("confirmed" in m or "models/" in m for m in res.messages), res.messages

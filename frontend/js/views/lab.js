@@ -65,7 +65,8 @@ export function labPage(ctx) {
       assignment ? (assignment.title || lab.title) : lab.title),
     h("h1", assignment ? assignment.title : lab.title),
     h("p.muted", assignment ? `${lab.title} · ${dueText(assignment.due_at)}` : lab.summary || ""),
-    me ? attemptsBadge(me) : ctx.mode === "sandbox" ? h("p.badge", "Sandbox: ungraded, every parameter editable") : null);
+    me ? attemptsBadge(me) : ctx.mode === "sandbox" ? h("p.badge", "Sandbox: ungraded, every parameter editable") : null,
+    teacherNotes(lab));
   const tablist = h("div.tabs", { role: "tablist", "aria-label": "Lab sections" });
   const panels = {};
   const buttons = {};
@@ -113,6 +114,14 @@ export function labPage(ctx) {
     return true;
   });
   return h("div.lab-page", { dataset: { lab: lab.id } }, head, tablist, ...TABS.map((t) => panels[t.id]));
+}
+
+/** The lab text's "Teachers" section (the server sends it to staff only), folded. */
+export function teacherNotes(lab) {
+  const text = lab && lab.texts && lab.texts.teachers;
+  if (!text) return null;
+  return h("details.notice.teacher-notes", { dataset: { testid: "teacher-notes" } },
+    h("summary", "Notes for teachers"), renderMarkdown(h("div"), text));
 }
 
 function attemptsBadge(me) {

@@ -5,6 +5,7 @@ import { dueText, fmt, fmtDate, fmtScore, humanize, unitLabel, unitText } from "
 import { navigate } from "../router.js";
 import { parseNumber, symbolNode, boundsText, paramForm } from "../forms.js";
 import { renderInline } from "../markdown.js";
+import { teacherNotes } from "./lab.js";
 
 const courseCodes = new Map();
 
@@ -95,6 +96,10 @@ export async function assignmentEditView({ course, id }) {
     if (!f.title.value) f.title.value = lab.title;
     const overrides = (existing && existing.parameter_overrides) || {};
     rows = (lab.parameters || []).map((p) => paramOverrideRow(p, overrides[p.name]));
+    const notes = page.querySelector(".teacher-notes"); // the notes of the lab chosen before
+    if (notes) notes.remove();
+    const note = teacherNotes(lab);
+    if (note) form.before(note);
     append(clear(paramsHost), h("div.table-wrap", h("table.data.overrides",
       h("thead", h("tr", ["Parameter", "Mode", "Value / low", "High", "Step", "Unit"].map((t) => h("th", { scope: "col" }, t)))),
       h("tbody", rows.map((r) => r.el)))));
@@ -483,6 +488,7 @@ export async function gradebookView({ id }) {
     h("div.actions",
       h("a.btn", { href: api.url(`/assignments/${id}/gradebook.csv`), download: `gradebook-${id}.csv`, dataset: { testid: "gradebook-csv" } }, "Export gradebook CSV"),
       h("a.btn.ghost", { href: api.url(`/assignments/${id}/parameters.csv`), download: `parameters-${id}.csv` }, "Export parameter sets CSV")));
+  append(page, teacherNotes(lab));
   const rows = book.rows || [];
   if (!rows.length) { append(page, h("p.empty.card", "No students in this course yet.")); return page; }
   const detailHost = h("div");
