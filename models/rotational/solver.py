@@ -105,7 +105,8 @@ class Result:
     n_segments: int = 0
     n_rhs: int = 0
     segments: list = field(default_factory=list)  # (start time, clutch modes, rhs evaluations) per segment
-    j_: np.ndarray | None = None  # jerk da/dt of every body (see Model._jerk)
+    j_: np.ndarray | None = None  # jerk da/dt of every body (see Model._jerk), computed on first use
+    _jerk_of: Any = field(default=None, repr=False, compare=False)  # () -> j_
 
     def _b(self, name: str) -> int:
         try:
@@ -131,6 +132,8 @@ class Result:
         Inside a segment the right-hand limit; at a segment's last point (an event) the left-hand limit,
         so the jump at a backlash contact or a clutch lock-up shows between the two points at that time.
         """
+        if self.j_ is None and self._jerk_of is not None:
+            self.j_ = self._jerk_of()  # one more pass over the equations: only for who asks
         return self.j_[self._b(name)]
 
     def tau(self, name: str) -> np.ndarray:
@@ -817,12 +820,12 @@ class Model:
     def _outputs(self, ts, xs, keys, sides, events, nseg, nrhs) -> Result:
         m, nc = len(self.compliant), len(self.clutches)
         nb = len(self.bodies)
-        tt, W, PHI, A, JK = [], [], [], [], []
+        tt, W, PHI, A, DX = [], [], [], [], []
         tau_sp, tw, wr_sp, tau_cl, wr_cl, tau_src, tau_g, mode_cl, mode_bl = ([] for _ in range(9))
         for t, X, key, side in zip(ts, xs, keys, sides):
             mode = self._compile(key)
             dX, out = self._eval(t, X, mode, full=True)
-            JK.append(self._jerk(t, X, dX, mode)[:nb])
+            DX.append(dX)
             tt.append(t)
             W.append(X[:nb])
             PHI.append(X[self.sl_phi][:nb])
@@ -844,11 +847,17 @@ class Model:
         tau_cl, wr_cl, mode_cl = cat(tau_cl, nc), cat(wr_cl, nc), cat(mode_cl, nc)
         tau_src, tau_g, mode_bl = cat(tau_src, len(self.sources)), cat(tau_g, len(self.gears)), cat(mode_bl, m)
         res = Result(t=t, body_names=[b.name for b in self.bodies], w_=np.concatenate(W, axis=1),
-                     phi_=np.concatenate(PHI, axis=1), a_=np.concatenate(A, axis=1), j_=np.concatenate(JK, axis=1),
+                     phi_=np.concatenate(PHI, axis=1), a_=np.concatenate(A, axis=1),
                      element_names=[p.name for p in [*self.gears, *self.compliant, *self.clutches, *self.sources]],
                      tau_={}, w_rel_={}, phi_rel_={}, mode_={}, energy_={},
                      kinetic=0.5 * np.sum(self.J0[:nb, None] * X[:nb] ** 2, axis=0),
                      potential=np.zeros(t.size), events=events, n_segments=nseg, n_rhs=nrhs)
+
+        def jerk_of() -> np.ndarray:
+            return np.concatenate([self._jerk(ti, Xi, dXi, self._compile(key))[:nb]
+                                   for ti, Xi, dXi, key in zip(ts, xs, DX, keys)], axis=1)
+
+        res._jerk_of = jerk_of
         for e, p in enumerate(self.compliant):
             res.tau_[p.name] = tau_sp[e]
             res.phi_rel_[p.name] = tw[e]
