@@ -163,7 +163,7 @@ def test_sweep_returns_one_dataset_per_value_and_a_table():
     assert energies[0] == pytest.approx(hand_baseline()[2], rel=1e-6)
     assert energies[0] < energies[1] < energies[2]  # a slower clutch burns more energy
     res_b = LAB.run("sweep", P, {"variable": "backlash", "values": [0.02, 0.08]})
-    assert res_b.tables[0].rows[0][0] == 0.02 and any("with_backlash" in m for m in res_b.messages)
+    assert res_b.tables[0].rows[0][0] == 0.02 and any("With backlash" in m for m in res_b.messages)
 
 
 def test_declared_signals_plots_and_animation_exist():
@@ -227,8 +227,8 @@ def test_ramped_start_shunt_is_the_jerk_at_the_take_up_contact_and_grows_with_ba
         t_c, w_c, jerk_c = _take_up_by_hand(P, b, ramp)
         d = res.dataset("time")
         t, jerk, w2, phi2 = d.x.values, d.get("jerk_2").values, d.get("omega_2").values, d.get("phi_2").values
-        contact = [m for m in res.messages if "shaft: edge -b/2 -> contact -" in m][0]
-        assert float(contact.split("=")[1].split("s:")[0]) == pytest.approx(t_c, rel=1e-3)  # printed to 5 digits
+        contact = [m for m in res.messages if "shaft: edge $-b/2$ → contact (drive flanks)" in m][0]
+        assert float(contact.split("=")[1].split("$")[0]) == pytest.approx(t_c, rel=1e-3)  # printed to 5 digits
         k = np.nonzero(t <= t_c * (1 + 1e-6))[0][-1]  # the first point in contact
         # nothing reaches the vehicle before (to the tolerance of the step that crossed the edge)
         assert np.all(np.abs(w2[:k]) < 1e-4) and np.all(np.abs(phi2[:k]) < 1e-6)
@@ -265,9 +265,9 @@ def test_a_strong_clutch_reopens_the_gap_after_lock_up_and_the_engine_closes_it(
     p = {**P, "clutch_torque": 250.0, "backlash": 0.1}
     res = LAB.run("vehicle-start", p, {"with_backlash": True, "clutch_ramp_time": 0.3, "duration": 1.5})
     lock = res.metric("lockup_time")
-    contacts = [float(m.split("=")[1].split("s:")[0]) for m in res.messages if "-> contact -" in m]
+    contacts = [float(m.split("=")[1].split("$")[0]) for m in res.messages if "→ contact (drive flanks)" in m]
     assert any(tc > lock for tc in contacts)  # a drive-flank contact after lock-up
-    gaps = [float(m.split("=")[1].split("s:")[0]) for m in res.messages if "shaft: edge" in m and "-> gap" in m]
+    gaps = [float(m.split("=")[1].split("$")[0]) for m in res.messages if "shaft: edge" in m and "→ gap" in m]
     assert any(tg > lock for tg in gaps)  # the gap opened after lock-up
     # the engine-side impact gives the larger acceleration peak: the shunt metric points there
     shunt_at = float(res.metrics["shunt_acceleration"].note.split("t = ")[1].split(" s")[0])
@@ -281,3 +281,18 @@ def test_a_strong_clutch_reopens_the_gap_after_lock_up_and_the_engine_closes_it(
     L = (J1 + Jd) * w1 + J2 * w2
     k0 = np.nonzero(after)[0][0]
     assert np.allclose(L[after], L[k0] + P["engine_torque"] * (t[after] - t[k0]), rtol=1e-5)
+
+
+def test_the_backlash_sweep_the_text_names_shows_the_shunt_growing():
+    """The text's recipe: sweep backlash with a ramped clutch and read shunt_jerk in the table."""
+    values = [0.02, 0.06, 0.1]
+    res = LAB.run("sweep", P, {"variable": "backlash", "values": values, "flexible_shaft": True,
+                               "clutch_ramp_time": P["assigned_ramp_time"]})
+    table = res.tables[0]
+    col = table.columns.index("shunt_jerk")
+    assert table.units[col] == "rad/s^3"
+    jerks = [row[col] for row in table.rows]
+    assert all(a < b for a, b in zip(jerks, jerks[1:]))
+    hand = [_take_up_by_hand(P, b, P["assigned_ramp_time"])[2] for b in values]
+    assert all(j >= h * (1 - 1e-3) for j, h in zip(jerks, hand))  # at least the jump at the contact
+    assert "shunt_jerk" in LAB.texts()["evaluate"] and "lash_at_start" in LAB.texts()["explore"]
