@@ -1,0 +1,295 @@
+"""Driving cycles and routes: speed over time (data files with provenance headers) and a planar route
+of straights, clothoid transitions and arcs whose corners sit where the cycle is slow, with a
+split-friction patch in one corner. Physics-free data handling (numpy only).
+
+Files here: ``udds.csv`` (EPA UDDS, 1 Hz, m/s) and ``ece15.csv`` (UNECE R83 elementary urban cycle as
+mode-table breakpoints, km/h). Each starts with ``#`` lines naming the regulation and transcription.
+
+Built-in cycles (:func:`builtin_cycle`):
+- ``urban-1080``: UDDS t = 0..1052 s (it ends in the stop that starts at 1023 s) plus idling to
+  1080 s. UDDS is the urban schedule of the US type approval, 1 Hz measured-style transients with
+  17 stops; 1080 s of it is the 18 minutes the exercise asks for without looping a shorter cycle.
+- ``ece15x4``: the NEDC urban part, 4 x ECE-15 = 780 s, the European regulatory urban cycle (modal:
+  constant accelerations and steady speeds, max 50 km/h).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+DATA_DIR = Path(__file__).parent
+KMH = 1 / 3.6
+
+
+def read_table(path: Path) -> tuple[list[str], np.ndarray]:
+    """A CSV with leading ``#`` provenance lines and one header line: (column names, float array)."""
+    names: list[str] | None = None
+    rows: list[list[float]] = []
+    for line in path.read_text(encoding="utf-8").splitlines():
+        line = line.strip()
+        if not line or line.startswith("#"):
+            continue
+        if names is None:
+            names = [c.strip() for c in line.split(",")]
+            continue
+        rows.append([float(c) for c in line.split(",")])
+    return names or [], np.asarray(rows, dtype=float)
+
+
+def provenance(path: Path) -> str:
+    """The ``#`` header of a data file, joined (shown to students with the cycle)."""
+    lines = []
+    for line in path.read_text(encoding="utf-8").splitlines():
+        if not line.startswith("#"):
+            break
+        lines.append(line[1:].strip())
+    return " ".join(lines)
+
+
+@dataclass(frozen=True)
+class Cycle:
+    """A speed trace: breakpoints (time [s], speed [m/s]), piecewise linear between them."""
+
+    name: str
+    time: np.ndarray
+    speed: np.ndarray
+    source: str = ""
+
+    @property
+    def duration(self) -> float:
+        return float(self.time[-1] - self.time[0])
+
+
+def validate_cycle(time, speed, *, max_points: int = 20000, max_speed: float = 60.0) -> tuple[np.ndarray, np.ndarray]:
+    """Check a custom cycle; ValueError with a sentence naming what is wrong."""
+    t = np.asarray(time, dtype=float)
+    v = np.asarray(speed, dtype=float)
+    if t.ndim != 1 or v.ndim != 1 or t.size != v.size:
+        raise ValueError(f"time and speed must be lists of the same length (got {t.size} and {v.size})")
+    if t.size < 2 or t.size > max_points:
+        raise ValueError(f"a cycle needs 2 to {max_points} points (got {t.size})")
+    if not (np.all(np.isfinite(t)) and np.all(np.isfinite(v))):
+        raise ValueError("time and speed must be finite numbers")
+    if np.any(np.diff(t) <= 0):
+        k = int(np.argmax(np.diff(t) <= 0))
+        raise ValueError(f"time must increase strictly (time[{k + 1}] = {t[k + 1]:g} <= time[{k}] = {t[k]:g})")
+    if np.any(v < 0):
+        k = int(np.argmax(v < 0))
+        raise ValueError(f"speeds must be >= 0 (speed[{k}] = {v[k]:g})")
+    if np.any(v > max_speed):
+        k = int(np.argmax(v > max_speed))
+        raise ValueError(f"speeds must be <= {max_speed:g} m/s (speed[{k}] = {v[k]:g})")
+    return t - t[0], v
+
+
+def builtin_cycle(name: str) -> Cycle:
+    if name == "urban-1080":
+        path = DATA_DIR / "udds.csv"
+        _, d = read_table(path)
+        keep = d[:, 0] <= 1052.0
+        t = np.concatenate([d[keep, 0], [1080.0]])
+        v = np.concatenate([d[keep, 1], [0.0]])
+        return Cycle(name, t, v, "UDDS t = 0..1052 s + idle to 1080 s. " + provenance(path))
+    if name == "ece15x4":
+        path = DATA_DIR / "ece15.csv"
+        _, d = read_table(path)
+        t = np.concatenate([d[:, 0] + 195.0 * k for k in range(4)])
+        v = np.concatenate([d[:, 1] * KMH for _ in range(4)])
+        keep = np.concatenate([[True], np.diff(t) > 0])  # the 195 s breakpoints meet the next 0 s
+        return Cycle(name, t[keep], v[keep], "4 x ECE-15. " + provenance(path))
+    raise ValueError(f"unknown cycle {name!r}; valid: urban-1080, ece15x4")
+
+
+BUILTIN_CYCLES = ("urban-1080", "ece15x4")
+
+
+# --------------------------------------------------------------------------------------------
+# Reference trajectory: speed, acceleration and distance on a fine uniform grid
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass
+class Reference:
+    """The cycle resampled on a uniform grid (``dt``): v(t) shape-preserving (PCHIP, so no negative
+    speed and no overshoot), a(t) = dv/dt continuous (no 1 s steps in the driver's feed-forward,
+    which would make every second a discontinuity for the integrator), s(t) = integral of v."""
+
+    t: np.ndarray
+    v: np.ndarray
+    a: np.ndarray
+    s: np.ndarray
+    dt: float
+
+    @classmethod
+    def from_cycle(cls, cycle: Cycle, dt: float = 0.01) -> "Reference":
+        from scipy.interpolate import PchipInterpolator
+
+        interp = PchipInterpolator(cycle.time, cycle.speed, extrapolate=True)
+        t = np.arange(0.0, cycle.duration + dt / 2, dt)
+        v = np.maximum(interp(t), 0.0)
+        a = interp.derivative()(t)
+        a[v <= 0.0] = np.maximum(a[v <= 0.0], 0.0)
+        s = np.concatenate([[0.0], np.cumsum(0.5 * (v[1:] + v[:-1]) * dt)])
+        return cls(t, v, a, s, dt)
+
+    def at(self, t: float) -> tuple[float, float, float]:
+        """(v, a, s) at time t (linear between grid points; held beyond the ends)."""
+        x = t / self.dt
+        i = int(x)
+        n = self.t.size - 1
+        if i >= n:
+            return float(self.v[-1]), 0.0, float(self.s[-1])
+        if i < 0:
+            return float(self.v[0]), 0.0, 0.0
+        f = x - i
+        return (self.v[i] + f * (self.v[i + 1] - self.v[i]), self.a[i] + f * (self.a[i + 1] - self.a[i]),
+                self.s[i] + f * (self.s[i + 1] - self.s[i]))
+
+    def time_at_distance(self, s: float) -> float:
+        return float(np.interp(s, self.s, self.t))
+
+
+# --------------------------------------------------------------------------------------------
+# Route: curvature over arc length, integrated to x, y, heading
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Corner:
+    s_start: float  # where the entry transition starts [m]
+    transition: float  # clothoid length on each side [m]
+    arc: float  # constant-radius length [m]
+    radius: float  # [m]
+    direction: int  # +1 left, -1 right
+
+    @property
+    def s_end(self) -> float:
+        return self.s_start + 2 * self.transition + self.arc
+
+
+@dataclass(frozen=True)
+class Patch:
+    """Split friction: on s_start..s_end the left wheels see mu_left, the right wheels mu_right."""
+
+    s_start: float
+    s_end: float
+    mu_left: float
+    mu_right: float
+
+
+@dataclass
+class Route:
+    """x, y, heading and curvature on a uniform arc-length grid ``ds`` (first point at the origin,
+    heading 0). Beyond the last point the route continues straight."""
+
+    corners: list[Corner]
+    ds: float
+    s: np.ndarray
+    x: np.ndarray
+    y: np.ndarray
+    heading: np.ndarray
+    curvature: np.ndarray
+    patch: Patch | None = None
+    table: np.ndarray = field(init=False)
+
+    def __post_init__(self) -> None:
+        self.table = np.vstack([self.x, self.y, self.heading, self.curvature])
+
+    @classmethod
+    def build(cls, corners: list[Corner], length: float, ds: float = 0.25, patch: Patch | None = None) -> "Route":
+        n = int(math.ceil(length / ds)) + 2
+        s = np.arange(n) * ds
+        kappa = np.zeros(n)
+        for c in corners:
+            k0 = c.direction / c.radius
+            a, b, e = c.s_start, c.s_start + c.transition, c.s_start + c.transition + c.arc
+            z = c.s_end
+            kappa += k0 * np.interp(s, [a, b, e, z], [0.0, 1.0, 1.0, 0.0], left=0.0, right=0.0)
+        heading = np.concatenate([[0.0], np.cumsum(0.5 * (kappa[1:] + kappa[:-1]) * ds)])
+        # position by the midpoint heading of each step (second order in ds)
+        hm = 0.5 * (heading[1:] + heading[:-1])
+        x = np.concatenate([[0.0], np.cumsum(np.cos(hm) * ds)])
+        y = np.concatenate([[0.0], np.cumsum(np.sin(hm) * ds)])
+        return cls(corners, ds, s, x, y, heading, kappa, patch)
+
+    def lookup(self, s):
+        """(x, y, heading, curvature) at stations ``s`` (scalar or array), linear on the grid, and
+        straight beyond the last point."""
+        s = np.asarray(s, dtype=float)
+        q = np.clip(s / self.ds, 0.0, self.s.size - 1.000001)
+        i = q.astype(int)
+        f = q - i
+        row = self.table[:, i] * (1 - f) + self.table[:, i + 1] * f
+        beyond = s - self.s[-1]
+        over = np.maximum(beyond, 0.0)
+        x = row[0] + over * np.cos(row[2])
+        y = row[1] + over * np.sin(row[2])
+        return x, y, row[2], np.where(beyond > 0, 0.0, row[3])
+
+
+def corners_for_cycle(ref: Reference, *, corner_speed: float = 8.0, lateral_acceleration: float = 3.5,
+                      min_radius: float = 8.0, turn_angle: float = math.pi / 2,
+                      min_spacing: float = 30.0) -> list[Corner]:
+    """90 degree corners where the cycle is slow: on every stretch of route (in distance, so a stop
+    is a point) where the reference speed stays at or below ``corner_speed``, one corner centred
+    in the stretch if it fits. The radius is the smallest of ``min_radius`` and the one that keeps
+    the fastest reference speed over the corner at ``lateral_acceleration``; corners alternate
+    left and right. Each clothoid of length T turns T/(2R); with T = 0.3 angle R and an arc of
+    0.7 angle R the corner turns ``turn_angle`` over 1.3 angle R of route."""
+    keep = np.concatenate([[True], np.diff(ref.s) > 1e-9])
+    s, v = ref.s[keep], ref.v[keep]
+    slow = v <= corner_speed
+    corners: list[Corner] = []
+    direction = 1
+    last_end = -1e9
+    edges = np.flatnonzero(np.diff(slow.astype(int)))
+    starts = [0] if slow[0] else []
+    starts += [int(e) + 1 for e in edges if not slow[e]]
+    ends = [int(e) for e in edges if slow[e]] + ([s.size - 1] if slow[-1] else [])
+    for a, b in zip(starts, ends):
+        s0, s1 = float(s[a]), float(s[b])
+        vmax = float(v[a:b + 1].max())
+        radius = max(min_radius, vmax**2 / lateral_acceleration)
+        extent = 1.3 * turn_angle * radius
+        if s1 - s0 < extent + 4.0:
+            continue
+        start = 0.5 * (s0 + s1) - extent / 2
+        if start < max(20.0, last_end + min_spacing):
+            continue
+        corners.append(Corner(start, 0.3 * turn_angle * radius, 0.7 * turn_angle * radius, radius, direction))
+        last_end = start + extent
+        direction = -direction
+    return corners
+
+
+def split_mu_patch(ref: Reference, corners: list[Corner], mu_low: float, mu_high: float,
+                   low_side: str = "left") -> tuple[int, Patch]:
+    """The split-friction patch: in the corner nearest the middle of the route that the cycle
+    drives through from a stop (the car pulls away inside the corner, the case of the exercise),
+    from the stop to the end of the corner. Returns (corner index, patch)."""
+    if not corners:
+        raise ValueError("the cycle has no corner (no slow stretch long enough)")
+    stops = ref.s[(ref.v <= 1e-3)]
+    mid = 0.5 * ref.s[-1]
+    best, best_d = None, float("inf")
+    for k, c in enumerate(corners):
+        inside = stops[(stops > c.s_start + c.transition) & (stops < c.s_end - c.transition)]
+        if inside.size == 0:
+            continue
+        d = abs(c.s_start - mid)
+        if d < best_d:
+            best, best_d = k, d
+    if best is None:  # no corner with a stop: the middle one, from its arc on
+        best = min(range(len(corners)), key=lambda k: abs(corners[k].s_start - mid))
+        begin = corners[best].s_start + corners[best].transition
+    else:
+        c = corners[best]
+        inside = stops[(stops > c.s_start + c.transition) & (stops < c.s_end - c.transition)]
+        begin = float(inside.max()) - 1.0
+    c = corners[best]
+    left, right = (mu_low, mu_high) if low_side == "left" else (mu_high, mu_low)
+    return best, Patch(begin, c.s_end, left, right)

@@ -1,0 +1,175 @@
+"""Driveline components of a front-engined car with torque-on-demand four-wheel drive:
+engine (torque limit over speed), gearbox (ratios, efficiency, shift schedule), open differential
+(ratio, efficiency), and the controllable coupling between the front and rear propshafts.
+
+Each component is a few equations on numpy arrays (so a vehicle model can evaluate it for many
+states at once), with its power loss given in closed form; the vehicle model integrates the losses.
+
+Torque flow (paper section 4, reference vehicle-models.md section 6):
+
+    engine -> gearbox (i_g, eta_g) -> final drive = front open differential (i_f, eta_f)
+        carrier -> front wheels (equal halves)
+        carrier -> power take-off (ratio i_r) -> front propshaft -> COUPLING -> rear propshaft
+              -> rear open differential (i_r, eta_r) -> rear wheels (equal halves)
+
+The power take-off has the rear differential's ratio, so with equal front and rear wheel speeds
+the two propshafts turn at the same speed and the coupling does not slip.
+
+Sign conventions: speeds positive rolling forward; a torque is positive when it drives forward;
+the coupling torque is positive when it passes torque from the front propshaft to the rear one
+(which it does when the front shaft is faster: the speed difference dw = w_front - w_rear > 0).
+Efficiencies act in the direction of power flow: out = eta * in when power flows from input to
+output, out = in / eta when it flows back (the loss is then still >= 0).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+OFF, ON_DEMAND, LOCKED = "off", "on-demand", "locked"
+COUPLING_MODES = (OFF, ON_DEMAND, LOCKED)
+
+
+def efficiency_output(torque_in, speed_in, ratio: float, efficiency: float):
+    """Output torque of a gear stage with efficiency, given input torque and speed.
+
+    Power flowing forward (torque_in * speed_in >= 0): T_out = eta i T_in; backward: T_out = i T_in / eta.
+    The two agree at T_in = 0 (continuous in the torque)."""
+    forward = np.asarray(torque_in) * np.asarray(speed_in) >= 0
+    return np.where(forward, efficiency, 1.0 / efficiency) * ratio * torque_in
+
+
+@dataclass(frozen=True)
+class Engine:
+    """Full-load torque over engine speed (linear between the points) and the idle speed.
+
+    The engine here is a torque source: its inertia is left out, so a gear change is an ideal
+    ratio change with no energy lost or stored. Below idle a launch clutch slips (the vehicle model
+    books its loss); a closed throttle gives zero torque (no engine braking: the brakes do it)."""
+
+    speeds: tuple[float, ...] = (0.0, 105.0, 160.0, 250.0, 420.0, 630.0, 700.0)  # rad/s
+    torques: tuple[float, ...] = (150.0, 180.0, 230.0, 250.0, 250.0, 200.0, 0.0)  # N*m
+    idle_speed: float = 85.0  # rad/s (about 800 rpm)
+
+    def max_torque(self, speed):
+        return np.interp(speed, self.speeds, self.torques)
+
+    def scaled(self, factor: float) -> "Engine":
+        return Engine(self.speeds, tuple(factor * t for t in self.torques), self.idle_speed)
+
+
+@dataclass(frozen=True)
+class Gearbox:
+    """Fixed ratios with one efficiency; a speed-based shift schedule with hysteresis."""
+
+    ratios: tuple[float, ...] = (3.58, 2.02, 1.35, 1.03, 0.81)
+    efficiency: float = 0.96
+    upshift_speeds: tuple[float, ...] = (4.5, 8.5, 12.5, 16.5)  # m/s: shift from gear k+1 to k+2 above
+    downshift_speeds: tuple[float, ...] = (3.0, 6.5, 10.0, 14.0)  # m/s: shift from gear k+2 to k+1 below
+
+    def __post_init__(self) -> None:
+        n = len(self.ratios) - 1
+        if len(self.upshift_speeds) != n or len(self.downshift_speeds) != n:
+            raise ValueError(f"{len(self.ratios)} gears need {n} upshift and {n} downshift speeds")
+        if any(d >= u for d, u in zip(self.downshift_speeds, self.upshift_speeds)):
+            raise ValueError("each downshift speed must be below its upshift speed (hysteresis)")
+        if not 0 < self.efficiency <= 1:
+            raise ValueError("gearbox efficiency must be in (0, 1]")
+
+    def schedule(self, speed: np.ndarray) -> np.ndarray:
+        """Gear index (0 = first) for a speed trace, with hysteresis, starting in first gear."""
+        gear = np.zeros(len(speed), dtype=int)
+        g = 0
+        for k, v in enumerate(speed):
+            while g < len(self.ratios) - 1 and v > self.upshift_speeds[g]:
+                g += 1
+            while g > 0 and v < self.downshift_speeds[g - 1]:
+                g -= 1
+            gear[k] = g
+        return gear
+
+    def output_torque(self, torque_in, speed_in, gear: int):
+        return efficiency_output(torque_in, speed_in, self.ratios[gear], self.efficiency)
+
+
+@dataclass(frozen=True)
+class OpenDifferential:
+    """An open (free) differential with ratio i from the input shaft to the carrier and efficiency.
+
+        w_carrier = (w_left + w_right) / 2,   w_in = i w_carrier,
+        T_left = T_right = T_out / 2,          T_out = eta i T_in (power in) or i T_in / eta (power back).
+
+    Its loss is P = T_in w_in - T_out w_carrier >= 0, which with equal wheel speeds is (1 - eta) of
+    the power through it. (A real open differential also has a small friction torque between the
+    side gears; it is left out, so the split is exactly equal at any wheel speeds.)"""
+
+    ratio: float
+    efficiency: float = 0.97
+
+    def input_speed(self, w_left, w_right):
+        return self.ratio * 0.5 * (np.asarray(w_left) + np.asarray(w_right))
+
+    def split(self, torque_in, w_left, w_right):
+        """(T_left, T_right, w_in, P_loss) for an input torque and the two wheel speeds."""
+        w_in = self.input_speed(w_left, w_right)
+        t_out = efficiency_output(torque_in, w_in, self.ratio, self.efficiency)
+        half = 0.5 * t_out
+        loss = torque_in * w_in - t_out * 0.5 * (np.asarray(w_left) + np.asarray(w_right))
+        return half, half, w_in, loss
+
+
+@dataclass(frozen=True)
+class Coupling:
+    """The controllable coupling (a wet multi-plate clutch) between the two propshafts.
+
+    It is a friction element: with the speed difference dw = w_front - w_rear it carries
+        stuck (|T_needed| <= C):  T = T_needed   (exactly what keeps both shafts together)
+        slipping:                  T = C sgn(dw)
+    where C is its torque capacity:
+        off:        C = 0                                          (front-wheel drive)
+        locked:     C = capacity                                   (the plates fully clamped)
+        on demand:  C follows C_law = min(capacity, preload + gain |dw|) with the first-order
+                    pressure lag  tau dC/dt = C_law - C  (speed-sensing pump, section 6.2)
+    so a locked or sticking coupling never rings like a stiff spring. Its loss is T dw >= 0.
+    """
+
+    mode: str = ON_DEMAND
+    capacity: float = 1200.0  # N*m at the coupling (max clamp pressure)
+    preload: float = 40.0  # N*m (plate spring)
+    gain: float = 60.0  # N*m per rad/s of slip speed
+    lag: float = 0.08  # s, pressure build-up time constant
+
+    def __post_init__(self) -> None:
+        if self.mode not in COUPLING_MODES:
+            raise ValueError(f"coupling mode must be one of {COUPLING_MODES}, got {self.mode!r}")
+        if self.lag <= 0:
+            raise ValueError("coupling lag must be > 0")
+
+    def law(self, dw):
+        """The steady capacity the speed-sensing law asks for at slip speed dw [rad/s]."""
+        dw = np.asarray(dw, dtype=float)
+        if self.mode == OFF:
+            return np.zeros_like(dw)
+        if self.mode == LOCKED:
+            return np.full_like(dw, self.capacity)
+        return np.minimum(self.capacity, self.preload + self.gain * np.abs(dw))
+
+    def steady_torque(self, dw):
+        """Torque against slip speed when slipping steadily (the coupling map): sgn(dw) C_law(dw)."""
+        return np.sign(dw) * self.law(dw)
+
+    @staticmethod
+    def torque(needed, capacity):
+        """The friction element: the torque needed to stay stuck, limited to +-capacity."""
+        return np.clip(needed, -capacity, capacity)
+
+
+@dataclass(frozen=True)
+class Driveline:
+    engine: Engine = field(default_factory=Engine)
+    gearbox: Gearbox = field(default_factory=Gearbox)
+    front: OpenDifferential = field(default_factory=lambda: OpenDifferential(3.94, 0.97))
+    rear: OpenDifferential = field(default_factory=lambda: OpenDifferential(2.6, 0.96))
+    coupling: Coupling = field(default_factory=Coupling)

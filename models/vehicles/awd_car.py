@@ -1,0 +1,443 @@
+"""A planar two-track car with torque-on-demand four-wheel drive, driven over a cycle on a route.
+
+States (one flat array, CommonRoad style; :data:`STATE_NAMES`):
+    x, y, heading            position of the centre of gravity and yaw angle (world frame)
+    vx, vy, yaw_rate         body-frame velocity and yaw rate
+    w_fl, w_fr, w_rl, w_rr   wheel speeds
+    kappa_*, alpha_*         transient (relaxed) slip of each tyre (MF relaxation length, section 2.3)
+    coupling_capacity        the on-demand coupling's lagged torque capacity
+    station                  the car's arc length along the route (projection of the CG)
+    ax_load, ay_load         accelerations the load transfer sees (suspension lag)
+    E_*                      energy integrals: engine work and every loss (item 4 of the issue)
+
+Equations (body frame, ISO axes x forward, y left, z up):
+    m (dvx/dt - r vy) = sum Fx_i - F_drag,   m (dvy/dt + r vx) = sum Fy_i,   Iz dr/dt = sum (x_i Fy_i - y_i Fx_i)
+    Iw dw_i/dt = T_drive,i - T_brake,i - T_roll,i - Re Fx_i
+    sigma_k dkappa_i/dt = (Re w_i - Vx_i) - max(|Vx_i|, v_low) kappa_i
+    sigma_a dalpha_i/dt = Vy_i - max(|Vx_i|, v_low) alpha_i
+with (Vx_i, Vy_i) the wheel-centre velocity in wheel axes, tyre forces from the Magic Formula
+(:mod:`models.magic_formula`, combined slip) at the relaxed slips, loads from static weight plus
+longitudinal and lateral load transfer, and the drive torques from :mod:`models.driveline`. The
+relaxation form has no 1/|Vx|: the model is defined through standstill (the cycle stops 17 times).
+Below ``v_low`` a tyre damping (MF-Tyre's low-speed damping) keeps the car from ringing on its
+tyre carcass when it stops.
+
+Numerics (reference section 7): the model is stiff at low speed (wheel modes, brake friction at
+standstill, a sticking coupling), so it is integrated by LSODA (scipy ``odeint``, the compiled
+ODEPACK solver that switches between Adams and BDF itself) with a Jacobian from one vectorised
+evaluation of the right-hand side (all columns at once), in segments between gear shifts (the
+gear is a known function of time: the shift schedule runs on the reference speed).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+from typing import Callable
+
+import numpy as np
+from scipy.integrate import odeint
+
+from models.cycles import Patch, Reference, Route
+from models.drivers import PreviewSteering, SpeedController
+from models.driveline import LOCKED, OFF, ON_DEMAND, Coupling, Driveline, efficiency_output
+from models.magic_formula import MagicFormulaTyre
+
+GRAVITY = 9.81
+WHEELS = ("fl", "fr", "rl", "rr")
+ENERGY_NAMES = ("engine", "launch_clutch", "gearbox", "front_diff", "coupling", "rear_diff",
+                "tyre_longitudinal", "tyre_lateral", "rolling", "drag", "brakes")
+LOSS_NAMES = ENERGY_NAMES[1:]
+STATE_NAMES = (["x", "y", "heading", "vx", "vy", "yaw_rate"] + [f"w_{w}" for w in WHEELS]
+               + [f"kappa_{w}" for w in WHEELS] + [f"alpha_{w}" for w in WHEELS]
+               + ["coupling_capacity", "station", "ax_load", "ay_load"] + [f"E_{e}" for e in ENERGY_NAMES])
+N_DYN = 22
+N_STATES = len(STATE_NAMES)
+I_W, I_K, I_A, I_CAP, I_S, I_AX, I_AY, I_E = 6, 10, 14, 18, 19, 20, 21, 22
+
+
+@dataclass(frozen=True)
+class AwdCar:
+    mass: float = 1600.0  # kg
+    yaw_inertia: float = 2600.0  # kg m^2
+    cg_to_front: float = 1.10  # m (a)
+    cg_to_rear: float = 1.55  # m (b)
+    track_front: float = 1.55  # m
+    track_rear: float = 1.55  # m
+    cg_height: float = 0.55  # m
+    front_roll_share: float = 0.55  # share of the lateral load transfer on the front axle
+    wheel_radius: float = 0.30  # m, effective rolling radius
+    wheel_inertia: float = 1.1  # kg m^2 per wheel (with brake disc and half shaft)
+    drag_area: float = 0.70  # c_d A, m^2
+    air_density: float = 1.2  # kg/m^3
+    brake_front_share: float = 0.65
+    steering_ratio: float = 16.0
+    # the book tyre without its offset terms (conicity and ply-steer shifts PHX, PHY, PVY): they give
+    # a force at zero slip, which would push a standing car and is no part of the energy study
+    tyre: MagicFormulaTyre = field(default_factory=lambda: MagicFormulaTyre.pacejka_205_60r15(
+        phx1=0.0, phx2=0.0, phy1=0.0, phy2=0.0, pvy1=0.0, pvy2=0.0))
+    mu_scale: float = 1.0  # road friction scale on the whole route (the patch sets its own values)
+    driveline: Driveline = field(default_factory=Driveline)
+    load_lag: float = 0.05  # s, time constant of the load transfer (pitch and roll)
+    v_low: float = 1.0  # m/s, below this the slip is taken against v_low and the tyre damps
+    low_speed_damping: float = 15e3  # N s/m per tyre at standstill (fades out at v_low)
+    # carcass damping: a damper in parallel with the carcass spring of the relaxation model, force
+    # d * sigma * dkappa'/dt (zero in steady slip). Without it the wheel-on-carcass mode
+    # (sqrt(C_Fx Re^2 / Iw) ~ 180 rad/s) is damped by |Vx|/sigma only (zeta ~ 0.05): it rings and the
+    # stiff solver must resolve it. 2000 N s/m gives zeta ~ 0.5 (an assumption; no published value).
+    carcass_damping: float = 2000.0  # N s/m per tyre, longitudinal and lateral
+    brake_speed_scale: float = 0.2  # rad/s, the brakes' friction law tanh(w/w_eps)
+    stick_rate: float = 200.0  # 1/s, how fast a sticking coupling closes a residual speed difference
+
+    @property
+    def wheelbase(self) -> float:
+        return self.cg_to_front + self.cg_to_rear
+
+    def with_coupling(self, **changes) -> "AwdCar":
+        return replace(self, driveline=replace(self.driveline, coupling=replace(self.driveline.coupling, **changes)))
+
+    def static_loads(self) -> np.ndarray:
+        L = self.wheelbase
+        f = self.mass * GRAVITY * self.cg_to_rear / (2 * L)
+        r = self.mass * GRAVITY * self.cg_to_front / (2 * L)
+        return np.array([f, f, r, r])
+
+    def understeer_gradient(self) -> float:
+        """eta = (m/L)(b/C_f - a/C_r) [rad per m/s^2] from the tyres' cornering stiffness at static load."""
+        Fz = self.static_loads()
+        cf = -2 * float(self.tyre.cornering_stiffness(Fz[0], mu_scale=self.mu_scale))
+        cr = -2 * float(self.tyre.cornering_stiffness(Fz[2], mu_scale=self.mu_scale))
+        return self.mass / self.wheelbase * (self.cg_to_rear / cf - self.cg_to_front / cr)
+
+    def rolling_coefficient(self) -> float:
+        return self.tyre.rolling_resistance_coefficient()
+
+    def road_load(self, v):
+        """Drag plus rolling resistance at speed v (straight, steady) [N], for the driver's feed-forward."""
+        v = np.asarray(v, dtype=float)
+        moving = np.tanh(v / 0.1)
+        return 0.5 * self.air_density * self.drag_area * v * v + self.rolling_coefficient() * self.mass * GRAVITY * moving
+
+
+@dataclass
+class SimulationResult:
+    t: np.ndarray
+    states: np.ndarray  # (N_STATES, len(t))
+    outputs: dict[str, np.ndarray]
+    gear: np.ndarray
+    rhs_calls: int
+    jac_calls: int
+    segments: int
+
+    def state(self, name: str) -> np.ndarray:
+        return self.states[STATE_NAMES.index(name)]
+
+    def energy(self, name: str) -> np.ndarray:
+        return self.states[I_E + ENERGY_NAMES.index(name)]
+
+
+class AwdSimulation:
+    """One car on one route following one reference; :meth:`run` integrates a time window."""
+
+    def __init__(self, car: AwdCar, ref: Reference, route: Route,
+                 controller: SpeedController | None = None, steering: PreviewSteering | None = None):
+        self.car, self.ref, self.route = car, ref, route
+        self.controller = controller or SpeedController()
+        self.steering = steering or PreviewSteering(understeer_gradient=car.understeer_gradient())
+        c = car
+        self.x_i = np.array([c.cg_to_front, c.cg_to_front, -c.cg_to_rear, -c.cg_to_rear])[:, None]
+        self.y_i = np.array([c.track_front / 2, -c.track_front / 2, c.track_rear / 2, -c.track_rear / 2])[:, None]
+        self.Fz_static = c.static_loads()[:, None]
+        sk, sa = c.tyre.relaxation_lengths(c.static_loads())
+        self.sigma_k, self.sigma_a = np.asarray(sk)[:, None], np.asarray(sa)[:, None]
+        self.left = np.array([True, False, True, False])[:, None]
+        self.gear_ratios = np.asarray(c.driveline.gearbox.ratios)
+        self.gear_of_ref = c.driveline.gearbox.schedule(ref.v)
+        self.rhs_calls = 0
+        self.jac_calls = 0
+
+    # -- the right-hand side, vectorised over columns ---------------------------------------------
+
+    def _reference(self, t):
+        ref = self.ref
+        q = np.clip(np.asarray(t, dtype=float) / ref.dt, 0.0, ref.t.size - 1.000001)
+        i = q.astype(int)
+        f = q - i
+        v = ref.v[i] + f * (ref.v[i + 1] - ref.v[i])
+        a = ref.a[i] + f * (ref.a[i + 1] - ref.a[i])
+        s = ref.s[i] + f * (ref.s[i + 1] - ref.s[i])
+        return v, a, s
+
+    def _friction(self, station):
+        """Friction scale of each wheel (4, k): the car's mu_scale, or the patch's left/right values
+        where a wheel's station is on the patch (edges blended over 0.5 m)."""
+        c = self.car
+        mu = np.full((4,) + np.shape(station), c.mu_scale)
+        patch: Patch | None = self.route.patch
+        if patch is None:
+            return mu
+        s_w = station + self.x_i  # wheel stations (4, k)
+        edge = 0.5
+        on = np.clip((s_w - patch.s_start) / edge + 0.5, 0, 1) * np.clip((patch.s_end - s_w) / edge + 0.5, 0, 1)
+        side = np.where(self.left, patch.mu_left, patch.mu_right)
+        return mu + on * (side - mu)
+
+    def core(self, t, X, gear, outputs: bool = False):
+        """dX/dt for states X (N_STATES, k) at time(s) t in gear index ``gear`` (int or (k,));
+        with ``outputs`` also a dict of every signal."""
+        c, dl = self.car, self.car.driveline
+        R, Iw, m = c.wheel_radius, c.wheel_inertia, c.mass
+        L = c.wheelbase
+        px, py, psi, vx, vy, r = X[0], X[1], X[2], X[3], X[4], X[5]
+        w = X[I_W:I_W + 4]
+        kap = X[I_K:I_K + 4]
+        alp = X[I_A:I_A + 4]
+        cap, s, axl, ayl = X[I_CAP], X[I_S], X[I_AX], X[I_AY]
+
+        v_ref, a_ref, s_ref = self._reference(t)
+        xr, yr, hr, kr = self.route.lookup(s)
+        sh, ch = np.sin(hr), np.cos(hr)
+        lateral_error = -(px - xr) * sh + (py - yr) * ch
+        cpsi, spsi = np.cos(psi), np.sin(psi)
+        vX, vY = vx * cpsi - vy * spsi, vx * spsi + vy * cpsi
+        s_dot = (vX * ch + vY * sh) / (1.0 - kr * lateral_error)
+
+        # -- driver: steering (preview) -----------------------------------------------------
+        st = self.steering
+        Lp = st.preview_distance(vx)
+        xr2, yr2, hr2, _ = self.route.lookup(s + Lp)
+        preview_error = -(px + Lp * cpsi - xr2) * np.sin(hr2) + (py + Lp * spsi - yr2) * np.cos(hr2)
+        k_ff = self.route.lookup(s + c.cg_to_front)[3]
+        delta = np.clip(st.road_wheel_angle(L, vx, k_ff, preview_error, Lp), -0.6, 0.6)
+        td = np.tan(delta)
+        d_fl = np.arctan(L * td / (L - 0.5 * c.track_front * td))  # Ackermann
+        d_fr = np.arctan(L * td / (L + 0.5 * c.track_front * td))
+        zero = np.zeros_like(delta)
+        deltas = np.stack([d_fl, d_fr, zero, zero])
+        cd, sd = np.cos(deltas), np.sin(deltas)
+
+        # -- tyre kinematics, loads, forces -------------------------------------------------
+        vxi = vx - r * self.y_i
+        vyi = vy + r * self.x_i
+        Vx = vxi * cd + vyi * sd
+        Vy = -vxi * sd + vyi * cd
+        dlong = m * c.cg_height * axl / (2 * L)
+        dlat_f = m * c.cg_height * ayl * c.front_roll_share / c.track_front
+        dlat_r = m * c.cg_height * ayl * (1 - c.front_roll_share) / c.track_rear
+        Fz = self.Fz_static + np.stack([-dlong - dlat_f, -dlong + dlat_f, dlong - dlat_r, dlong + dlat_r])
+        Fz = np.maximum(Fz, 50.0)
+        mu = self._friction(s)
+        Fx_t, Fy_t = c.tyre.forces(kap, alp, Fz, 0.0, mu)
+        slip_x = R * w - Vx  # = -Vsx, positive when the wheel turns faster than it rolls
+        absV = np.abs(Vx)
+        low = np.clip(1.0 - absV / c.v_low, 0.0, 1.0) ** 2
+        vden = np.maximum(absV, c.v_low)
+        deflection_rate_x = slip_x - vden * kap  # = sigma_k dkappa'/dt
+        deflection_rate_y = Vy - vden * alp  # = sigma_a dalpha'/dt
+        kap_dot = deflection_rate_x / self.sigma_k
+        alp_dot = deflection_rate_y / self.sigma_a
+        Fx = Fx_t + c.low_speed_damping * low * slip_x + c.carcass_damping * deflection_rate_x
+        Fy = Fy_t - c.low_speed_damping * low * Vy - c.carcass_damping * deflection_rate_y
+        Fxb = Fx * cd - Fy * sd
+        Fyb = Fx * sd + Fy * cd
+        drag = 0.5 * c.air_density * c.drag_area * vx * np.abs(vx)
+        sum_fx = Fxb.sum(axis=0) - drag
+        sum_fy = Fyb.sum(axis=0)
+        yaw_moment = (self.x_i * Fyb - self.y_i * Fxb).sum(axis=0)
+
+        # -- driver: speed; engine, gearbox, front differential ----------------------------------
+        ctrl = self.controller
+        demand = ctrl.wheel_force(m, v_ref, a_ref, s_ref, vx, s, c.road_load(v_ref))
+        hold = ctrl.hold_weight(v_ref)
+        drive_force = np.maximum(demand, 0.0) * (1 - hold)
+        brake_force = np.maximum(-demand, 0.0) * (1 - hold) + hold * ctrl.hold_force
+        i_g = self.gear_ratios[gear]
+        gb, fd, rd = dl.gearbox, dl.front, dl.rear
+        w_cf = 0.5 * (w[0] + w[1])
+        w_cr = 0.5 * (w[2] + w[3])
+        w_go = fd.ratio * w_cf  # gearbox output speed
+        w_gi = i_g * w_go  # gearbox input speed (the launch clutch's driven side)
+        w_e = np.maximum(w_gi, dl.engine.idle_speed)
+        t_e = drive_force * R / (i_g * fd.ratio * gb.efficiency * fd.efficiency)
+        t_e = np.minimum(t_e, dl.engine.max_torque(w_e))
+        t_go = efficiency_output(t_e, w_gi, i_g, gb.efficiency)
+        t_carrier = efficiency_output(t_go, w_go, fd.ratio, fd.efficiency)
+
+        # -- brakes, rolling resistance -----------------------------------------------------------
+        b_share = np.array([c.brake_front_share, c.brake_front_share, 1 - c.brake_front_share,
+                            1 - c.brake_front_share])[:, None] / 2
+        turning = np.tanh(w / c.brake_speed_scale)
+        t_brake = brake_force * R * b_share * turning
+        t_roll = c.rolling_coefficient() * Fz * R * turning
+        rest = t_brake + t_roll + R * Fx  # torques holding each wheel back
+
+        # -- coupling: friction element between the propshafts ----------------------------------
+        cp = dl.coupling
+        i_r = rd.ratio
+        w_pf, w_pr = i_r * w_cf, i_r * w_cr
+        dw = w_pf - w_pr
+        A = (i_r / (2 * Iw)) * (t_carrier - rest[0] - rest[1] + rest[2] + rest[3])
+        e = np.where(A >= 0, rd.efficiency, 1.0 / rd.efficiency)
+        B = (i_r * i_r / (2 * Iw)) * (1.0 + e)
+        needed = (A + c.stick_rate * dw) / B
+        if cp.mode == OFF:
+            capacity = np.zeros_like(dw)
+            cap_dot = np.zeros_like(dw)
+        elif cp.mode == LOCKED:
+            capacity = np.full_like(dw, cp.capacity)
+            cap_dot = np.zeros_like(dw)
+        else:
+            capacity = np.maximum(cap, 0.0)
+            law = np.minimum(cp.capacity, cp.preload + cp.gain * np.sqrt(dw * dw + 1e-6))
+            cap_dot = (law - cap) / cp.lag
+        t_c = Coupling.torque(needed, capacity)
+        t_rear = efficiency_output(t_c, w_pr, i_r, rd.efficiency)
+        t_front_each = 0.5 * (t_carrier - i_r * t_c)
+        t_drive = np.stack([t_front_each, t_front_each, 0.5 * t_rear, 0.5 * t_rear])
+        w_dot = (t_drive - rest) / Iw
+
+        # -- body -------------------------------------------------------------------------------
+        ax = sum_fx / m
+        ay = sum_fy / m
+        dX = np.empty_like(X)
+        dX[0], dX[1], dX[2] = vX, vY, r
+        dX[3] = ax + r * vy
+        dX[4] = ay - r * vx
+        dX[5] = yaw_moment / c.yaw_inertia
+        dX[I_W:I_W + 4] = w_dot
+        dX[I_K:I_K + 4] = kap_dot
+        dX[I_A:I_A + 4] = alp_dot
+        dX[I_CAP] = cap_dot
+        dX[I_S] = s_dot
+        dX[I_AX] = (ax - axl) / c.load_lag
+        dX[I_AY] = (ay - ayl) / c.load_lag
+
+        # -- powers (each loss in closed form; their integrals are states) -----------------------
+        p_tyre_x = Fx * slip_x
+        p_tyre_y = -Fy * Vy
+        powers = [
+            t_e * w_e,  # engine
+            t_e * (w_e - w_gi),  # launch clutch slip below idle
+            t_e * w_gi - t_go * w_go,  # gearbox
+            t_go * w_go - t_carrier * w_cf,  # front differential (final drive)
+            t_c * dw,  # coupling
+            t_c * w_pr - t_rear * w_cr,  # rear differential
+            p_tyre_x.sum(axis=0),
+            p_tyre_y.sum(axis=0),
+            (t_roll * w).sum(axis=0),
+            drag * vx,
+            (t_brake * w).sum(axis=0),
+        ]
+        for k, p in enumerate(powers):
+            dX[I_E + k] = p
+        if not outputs:
+            return dX
+        out = {
+            "v_ref": v_ref, "s_ref": s_ref, "lateral_error": lateral_error, "delta": delta,
+            "steering_wheel_angle": delta * c.steering_ratio, "engine_speed": w_e, "engine_torque": t_e,
+            "coupling_torque": t_c, "coupling_capacity": capacity, "prop_front_speed": w_pf,
+            "prop_rear_speed": w_pr, "prop_speed_difference": dw, "ax": ax, "ay": ay,
+            "body_slip_angle": np.arctan2(vy, np.maximum(np.abs(vx), 0.5)), "gear": np.asarray(gear) + 1 + 0 * vx,
+            "carrier_torque_front": t_carrier, "rear_axle_torque": t_rear,
+        }
+        for k, name in enumerate(WHEELS):
+            out[f"drive_torque_{name}"] = t_drive[k]
+            out[f"brake_torque_{name}"] = t_brake[k]
+            out[f"Fx_{name}"] = Fx[k]
+            out[f"Fy_{name}"] = Fy[k]
+            out[f"Fz_{name}"] = Fz[k]
+            out[f"slip_{name}"] = kap[k]
+            out[f"slip_angle_{name}"] = alp[k]
+            out[f"mu_{name}"] = mu[k]
+        for k, name in enumerate(ENERGY_NAMES):
+            out[f"P_{name}"] = powers[k]
+        return dX, out
+
+    # -- integration ----------------------------------------------------------------------------
+
+    def _rhs(self, x, t, gear):
+        self.rhs_calls += 1
+        return self.core(t, x[:, None], gear)[:, 0]
+
+    def _jac(self, x, t, gear):
+        """Forward-difference Jacobian from ONE vectorised evaluation (n+1 columns). The energy
+        columns are zero (nothing depends on an energy), so only the dynamic columns are formed."""
+        self.jac_calls += 1
+        h = 1e-7 * np.maximum(np.abs(x[:N_DYN]), 1e-2)
+        X = np.repeat(x[:, None], N_DYN + 1, axis=1)
+        X[np.arange(N_DYN), np.arange(1, N_DYN + 1)] += h
+        F = self.core(t, X, gear)
+        J = np.zeros((N_STATES, N_STATES))
+        J[:, :N_DYN] = (F[:, 1:] - F[:, :1]) / h
+        return J
+
+    def initial_state(self, t0: float) -> np.ndarray:
+        """At the reference's place and speed at t0, on the route, rolling freely, no slip."""
+        v0, _, s0 = self._reference(t0)
+        v0, s0 = float(v0), float(s0)
+        xr, yr, hr, _ = self.route.lookup(s0)
+        x = np.zeros(N_STATES)
+        x[0], x[1], x[2], x[3] = float(xr), float(yr), float(hr), v0
+        x[I_W:I_W + 4] = v0 / self.car.wheel_radius
+        x[I_S] = s0
+        cp = self.car.driveline.coupling
+        x[I_CAP] = cp.preload if cp.mode == ON_DEMAND else 0.0
+        return x
+
+    def run(self, t0: float, t1: float, dt_out: float, *, rtol: float = 1e-5,
+            progress: Callable[[float], None] | None = None) -> SimulationResult:
+        ref = self.ref
+        n_out = int(round((t1 - t0) / dt_out))
+        t_out = t0 + dt_out * np.arange(n_out + 1)
+        # gear segments: the schedule on the reference grid, restricted to [t0, t1]
+        i0, i1 = int(round(t0 / ref.dt)), int(round(t1 / ref.dt))
+        g = self.gear_of_ref[i0:i1 + 1]
+        change = np.flatnonzero(np.diff(g)) + 1
+        bounds = [t0] + [float(ref.t[i0 + k]) for k in change] + [t1]
+        gears = [int(g[0])] + [int(g[k]) for k in change]
+        atol = np.full(N_STATES, 1e-6)
+        atol[[0, 1, I_S]] = 1e-3
+        atol[I_CAP] = 1e-2
+        atol[I_E:] = 1e-2
+        x = self.initial_state(t0)
+        states = np.empty((N_STATES, t_out.size))
+        gear_out = np.empty(t_out.size, dtype=int)
+        k_out = 0
+        for n, (ta, tb, gear) in enumerate(zip(bounds[:-1], bounds[1:], gears)):
+            inside = t_out[(t_out >= ta) & (t_out < tb)] if n < len(gears) - 1 else t_out[t_out >= ta]
+            times = np.concatenate([[ta], inside[inside > ta], [tb]]) if tb > ta else np.array([ta, tb])
+            times = np.unique(times)
+            sol, info = odeint(self._rhs, x, times, args=(gear,), Dfun=self._jac, rtol=rtol, atol=atol,
+                               mxstep=200000, full_output=True)
+            if info["message"] != "Integration successful.":
+                raise RuntimeError(f"integration failed at t = {ta:g}..{tb:g} s: {info['message']}")
+            got = sol[np.isin(times, inside)]
+            states[:, k_out:k_out + got.shape[0]] = got.T
+            gear_out[k_out:k_out + got.shape[0]] = gear
+            k_out += got.shape[0]
+            x = sol[-1]
+            if progress is not None:
+                progress((tb - t0) / (t1 - t0))
+        states, gear_out = states[:, :k_out], gear_out[:k_out]
+        t_done = t_out[:k_out]
+        _, outputs = self.core(t_done, states, gear_out, outputs=True)
+        return SimulationResult(t_done, states, outputs, gear_out + 1, self.rhs_calls, self.jac_calls, len(gears))
+
+
+def kinetic_energy(car: AwdCar, states: np.ndarray) -> np.ndarray:
+    """Translational + yaw + wheel kinetic energy [J] for states (N_STATES, k)."""
+    vx, vy, r = states[3], states[4], states[5]
+    w = states[I_W:I_W + 4]
+    return 0.5 * car.mass * (vx**2 + vy**2) + 0.5 * car.yaw_inertia * r**2 + 0.5 * car.wheel_inertia * (w**2).sum(axis=0)
+
+
+def energy_balance(car: AwdCar, result: SimulationResult) -> dict[str, float]:
+    """Engine work against the change of kinetic energy plus every loss (the carcass energy of the
+    relaxed tyres is the only store left out: bounded and small)."""
+    ke = kinetic_energy(car, result.states)
+    work = float(result.energy("engine")[-1] - result.energy("engine")[0])
+    losses = {n: float(result.energy(n)[-1] - result.energy(n)[0]) for n in LOSS_NAMES}
+    d_ke = float(ke[-1] - ke[0])
+    residual = work - d_ke - sum(losses.values())
+    return {"engine_work": work, "kinetic_change": d_ke, "losses": losses, "residual": residual,
+            "relative_error": abs(residual) / max(abs(work), 1e-9)}
