@@ -15,6 +15,7 @@ sliding clutch needs an inertia on each side of the shaft).
 from __future__ import annotations
 
 import math
+import re
 from typing import Literal
 
 import numpy as np
@@ -215,6 +216,14 @@ def _lockup(t: np.ndarray, mode: np.ndarray, t_engage: float) -> tuple[float | N
     return float(t[k]), ""
 
 
+def _event_text(what: str) -> str:
+    """A solver event as the student reads it: "clutch: w_rel = 0 -> stuck" becomes
+    "clutch: $\\omega_{rel} = 0$ → stuck", "edge -b/2" becomes "edge $-b/2$" (maths as in the text)."""
+    what = what.replace("w_rel = 0", "$\\omega_{rel} = 0$").replace(" -> ", " → ")
+    what = re.sub(r"contact -$", "contact (drive flanks)", re.sub(r"contact \+$", "contact (coast flanks)", what))
+    return re.sub(r"edge ([+-]?)b/2", r"edge $\1b/2$", what)
+
+
 def _shuffle_frequency(t: np.ndarray, w_rel: np.ndarray, t_lock: float) -> tuple[float | None, str]:
     sel = t > t_lock + 1e-9
     tt, ww = t[sel], w_rel[sel]
@@ -257,15 +266,15 @@ def _shunt(t: np.ndarray, jerk: np.ndarray, alpha: np.ndarray, w_rel: np.ndarray
                       float(abs(w_rel[k0]))))
     name_j, name_a = "shunt: jerk at the backlash contact", "shunt: acceleration peak at the backlash contact"
     if not peaks:
-        why = "no backlash contact in this run (switch on with_backlash)"
+        why = "no backlash contact in this run (switch on with backlash)"
         return Metric(None, "rad/s^3", name_j, note=why), Metric(None, "rad/s^2", name_a, note=why)
 
     def where(pk) -> str:
-        return f"{pk[3]} flanks meet at t = {pk[2]:.4f} s with a relative speed of {pk[4]:.3g} rad/s"
+        return f"{pk[3]} flanks meet at $t = {pk[2]:.4f}$ s with a relative speed of {pk[4]:.3g} rad/s"
 
     pj, pa = max(peaks, key=lambda pk: pk[0]), max(peaks, key=lambda pk: pk[1])
     return (Metric(pj[0], "rad/s^3", name_j, note=where(pj)),
-            Metric(pa[1], "rad/s^2", name_a, note=where(pa) + "; largest |alpha_2| up to the first peak after it"))
+            Metric(pa[1], "rad/s^2", name_a, note=where(pa) + "; largest $|\\alpha_2|$ up to the first peak after it"))
 
 
 def simulate_vehicle_start(p: ClutchStartParameters, i: VehicleStartInputs) -> Result:
@@ -298,14 +307,15 @@ def simulate_vehicle_start(p: ClutchStartParameters, i: VehicleStartInputs) -> R
         Series("vehicle_speed", "m/s", res.w("vehicle") * p.wheel_radius, "vehicle speed"),
         Series("phi_1", "rad", res.phi("engine"), "engine angle"),
         Series("phi_2", "rad", res.phi("gear_input"), "vehicle angle at the clutch shaft"),
-        Series("shaft_twist", "rad", phi_diff, "shaft twist incl. backlash"),
-        Series("backlash_gap", "rad", gap, "position in the backlash gap (+-b/2: contact)"),
+        Series("shaft_twist", "rad", phi_diff, "shaft twist (backlash included)"),
+        Series("backlash_gap", "rad", gap, "position in the backlash gap (±b/2: contact)"),
         Series("clutch_mode", "-", res.mode("clutch"), "clutch mode (-1/1 sliding, 0 stuck, 2 free)"),
-        Series("friction_energy", "J", res.energy("clutch"), "clutch friction work so far"),
+        Series("friction_energy", "J", res.energy("clutch"), "clutch friction work"),
     ]
     messages: list[str] = []
     if i.with_backlash and not i.flexible_shaft:
-        messages.append("with_backlash uses the elastic shaft (ElastoBacklash needs a stiffness): flexible_shaft is on")
+        messages.append("With backlash needs the elastic shaft (the backlash sits in the shaft's spring): "
+                        "flexible shaft is switched on for this run.")
     ml = 0.0
     if i.road_load:
         ml = road_load_torques(p)[0] / p.gear_ratio
@@ -320,16 +330,16 @@ def simulate_vehicle_start(p: ClutchStartParameters, i: VehicleStartInputs) -> R
     if t_lock is None:
         base = clutch_start(J1, J2, p.engine_torque, p.clutch_torque, p.engine_speed_initial, 0.0, ml)
         if not why:
-            why = base.note if base.lockup_time is None else f"the clutch did not lock within {i.duration:g} s (increase duration)"
+            why = base.note if base.lockup_time is None else f"the clutch did not lock within {i.duration:g} s (increase the duration)"
         metrics["lockup_time"] = Metric(None, "s", "lock-up time", note=why)
     else:
         metrics["lockup_time"] = Metric(t_lock, "s", "lock-up time",
-                                        note="time from t = 0 (the clutch engages at clutch_engage_time)")
+                                        note="time from $t = 0$ (the clutch engages at the clutch engage time)")
     metrics["clutch_energy"] = Metric(float(res.energy("clutch")[-1]), "J", "clutch friction energy")
     a2 = res.a("gear_input")
     k = int(np.argmax(np.abs(a2)))
     metrics["peak_alpha_2"] = Metric(float(abs(a2[k])), "rad/s^2", "peak vehicle acceleration",
-                                     note=f"|alpha_2| is largest at t = {t[k]:.4f} s")
+                                     note=f"$|\\alpha_2|$ is largest at $t = {t[k]:.4f}$ s")
     metrics["shunt_jerk"], metrics["shunt_acceleration"] = _shunt(t, res.jerk("gear_input"), a2, w_rel_shaft,
                                                                   res.mode("clutch"), res.events, p)
     if not flexible:
@@ -342,9 +352,9 @@ def simulate_vehicle_start(p: ClutchStartParameters, i: VehicleStartInputs) -> R
         metrics["shuffle_frequency"] = Metric(f, "Hz", "shuffle frequency", note=why or "from zero crossings of the shaft's relative speed after lock-up")
     eb = res.energy_balance()
     metrics["energy_balance_error"] = Metric(float(eb["relative_error"]), "-", "energy balance error",
-                                             note="|engine work - kinetic - elastic - dissipated| / engine work")
+                                             note="$|W_{engine} - E_{kin} - E_{el} - W_{diss}|\\,/\\,W_{engine}$")
     for te, what in res.events[:50]:
-        messages.append(f"t = {te:.5f} s: {what}")
+        messages.append(f"$t = {te:.5f}$ s: {_event_text(what)}")
     return Result(metrics=metrics, datasets=[Dataset("time", Series("time", "s", t, "time"), series)],
                   messages=messages)
 
@@ -364,10 +374,10 @@ def run_sweep(p: ClutchStartParameters, i: SweepInputs, progress: ProgressFn = n
     messages: list[str] = []
     if i.variable == "shaft_stiffness" and not (i.flexible_shaft or i.with_backlash):
         base["flexible_shaft"] = True
-        messages.append("sweeping shaft_stiffness: flexible_shaft switched on")
+        messages.append("Sweeping the shaft stiffness: flexible shaft is switched on for these runs.")
     if i.variable == "backlash" and not i.with_backlash:
         base["with_backlash"] = True
-        messages.append("sweeping backlash: with_backlash switched on")
+        messages.append("Sweeping the backlash: With backlash is switched on for these runs.")
     datasets, rows = [], []
     unit = _SWEEP_UNITS[i.variable]
     for n, v in enumerate(i.values):
@@ -416,23 +426,25 @@ def ref_shunt_jerk(p: ClutchStartParameters) -> float | None:
 
 
 TASKS = [
-    Task("vehicle_inertia", "The vehicle inertia referred to the clutch shaft, J2 = m r^2 / i^2.",
+    Task("vehicle_inertia", "The vehicle inertia referred to the clutch shaft, $J_2 = m\\,r^2/i^2$.",
          unit="kg*m^2", rtol=0.01, reference=vehicle_inertia),
-    Task("lockup_time_analytic", "Baseline (rigid, constant clutch torque from t = 0, no road load): the lock-up "
-         "time t_s from the analytical solution.", unit="s", rtol=0.01,
+    Task("lockup_time_analytic", "Baseline (rigid, constant clutch torque from $t = 0$, no road load): the lock-up "
+         "time $t_s$ from the analytical solution.", unit="s", rtol=0.01,
          reference=lambda p: _baseline(p).lockup_time),
     Task("lockup_speed", "Baseline: the common speed of engine and vehicle at lock-up.", unit="rad/s", rtol=0.01,
          reference=lambda p: _baseline(p).lockup_speed),
-    Task("clutch_energy_analytic", "Baseline: the friction work in the clutch, W = M_K (w10 - w20) t_s / 2.",
+    Task("clutch_energy_analytic", "Baseline: the friction work in the clutch, $W = M_K\\,(\\omega_{10} - \\omega_{20})\\,t_s/2$.",
          unit="J", rtol=0.01, reference=lambda p: _baseline(p).friction_energy),
-    Task("friction_energy_ramp", "Simulate vehicle-start (rigid) with the clutch ramped over the assigned ramp time "
-         "(assigned_ramp_time, engaging at t = 0, duration assigned_ramp_time + 3 s): the clutch friction energy.",
+    Task("friction_energy_ramp", "Simulate a vehicle start (rigid shaft) with the clutch ramped over your assigned ramp time "
+         "(clutch ramp time = assigned ramp time, engaging at $t = 0$, duration = assigned ramp time + 3 s): "
+         "the clutch friction energy.",
          unit="J", rtol=0.02, reference=ref_friction_energy_ramp),
-    Task("shuffle_frequency", "Flexible shaft, no backlash, clutch step at t = 0, duration 4 s: the shuffle "
-         "frequency after lock-up (simulate, or estimate from sqrt(c (J1 + J2) / (J1 J2)) / (2 pi)).",
+    Task("shuffle_frequency", "Flexible shaft, no backlash, clutch step at $t = 0$, duration 4 s: the shuffle "
+         "frequency after lock-up (simulate, or estimate "
+         "$f = \\frac{1}{2\\pi}\\sqrt{c\\,(J_1 + J_2)/(J_1 J_2)}$).",
          unit="Hz", rtol=0.03, reference=ref_shuffle_frequency),
-    Task("shunt_jerk", "Flexible shaft with backlash resting on the coast flank, clutch ramped over the assigned ramp "
-         "time (engaging at t = 0, duration assigned_ramp_time + 3 s): the shunt, the peak jerk of the vehicle when "
+    Task("shunt_jerk", "Flexible shaft with backlash resting on the coast flank, clutch ramped over your assigned ramp "
+         "time (engaging at $t = 0$, duration = assigned ramp time + 3 s): the shunt, the peak jerk of the vehicle when "
          "the drive flanks meet.", unit="rad/s^3", rtol=0.05, reference=ref_shunt_jerk),
 ]
 
@@ -446,16 +458,17 @@ SIGNALS = [
     SignalSpec("alpha_2", "rad/s^2", "vehicle acceleration at the clutch shaft"),
     SignalSpec("jerk_2", "rad/s^3", "vehicle jerk at the clutch shaft"),
     SignalSpec("clutch_torque", "N*m", "clutch torque"),
-    SignalSpec("shaft_torque", "N*m", "drive shaft torque"),
+    SignalSpec("shaft_torque", "N*m", "drive shaft torque (clutch side)"),
     SignalSpec("vehicle_speed", "m/s", "vehicle speed"),
     SignalSpec("phi_1", "rad", "engine angle"),
     SignalSpec("phi_2", "rad", "vehicle angle at the clutch shaft"),
-    SignalSpec("shaft_twist", "rad", "shaft twist"),
-    SignalSpec("backlash_gap", "rad", "position in the backlash gap"),
-    SignalSpec("clutch_mode", "-", "clutch mode"),
+    SignalSpec("shaft_twist", "rad", "shaft twist (backlash included)"),
+    SignalSpec("backlash_gap", "rad", "position in the backlash gap (±b/2: contact)"),
+    SignalSpec("clutch_mode", "-", "clutch mode (-1/1 sliding, 0 stuck, 2 free)"),
     SignalSpec("friction_energy", "J", "clutch friction work"),
-    SignalSpec("omega_1_analytic", "rad/s", "engine speed, analytical (rigid, constant clutch torque only)"),
-    SignalSpec("omega_2_analytic", "rad/s", "vehicle speed, analytical (rigid, constant clutch torque only)"),
+    # analytical curves exist only for a rigid start with constant clutch torque (the text says so)
+    SignalSpec("omega_1_analytic", "rad/s", "engine speed, analytical"),
+    SignalSpec("omega_2_analytic", "rad/s", "vehicle speed, analytical"),
 ]
 METRICS = [
     MetricSpec("lockup_time", "s", "lock-up time"),
@@ -467,10 +480,10 @@ METRICS = [
     MetricSpec("energy_balance_error", "-", "energy balance error"),
 ]
 PLOTS = [
-    Plot("speeds", "Engine and vehicle speed (paper fig. 2 and 5)", "time",
+    Plot("speeds", "Engine and vehicle speed", "time",
          ["omega_1", "omega_2", "omega_1_analytic", "omega_2_analytic"]),
     Plot("torques", "Clutch and shaft torque", "time", ["clutch_torque", "shaft_torque"]),
-    Plot("alpha_2", "Vehicle acceleration: shunt and shuffle (paper fig. 6)", "time", ["alpha_2"]),
+    Plot("alpha_2", "Vehicle acceleration: shunt and shuffle", "time", ["alpha_2"]),
     Plot("jerk_2", "Vehicle jerk: the shunt at each backlash contact", "time", ["jerk_2"]),
     Plot("vehicle_speed", "Vehicle speed", "time", ["vehicle_speed"]),
 ]
@@ -500,13 +513,13 @@ LAB = Lab(
     tasks=TASKS,
     text_file=TEXTS_DIR / "clutch-start.md",
     diagram=[
-        {"id": "engine_torque", "kind": "ConstantTorque", "label": "engine torque M_e"},
-        {"id": "engine", "kind": "Inertia", "label": "engine J_1"},
-        {"id": "clutch", "kind": "Clutch", "label": "clutch M_K (ramp command)"},
-        {"id": "disc", "kind": "Inertia", "label": "clutch disc J_d = 0.02 J_1 (flexible shaft only)"},
-        {"id": "shaft", "kind": "ElastoBacklash", "label": "drive shaft c, d, backlash b (SpringDamper without backlash)"},
-        {"id": "gear", "kind": "IdealGear", "label": "gearbox and final drive i"},
-        {"id": "vehicle", "kind": "Inertia", "label": "vehicle m r^2 (J_2 = m r^2 / i^2 at the clutch)"},
+        {"id": "engine_torque", "kind": "ConstantTorque", "label": "engine torque $M_e$"},
+        {"id": "engine", "kind": "Inertia", "label": "engine $J_1$"},
+        {"id": "clutch", "kind": "Clutch", "label": "clutch $M_K$ (ramp command)"},
+        {"id": "disc", "kind": "Inertia", "label": "clutch disc $J_d = 0.02\\,J_1$ (flexible shaft only)"},
+        {"id": "shaft", "kind": "ElastoBacklash", "label": "drive shaft $c$, $d$, backlash $b$ (a spring-damper without backlash)"},
+        {"id": "gear", "kind": "IdealGear", "label": "gearbox and final drive $i$"},
+        {"id": "vehicle", "kind": "Inertia", "label": "vehicle $m\\,r^2$ ($J_2 = m\\,r^2/i^2$ at the clutch)"},
         {"id": "road_load", "kind": "Brake+QuadraticSpeedDependentTorque", "label": "rolling resistance and drag (optional)"},
     ],
 )

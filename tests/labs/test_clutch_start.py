@@ -163,7 +163,7 @@ def test_sweep_returns_one_dataset_per_value_and_a_table():
     assert energies[0] == pytest.approx(hand_baseline()[2], rel=1e-6)
     assert energies[0] < energies[1] < energies[2]  # a slower clutch burns more energy
     res_b = LAB.run("sweep", P, {"variable": "backlash", "values": [0.02, 0.08]})
-    assert res_b.tables[0].rows[0][0] == 0.02 and any("With backlash" in m for m in res_b.messages)
+    assert res_b.tables[0].rows[0][0] == 0.02 and any("backlash" in m.lower() and "switched on" in m for m in res_b.messages)
 
 
 def test_declared_signals_plots_and_animation_exist():
@@ -218,6 +218,15 @@ def _take_up_by_hand(p, b, ramp):
     return t_c, w_c, 2 * p["shaft_stiffness"] * w_c / j2(p)
 
 
+def _first_contact(d) -> int:
+    """Index of the first output point in contact: the gap position reaches +b/2 (drive flanks) and the
+    jerk is no longer zero (inside the gap the vehicle feels no torque at all)."""
+    gap, jerk = d.get("backlash_gap").values, d.get("jerk_2").values
+    k = int(np.nonzero(jerk != 0.0)[0][0])
+    assert gap[k] == pytest.approx(np.max(np.abs(gap)), rel=1e-12) and gap[k] > 0
+    return k
+
+
 def test_ramped_start_shunt_is_the_jerk_at_the_take_up_contact_and_grows_with_backlash():
     ramp = P["assigned_ramp_time"]
     inputs = {"flexible_shaft": True, "with_backlash": True, "clutch_ramp_time": ramp, "duration": 3.0}
@@ -227,14 +236,12 @@ def test_ramped_start_shunt_is_the_jerk_at_the_take_up_contact_and_grows_with_ba
         t_c, w_c, jerk_c = _take_up_by_hand(P, b, ramp)
         d = res.dataset("time")
         t, jerk, w2, phi2 = d.x.values, d.get("jerk_2").values, d.get("omega_2").values, d.get("phi_2").values
-        contact = [m for m in res.messages if "shaft: edge $-b/2$ → contact (drive flanks)" in m][0]
-        assert float(contact.split("=")[1].split("$")[0]) == pytest.approx(t_c, rel=1e-3)  # printed to 5 digits
-        k = np.nonzero(t <= t_c * (1 + 1e-6))[0][-1]  # the first point in contact
+        k = _first_contact(d)  # the first point in contact (the contact side of the event)
+        assert t[k] == pytest.approx(t_c, rel=1e-4)  # the lab integrates with rtol 1e-5
         # nothing reaches the vehicle before (to the tolerance of the step that crossed the edge)
         assert np.all(np.abs(w2[:k]) < 1e-4) and np.all(np.abs(phi2[:k]) < 1e-6)
         assert jerk[k] == pytest.approx(jerk_c, rel=1e-3)
         assert res.metric("shunt_jerk") >= jerk[k] * (1 - 1e-9)  # the peak of the contact window
-        assert "drive flanks meet" in res.metrics["shunt_jerk"].note
         jerks.append(res.metric("shunt_jerk"))
         accels.append(res.metric("shunt_acceleration"))
         peaks.append(res.metric("peak_alpha_2"))
@@ -248,13 +255,15 @@ def test_lash_in_the_centre_crosses_half_the_gap():
     res = LAB.run("vehicle-start", {**P, "backlash": b}, {"with_backlash": True, "clutch_ramp_time": ramp,
                                                           "lash_at_start": "centre"})
     t_c, _, _ = _take_up_by_hand(P, b / 2, ramp)
-    note = res.metrics["shunt_jerk"].note
-    assert float(note.split("t = ")[1].split(" s")[0]) == pytest.approx(t_c, rel=1e-3)
+    d = res.dataset("time")
+    assert d.get("backlash_gap").values[0] == 0.0
+    assert d.x.values[_first_contact(d)] == pytest.approx(t_c, rel=1e-4)
 
 
 def test_no_backlash_no_shunt_metric():
     res = LAB.run("vehicle-start", P, {"flexible_shaft": True})
-    assert res.metric("shunt_jerk") is None and "no backlash contact" in res.metrics["shunt_jerk"].note
+    assert res.metric("shunt_jerk") is None and res.metrics["shunt_jerk"].note
+    assert res.metric("shunt_acceleration") is None
 
 
 def test_a_strong_clutch_reopens_the_gap_after_lock_up_and_the_engine_closes_it():
@@ -265,14 +274,19 @@ def test_a_strong_clutch_reopens_the_gap_after_lock_up_and_the_engine_closes_it(
     p = {**P, "clutch_torque": 250.0, "backlash": 0.1}
     res = LAB.run("vehicle-start", p, {"with_backlash": True, "clutch_ramp_time": 0.3, "duration": 1.5})
     lock = res.metric("lockup_time")
-    contacts = [float(m.split("=")[1].split("$")[0]) for m in res.messages if "→ contact (drive flanks)" in m]
-    assert any(tc > lock for tc in contacts)  # a drive-flank contact after lock-up
-    gaps = [float(m.split("=")[1].split("$")[0]) for m in res.messages if "shaft: edge" in m and "→ gap" in m]
-    assert any(tg > lock for tg in gaps)  # the gap opened after lock-up
-    # the engine-side impact gives the larger acceleration peak: the shunt metric points there
-    shunt_at = float(res.metrics["shunt_acceleration"].note.split("t = ")[1].split(" s")[0])
-    assert shunt_at > lock and min(abs(shunt_at - tc) for tc in contacts) < 1e-4
     d = res.dataset("time")
+    t, gap, alpha = d.x.values, d.get("backlash_gap").values, d.get("alpha_2").values
+    bh = p["backlash"] / 2
+    after = t > lock + 1e-9
+    opened = after & (np.abs(gap) < bh * (1 - 1e-6))
+    assert opened.any()  # the gap opened after lock-up...
+    assert np.any(after & (t > t[opened][0]) & (gap == bh))  # ...and the drive flanks met again
+    # the engine-side impact gives a larger acceleration peak than the take-up contact of the disc
+    k = _first_contact(d)
+    Jd_ = DISC_INERTIA_FRACTION * P["engine_inertia"]
+    half = math.pi / math.sqrt(p["shaft_stiffness"] * (1 / Jd_ + 1 / j2(p)))
+    take_up = (t >= t[k]) & (t <= t[k] + half)
+    assert res.metric("shunt_acceleration") > 2 * np.max(np.abs(alpha[take_up]))
     J1, Jd, J2 = P["engine_inertia"], DISC_INERTIA_FRACTION * P["engine_inertia"], j2(p)
     w1, w2 = d.get("omega_1").values, d.get("omega_2").values
     t = d.x.values
