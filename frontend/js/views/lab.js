@@ -608,9 +608,13 @@ function buildEvaluate(panel, ctx) {
     const answers = {};
     let bad = false;
     for (const t of taskViews) {
+  // What counts for the score under the assignment's scoring policy (as the gradebook shows it), where
+  // it is not the last attempt's result: e.g. a task solved in attempt 1 still counts after attempt 2.
+  const showCredit = (credited, latest) => taskViews.forEach((t) => t.showCredit((credited || {})[t.task.id], latest));
       const a = t.answer();
       if (a.error) { t.setError(a.error); bad = true; } else if (a.value !== undefined) answers[t.task.id] = a.value;
     }
+    if (subsSorted[0]) showCredit(me.credited, subsSorted[0].attempt);
     if (bad) { err.textContent = "Fix the answers marked in red."; return; }
     if (!Object.keys(answers).length) { err.textContent = "Type at least one answer."; return; }
     submit.disabled = true;
@@ -638,6 +642,7 @@ function buildEvaluate(panel, ctx) {
         err.textContent = rest.length ? rest.join("; ") : "Some answers could not be read (no attempt was used).";
       } else err.textContent = e.message;
     } finally {
+      api.get(`/assignments/${ctx.assignment.id}/me`).then((fresh) => { me.credited = fresh.credited; showCredit(fresh.credited, sub.attempt); }).catch(() => {});
       submit.disabled = me.attempts_left === 0;
     }
   });
@@ -709,5 +714,12 @@ function taskView(task, n, saved, save, ctx) {
           h("span.visually-hidden", c.passed ? "passed: " : "failed: "),
           h("strong", c.name), c.detail ? h("span.check-detail", ` — ${c.detail}`) : null))) : null);
   }
-  return { task, el, raw, answer, setError, showResult };
+  function showCredit(c, latest) {
+    const old = feedback.querySelector(".credit");
+    if (old) old.remove();
+    if (!c || !c.attempt || c.attempt === latest || c.correct === null || c.correct === undefined) return;
+    append(feedback, h("p.muted.credit", { dataset: { testid: `credit-${task.id}` } },
+      `Counted for your score: ${c.correct ? "✔ correct" : `${fmtScore(c.score || 0)}`} from attempt ${c.attempt}.`));
+  }
+  return { task, el, raw, answer, setError, showResult, showCredit };
 }

@@ -52,6 +52,15 @@ function toLocalInput(iso) {
 
 // ------------------------------------------------------------------------ assignment form
 
+// the assignment's feedback and scoring policies (backend/grading.py FEEDBACK_POLICIES, SCORING_POLICIES)
+const FEEDBACK_CHOICES = [["correct", "Correct or not"], ["direction", "Correct or not, and too high / too low"], ["distance", "Also how far off (in %)"]];
+const SCORING_CHOICES = [["best_per_task", "Best result per task"], ["best_attempt", "Best single attempt"]];
+const SCORING_LABEL = Object.fromEntries(SCORING_CHOICES);
+
+function policySelect(id, choices, current) {
+  return h("select", { id }, choices.map(([v, t]) => h("option", { value: v, selected: v === current }, t)));
+}
+
 export async function assignmentEditView({ course, id }) {
   const existing = id ? await api.get(`/assignments/${id}`) : null;
   const courseId = course || (existing && existing.course_id);
@@ -67,6 +76,8 @@ export async function assignmentEditView({ course, id }) {
     description: h("textarea", { id: "as-description", rows: 3 }, existing ? existing.description || "" : ""),
     due: h("input", { id: "as-due", type: "datetime-local", value: existing ? toLocalInput(existing.due_at) : "" }),
     attempts: h("input", { id: "as-attempts", type: "number", min: 1, step: 1, inputmode: "numeric", value: existing && existing.max_attempts != null ? existing.max_attempts : "" }),
+    feedback: policySelect("as-feedback", FEEDBACK_CHOICES, existing ? existing.feedback : "direction"),
+    scoring: policySelect("as-scoring", SCORING_CHOICES, existing ? existing.scoring : "best_per_task"),
   };
   const errs = Object.fromEntries(Object.keys(f).map((k) => [k, h("span.field-error", { role: "alert" })]));
   const paramsHost = h("div");
@@ -78,7 +89,9 @@ export async function assignmentEditView({ course, id }) {
       field("lab", "Lab", existing ? "The lab of an assignment cannot change." : null, "wide"),
       field("title", "Title", null, "wide"),
       field("due", "Due (your local time)", "Empty: no due date."),
-      field("attempts", "Maximum attempts", "Empty: unlimited.")),
+      field("attempts", "Maximum attempts", "Empty: unlimited."),
+      field("feedback", "Feedback on a wrong answer", "“How far off” lets a student work the answer out in two attempts."),
+      field("scoring", "Score from several attempts", "Best per task: each task counts with its best result over all attempts.")),
     field("description", "Description for the students"),
     h("h2", "Parameters"),
     h("p.hint", "Per parameter: the lab's own range, one fixed value for everyone, or your own range (low, high, step) to draw each student's value from."),
@@ -127,7 +140,7 @@ export async function assignmentEditView({ course, id }) {
     const body = {
       title: f.title.value.trim(), description: f.description.value,
       due_at: f.due.value ? new Date(f.due.value).toISOString() : null,
-      max_attempts: attempts, tolerances, parameter_overrides: overrides,
+      max_attempts: attempts, feedback: f.feedback.value, scoring: f.scoring.value, tolerances, parameter_overrides: overrides,
     };
     try {
       let a;
@@ -484,7 +497,7 @@ export async function gradebookView({ id }) {
   const sets = Object.fromEntries(setsOf(setsRaw).map((s) => [s.student.id, s]));
   const tasks = book.tasks && book.tasks.length ? book.tasks.map((t) => (typeof t === "string" ? (lab.tasks || []).find((x) => x.id === t) || { id: t } : t)) : lab.tasks || [];
   const page = h("section", crumbs(assignment.course_id, assignment, "Gradebook"), h("h1", `Gradebook: ${assignment.title}`), teacherTabs(id, "gradebook"),
-    h("p.muted", `${lab.title} · ${dueText(assignment.due_at)} · ${assignment.max_attempts ?? "unlimited"} attempts`),
+    h("p.muted", `${lab.title} · ${dueText(assignment.due_at)} · ${assignment.max_attempts ?? "unlimited"} attempts · score: ${(SCORING_LABEL[book.scoring || assignment.scoring] || "best result per task").toLowerCase()}`),
     h("div.actions",
       h("a.btn", { href: api.url(`/assignments/${id}/gradebook.csv`), download: `gradebook-${id}.csv`, dataset: { testid: "gradebook-csv" } }, "Export gradebook CSV"),
       h("a.btn.ghost", { href: api.url(`/assignments/${id}/parameters.csv`), download: `parameters-${id}.csv` }, "Export parameter sets CSV")));
@@ -504,8 +517,9 @@ export async function gradebookView({ id }) {
         h("td.num.score", fmtScore(r.best_score)),
         tasks.map((t) => {
           const c = (r.tasks || {})[t.id];
-          if (!c) return h("td.cell.none", "·");
-          return h("td.cell", { class: c.correct ? "ok" : "bad", title: c.answer !== undefined && c.answer !== null ? `answer: ${typeof c.answer === "object" ? JSON.stringify(c.answer) : c.answer}` : "" },
+          if (!c || c.correct === null || c.correct === undefined) return h("td.cell.none", "·");
+          const from = c.attempt ? ` (attempt ${c.attempt})` : ""; // which attempt the credit comes from
+          return h("td.cell", { class: c.correct ? "ok" : "bad", title: c.answer !== undefined && c.answer !== null ? `answer${from}: ${typeof c.answer === "object" ? JSON.stringify(c.answer) : c.answer}` : "" },
             c.correct ? "✔" : "✘", c.score !== undefined && !c.correct && c.score > 0 ? ` ${Math.round(c.score * 100)}%` : "");
         }),
         h("td.num", runsN),
