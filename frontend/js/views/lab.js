@@ -717,7 +717,7 @@ function taskView(task, n, saved, save, ctx) {
   function showCredit(c, latest) {
     const old = feedback.querySelector(".credit");
     if (old) old.remove();
-    if (!c || !c.attempt || c.attempt === latest || c.correct === null || c.correct === undefined) return;
+    if (!c || !c.attempt || c.attempt === latest || !(c.score > 0)) return; // only credit earned earlier
     append(feedback, h("p.muted.credit", { dataset: { testid: `credit-${task.id}` } },
       `Counted for your score: ${c.correct ? "✔ correct" : `${fmtScore(c.score || 0)}`} from attempt ${c.attempt}.`));
   }
