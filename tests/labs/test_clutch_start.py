@@ -309,4 +309,5 @@ def test_the_backlash_sweep_the_text_names_shows_the_shunt_growing():
     assert all(a < b for a, b in zip(jerks, jerks[1:]))
     hand = [_take_up_by_hand(P, b, P["assigned_ramp_time"])[2] for b in values]
     assert all(j >= h * (1 - 1e-3) for j, h in zip(jerks, hand))  # at least the jump at the contact
-    assert "shunt_jerk" in LAB.texts()["evaluate"] and "lash_at_start" in LAB.texts()["explore"]
+    texts = {k: v.lower().replace("_", " ") for k, v in LAB.texts().items()}  # ids or labels, either way
+    assert "shunt" in texts["evaluate"] and "lash at start" in texts["explore"] and "backlash" in texts["evaluate"]
