@@ -354,7 +354,8 @@ def run_step_steer(p: HandlingParameters, i: StepSteerInputs, progress) -> Resul
     for k, w in enumerate(WHEELS):
         series.append(Series(f"lateral_force_{w}", "N", inf["Fy"][k], f"lateral force, {WHEEL_LABEL[w]}"))
     res = Result(datasets=[Dataset("time", Series("time", "s", tr.t), series,
-                                   meta={"wheelbase": p.wheelbase, "track": p.track_front})])
+                                   meta={"wheelbase": p.wheelbase, "track": p.track_front,
+                                         "cg_height": car_parameters(p).sprung_cg_height})])
     r = x[2]
     final = r[-1]
     res.metrics["final_yaw_rate"] = Metric(float(final), "rad/s", "yaw rate at the end")
@@ -392,7 +393,7 @@ def run_linearise(p: HandlingParameters, i: LineariseInputs, progress) -> Result
             "linearisation_error": Metric(lin.error, "-", "largest Richardson error estimate / largest entry of [A B; C D]"),
             "least_damping": Metric(float(np.min(e.damping)), "-", "smallest damping ratio of any eigenvalue"),
         },
-        datasets=[Dataset("bode", Series("omega", "rad/s", w, "frequency"),
+        datasets=[Dataset("bode", Series("frequency", "rad/s", w, "angular frequency"),
                           _bode_series("yaw_rate", br, "r/δ_H") + _bode_series("lateral_acceleration", ba, "a_y/δ_H"),
                           label=f"complex {i.speed:g} m/s"),
                   _pole_dataset("poles", e.values, f"complex {i.speed:g} m/s")],
@@ -422,11 +423,14 @@ def run_bicycle(p: HandlingParameters, i: BicycleInputs, progress) -> Result:
         bc = [bode(lin, w, 0, out) for out in ("yaw_rate", "lateral_acceleration")]
         bb = [bode(bs, w, 0, out) for out in ("yaw_rate", "lateral_acceleration")]
         for model, (br, ba) in (("complex", bc), ("bicycle", bb)):
-            res.datasets.append(Dataset("bode", Series("omega", "rad/s", w, "frequency"),
+            res.datasets.append(Dataset("bode", Series("frequency", "rad/s", w, "angular frequency"),
                                         _bode_series("yaw_rate", br, "r/δ_H") + _bode_series("lateral_acceleration", ba, "a_y/δ_H"),
-                                        label=f"{model} {v:g} m/s", meta={"model": model, "speed": v}))
-        res.datasets.append(_pole_dataset("poles", eigen(bs.A).values, f"bicycle {v:g} m/s"))
+                                        label=f"{model} {v:g} m/s",
+                                        meta={"model": model, "speed": v,
+                                              "overlay": {"group": f"{v:g} m/s",
+                                                          "dash": "solid" if model == "complex" else "dash"}}))
         res.datasets.append(_pole_dataset("poles", eigen(lin.A).values, f"complex {v:g} m/s"))
+        res.datasets.append(_pole_dataset("poles", eigen(bs.A).values, f"bicycle {v:g} m/s"))
         low = w < 1.0
         dmag = float(np.max(np.abs(bc[0].magnitude_db[low] - bb[0].magnitude_db[low]))) if low.any() else None
         part = phase_parting_frequency(w, bc[0].phase_deg, bb[0].phase_deg)
@@ -467,7 +471,7 @@ def run_driver_loop(p: HandlingParameters, i: DriverLoopInputs, progress) -> Res
         lp = loop_poles(loop)
         k = int(np.argmax(b.magnitude_db))
         tag = f"{tp:g}".replace(".", "_")
-        res.datasets.append(Dataset("bode", Series("omega", "rad/s", w, "frequency"),
+        res.datasets.append(Dataset("bode", Series("frequency", "rad/s", w, "angular frequency"),
                                     [Series("magnitude", "dB", b.magnitude_db, "|y / y_ref|"),
                                      Series("phase", "deg", b.phase_deg, "phase of y / y_ref")],
                                     label=f"T_p {tp:g} s", meta={"preview_time": tp}))
@@ -630,7 +634,14 @@ LAB = Lab(
             "experiments, compare both in Bode diagrams over speed, and close a preview-driver loop around the car.",
     version="1",
     parameters=HandlingParameters,
-    experiments=[
+    experiments=[  # in the course's order: linearise (5.1), then the virtual experiments (5.2), ...
+        Experiment(id="linearise", title="Linearise",
+                   description="Trim straight ahead at a speed, linearise (central differences with step control), "
+                               "eigenvalues, Bode diagrams of yaw rate and lateral acceleration, dslin.mat.",
+                   inputs=LineariseInputs, run=run_linearise,
+                   metrics=[MetricSpec("trim_residual", "-"), MetricSpec("yaw_rate_gain", "1/s"),
+                            MetricSpec("lateral_acceleration_gain", "m/s^2/rad")],
+                   plots=_BODE_YAW + _BODE_AY + [_POLES]),
         Experiment(id="straight-ahead", title="Straight ahead",
                    description="Steady straight running: the four tyre normal forces (wheel scales on the move).",
                    inputs=StraightInputs, run=run_straight,
@@ -680,13 +691,6 @@ LAB = Lab(
                                        options={"wheelbase": 2.55, "track": 1.48, "cg_height": 0.55,
                                                 "angle_unit": "deg"}),
                    duration=lambda i: float(i.duration)),
-        Experiment(id="linearise", title="Linearise",
-                   description="Trim straight ahead at a speed, linearise (central differences with step control), "
-                               "eigenvalues, Bode diagrams of yaw rate and lateral acceleration, dslin.mat.",
-                   inputs=LineariseInputs, run=run_linearise,
-                   metrics=[MetricSpec("trim_residual", "-"), MetricSpec("yaw_rate_gain", "1/s"),
-                            MetricSpec("lateral_acceleration_gain", "m/s^2/rad")],
-                   plots=_BODE_YAW + _BODE_AY + [_POLES]),
         Experiment(id="bicycle", title="Bicycle model against the complex model",
                    description="Your bicycle parameters give its state space; its Bode diagram is overlaid on the "
                                "linearised complex model at the same speeds.",

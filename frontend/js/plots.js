@@ -88,6 +88,10 @@ export function buildFigure(plot, runs, opts = {}) {
   runs.forEach((run, ri) => {
     const datasets = (run.data.datasets || []).filter((d) => d.name === plot.dataset);
     const sweep = datasets.length > 1;
+    // a dataset may ask for its overlay style: meta.overlay = {group, dash} -- one colour per group
+    // (e.g. a speed), its own dash (e.g. solid for one model, dashed for the other)
+    const overlayOf = (d) => (d.meta && d.meta.overlay) || {};
+    const groups = [...new Set(datasets.map((d) => overlayOf(d).group).filter((g) => g !== undefined && g !== null))];
     datasets.forEach((ds, di) => {
       const x = plot.x ? findSeries(ds, plot.x) : ds.x;
       if (!x) return;
@@ -97,17 +101,21 @@ export function buildFigure(plot, runs, opts = {}) {
         if (!s) return;
         (axis === "y2" ? y2Used : yUsed).push(s);
         const ref = isReference(name);
-        const colour = !sweep && /^ideal/.test(name) && ri === 0 ? "#343a40" : sweep ? PALETTE[(di + ri * datasets.length) % PALETTE.length]
+        const ov = overlayOf(ds);
+        const gi = groups.indexOf(ov.group);
+        const colour = !sweep && /^ideal/.test(name) && ri === 0 ? "#343a40"
+          : sweep && gi >= 0 ? PALETTE[(gi + ri * groups.length) % PALETTE.length]
+          : sweep ? PALETTE[(di + ri * datasets.length) % PALETTE.length]
           : PALETTE[(colourKeys.indexOf(colourKey(name)) + ri * 3) % PALETTE.length];
         const refDash = /^ideal/.test(name) ? "dot" : /^(band|corridor)/.test(name) ? "dash" : "dashdot";
-        const dash = sweep ? DASHES[si % DASHES.length] : ref ? refDash : DASHES[ri % DASHES.length];
+        const dash = sweep && ov.dash ? ov.dash : sweep ? DASHES[si % DASHES.length] : ref ? refDash : DASHES[ri % DASHES.length];
         const parts = [seriesLabel(s)];
         if (sweep) parts.push(ds.label || `#${di + 1}`);
         if (runs.length > 1) parts.push(`run ${run.label}`);
         traces.push({
           type: "scatter",
           mode: plot.mode === "markers" ? "markers" : "lines",
-          marker: plot.mode === "markers" ? { color: colour, size: 8, symbol: ["x", "circle-open", "diamond-open", "square-open"][(di + ri) % 4] } : undefined,
+          ...(plot.mode === "markers" ? { marker: { color: colour, size: 8, symbol: ["x", "circle-open", "diamond-open", "square-open"][(di + ri) % 4] } } : {}),
           x: x.values,
           y: s.values,
           name: parts.join(" · "),

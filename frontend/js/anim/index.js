@@ -4,6 +4,7 @@ import { h, append } from "../dom.js";
 import { fmt, humanize, unitText } from "../format.js";
 import { driveline } from "./driveline.js";
 import { vehicleTopview } from "./topview.js";
+import { vehicleRoll } from "./roll.js";
 
 const registry = new Map();
 
@@ -13,6 +14,7 @@ export function hasAnimation(kind) { return registry.has(kind); }
 
 register("driveline", driveline);
 register("vehicle-topview", vehicleTopview);
+register("vehicle-roll", vehicleRoll);
 
 /**
  * Resolve an animation spec against one run's data:
