@@ -444,12 +444,12 @@ TASKS: list[Task] = []
 for _s in STATES:
     TASKS += [
         Task(f"mass_{_s}", f"Total mass of the {_s} truck, from the axle scales.", unit="kg", rtol=0.005,
-             reference=_mass_ref(_s), hint="m = (W1 + W2)/g at standstill."),
+             reference=_mass_ref(_s), hint="$m = (W_1 + W_2)/g$ at standstill."),
         Task(f"cg_x_{_s}", f"Distance from the front axle to the CoG of the {_s} truck.", unit="m", rtol=0.0, atol=0.02,
-             reference=_cgx_ref(_s), hint="l1 = L W2/(W1 + W2) at standstill."),
+             reference=_cgx_ref(_s), hint="$l_1 = L\\,W_2/(W_1 + W_2)$ at standstill."),
         Task(f"cg_height_{_s}", f"CoG height of the {_s} truck, from readings at standstill and at constant acceleration.",
              unit="m", rtol=0.06, reference=_cgh_ref(_s),
-             hint="h = L (W2 - W2,0)/(m a). Use the largest accelerations, both signs, and average: the scale "
+             hint="$h = L\\,(W_2 - W_{2,0})/(m\\,a)$. Use the largest accelerations, both signs, and average: the scale "
                   "resolution and the body's pitch both disturb the small load transfer."),
     ]
 TASKS += [
@@ -458,7 +458,7 @@ TASKS += [
          kind="design", design_inputs=BrakeDesignInputs, grade_design=grade_design, reference=reference_design,
          weight=3.0),
     Task("stopping_distance", "Stopping distance from 60 km/h, laden, step to full pressure (your design's "
-         "max_pressure), no disturbance, with a brake design of your own: give the design you ran and the distance. "
+         "max pressure), no disturbance, with a brake design of your own: give the design you ran and the distance. "
          "The grader re-runs your design (5 % tolerance).",
          kind="design", unit="m", design_inputs=StoppingDistanceAnswer, grade_design=grade_stopping_distance,
          reference=reference_stopping_distance),

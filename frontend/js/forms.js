@@ -81,7 +81,8 @@ export function paramField(spec, opts = {}) {
     input = h("input", { type: "checkbox", id, name: spec.name, checked: !!value, disabled: opts.readonly });
   } else if (kind === "enum") {
     input = h("select", { id, name: spec.name, disabled: opts.readonly },
-      spec.enum.map((v) => h("option", { value: String(v), selected: String(v) === String(value) }, String(v))));
+      // a choice reads like the field labels ("clutch_ramp_time" -> "Clutch ramp time"); the value stays
+      spec.enum.map((v) => h("option", { value: String(v), selected: String(v) === String(value) }, typeof v === "string" ? humanize(v) : String(v))));
   } else {
     input = h("input", {
       type: "text", id, name: spec.name, value: valueText(value), readonly: opts.readonly,

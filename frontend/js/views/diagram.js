@@ -1,5 +1,9 @@
 // The model's components (lab.diagram: [{id, kind, label}]) as a chain of labelled blocks.
+// Labels may hold $maths$ ("engine $J_1$"): they are HTML in a foreignObject, rendered like the text.
+import { renderInline } from "../markdown.js";
+
 const SVGNS = "http://www.w3.org/2000/svg";
+const XHTMLNS = "http://www.w3.org/1999/xhtml";
 
 function el(name, attrs = {}, text) {
   const e = document.createElementNS(SVGNS, name);
@@ -36,28 +40,17 @@ function symbol(kind, g, x, y) {
   }
 }
 
-function shorten(s, n) { return s.length > n ? `${s.slice(0, n - 1)}…` : s; }
+/** A label without its maths markers, for aria-label and title ("engine $J_1$" -> "engine J_1"). */
+function plain(s) { return String(s).replace(/\$/g, ""); }
 
-function wrap(text, width, maxLines) {
-  const words = String(text).split(/\s+/);
-  const lines = [];
-  let cur = "";
-  for (const w of words) {
-    if (!cur) cur = w;
-    else if ((cur + " " + w).length <= width) cur += " " + w;
-    else { lines.push(cur); cur = w; }
-  }
-  if (cur) lines.push(cur);
-  if (lines.length > maxLines) { lines.length = maxLines; lines[maxLines - 1] = shorten(lines[maxLines - 1] + " …", width); }
-  return lines.map((l) => shorten(l, width + 4));
-}
+function shorten(s, n) { return s.length > n ? `${s.slice(0, n - 1)}…` : s; }
 
 export function diagramView(components) {
   // A vertical chain: symbol on the left, label and kind on the right (fits a side column).
   const rowH = 70;
   const W = 300;
   const H = components.length * rowH + 10;
-  const svg = el("svg", { viewBox: `0 0 ${W} ${H}`, class: "diagram", role: "img", "aria-label": "Model components: " + components.map((c) => c.label || c.id).join(", ") });
+  const svg = el("svg", { viewBox: `0 0 ${W} ${H}`, class: "diagram", role: "img", "aria-label": "Model components: " + components.map((c) => plain(c.label || c.id)).join(", ") });
   const x = 36;
   for (let i = 0; i + 1 < components.length; i++) {
     svg.append(el("line", { x1: x, y1: 36 + i * rowH, x2: x, y2: 36 + (i + 1) * rowH, stroke: "#868e96", "stroke-width": 3 }));
@@ -67,13 +60,16 @@ export function diagramView(components) {
     const g = el("g", { class: "component", "data-kind": c.kind || "" });
     g.append(el("rect", { x: x - 26, y: y - 26, width: 52, height: 52, rx: 8, fill: "#fff", stroke: "#ced4da" }));
     symbol(c.kind, g, x, y);
-    const lines = wrap(c.label || c.id, 34, 3);
-    const top = y - 8 - (lines.length - 1) * 7;
-    const text = el("text", { x: 76, y: top, "font-size": 12.5, fill: "#1d2530" });
-    lines.forEach((line, k) => text.append(el("tspan", { x: 76, dy: k ? 15 : 0 }, line)));
-    g.append(text);
-    g.append(el("text", { x: 76, y: top + lines.length * 15, "font-size": 10.5, fill: "#6b7480" }, shorten(c.kind || "", 40)));
-    g.append(el("title", {}, `${c.label || c.id} (${c.kind || "component"})`));
+    const box = el("foreignObject", { x: 72, y: y - 30, width: W - 74, height: 46 });
+    const label = document.createElementNS(XHTMLNS, "div");
+    label.setAttribute("class", "diagram-label");
+    const inner = document.createElementNS(XHTMLNS, "span"); // one flex item: the text wraps inside it
+    renderInline(inner, c.label || c.id);
+    label.append(inner);
+    box.append(label);
+    g.append(box);
+    g.append(el("text", { x: 76, y: y + 28, "font-size": 10.5, fill: "#6b7480" }, shorten(c.kind || "", 40)));
+    g.append(el("title", {}, `${plain(c.label || c.id)} (${c.kind || "component"})`));
     svg.append(g);
   });
   return svg;
