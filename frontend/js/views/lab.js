@@ -271,7 +271,7 @@ function experimentView(ctx, exp) {
     else append(results, h("div.two-col", metricsCard, dl));
     for (const t of tables) append(results, tableCard(t, exp, lab));
     for (const m of primary.data.matrices || []) append(results, matrixCard(m));
-    if ((primary.run.messages || []).length) append(results, h("div.notice", primary.run.messages.map((m) => renderInline(h("p"), m))));
+    if ((primary.run.messages || []).length) append(results, h("div.notice", primary.run.messages.map((m) => h("p", m))));
     const plots = exp.plots && exp.plots.length ? exp.plots : defaultPlots(primary.data);
     for (const p of plots) {
       const div = h("div.plot", { dataset: { testid: `plot-${p.id}`, dataset: p.dataset } });
@@ -431,10 +431,8 @@ function metricsTable(exp, overlay) {
         overlay.map((o) => {
           const m = (o.run.metrics || {})[n];
           if (!m) return h("td.num", "—");
-          // notes carry maths like the text ("$|\\alpha_2|$ is largest at $t = 0.3$ s"): rendered the same way
-          const note = m.note ? renderInline(h("span.note"), m.note) : null;
-          if (m.value === null || m.value === undefined) return h("td.num.null", h("span", "—"), note);
-          return h("td.num", { title: note ? note.textContent : null }, fmt(m.value), note);
+          if (m.value === null || m.value === undefined) return h("td.num.null", h("span", "—"), m.note ? h("span.note", m.note) : null);
+          return h("td.num", { title: m.note || null }, fmt(m.value), m.note ? h("span.note", m.note) : null);
         }),
         h("td.unit", unitLabel(unit)));
     })))));
@@ -608,13 +606,9 @@ function buildEvaluate(panel, ctx) {
     append(history, h("table.data", h("thead", h("tr", ["Attempt", "Submitted", "Score"].map((x) => h("th", { scope: "col" }, x)))),
       h("tbody", subs.map((s) => h("tr", h("td", s.attempt), h("td", fmtDate(s.created_at)), h("td.num", fmtScore(s.score)))))));
   }
-  // What counts for the score under the assignment's scoring policy (as the gradebook shows it), where
-  // it is not the last attempt's result: e.g. a task solved in attempt 1 still counts after attempt 2.
-  const showCredit = (credited, latest) => taskViews.forEach((t) => t.showCredit((credited || {})[t.task.id], latest));
   if (graded) {
     showHistory(subsSorted);
     if (subsSorted[0] && subsSorted[0].results) taskViews.forEach((t) => t.showResult(subsSorted[0].results[t.task.id], true));
-    if (subsSorted[0]) showCredit(me.credited, subsSorted[0].attempt);
   }
   form.addEventListener("submit", async (ev) => {
     ev.preventDefault();
@@ -623,9 +617,13 @@ function buildEvaluate(panel, ctx) {
     const answers = {};
     let bad = false;
     for (const t of taskViews) {
+  // What counts for the score under the assignment's scoring policy (as the gradebook shows it), where
+  // it is not the last attempt's result: e.g. a task solved in attempt 1 still counts after attempt 2.
+  const showCredit = (credited, latest) => taskViews.forEach((t) => t.showCredit((credited || {})[t.task.id], latest));
       const a = t.answer();
       if (a.error) { t.setError(a.error); bad = true; } else if (a.value !== undefined) answers[t.task.id] = a.value;
     }
+    if (subsSorted[0]) showCredit(me.credited, subsSorted[0].attempt);
     if (bad) { err.textContent = "Fix the answers marked in red."; return; }
     if (!Object.keys(answers).length) { err.textContent = "Type at least one answer."; return; }
     submit.disabled = true;
@@ -642,7 +640,6 @@ function buildEvaluate(panel, ctx) {
       if (badge) badge.replaceWith(attemptsBadge(me));
       (me.submissions = me.submissions || []).push(sub);
       showHistory(me.submissions.slice().sort((a, b) => b.attempt - a.attempt));
-      api.get(`/assignments/${ctx.assignment.id}/me`).then((fresh) => { me.credited = fresh.credited; showCredit(fresh.credited, sub.attempt); }).catch(() => {});
     } catch (e) {
       if (e.status === 422 && e.fields.length) {
         const rest = [];
@@ -654,6 +651,7 @@ function buildEvaluate(panel, ctx) {
         err.textContent = rest.length ? rest.join("; ") : "Some answers could not be read (no attempt was used).";
       } else err.textContent = e.message;
     } finally {
+      api.get(`/assignments/${ctx.assignment.id}/me`).then((fresh) => { me.credited = fresh.credited; showCredit(fresh.credited, sub.attempt); }).catch(() => {});
       submit.disabled = me.attempts_left === 0;
     }
   });
@@ -671,7 +669,6 @@ function taskView(task, n, saved, save, ctx) {
   const err = h("span.field-error", { role: "alert" });
   const feedback = h("div.feedback", { "aria-live": "polite", dataset: { testid: `feedback-${task.id}` } });
   const el = h("li.card.task", { dataset: { task: task.id } });
-  const hint = task.hint ? renderInline(h("p.hint.task-hint"), `Hint: ${task.hint}`) : null;
   let raw;
   let answer;
   let setError;
@@ -685,7 +682,7 @@ function taskView(task, n, saved, save, ctx) {
     const edit = () => { touched = true; save(); };
     f.el.addEventListener("input", edit);
     f.el.addEventListener("change", edit);
-    append(el, h("p", h("strong", `${n + 1}. `), prompt), hint, h("p.hint", "Design task: fill in your design; it is checked against the requirements."), f.el, err, feedback);
+    append(el, h("p", h("strong", `${n + 1}. `), prompt), h("p.hint", "Design task: fill in your design; it is checked against the requirements."), f.el, err, feedback);
     raw = () => (touched ? f.read().values : null);
     answer = () => {
       if (!touched) return { value: undefined };
@@ -699,7 +696,7 @@ function taskView(task, n, saved, save, ctx) {
     err.id = `${id}-err`;
     input.addEventListener("input", save);
     const unit = unitText(task.unit);
-    append(el, h("label.task-label", { for: id }, h("strong", `${n + 1}. `), prompt), hint,
+    append(el, h("label.task-label", { for: id }, h("strong", `${n + 1}. `), prompt),
       h("div.input-unit", input, h("span.unit", { id: `${id}-unit` }, unitLabel(task.unit))),
       h("span.hint", { id: `${id}-hint` }, unit ? `Answer in ${unit}; decimal comma or point. A value typed with another unit is converted.` : "Dimensionless number (no unit)."),
       err, feedback);
