@@ -271,7 +271,7 @@ function experimentView(ctx, exp) {
     else append(results, h("div.two-col", metricsCard, dl));
     for (const t of tables) append(results, tableCard(t, exp, lab));
     for (const m of primary.data.matrices || []) append(results, matrixCard(m));
-    if ((primary.run.messages || []).length) append(results, h("div.notice", primary.run.messages.map((m) => h("p", m))));
+    if ((primary.run.messages || []).length) append(results, h("div.notice", primary.run.messages.map((m) => renderInline(h("p"), m))));
     const plots = exp.plots && exp.plots.length ? exp.plots : defaultPlots(primary.data);
     for (const p of plots) {
       const div = h("div.plot", { dataset: { testid: `plot-${p.id}`, dataset: p.dataset } });
@@ -431,8 +431,10 @@ function metricsTable(exp, overlay) {
         overlay.map((o) => {
           const m = (o.run.metrics || {})[n];
           if (!m) return h("td.num", "—");
-          if (m.value === null || m.value === undefined) return h("td.num.null", h("span", "—"), m.note ? h("span.note", m.note) : null);
-          return h("td.num", { title: m.note || null }, fmt(m.value), m.note ? h("span.note", m.note) : null);
+          // notes carry maths like the text ("$|\\alpha_2|$ is largest at $t = 0.3$ s"): rendered the same way
+          const note = m.note ? renderInline(h("span.note"), m.note) : null;
+          if (m.value === null || m.value === undefined) return h("td.num.null", h("span", "—"), note);
+          return h("td.num", { title: note ? note.textContent : null }, fmt(m.value), note);
         }),
         h("td.unit", unitLabel(unit)));
     })))));
@@ -669,6 +671,7 @@ function taskView(task, n, saved, save, ctx) {
   const err = h("span.field-error", { role: "alert" });
   const feedback = h("div.feedback", { "aria-live": "polite", dataset: { testid: `feedback-${task.id}` } });
   const el = h("li.card.task", { dataset: { task: task.id } });
+  const hint = task.hint ? renderInline(h("p.hint.task-hint"), `Hint: ${task.hint}`) : null;
   let raw;
   let answer;
   let setError;
@@ -682,7 +685,7 @@ function taskView(task, n, saved, save, ctx) {
     const edit = () => { touched = true; save(); };
     f.el.addEventListener("input", edit);
     f.el.addEventListener("change", edit);
-    append(el, h("p", h("strong", `${n + 1}. `), prompt), h("p.hint", "Design task: fill in your design; it is checked against the requirements."), f.el, err, feedback);
+    append(el, h("p", h("strong", `${n + 1}. `), prompt), hint, h("p.hint", "Design task: fill in your design; it is checked against the requirements."), f.el, err, feedback);
     raw = () => (touched ? f.read().values : null);
     answer = () => {
       if (!touched) return { value: undefined };
@@ -696,7 +699,7 @@ function taskView(task, n, saved, save, ctx) {
     err.id = `${id}-err`;
     input.addEventListener("input", save);
     const unit = unitText(task.unit);
-    append(el, h("label.task-label", { for: id }, h("strong", `${n + 1}. `), prompt),
+    append(el, h("label.task-label", { for: id }, h("strong", `${n + 1}. `), prompt), hint,
       h("div.input-unit", input, h("span.unit", { id: `${id}-unit` }, unitLabel(task.unit))),
       h("span.hint", { id: `${id}-hint` }, unit ? `Answer in ${unit}; decimal comma or point. A value typed with another unit is converted.` : "Dimensionless number (no unit)."),
       err, feedback);
