@@ -11,6 +11,7 @@ from __future__ import annotations
 import csv
 import io
 import json
+from pathlib import Path
 
 import pytest
 
@@ -146,7 +147,7 @@ def test_teacher_and_student_do_a_lab(live_server, new_page):
     shot(t_page, "09-teacher-gradebook")
     with t_page.expect_download() as dl:
         t_page.click("[data-testid=gradebook-csv]")
-    text = open(dl.value.path(), encoding="utf-8-sig").read()
+    text = Path(dl.value.path()).read_text(encoding="utf-8-sig")
     table = list(csv.DictReader(io.StringIO(text)))
     stina = next(r for r in table if r["username"] == "stina")
     assert float(stina["best_score"]) > 0

@@ -5,6 +5,7 @@ time cursor, a bad input is shown next to its field, back/forward and deep links
 from __future__ import annotations
 
 import itertools
+from pathlib import Path
 
 import pytest
 
@@ -74,7 +75,8 @@ def test_driveline_lab_in_the_sandbox(live_server, signed_in):
     page.locator("#panel-execute .field[data-name=clutch_torque] input").fill("180")
     page.click("[data-testid=run]")
     page.wait_for_function("() => document.querySelectorAll('.runs input[type=checkbox]').length === 2")
-    page.wait_for_function("() => !document.querySelector('[data-testid=run]').disabled")
+    # Run stays focusable while busy: it is aria-disabled, not disabled, until the run has ended
+    page.wait_for_function("() => !document.querySelector('[data-testid=run]').hasAttribute('aria-disabled')")
     page.locator(".runs input[type=checkbox]").nth(1).check()
     page.wait_for_function("() => { const d = document.querySelector('[data-testid=plot-speeds]'); return d && d.data && d.data.length === 4; }")
     shot(page, "sandbox-execute")
@@ -84,7 +86,7 @@ def test_driveline_lab_in_the_sandbox(live_server, signed_in):
     assert "format=csv" in href and "signals=omega_1%2Comega_2" in href
     with page.expect_download() as dl:
         page.click("[data-testid=csv-plotted-time]")
-    text = open(dl.value.path(), encoding="utf-8").read()
+    text = Path(dl.value.path()).read_text(encoding="utf-8")
     assert "omega_1" in text.splitlines()[0]
 
     # back / forward between tabs, and a deep link

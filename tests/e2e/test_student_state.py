@@ -76,8 +76,10 @@ def test_answers_come_from_the_server_and_focus_stays_on_run(live_server, new_pa
     page1, _ = new_page()
     sign_in(page1, live_server.url, student.username, student.password, next_hash=f"/assignments/{aid}/evaluate")
     page1.fill("[data-testid=answer-j_total]", "2,5")
-    page1.click("[data-testid=submit-answers]")
+    page1.focus("[data-testid=submit-answers]")
+    page1.keyboard.press("Enter")  # from the keyboard: the focus stays on the button
     page1.wait_for_selector("[data-testid=feedback-j_total] .verdict")
+    assert page1.evaluate("() => document.activeElement.dataset.testid") == "submit-answers"
 
     # browser 2 (nothing in its storage): the fields hold the last submission
     page2, _ = new_page()

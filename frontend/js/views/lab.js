@@ -608,9 +608,13 @@ function buildEvaluate(panel, ctx) {
     append(history, h("table.data", h("thead", h("tr", ["Attempt", "Submitted", "Score"].map((x) => h("th", { scope: "col" }, x)))),
       h("tbody", subs.map((s) => h("tr", h("td", s.attempt), h("td", fmtDate(s.created_at)), h("td.num", fmtScore(s.score)))))));
   }
+  // What counts for the score under the assignment's scoring policy (as the gradebook shows it), where
+  // it is not the last attempt's result: e.g. a task solved in attempt 1 still counts after attempt 2.
+  const showCredit = (credited, latest) => taskViews.forEach((t) => t.showCredit((credited || {})[t.task.id], latest));
   if (graded) {
     showHistory(subsSorted);
     if (subsSorted[0] && subsSorted[0].results) taskViews.forEach((t) => t.showResult(subsSorted[0].results[t.task.id], true));
+    if (subsSorted[0]) showCredit(me.credited, subsSorted[0].attempt);
   }
   form.addEventListener("submit", async (ev) => {
     ev.preventDefault();
@@ -619,16 +623,14 @@ function buildEvaluate(panel, ctx) {
     const answers = {};
     let bad = false;
     for (const t of taskViews) {
-  // What counts for the score under the assignment's scoring policy (as the gradebook shows it), where
-  // it is not the last attempt's result: e.g. a task solved in attempt 1 still counts after attempt 2.
-  const showCredit = (credited, latest) => taskViews.forEach((t) => t.showCredit((credited || {})[t.task.id], latest));
       const a = t.answer();
       if (a.error) { t.setError(a.error); bad = true; } else if (a.value !== undefined) answers[t.task.id] = a.value;
     }
-    if (subsSorted[0]) showCredit(me.credited, subsSorted[0].attempt);
     if (bad) { err.textContent = "Fix the answers marked in red."; return; }
     if (!Object.keys(answers).length) { err.textContent = "Type at least one answer."; return; }
-    submit.disabled = true;
+    // as Run: the button keeps the keyboard focus while busy (aria-disabled, a second press ignored)
+    if (submit.getAttribute("aria-disabled") === "true") return;
+    submit.setAttribute("aria-disabled", "true");
     try {
       const sub = await api.post(`/assignments/${ctx.assignment.id}/submissions`, { answers });
       taskViews.forEach((t) => t.showResult((sub.results || {})[t.task.id], false));
@@ -642,6 +644,7 @@ function buildEvaluate(panel, ctx) {
       if (badge) badge.replaceWith(attemptsBadge(me));
       (me.submissions = me.submissions || []).push(sub);
       showHistory(me.submissions.slice().sort((a, b) => b.attempt - a.attempt));
+      api.get(`/assignments/${ctx.assignment.id}/me`).then((fresh) => { me.credited = fresh.credited; showCredit(fresh.credited, sub.attempt); }).catch(() => {});
     } catch (e) {
       if (e.status === 422 && e.fields.length) {
         const rest = [];
@@ -653,8 +656,13 @@ function buildEvaluate(panel, ctx) {
         err.textContent = rest.length ? rest.join("; ") : "Some answers could not be read (no attempt was used).";
       } else err.textContent = e.message;
     } finally {
-      api.get(`/assignments/${ctx.assignment.id}/me`).then((fresh) => { me.credited = fresh.credited; showCredit(fresh.credited, sub.attempt); }).catch(() => {});
-      submit.disabled = me.attempts_left === 0;
+      submit.removeAttribute("aria-disabled");
+      if (me.attempts_left === 0) {
+        // no attempt left: the button goes, so the focus moves to the result instead of the page body
+        const hadFocus = document.activeElement === submit;
+        submit.disabled = true;
+        if (hadFocus) { summary.tabIndex = -1; summary.focus(); }
+      }
     }
   });
 }
