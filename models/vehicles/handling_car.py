@@ -409,6 +409,7 @@ def simulate(op: OperatingPoint, steering: callable, t_end: float, n_out: int = 
     BDF with the vectorised right-hand side: the wheel-spin / longitudinal-relaxation and wheel-hop
     modes (|lambda| ~ 190 1/s) hold an explicit method to ~0.017 s steps (about 2500 RHS calls for
     5 s); BDF needs a few hundred, and each finite-difference Jacobian is one vectorised call.
+    On a road with friction below 0.1, RK45 (see the comment below).
     """
     p = op.car.p if road_mu is None else replace(op.car.p, road_mu=road_mu)
     car = HandlingCar(p, op.car.drive_torque if drive_torque is None else drive_torque)
@@ -423,8 +424,14 @@ def simulate(op: OperatingPoint, steering: callable, t_end: float, n_out: int = 
             progress(min(0.95, t / t_end))
         return car.rhs(x, u)
 
-    sol = solve_ivp(f, (0.0, t_end), op.x, method="BDF", t_eval=t_eval, rtol=1e-6, atol=1e-8, max_step=0.05,
-                    vectorized=True)
+    if p.road_mu < 0.1:
+        # on ice the slip stiffness stays while the peak falls with mu, so the force curves saturate
+        # within a slip of ~1e-4: BDF's Newton iterations keep re-factorising there, while the small
+        # tyre forces no longer make the problem stiff -- an explicit method is cheaper
+        sol = solve_ivp(f, (0.0, t_end), op.x, method="RK45", t_eval=t_eval, rtol=1e-4, atol=1e-6)
+    else:
+        sol = solve_ivp(f, (0.0, t_end), op.x, method="BDF", t_eval=t_eval, rtol=1e-6, atol=1e-8, max_step=0.05,
+                        vectorized=True)
     if not sol.success:
         raise RuntimeError(f"integration failed: {sol.message}")
     sw = np.array([steering(t) for t in sol.t])

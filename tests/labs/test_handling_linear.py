@@ -178,3 +178,27 @@ def test_parameter_sets_vary_and_give_finite_answers():
         assert answers["steering_ratio"] == pytest.approx(values["steering_ratio"], rel=0.015)
     with pytest.raises(ValidationError):
         LAB.validate_parameters({"sprung_cg_to_front": 0.1})
+
+
+def test_the_papers_printed_21_element_would_not_match_the_car(identified):
+    """Equation 1 as printed, -(f C12 + b C34)/(J_z v), with the same identified parameters: the
+    bicycle is unstable and misses the complex model by far; the corrected element matches it."""
+    import control
+
+    from labs.handling_linear import _vehicle_outputs, linear_car
+    from models.linear import bode
+    from models.vehicles.bicycle import Bicycle
+
+    inputs = {k: v for k, v in identified.items() if not k.startswith("_")}
+    bike = Bicycle(**inputs)
+    A, B, C, D = bike.matrices(SPEED)
+    A[1, 0] = -(bike.front_distance * bike.front_stiffness + bike.rear_distance * bike.rear_stiffness) / (
+        bike.yaw_inertia * SPEED)
+    C[1] = A[0] + np.array([0.0, SPEED])
+    printed = control.ss(A, B, C, D)
+    assert np.max(np.linalg.eigvals(A).real) > 0
+    lin = _vehicle_outputs(linear_car(HandlingParameters(), SPEED).sys)
+    w = np.logspace(-1, 0, 30)
+    ref = bode(lin, w, 0, "yaw_rate").magnitude_db
+    assert np.max(np.abs(ref - bode(printed, w, 0, 0).magnitude_db)) > 10.0
+    assert np.max(np.abs(ref - bode(bike.state_space(SPEED), w, 0, "yaw_rate").magnitude_db)) < 1.0
