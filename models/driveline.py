@@ -19,7 +19,7 @@ Sign conventions: speeds positive rolling forward; a torque is positive when it 
 the coupling torque is positive when it passes torque from the front propshaft to the rear one
 (which it does when the front shaft is faster: the speed difference dw = w_front - w_rear > 0).
 Efficiencies act in the direction of power flow: out = eta * in when power flows from input to
-output, out = in / eta when it flows back (the loss is then still >= 0).
+output, out = in / eta when it flows back (the loss is then still >= 0), blended over 10 W.
 """
 
 from __future__ import annotations
@@ -32,13 +32,24 @@ OFF, ON_DEMAND, LOCKED = "off", "on-demand", "locked"
 COUPLING_MODES = (OFF, ON_DEMAND, LOCKED)
 
 
+POWER_SCALE = 10.0  # W: the power over which a stage's efficiency turns from forward to backward
+
+
+def efficiency_factor(power_in, efficiency: float):
+    """eta**tanh(P/P_s): eta for power flowing forward, 1/eta backward, smooth in between.
+
+    A hard switch on the sign of the power jumps whenever a shaft that carries torque passes
+    through zero speed (every stop), and a stiff solver cannot step over such jumps. The loss
+    P (1 - eta**tanh(P/P_s)) stays >= 0 for either sign of P."""
+    return efficiency ** np.tanh(np.asarray(power_in) / POWER_SCALE)
+
+
 def efficiency_output(torque_in, speed_in, ratio: float, efficiency: float):
     """Output torque of a gear stage with efficiency, given input torque and speed.
 
-    Power flowing forward (torque_in * speed_in >= 0): T_out = eta i T_in; backward: T_out = i T_in / eta.
-    The two agree at T_in = 0 (continuous in the torque)."""
-    forward = np.asarray(torque_in) * np.asarray(speed_in) >= 0
-    return np.where(forward, efficiency, 1.0 / efficiency) * ratio * torque_in
+    Power flowing forward (T_in w_in >> P_s): T_out = eta i T_in; backward: T_out = i T_in / eta
+    (blended smoothly over |P| ~ P_s = 10 W, see :func:`efficiency_factor`)."""
+    return efficiency_factor(np.asarray(torque_in) * np.asarray(speed_in), efficiency) * ratio * torque_in
 
 
 @dataclass(frozen=True)

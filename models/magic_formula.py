@@ -33,6 +33,7 @@ REX1, REX2, REY1, REY2, RHY2, PEY5, PKY5, RBX3.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -247,3 +248,51 @@ def _mf_slope(B, C, D, E, x):
     phi = bx - E * (bx - np.arctan(bx))
     dphi = B - E * (B - B / (1.0 + bx**2))
     return D * np.cos(C * np.arctan(phi)) * C / (1.0 + phi**2) * dphi
+
+
+def forces_scalar(tyre: MagicFormulaTyre, kappa: float, alpha: float, Fz: float, gamma: float = 0.0,
+                  mu_scale: float = 1.0) -> tuple[float, float]:
+    """:meth:`MagicFormulaTyre.forces` for one tyre on Python floats (math, no numpy).
+
+    Hand-written twin of the vectorised method because numpy's per-call overhead (about 1 us per
+    operation on tiny arrays) makes a vehicle right-hand side evaluated tens of thousands of times
+    several times slower; tests check that both give the same forces."""
+    if Fz <= 0:
+        return 0.0, 0.0
+    T = tyre
+    mu = T.mu_scale * mu_scale
+    g = min(max(gamma, -T.gamma_max), T.gamma_max)
+    dfz = (Fz - T.Fz0) / T.Fz0
+    atan, sin, cos = math.atan, math.sin, math.cos
+    # Fx0
+    Dx = (T.pdx1 + T.pdx2 * dfz) * mu * Fz
+    Kx = Fz * (T.pkx1 + T.pkx2 * dfz) * math.exp(T.pkx3 * dfz)
+    kx = kappa + T.phx1 + T.phx2 * dfz
+    sgn = 1.0 if kx > 0 else (-1.0 if kx < 0 else 0.0)
+    Ex = min((T.pex1 + T.pex2 * dfz + T.pex3 * dfz * dfz) * (1.0 - T.pex4 * sgn), 1.0)
+    Bx = Kx / (T.pcx1 * Dx + 1e-12)
+    bx = Bx * kx
+    Fx0 = Dx * sin(T.pcx1 * atan(bx - Ex * (bx - atan(bx)))) + Fz * (T.pvx1 + T.pvx2 * dfz) * mu
+    # Fy0
+    muy = (T.pdy1 + T.pdy2 * dfz) / (1.0 + T.pdy3 * g * g) * mu
+    Dy = muy * Fz
+    Ky = T.pky1 * T.Fz0 * sin(T.pky4 * atan(Fz / (T.pky2 * T.Fz0))) / (1.0 + T.pky3 * g * g)
+    SVyg = Fz * (T.pvy3 + T.pvy4 * dfz) * g * mu
+    SHy = T.phy1 + T.phy2 * dfz + (Fz * (T.pky6 + T.pky7 * dfz) * g - SVyg) / (Ky - 1e-9)
+    ay = alpha + SHy
+    sgn = 1.0 if ay > 0 else (-1.0 if ay < 0 else 0.0)
+    Ey = min((T.pey1 + T.pey2 * dfz) * (1.0 - (T.pey3 + T.pey4 * g) * sgn), 1.0)
+    By = Ky / (T.pcy1 * Dy - 1e-12)
+    by = By * ay
+    Fy0 = Dy * sin(T.pcy1 * atan(by - Ey * (by - atan(by)))) + Fz * (T.pvy1 + T.pvy2 * dfz) * mu + SVyg
+    # combined slip
+    Bxa = T.rbx1 * cos(atan(T.rbx2 * kappa))
+    Exa = min(T.rex1 + T.rex2 * dfz, 1.0)
+    x1, x0 = Bxa * (alpha + T.rhx1), Bxa * T.rhx1
+    Gxa = cos(T.rcx1 * atan(x1 - Exa * (x1 - atan(x1)))) / cos(T.rcx1 * atan(x0 - Exa * (x0 - atan(x0))))
+    Byk = T.rby1 * cos(atan(T.rby2 * (alpha - T.rby3)))
+    Eyk = min(T.rey1, 1.0)
+    y1, y0 = Byk * (kappa + T.rhy1), Byk * T.rhy1
+    Gyk = cos(T.rcy1 * atan(y1 - Eyk * (y1 - atan(y1)))) / cos(T.rcy1 * atan(y0 - Eyk * (y0 - atan(y0))))
+    DVyk = muy * Fz * (T.rvy1 + T.rvy2 * dfz + T.rvy3 * g) * cos(atan(T.rvy4 * alpha))
+    return Fx0 * Gxa, Fy0 * Gyk + DVyk * sin(T.rvy5 * atan(T.rvy6 * kappa))

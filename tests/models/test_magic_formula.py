@@ -95,3 +95,15 @@ def test_vectorised_and_scalar_agree_and_relaxation_lengths():
     sk, sa = TYRE.relaxation_lengths(4000.0)
     assert sk == pytest.approx(86040 / 400e3, rel=1e-9)
     assert sa == pytest.approx(14.95 * 4000 * math.sin(2 * math.atan(1 / 2.13)) / 100e3, rel=1e-9)
+
+
+def test_scalar_twin_gives_the_vectorised_forces():
+    from models.magic_formula import forces_scalar
+    rng = np.random.default_rng(3)
+    for _ in range(300):
+        k, a = rng.uniform(-1, 1), rng.uniform(-0.6, 0.6)
+        fz, g, mu = rng.uniform(0, 8000), rng.uniform(-0.1, 0.1), rng.uniform(0.1, 1.2)
+        fx, fy = TYRE.forces(k, a, fz, g, mu)
+        sx, sy = forces_scalar(TYRE, k, a, fz, g, mu)
+        assert sx == pytest.approx(float(fx), rel=1e-10, abs=1e-9)
+        assert sy == pytest.approx(float(fy), rel=1e-10, abs=1e-9)
