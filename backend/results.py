@@ -284,6 +284,20 @@ def state_space_groups(result: Result) -> dict[str, dict[str, Matrix]]:
     return {k: v for k, v in groups.items() if set(v) == {"A", "B", "C", "D"}}
 
 
+def matrix_csv(result: Result, name: str) -> str:
+    """One matrix as CSV: a header of column names (first cell ``name``), then each row's name and values."""
+    for m in result.matrices:
+        if m.name == name:
+            out = io.StringIO()
+            writer = csv.writer(out, lineterminator="\n")
+            writer.writerow([m.name, *m.cols])
+            for row_name, row in zip(m.rows, np.atleast_2d(np.asarray(m.values, dtype=float)).tolist()):
+                writer.writerow([row_name, *[_csv_number(v) for v in row]])
+            return out.getvalue()
+    valid = ", ".join(repr(m.name) for m in result.matrices) or "(none: this run returns no matrices)"
+    raise DataSelectionError("matrix", f"unknown matrix {name!r}; valid: {valid}")
+
+
 def data_mat(result: Result, system: str | None = None) -> tuple[bytes, str]:
     """(file bytes, file stem). A run with a state space (matrices A, B, C, D whose rows and
     columns name states, inputs and outputs) gives Dymola's dslin.mat for ``system`` (default: the

@@ -15,7 +15,8 @@ from sqlalchemy.orm import Session
 from backend.db.tables import Assignment, Run, User
 from backend.deps import DB, MAX_ID, CurrentUser, IdPath, SettingsDep, course_role, is_staff
 from backend.errors import ERRORS, ApiError
-from backend.results import DataSelectionError, data_csv, data_json, data_mat, unpack, visible_parameters
+from backend.results import (DataSelectionError, data_csv, data_json, data_mat, matrix_csv, unpack,
+                             visible_parameters)
 from labs import registry
 from labs.base import Lab
 
@@ -263,7 +264,9 @@ def get_run_data(run_id: IdPath, db: DB, user: CurrentUser,
                  signals: str | None = Query(None, description="comma-separated series names to pick"),
                  system: str | None = Query(None, max_length=200,
                                             description="mat: which state space when a run has several (the name "
-                                                        "after ':' in A:<name>; default: the first)")) -> Response:
+                                                        "after ':' in A:<name>; default: the first)"),
+                 matrix: str | None = Query(None, max_length=200,
+                                            description="csv: one matrix by name (e.g. A) instead of a dataset")) -> Response:
     """The arrays of a finished run. Non-finite numbers are null in JSON and empty cells in CSV."""
     run = readable_run(db, user, run_id)
     if run.status != "done" or run.summary is None:
@@ -277,6 +280,10 @@ def get_run_data(run_id: IdPath, db: DB, user: CurrentUser,
             filename = f"{stem}.mat" if stem == "dslin" else f"run-{run.id}-{run.lab_id}-{run.experiment_id}.mat"
             return Response(blob, media_type="application/x-matlab-data",
                             headers={"Content-Disposition": f'attachment; filename="{filename}"'})
+        if format == "csv" and matrix:
+            filename = f"run-{run.id}-{run.lab_id}-{''.join(c if c.isalnum() else '_' for c in matrix)}.csv"
+            return PlainTextResponse(matrix_csv(result, matrix), media_type="text/csv",
+                                     headers={"Content-Disposition": f'attachment; filename="{filename}"'})
         if format == "csv":
             text = data_csv(result, dataset, picked)
             filename = f"run-{run.id}-{run.lab_id}-{run.experiment_id}.csv"

@@ -5,6 +5,7 @@ field, and the hidden parameters never reach the student."""
 
 from __future__ import annotations
 
+import csv
 import io
 import math
 import re
@@ -99,3 +100,18 @@ def test_hidden_values_stay_hidden(client, setup):
     numbers = [float(x) for x in re.findall(r"-?\d+(?:\.\d+)?(?:[eE][-+]?\d+)?", text)]
     for name, value in HIDDEN.items():
         assert name not in text or not any(math.isclose(x, value, abs_tol=1e-9) for x in numbers), name
+
+
+def test_a_matrix_downloads_as_csv_with_its_names(client, setup):
+    aid, alice = setup
+    run = _run(client, alice, aid, "linearise", {"speed": 20.0, "points": 30})
+    data = client.get(f"{API}/runs/{run['id']}/data", headers=alice.headers).json()
+    b = next(m for m in data["matrices"] if m["name"] == "B")
+    r = client.get(f"{API}/runs/{run['id']}/data?format=csv&matrix=B", headers=alice.headers)
+    assert r.status_code == 200, r.text
+    rows = list(csv.reader(io.StringIO(r.text)))
+    assert rows[0] == ["B", "steering_wheel_angle"]
+    assert [row[0] for row in rows[1:]] == b["rows"]
+    assert [float(row[1]) for row in rows[1:]] == [v[0] for v in b["values"]]
+    r = client.get(f"{API}/runs/{run['id']}/data?format=csv&matrix=Q", headers=alice.headers)
+    assert r.status_code == 422 and "matrix" in r.text
