@@ -192,11 +192,26 @@ def _series_json(s: Series) -> dict[str, Any]:
     return {"name": s.name, "unit": s.unit, "label": s.label, "values": finite_list(s.values)}
 
 
-def data_json(result: Result, signals: Iterable[str] | None = None) -> dict[str, Any]:
+def decimation_index(n: int, max_points: int | None) -> np.ndarray | None:
+    """Sample indices of a view with at most ``max_points`` of ``n`` samples (every k-th sample, the
+    last one always kept), or None when the dataset is small enough. A view for drawing a long run
+    (a whole driving cycle) in the browser; CSV and the undecimated JSON keep every sample."""
+    if max_points is None or n <= max_points:
+        return None
+    step = int(np.ceil((n - 1) / max(max_points - 1, 1)))
+    index = np.arange(0, n, step)
+    if index[-1] != n - 1:
+        index = np.append(index[: max_points - 1], n - 1)
+    return index
+
+
+def data_json(result: Result, signals: Iterable[str] | None = None, max_points: int | None = None) -> dict[str, Any]:
     """The ``RunData`` JSON: every dataset with x and series values, every matrix with values.
 
     ``signals`` picks series by name (the x of a dataset always comes along); datasets holding
     none of them are left out, and matrices are kept only when named. Non-finite numbers are None.
+    ``max_points`` decimates each dataset to at most that many samples (its ``meta`` then carries
+    ``decimated_from``: the number of samples the run has).
     """
     picked = _check_signals(signals, signal_names(result))
     datasets = []
@@ -204,13 +219,17 @@ def data_json(result: Result, signals: Iterable[str] | None = None) -> dict[str,
         series = d.series if picked is None else [s for s in d.series if s.name in picked]
         if picked is not None and not series and d.x.name not in picked:
             continue
+        index = decimation_index(d.x.values.size, max_points)
+        pick = (lambda v: v) if index is None else (lambda v, index=index: v[index])
+        meta = jsonable(d.meta) if index is None else {**jsonable(d.meta), "decimated_from": int(d.x.values.size)}
         datasets.append(
             {
                 "name": d.name,
                 "label": d.label,
-                "meta": jsonable(d.meta),
-                "x": {"name": d.x.name, "unit": d.x.unit, "values": finite_list(d.x.values)},
-                "series": [_series_json(s) for s in series],
+                "meta": meta,
+                "x": {"name": d.x.name, "unit": d.x.unit, "values": finite_list(pick(d.x.values))},
+                "series": [{"name": s.name, "unit": s.unit, "label": s.label, "values": finite_list(pick(s.values))}
+                           for s in series],
             }
         )
     matrices = [

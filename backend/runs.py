@@ -102,14 +102,15 @@ def simulated_duration(experiment, inputs_model) -> float | None:
 def check_limits(settings: Settings, experiment, inputs_model, inputs: Mapping[str, Any]) -> None:
     """422 when a run asks for more simulated time or more sweep values than the settings allow."""
     duration = simulated_duration(experiment, inputs_model)
-    if duration is not None and (not math.isfinite(duration) or duration > settings.max_sim_duration_s):
+    max_duration = max(settings.max_sim_duration_s, getattr(experiment, "max_duration", None) or 0.0)
+    if duration is not None and (not math.isfinite(duration) or duration > max_duration):
         name = "inputs.duration" if "duration" in type(inputs_model).model_fields else "inputs"
         # Said as the student sees it (a sweep's total is its values times the duration), never by
         # the server setting's name, which a student cannot change.
         total = " in total (number of values × duration)" if any(
             isinstance(v, (list, tuple)) for v in inputs.values()) else ""
         message = (f"asks for {duration:g} s of simulated time{total}; one run may simulate at most "
-                   f"{settings.max_sim_duration_s:g} s")
+                   f"{max_duration:g} s")
         raise ApiError(422, f"invalid inputs: {name}: {message}", fields=[{"field": name, "message": message}])
     fields = []
     for name, value in inputs.items():
@@ -271,6 +272,7 @@ def worker_context(start_method: str | None = None):
 class _Job:
     run_id: int
     payload: dict[str, Any]
+    wall_limit_s: float | None = None  # the experiment's own wall-time limit, if above the setting
     future: concurrent.futures.Future = field(default_factory=concurrent.futures.Future)
 
 
@@ -327,9 +329,13 @@ class RunService:
             log.warning("marked %d unfinished run(s) of a previous server as failed", n)
 
     def _ensure_thread(self) -> None:
-        if self._thread is None or not self._thread.is_alive():
-            self._thread = threading.Thread(target=self._dispatch_loop, name="vdlab-runs", daemon=True)
-            self._thread.start()
+        # Under the lock: two first submissions at once each started a dispatcher, and two threads
+        # reading one worker pipe split its messages ("Ran out of input"; the run failed as "the
+        # worker process died" while the worker was alive).
+        with self._lock:
+            if self._thread is None or not self._thread.is_alive():
+                self._thread = threading.Thread(target=self._dispatch_loop, name="vdlab-runs", daemon=True)
+                self._thread.start()
 
     def shutdown(self, timeout: float = 5.0) -> None:
         """Stop the dispatcher and the workers; runs still unfinished are marked failed."""
@@ -421,7 +427,7 @@ class RunService:
         db.commit()
         payload = {"run_id": run.id, "lab": lab_obj.id, "module": lab_module_of(lab_obj), "experiment": exp.id,
                    "parameters": full, "inputs": inputs_full, "max_points": self.settings.max_output_points}
-        job = _Job(run.id, payload)
+        job = _Job(run.id, payload, wall_limit_s=getattr(exp, "wall_time_s", None))
         with self._lock:
             if self._stopping.is_set():
                 raise ApiError(409, "the server is shutting down; submit the run again in a moment")
@@ -590,7 +596,7 @@ class RunService:
         for w in workers:
             if w.job is not None:
                 if w.job_started is not None:
-                    timeout = min(timeout, w.job_started + self.settings.run_wall_time_s - now)
+                    timeout = min(timeout, w.job_started + self._wall_limit(w.job) - now)
         waitables: list[Any] = [self._wake_r]
         by_handle: dict[Any, _Worker] = {}
         for w in workers:
@@ -630,14 +636,18 @@ class RunService:
         if job is not None:
             self._finish(job, STATUS_FAILED, error=message)
 
+    def _wall_limit(self, job: _Job) -> float:
+        """The wall-time limit of one job: the setting, or the experiment's own limit when larger."""
+        return max(self.settings.run_wall_time_s, job.wall_limit_s or 0.0)
+
     def _check_deadlines(self) -> None:
         now = time.monotonic()
-        limit = self.settings.run_wall_time_s
         with self._lock:
             workers = list(self._workers)
         for w in workers:
             if w.job is None:
                 continue
+            limit = self._wall_limit(w.job)
             if w.job_started is not None and now - w.job_started > limit:
                 job = w.job
                 self._kill_worker(w)

@@ -280,7 +280,8 @@ class Experiment:
 
     ``run(params, inputs, progress)`` gets validated model instances and may call
     ``progress(fraction)`` with 0..1. ``duration`` (optional) tells the run limits how much
-    simulated time an input asks for.
+    simulated time an input asks for; ``max_duration`` and ``wall_time_s`` raise this experiment's
+    limits above the server's defaults (never lower them).
 
     ``output_points(params, inputs)`` (optional, recommended wherever the output grid follows from
     the inputs) returns how many numbers the result will hold, counted as
@@ -299,6 +300,11 @@ class Experiment:
     plots: list[Plot] = field(default_factory=list)
     animation: Animation | None = None
     duration: Callable[[Any], float] | None = None
+    # Run limits of this experiment, where it needs more than the server's defaults (a whole driving
+    # cycle): the simulated-time limit is max(VDLAB_MAX_SIM_DURATION_S, max_duration) and the wall-time
+    # limit max(VDLAB_RUN_WALL_TIME_S, wall_time_s). None = the server's limits.
+    max_duration: float | None = None
+    wall_time_s: float | None = None
     output_points: Callable[[Any, Any], int] | None = None
 
     def expected_points(self, params: Any, inputs: Any) -> int | None:

@@ -262,6 +262,9 @@ def get_run_data(run_id: IdPath, db: DB, user: CurrentUser,
                                          "Dymola's dslin.mat, MATLAB v4)"),
                  dataset: str | None = Query(None, description="csv: dataset name or 0-based index (default: first)"),
                  signals: str | None = Query(None, description="comma-separated series names to pick"),
+                 max_points: int | None = Query(None, ge=2, le=10_000_000,
+                                                description="json: at most this many samples per dataset (every "
+                                                            "k-th sample: a view for drawing a long run)"),
                  system: str | None = Query(None, max_length=200,
                                             description="mat: which state space when a run has several (the name "
                                                         "after ':' in A:<name>; default: the first)"),
@@ -289,6 +292,6 @@ def get_run_data(run_id: IdPath, db: DB, user: CurrentUser,
             filename = f"run-{run.id}-{run.lab_id}-{run.experiment_id}.csv"
             return PlainTextResponse(text, media_type="text/csv",
                                      headers={"Content-Disposition": f'attachment; filename="{filename}"'})
-        return JSONResponse(data_json(result, picked))
+        return JSONResponse(data_json(result, picked, max_points))
     except DataSelectionError as exc:
         raise ApiError(422, exc.message, fields=[{"field": exc.field, "message": exc.message}]) from None

@@ -1,0 +1,490 @@
+"""Lab "awd-coupling": a torque-on-demand four-wheel-drive car over an 18-minute urban cycle with a
+split-friction corner (KTH course, exercise 3, paper section 4).
+
+Physics lives in ``models`` (:mod:`models.vehicles.awd_car`, :mod:`models.driveline`,
+:mod:`models.magic_formula`, :mod:`models.drivers`, :mod:`models.cycles`); this module declares the
+parameters, experiments and tasks and turns model output into a Result.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+from functools import lru_cache
+from typing import Literal
+
+import numpy as np
+from pydantic import Field, model_validator
+
+from labs.base import (TEXTS_DIR, Animation, Dataset, Experiment, ExperimentInputs, Lab, LabError, Metric,
+                       MetricSpec, ParameterSet, Plot, ProgressFn, Result, Series, SignalSpec, Task, no_progress,
+                       param)
+from models.cycles import (BUILTIN_CYCLES, Cycle, Reference, Route, builtin_cycle, corners_for_cycle,
+                           split_mu_patch, validate_cycle)
+from models.driveline import COUPLING_MODES, Coupling, Driveline, Engine, Gearbox, OpenDifferential
+from models.vehicles.awd_car import (ENERGY_NAMES, LOSS_NAMES, WHEELS, AwdCar, AwdSimulation,
+                                     SimulationResult, energy_balance)
+
+CouplingMode = Literal["off", "on-demand", "locked"]
+CycleName = Literal["urban-1080", "ece15x4", "custom"]
+CYCLE_OUTPUT_STEP = 0.1  # s, output interval over a whole cycle (10 801 samples for 1080 s)
+CORNER_OUTPUT_STEP = 0.02  # s, output interval of the split-friction corner
+MAX_CUSTOM_POINTS = 4000
+MAX_CYCLE_DURATION = 1200.0  # s, this lab's own limit of simulated time (above the server default)
+RTOL = 1e-4
+
+# --------------------------------------------------------------------------------------------
+# Parameters
+# --------------------------------------------------------------------------------------------
+
+
+class AwdParameters(ParameterSet):
+    mass: float = param(1600.0, unit="kg", symbol="m", gt=800, le=3500, gen=(1450, 1750, 10),
+                        description="vehicle mass")
+    yaw_inertia: float = param(2600.0, unit="kg*m^2", symbol="I_z", gt=500, le=8000, gen=(2300, 2900, 50),
+                               description="yaw moment of inertia")
+    wheelbase: float = param(2.65, unit="m", symbol="L", gt=2.0, le=3.5, gen=(2.55, 2.75, 0.01),
+                             description="wheelbase")
+    cg_to_front: float = param(1.10, unit="m", symbol="a", gt=0.5, le=2.0, gen=(1.00, 1.20, 0.01),
+                               description="centre of gravity to front axle")
+    cg_height: float = param(0.55, unit="m", symbol="h", gt=0.3, le=1.0, gen=(0.50, 0.60, 0.01),
+                             description="centre of gravity height")
+    track: float = param(1.55, unit="m", symbol="t", gt=1.2, le=1.9, gen=(1.52, 1.60, 0.01),
+                         description="track width (front and rear)")
+    wheel_radius: float = param(0.30, unit="m", symbol="R_e", gt=0.25, le=0.40, gen=(0.29, 0.31, 0.005),
+                                description="effective rolling radius")
+    drag_area: float = param(0.70, unit="m^2", symbol="c_d A", gt=0.3, le=1.5, gen=(0.62, 0.76, 0.01),
+                             description="drag coefficient times frontal area")
+    tyre_mu_scale: float = param(1.0, unit="-", symbol="\\lambda_\\mu", gt=0.2, le=1.3, gen=(0.95, 1.05, 0.01),
+                                 description="friction scale of the tyres on the dry road (Magic Formula lambda_mu)")
+    gearbox_efficiency: float = param(0.96, unit="-", symbol="\\eta_g", gt=0.8, le=1.0, gen=(0.95, 0.97, 0.005),
+                                      description="gearbox efficiency")
+    final_drive_ratio: float = param(3.94, unit="-", symbol="i_f", gt=2.0, le=6.0, gen=(3.7, 4.2, 0.02),
+                                     description="front final drive (front differential) ratio")
+    front_diff_efficiency: float = param(0.97, unit="-", symbol="\\eta_f", gt=0.8, le=1.0, gen=(0.96, 0.98, 0.005),
+                                         description="front differential efficiency")
+    rear_diff_ratio: float = param(2.6, unit="-", symbol="i_r", gt=1.5, le=5.0, gen=(2.4, 2.8, 0.02),
+                                   description="rear differential ratio (also the power take-off ratio)")
+    rear_diff_efficiency: float = param(0.96, unit="-", symbol="\\eta_r", gt=0.8, le=1.0, gen=(0.94, 0.97, 0.005),
+                                        description="rear drive efficiency (power take-off and rear differential)")
+    coupling_capacity: float = param(1200.0, unit="N*m", symbol="T_{max}", gt=100, le=3000, gen=(1000, 1500, 50),
+                                     description="coupling torque capacity (plates fully clamped)")
+    coupling_preload: float = param(40.0, unit="N*m", symbol="T_{pre}", ge=0, le=300, gen=(20, 80, 5),
+                                    description="coupling preload (plate spring)")
+    coupling_gain: float = param(60.0, unit="N*m*s/rad", symbol="k_\\omega", ge=0, le=1000, gen=(40, 100, 5),
+                                 description="coupling gain: torque per slip speed (speed-sensing pump)")
+    coupling_lag: float = param(0.08, unit="s", symbol="\\tau_p", gt=0.005, le=1.0, gen=(0.05, 0.15, 0.01),
+                                description="coupling pressure build-up time constant")
+    split_mu_low: float = param(0.15, unit="-", symbol="\\mu_{low}", gt=0.05, le=1.0, gen=(0.10, 0.20, 0.01),
+                                description="friction scale on the low side of the split-friction patch")
+    split_mu_high: float = param(1.0, unit="-", symbol="\\mu_{high}", gt=0.2, le=1.3, gen=(0.9, 1.0, 0.01),
+                                 description="friction scale on the high side of the split-friction patch")
+    split_low_side: Literal["left", "right"] = Field(
+        "left", description="which side of the patch is slippery", json_schema_extra={"unit": "-", "teacher_set": True,
+                                                                                      "hidden": False})
+
+    @model_validator(mode="after")
+    def _consistent(self):
+        if not self.cg_to_front < self.wheelbase - 0.3:
+            raise ValueError(f"cg_to_front must be at least 0.3 m less than the wheelbase ({self.wheelbase} m)")
+        if not self.split_mu_low < self.split_mu_high:
+            raise ValueError("split_mu_low must be below split_mu_high")
+        return self
+
+
+def build_car(p: AwdParameters, mode: str) -> AwdCar:
+    driveline = Driveline(
+        engine=Engine(),
+        gearbox=Gearbox(efficiency=p.gearbox_efficiency),
+        front=OpenDifferential(p.final_drive_ratio, p.front_diff_efficiency),
+        rear=OpenDifferential(p.rear_diff_ratio, p.rear_diff_efficiency),
+        coupling=Coupling(mode, p.coupling_capacity, p.coupling_preload, p.coupling_gain, p.coupling_lag),
+    )
+    return AwdCar(mass=p.mass, yaw_inertia=p.yaw_inertia, cg_to_front=p.cg_to_front,
+                  cg_to_rear=p.wheelbase - p.cg_to_front, track_front=p.track, track_rear=p.track,
+                  cg_height=p.cg_height, wheel_radius=p.wheel_radius, drag_area=p.drag_area,
+                  mu_scale=p.tyre_mu_scale, driveline=driveline)
+
+
+# --------------------------------------------------------------------------------------------
+# Inputs
+# --------------------------------------------------------------------------------------------
+
+
+class CouplingMapInputs(ExperimentInputs):
+    coupling_mode: CouplingMode = Field("on-demand", description="coupling mode")
+    max_slip_speed: float = param(30.0, unit="rad/s", gt=0, le=500, description="largest front-rear propshaft slip speed shown")
+
+
+class CycleInputs(ExperimentInputs):
+    coupling_mode: CouplingMode = Field("on-demand", description="coupling mode: off (front-wheel drive), on-demand, locked")
+    cycle: CycleName = Field("urban-1080", description="driving cycle: urban-1080 (UDDS 1052 s + idle, 18 min), "
+                                                       "ece15x4 (NEDC urban part, 780 s) or custom")
+    custom_time: list[float] | None = Field(None, max_length=MAX_CUSTOM_POINTS,
+                                            description=f"custom cycle: times [s], strictly increasing (at most {MAX_CUSTOM_POINTS})")
+    custom_speed: list[float] | None = Field(None, max_length=MAX_CUSTOM_POINTS,
+                                             description="custom cycle: speeds [m/s] >= 0, one per time")
+
+    @model_validator(mode="after")
+    def _custom(self):
+        if self.cycle == "custom":
+            if self.custom_time is None or self.custom_speed is None:
+                raise ValueError("cycle 'custom' needs custom_time and custom_speed")
+            t, _ = validate_cycle(self.custom_time, self.custom_speed, max_points=MAX_CUSTOM_POINTS)
+            if t[-1] > MAX_CYCLE_DURATION:
+                raise ValueError(f"a custom cycle may last at most {MAX_CYCLE_DURATION:g} s (got {t[-1]:g} s)")
+        elif self.custom_time is not None or self.custom_speed is not None:
+            raise ValueError("custom_time and custom_speed are only used with cycle 'custom'")
+        return self
+
+
+class CornerInputs(ExperimentInputs):
+    coupling_mode: CouplingMode = Field("on-demand", description="coupling mode")
+    cycle: Literal["urban-1080", "ece15x4"] = Field("urban-1080", description="the cycle whose split-friction corner is driven")
+
+
+# --------------------------------------------------------------------------------------------
+# Cycle, route, simulation
+# --------------------------------------------------------------------------------------------
+
+
+def make_cycle(i: CycleInputs | CornerInputs) -> Cycle:
+    if i.cycle == "custom":
+        t, v = validate_cycle(i.custom_time, i.custom_speed, max_points=MAX_CUSTOM_POINTS)
+        return Cycle("custom", t, v, "custom cycle from the experiment inputs")
+    return builtin_cycle(i.cycle)
+
+
+def make_route(cycle: Cycle, p: AwdParameters) -> tuple[Reference, Route, int | None]:
+    ref = Reference.from_cycle(cycle)
+    corners = corners_for_cycle(ref)
+    if not corners:
+        return ref, Route.build([], ref.s[-1] + 200.0), None
+    k, patch = split_mu_patch(ref, corners, p.split_mu_low, p.split_mu_high, p.split_low_side)
+    return ref, Route.build(corners, ref.s[-1] + 200.0, patch=patch), k
+
+
+def _key(p: AwdParameters) -> str:
+    return p.model_dump_json()
+
+
+@lru_cache(maxsize=6)
+def _simulate_cached(pjson: str, mode: str, cycle_name: str, window: str) -> tuple:
+    p = AwdParameters.model_validate_json(pjson)
+    return _simulate(p, mode, builtin_cycle(cycle_name), window, no_progress)
+
+
+def _simulate(p: AwdParameters, mode: str, cycle: Cycle, window: str, progress: ProgressFn):
+    ref, route, corner = make_route(cycle, p)
+    car = build_car(p, mode)
+    sim = AwdSimulation(car, ref, route)
+    if window == "cycle":
+        t0, t1, dt = 0.0, cycle.duration, CYCLE_OUTPUT_STEP
+    else:
+        if route.patch is None:
+            raise LabError("this cycle has no corner for the split-friction patch")
+        t0, t1 = corner_window(ref, route)
+        dt = CORNER_OUTPUT_STEP
+    try:
+        res = sim.run(t0, t1, dt, rtol=RTOL, progress=progress)
+    except RuntimeError as err:
+        raise LabError(f"the car could not be simulated: {err}") from err
+    return car, ref, route, res
+
+
+def corner_window(ref: Reference, route: Route) -> tuple[float, float]:
+    """From 8 s before the car reaches the patch's corner to 12 s after the patch ends (20..40 s)."""
+    patch = route.patch
+    corner = next(c for c in route.corners if c.s_start <= patch.s_start <= c.s_end)
+    t_in = ref.time_at_distance(corner.s_start)
+    t_out = ref.time_at_distance(patch.s_end)
+    t0 = max(0.0, t_in - 8.0)
+    t1 = min(ref.t[-1], max(t0 + 20.0, min(t0 + 40.0, t_out + 12.0)))
+    return round(t0, 2), round(t1, 2)
+
+
+def simulate(p: AwdParameters, mode: str, cycle: Cycle, window: str, progress: ProgressFn = no_progress):
+    if cycle.name in BUILTIN_CYCLES:
+        out = _simulate_cached(_key(p), mode, cycle.name, window)
+        progress(1.0)
+        return out
+    return _simulate(p, mode, cycle, window, progress)
+
+
+# --------------------------------------------------------------------------------------------
+# Result
+# --------------------------------------------------------------------------------------------
+
+KMH = 3.6
+
+SIGNALS = [
+    SignalSpec("speed", "km/h", "speed"), SignalSpec("speed_ref", "km/h", "reference speed"),
+    SignalSpec("steering_wheel_angle", "deg", "steering-wheel angle"),
+    SignalSpec("prop_front_speed", "rad/s", "coupling input speed (front propshaft)"),
+    SignalSpec("prop_rear_speed", "rad/s", "coupling output speed (rear propshaft)"),
+    SignalSpec("prop_speed_difference", "rad/s", "coupling slip speed (front - rear)"),
+    SignalSpec("coupling_torque", "N*m", "coupling torque"),
+    SignalSpec("coupling_capacity", "N*m", "coupling torque capacity"),
+    *[SignalSpec(f"w_{w}", "rad/s", f"wheel speed {w.upper()}") for w in WHEELS],
+    *[SignalSpec(f"drive_torque_{w}", "N*m", f"drive torque {w.upper()}") for w in WHEELS],
+    *[SignalSpec(f"slip_{w}", "-", f"longitudinal slip {w.upper()}") for w in WHEELS],
+    *[SignalSpec(f"mu_{w}", "-", f"road friction scale under {w.upper()}") for w in WHEELS],
+    SignalSpec("front_torque_share", "-", "front share of the drive torque"),
+    SignalSpec("left_torque_share_front", "-", "left share of the front drive torque"),
+    SignalSpec("yaw_rate", "deg/s", "yaw rate"), SignalSpec("body_slip_angle", "deg", "body slip angle"),
+    SignalSpec("lateral_deviation", "m", "lateral deviation from the route (left +)"),
+    SignalSpec("x", "m", "x position"), SignalSpec("y", "m", "y position"), SignalSpec("heading", "rad", "heading"),
+    SignalSpec("route_x", "m", "route x at the car's station"), SignalSpec("route_y", "m", "route y at the car's station"),
+    SignalSpec("gear", "-", "gear"), SignalSpec("engine_speed", "rad/s", "engine speed"),
+    SignalSpec("engine_torque", "N*m", "engine torque"),
+    *[SignalSpec(f"P_{n}", "kW", f"power: {n.replace('_', ' ')}") for n in ENERGY_NAMES],
+    *[SignalSpec(f"E_{n}", "kJ", f"energy: {n.replace('_', ' ')}") for n in ENERGY_NAMES],
+]
+
+
+def _series(name: str, values, unit: str, label: str = "") -> Series:
+    return Series(name, unit, np.asarray(values, dtype=float), label)
+
+
+def _result(car: AwdCar, ref: Reference, route: Route, res: SimulationResult, window: str) -> Result:
+    o, t = res.outputs, res.t
+    st = res.state
+    drive = np.stack([o[f"drive_torque_{w}"] for w in WHEELS])
+    total = drive.sum(axis=0)
+    safe = np.where(np.abs(total) > 1.0, total, np.nan)
+    front_share = (drive[0] + drive[1]) / safe
+    front_total = drive[0] + drive[1]
+    left_share = drive[0] / np.where(np.abs(front_total) > 1.0, front_total, np.nan)
+    xr, yr, _, _ = route.lookup(st("station"))
+    series = [
+        _series("speed", st("vx") * KMH, "km/h", "speed"),
+        _series("speed_ref", o["v_ref"] * KMH, "km/h", "reference speed"),
+        _series("steering_wheel_angle", np.degrees(o["steering_wheel_angle"]), "deg", "steering-wheel angle"),
+        _series("prop_front_speed", o["prop_front_speed"], "rad/s", "coupling input (front propshaft)"),
+        _series("prop_rear_speed", o["prop_rear_speed"], "rad/s", "coupling output (rear propshaft)"),
+        _series("prop_speed_difference", o["prop_speed_difference"], "rad/s", "coupling slip speed"),
+        _series("coupling_torque", o["coupling_torque"], "N*m", "coupling torque"),
+        _series("coupling_capacity", o["coupling_capacity"], "N*m", "coupling capacity"),
+    ]
+    series += [_series(f"w_{w}", st(f"w_{w}"), "rad/s", f"wheel speed {w.upper()}") for w in WHEELS]
+    series += [_series(f"drive_torque_{w}", o[f"drive_torque_{w}"], "N*m", f"drive torque {w.upper()}") for w in WHEELS]
+    series += [_series(f"slip_{w}", o[f"slip_{w}"], "-", f"slip {w.upper()}") for w in WHEELS]
+    series += [_series(f"mu_{w}", o[f"mu_{w}"], "-", f"friction under {w.upper()}") for w in WHEELS]
+    series += [
+        _series("front_torque_share", front_share, "-", "front share of drive torque"),
+        _series("left_torque_share_front", left_share, "-", "left share of front drive torque"),
+        _series("yaw_rate", np.degrees(st("yaw_rate")), "deg/s", "yaw rate"),
+        _series("body_slip_angle", np.degrees(o["body_slip_angle"]), "deg", "body slip angle"),
+        _series("lateral_deviation", o["lateral_error"], "m", "lateral deviation"),
+        _series("x", st("x"), "m", "x"), _series("y", st("y"), "m", "y"), _series("heading", st("heading"), "rad", "heading"),
+        _series("route_x", xr, "m", "route x"), _series("route_y", yr, "m", "route y"),
+        _series("gear", res.gear, "-", "gear"), _series("engine_speed", o["engine_speed"], "rad/s", "engine speed"),
+        _series("engine_torque", o["engine_torque"], "N*m", "engine torque"),
+    ]
+    series += [_series(f"P_{n}", o[f"P_{n}"] / 1e3, "kW", f"power: {n.replace('_', ' ')}") for n in ENERGY_NAMES]
+    series += [_series(f"E_{n}", (res.energy(n) - res.energy(n)[0]) / 1e3, "kJ", f"energy: {n.replace('_', ' ')}")
+               for n in ENERGY_NAMES]
+    series = [s for s in series if s.name in {x.name for x in SIGNALS}]
+    datasets = [Dataset("time", Series("time", "s", t, "time"), series)]
+    # the route and the patch as their own dataset over arc length (the x-y plot and the animation)
+    step = max(1, int(round(1.0 / route.ds)))
+    s_grid = route.s[::step]
+    datasets.append(Dataset("route", Series("station", "m", s_grid, "route station"), [
+        _series("route_x", route.x[::step], "m", "route x"), _series("route_y", route.y[::step], "m", "route y"),
+        _series("curvature", route.curvature[::step], "1/m", "route curvature")]))
+    messages = []
+    patch = route.patch
+    if patch is not None:
+        xs, ys, hs, _ = route.lookup(np.array([patch.s_start, patch.s_end]))
+        datasets.append(Dataset("patch", Series("station", "m", np.array([patch.s_start, patch.s_end]), "patch ends"), [
+            _series("patch_x", xs, "m", "patch x"), _series("patch_y", ys, "m", "patch y"),
+            _series("patch_heading", hs, "rad", "patch heading"),
+            _series("mu_left", [patch.mu_left] * 2, "-", "friction left"),
+            _series("mu_right", [patch.mu_right] * 2, "-", "friction right")]))
+    else:
+        messages.append("this cycle has no slow stretch long enough for a corner: no route corners, no patch")
+    return Result(metrics=_metrics(car, ref, route, res, window), datasets=datasets, messages=messages)
+
+
+def _metrics(car: AwdCar, ref: Reference, route: Route, res: SimulationResult, window: str) -> dict[str, Metric]:
+    o, t = res.outputs, res.t
+    m: dict[str, Metric] = {}
+    eb = energy_balance(car, res)
+    m["engine_work"] = Metric(eb["engine_work"] / 1e3, "kJ", "engine work")
+    for n in LOSS_NAMES:
+        m[f"loss_{n}"] = Metric(eb["losses"][n] / 1e3, "kJ", f"loss: {n.replace('_', ' ')}")
+    driveline = sum(eb["losses"][n] for n in ("launch_clutch", "gearbox", "front_diff", "coupling", "rear_diff"))
+    m["driveline_loss"] = Metric(driveline / 1e3, "kJ", "driveline losses (clutch, gearbox, differentials, coupling)")
+    m["driveline_loss_share"] = Metric(driveline / eb["engine_work"] if eb["engine_work"] > 0 else None, "-",
+                                       "driveline losses / engine work")
+    m["kinetic_energy_change"] = Metric(eb["kinetic_change"] / 1e3, "kJ", "change of kinetic energy")
+    m["energy_balance_error"] = Metric(eb["relative_error"], "-", "energy balance error",
+                                       note="|engine work - kinetic energy change - losses| / (engine work + initial kinetic energy)")
+    v_err = (res.state("vx") - o["v_ref"]) * KMH
+    m["speed_rms_error"] = Metric(float(np.sqrt(np.mean(v_err**2))), "km/h", "speed tracking error (RMS)")
+    m["max_lateral_deviation"] = Metric(float(np.abs(o["lateral_error"]).max()), "m", "largest lateral deviation from the route")
+    patch = route.patch
+    if patch is None:
+        for name, unit, label in (("max_prop_speed_difference_split", "rad/s", "largest propshaft speed difference on the patch"),
+                                  ("patch_arrival_error", "m", "distance error when the cycle reaches the patch")):
+            m[name] = Metric(None, unit, label, note="no split-friction patch on this cycle")
+        return m
+    s = res.state("station")
+    on = (s + car.cg_to_front >= patch.s_start) & (s - car.cg_to_rear <= patch.s_end)
+    if on.any():
+        m["max_prop_speed_difference_split"] = Metric(float(np.abs(o["prop_speed_difference"][on]).max()), "rad/s",
+                                                      "largest propshaft speed difference on the patch")
+    else:
+        m["max_prop_speed_difference_split"] = Metric(None, "rad/s", "largest propshaft speed difference on the patch",
+                                                      note="the car did not reach the patch in this window")
+    t_patch = ref.time_at_distance(patch.s_start)
+    if t[0] <= t_patch <= t[-1]:
+        m["patch_arrival_error"] = Metric(float(abs(np.interp(t_patch, t, s) - patch.s_start)), "m",
+                                          "distance error when the cycle reaches the patch")
+    else:
+        m["patch_arrival_error"] = Metric(None, "m", "distance error when the cycle reaches the patch",
+                                          note="the patch is outside this window")
+    return m
+
+
+def run_cycle(p: AwdParameters, i: CycleInputs, progress: ProgressFn = no_progress) -> Result:
+    car, ref, route, res = simulate(p, i.coupling_mode, make_cycle(i), "cycle", progress)
+    return _result(car, ref, route, res, "cycle")
+
+
+def run_corner(p: AwdParameters, i: CornerInputs, progress: ProgressFn = no_progress) -> Result:
+    car, ref, route, res = simulate(p, i.coupling_mode, builtin_cycle(i.cycle), "corner", progress)
+    return _result(car, ref, route, res, "corner")
+
+
+def run_coupling_map(p: AwdParameters, i: CouplingMapInputs, progress: ProgressFn = no_progress) -> Result:
+    c = build_car(p, i.coupling_mode).driveline.coupling
+    dw = np.linspace(-i.max_slip_speed, i.max_slip_speed, 401)
+    series = [Series("coupling_torque", "N*m", c.steady_torque(dw), f"coupling torque ({i.coupling_mode}, slipping)")]
+    for mode in COUPLING_MODES:
+        series.append(Series(f"torque_{mode.replace('-', '_')}", "N*m", replace(c, mode=mode).steady_torque(dw),
+                             f"coupling torque, {mode}"))
+    progress(1.0)
+    metrics = {"slip_speed_at_capacity": Metric(
+        (p.coupling_capacity - p.coupling_preload) / p.coupling_gain if p.coupling_gain > 0 else None, "rad/s",
+        "on-demand: slip speed where the torque reaches the capacity",
+        note="(T_max - T_pre) / k_w" if p.coupling_gain > 0 else "gain 0: the torque stays at the preload")}
+    return Result(metrics=metrics, datasets=[Dataset("map", Series("slip_speed", "rad/s", dw, "front - rear propshaft speed"),
+                                                     series)])
+
+
+# --------------------------------------------------------------------------------------------
+# Tasks (graded against the student's own car)
+# --------------------------------------------------------------------------------------------
+
+
+def _cycle_metric(p: AwdParameters, mode: str, name: str) -> float | None:
+    car, ref, route, res = simulate(p, mode, builtin_cycle("urban-1080"), "cycle")
+    return _metrics(car, ref, route, res, "cycle")[name].value
+
+
+def _corner_metric(p: AwdParameters, mode: str, name: str) -> float | None:
+    car, ref, route, res = simulate(p, mode, builtin_cycle("urban-1080"), "corner")
+    return _metrics(car, ref, route, res, "corner")[name].value
+
+
+def _extra_energy(p: AwdParameters, mode: str) -> float:
+    base = _cycle_metric(p, "off", "engine_work")
+    return 100.0 * (_cycle_metric(p, mode, "engine_work") - base) / base
+
+
+TASKS = [
+    Task("coupling_loss_cycle", "Run urban-cycle (urban-1080) with the coupling on demand: the energy lost in the "
+         "coupling over the whole cycle.", unit="kJ", rtol=0.05,
+         reference=lambda p: _cycle_metric(p, "on-demand", "loss_coupling")),
+    Task("extra_energy_on_demand", "Over urban-1080: the extra engine work of on-demand four-wheel drive against "
+         "front-wheel drive (coupling off), in percent of the front-wheel-drive engine work.", unit="%", atol=0.15,
+         reference=lambda p: _extra_energy(p, "on-demand")),
+    Task("extra_energy_locked", "Over urban-1080: the extra engine work with the coupling locked against front-wheel "
+         "drive, in percent.", unit="%", atol=0.15, reference=lambda p: _extra_energy(p, "locked")),
+    Task("max_prop_speed_difference_off", "split-mu-corner with the coupling off: the largest front-rear propshaft "
+         "speed difference on the patch.", unit="rad/s", rtol=0.05,
+         reference=lambda p: _corner_metric(p, "off", "max_prop_speed_difference_split")),
+    Task("max_prop_speed_difference_on_demand", "split-mu-corner with the coupling on demand: the largest front-rear "
+         "propshaft speed difference on the patch.", unit="rad/s", rtol=0.05,
+         reference=lambda p: _corner_metric(p, "on-demand", "max_prop_speed_difference_split")),
+]
+
+# --------------------------------------------------------------------------------------------
+# The lab
+# --------------------------------------------------------------------------------------------
+
+METRICS = [MetricSpec("engine_work", "kJ", "engine work")] + [
+    MetricSpec(f"loss_{n}", "kJ", f"loss: {n.replace('_', ' ')}") for n in LOSS_NAMES] + [
+    MetricSpec("driveline_loss", "kJ"), MetricSpec("driveline_loss_share", "-"),
+    MetricSpec("kinetic_energy_change", "kJ"), MetricSpec("energy_balance_error", "-"),
+    MetricSpec("speed_rms_error", "km/h"), MetricSpec("max_lateral_deviation", "m"),
+    MetricSpec("max_prop_speed_difference_split", "rad/s"), MetricSpec("patch_arrival_error", "m")]
+
+LOSS_POWERS = [f"P_{n}" for n in LOSS_NAMES]
+PLOTS_CYCLE = [
+    Plot("speed", "Speed and reference over the cycle", "time", ["speed", "speed_ref"]),
+    Plot("coupling_speeds", "Coupling input and output speed (paper fig. 10)", "time",
+         ["prop_front_speed", "prop_rear_speed"], y2=["prop_speed_difference"]),
+    Plot("coupling_torque", "Coupling torque", "time", ["coupling_torque", "coupling_capacity"]),
+    Plot("loss_powers", "Loss powers (stacked)", "time", LOSS_POWERS),
+    Plot("energies", "Cumulative energy per part", "time", [f"E_{n}" for n in ENERGY_NAMES]),
+    Plot("route", "Route (x-y) and the car's path", "time", ["y", "route_y"], x="x"),
+]
+PLOTS_CORNER = [
+    Plot("coupling_speeds", "Coupling input and output speed on split friction (paper fig. 10)", "time",
+         ["prop_front_speed", "prop_rear_speed"], y2=["prop_speed_difference"]),
+    Plot("wheel_speeds", "Wheel speeds", "time", [f"w_{w}" for w in WHEELS]),
+    Plot("torques", "Drive torque per wheel and coupling torque", "time",
+         [f"drive_torque_{w}" for w in WHEELS] + ["coupling_torque"]),
+    Plot("shares", "Torque distribution: front share, left share of the front axle", "time",
+         ["front_torque_share", "left_torque_share_front"]),
+    Plot("yaw", "Yaw rate, body slip angle, lateral deviation", "time", ["yaw_rate", "body_slip_angle"],
+         y2=["lateral_deviation"]),
+    Plot("speed", "Speed and reference", "time", ["speed", "speed_ref"]),
+    Plot("route", "Path through the corner", "time", ["y", "route_y"], x="x"),
+]
+ANIMATION = Animation(
+    kind="car-route", dataset="time",
+    signals={"x": "x", "y": "y", "heading": "heading",
+             **{f"slip_{w}": f"slip_{w}" for w in WHEELS}, **{f"torque_{w}": f"drive_torque_{w}" for w in WHEELS},
+             "speed": "speed", "coupling_torque": "coupling_torque"},
+    options={"route_dataset": "route", "route_x": "route_x", "route_y": "route_y", "patch_dataset": "patch",
+             "length": 4.4, "width": 1.8, "wheelbase": 2.65, "track": 1.55})
+
+LAB = Lab(
+    id="awd-coupling",
+    title="AWD torque on demand: losses over a cycle, split friction in a corner",
+    summary="A four-wheel-drive car with open differentials and a controllable coupling drives an 18-minute urban "
+            "cycle: the loss of every driveline part, the extra energy of on-demand and locked four-wheel drive "
+            "against front-wheel drive, and the coupling's speeds and torques when one side of a corner is slippery.",
+    version="1",
+    parameters=AwdParameters,
+    experiments=[
+        Experiment("coupling-map", "Coupling map", "Coupling torque against front-rear slip speed for the chosen "
+                   "mode and your settings (cheap: no simulation).", CouplingMapInputs, run_coupling_map,
+                   signals=[SignalSpec("coupling_torque", "N*m")], metrics=[MetricSpec("slip_speed_at_capacity", "rad/s")],
+                   plots=[Plot("map", "Coupling torque against slip speed", "map",
+                               ["coupling_torque", "torque_off", "torque_on_demand", "torque_locked"])]),
+        Experiment("urban-cycle", "Urban cycle", "The driver follows the cycle's speed and the route's corners; one "
+                   "corner has a split-friction patch. Run it with the coupling off, on demand and locked.",
+                   CycleInputs, run_cycle, signals=SIGNALS, metrics=METRICS, plots=PLOTS_CYCLE, animation=ANIMATION,
+                   duration=lambda i: make_cycle(i).duration, max_duration=MAX_CYCLE_DURATION, wall_time_s=600.0),
+        Experiment("split-mu-corner", "Split-friction corner", "The corner with the split-friction patch alone "
+                   "(20-40 s, same car, same entry speed as in the cycle).", CornerInputs, run_corner,
+                   signals=SIGNALS, metrics=METRICS, plots=PLOTS_CORNER, animation=ANIMATION,
+                   duration=lambda i: 40.0),
+    ],
+    tasks=TASKS,
+    text_file=TEXTS_DIR / "awd-coupling.md",
+    diagram=[
+        {"id": "engine", "kind": "Engine", "label": "engine: full-load torque over speed, idle 85 rad/s"},
+        {"id": "gearbox", "kind": "Gearbox", "label": "gearbox i_g (5 gears, shift schedule), eta_g"},
+        {"id": "front_diff", "kind": "OpenDifferential", "label": "front differential i_f, eta_f (open)"},
+        {"id": "ptu", "kind": "IdealGear", "label": "power take-off (ratio i_r) to the front propshaft"},
+        {"id": "coupling", "kind": "Coupling", "label": "coupling: off / on demand (T_pre + k_w |dw|, lag tau_p) / locked"},
+        {"id": "rear_diff", "kind": "OpenDifferential", "label": "rear differential i_r, eta_r (open)"},
+        {"id": "wheels", "kind": "Wheel", "label": "four wheels: inertia, Magic Formula tyres with relaxation"},
+        {"id": "body", "kind": "Body", "label": "planar body: x, y, yaw; load transfer; drag"},
+    ],
+)
