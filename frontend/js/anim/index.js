@@ -5,6 +5,7 @@ import { fmt, humanize, unitText } from "../format.js";
 import { driveline } from "./driveline.js";
 import { vehicleTopview } from "./topview.js";
 import { vehicleRoll } from "./roll.js";
+import { carRoute } from "./carroute.js";
 
 const registry = new Map();
 
@@ -15,6 +16,7 @@ export function hasAnimation(kind) { return registry.has(kind); }
 register("driveline", driveline);
 register("vehicle-topview", vehicleTopview);
 register("vehicle-roll", vehicleRoll);
+register("car-route", carRoute);
 
 /**
  * Resolve an animation spec against one run's data:
@@ -28,7 +30,8 @@ export function resolve(spec, data) {
     const s = name === ds.x.name ? ds.x : (ds.series || []).find((x) => x.name === name);
     if (s) roles[role] = { name: s.name, unit: s.unit, label: s.label, values: s.values.map((v) => (v === null ? NaN : v)) };
   }
-  return { dataset: ds, times: ds.x.values, roles, options: spec.options || {} };
+  // every dataset of the run too: an animation may draw a second one (a route, a patch)
+  return { dataset: ds, times: ds.x.values, roles, options: spec.options || {}, datasets: data.datasets || [] };
 }
 
 /** Fallback for a kind this frontend does not know: live values of every declared signal. */

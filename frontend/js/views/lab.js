@@ -12,6 +12,8 @@ import { createAnimation, resolve } from "../anim/index.js";
 import { diagramView } from "./diagram.js";
 import { isStaff } from "../session.js";
 
+const PLOT_POINTS = 6000; // samples per dataset the page draws (GET /runs/{id}/data?max_points=)
+
 const TABS = [
   { id: "explore", label: "Explore" },
   { id: "execute", label: "Execute" },
@@ -243,7 +245,9 @@ function experimentView(ctx, exp) {
     })));
   }
   async function loadData(run) {
-    if (!dataCache.has(run.id)) dataCache.set(run.id, api.get(`/runs/${run.id}/data`));
+    // a decimated view (at most PLOT_POINTS samples per dataset) keeps the page responsive with a whole
+    // driving cycle; the download links still give every sample
+    if (!dataCache.has(run.id)) dataCache.set(run.id, api.get(`/runs/${run.id}/data?max_points=${PLOT_POINTS}`));
     return dataCache.get(run.id);
   }
   async function showResults() {
