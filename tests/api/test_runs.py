@@ -348,6 +348,34 @@ def test_a_lab_exception_is_a_failed_run_not_a_500(client, users):
     assert post_run(client, alice).json()["status"] == "done"  # the worker survived
 
 
+def test_concurrent_first_submissions_start_one_dispatcher(client, app, users):
+    # Two dispatcher threads reading one worker's pipe split its messages: runs failed as "the
+    # worker process died" while it was alive (issue 8, seen as the first runs of a new server).
+    import threading
+
+    runner = app.state.runner
+    barrier = threading.Barrier(16, timeout=10)
+
+    def start():
+        barrier.wait()
+        runner._ensure_thread()
+
+    threads = [threading.Thread(target=start) for _ in range(16)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert sum(1 for t in threading.enumerate() if t.name == "vdlab-runs") == 1
+    codes, alice = [], users["alice"]
+    runs = [threading.Thread(target=lambda k=k: codes.append(
+        post_run(client, alice, inputs={"amplitude": 0.1 * k}).json()["status"])) for k in range(8)]
+    for t in runs:
+        t.start()
+    for t in runs:
+        t.join()
+    assert codes == ["done"] * 8
+
+
 def test_a_worker_that_dies_fails_its_run_and_is_replaced(client, users):
     alice = users["alice"]
     run = post_run(client, alice, experiment="crash").json()
