@@ -76,6 +76,9 @@ class ExperimentOut(BaseModel):
     metrics: list[SignalOut]
     plots: list[PlotOut]
     animation: AnimationOut | None
+    # this experiment's simulated-time limit on this server (the setting, or the experiment's own
+    # max_duration when larger); filled in by GET /labs/{lab}
+    max_sim_duration_s: float | None = None
 
 
 class TaskOut(BaseModel):
@@ -192,5 +195,9 @@ def get_lab_detail(lab_id: str, user: CurrentUser, settings: SettingsDep) -> dic
 
     Students never get the default or the generation range of a hidden parameter.
     """
+    lab = get_lab(lab_id)
     limits = {"max_sim_duration_s": settings.max_sim_duration_s, "max_sweep_values": settings.max_sweep_values}
-    return {**lab_detail(get_lab(lab_id), hide_hidden=user.role == "student"), "limits": limits}
+    detail = lab_detail(lab, hide_hidden=user.role == "student")
+    for out, exp in zip(detail["experiments"], lab.experiments):
+        out["max_sim_duration_s"] = max(settings.max_sim_duration_s, getattr(exp, "max_duration", None) or 0.0)
+    return {**detail, "limits": limits}

@@ -12,6 +12,8 @@ def test_lab_detail_carries_the_run_limits(app, client, people):
     assert r.status_code == 200, r.text
     assert r.json()["limits"] == {"max_sim_duration_s": app.state.settings.max_sim_duration_s,
                                   "max_sweep_values": app.state.settings.max_sweep_values}
+    assert {e["id"]: e["max_sim_duration_s"] for e in r.json()["experiments"]} == {
+        "vehicle-start": app.state.settings.max_sim_duration_s, "sweep": app.state.settings.max_sim_duration_s}
 
 
 def test_a_too_long_sweep_is_refused_in_the_students_terms(app, client, people):
@@ -43,3 +45,14 @@ def test_brake_design_results_carry_no_notice_for_teachers():
 
     res = labs.registry()["truck-braking"].run("brake-design", {}, {})
     assert not any("confirmed" in m or "models/" in m for m in res.messages), res.messages
+
+
+def test_each_experiment_says_its_own_simulated_time_limit(app, client, people):
+    import labs
+
+    setting = app.state.settings.max_sim_duration_s
+    for lab_id, lab in labs.registry().items():
+        r = client.get(f"{API}/labs/{lab_id}", headers=people["alice"].headers)
+        assert r.status_code == 200, r.text
+        got = {e["id"]: e["max_sim_duration_s"] for e in r.json()["experiments"]}
+        assert got == {e.id: max(setting, getattr(e, "max_duration", None) or 0.0) for e in lab.experiments}

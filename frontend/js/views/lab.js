@@ -195,7 +195,7 @@ function experimentView(ctx, exp) {
   }
   const inputsForm = paramForm(exp.inputs || [], { prefix: "inputs" });
   linkSweepUnit(inputsForm, exp, lab);
-  noteSweepTotal(inputsForm, lab);
+  noteSweepTotal(inputsForm, exp, lab);
   const runBtn = h("button.btn.primary.run", { type: "submit", dataset: { testid: "run" } }, "Run");
   const progress = h("progress", { max: 1, value: 0, hidden: true, "aria-label": "Run progress" });
   const status = h("p.status", { role: "status", "aria-live": "polite" });
@@ -523,9 +523,9 @@ function linkSweepUnit(form, exp, lab) {
 }
 
 /** A sweep's values share one run's simulated-time budget: say the total next to the duration. */
-function noteSweepTotal(form, lab) {
+function noteSweepTotal(form, exp, lab) {
   const duration = form.byName.duration;
-  const max = lab.limits && lab.limits.max_sim_duration_s;
+  const max = exp.max_sim_duration_s || (lab.limits && lab.limits.max_sim_duration_s);
   if (!duration || !max || !form.fields.some((f) => f.spec.type === "array")) return;
   duration.hintEl.append(` A sweep simulates every value: number of values × duration ≤ ${fmt(max)} s in total.`);
   duration.hintEl.dataset.testid = "sweep-total";
