@@ -311,7 +311,7 @@ def run_straight_braking(p: TruckBrakingParameters, i: StraightBrakingInputs, pr
     sig = dict(run.signals)
     # axle loads as the scales would show them (they give mass and CoG at t = 0 otherwise)
     rng = np.random.default_rng(_seed(p, i))
-    for name in ("load_front", "load_rear"):
+    for name in ("load_front", "load_rear", "force_front", "force_rear"):
         sig[name], _ = _scale_signal(sig[name], r.g, p.scale_resolution, p.scale_noise, rng)
     units = {n: (u, lab) for n, u, lab in SIGNALS}
     series = [Series(n, units[n][0], sig[n], units[n][1]) for n, _, _ in SIGNALS]

@@ -134,3 +134,18 @@ def test_load_signals_carry_the_scale_error(client, setup, experiment, inputs, n
     cg_x = VISIBLE["wheelbase"] * w2 / (w1 + w2)
     assert abs(mass - HIDDEN["mass_laden"]) > 1e-3 or abs(cg_x - HIDDEN["cg_x_laden"]) > 1e-6
     assert abs(mass - HIDDEN["mass_laden"]) < 60  # still a measurement of the truck
+
+
+def test_braking_forces_do_not_give_the_mass_exactly(client, setup):
+    """Before the fix (force_front + force_rear)/deceleration gave the hidden laden mass to 1e-4 kg."""
+    aid, alice = setup
+    r = client.post(f"{API}/runs?wait=60", headers=alice.headers,
+                    json={"lab": LAB_ID, "experiment": "straight-braking", "assignment": aid,
+                          "inputs": {"load_state": "laden", "duration": 3.0}})
+    assert r.status_code == 201 and r.json()["status"] == "done", r.text
+    s = _data(client, alice, r.json()["id"])
+    masses = [(f1 + f2) / a for f1, f2, a in zip(s["force_front"], s["force_rear"], s["deceleration"])
+              if a is not None and a > 2.0]
+    assert masses
+    assert all(abs(m - HIDDEN["mass_laden"]) > 1e-3 for m in masses[:20])
+    assert all(abs(m - HIDDEN["mass_laden"]) < 0.02 * HIDDEN["mass_laden"] for m in masses[:20])  # still physics
