@@ -309,7 +309,9 @@ def simulate_straight(p: TruckBrakingParameters, i: StraightBrakingInputs, progr
 def run_straight_braking(p: TruckBrakingParameters, i: StraightBrakingInputs, progress) -> Result:
     run, r = simulate_straight(p, i, progress)
     sig = dict(run.signals)
-    # axle loads as the scales would show them (they give mass and CoG at t = 0 otherwise)
+    # axle loads and road braking forces as measured, with the scales' resolution and one offset per run:
+    # exact, the loads at t = 0 give mass and CoG and (force_front + force_rear)/deceleration the mass
+    # to the kilogram, bypassing the measurement errors the teacher set
     rng = np.random.default_rng(_seed(p, i))
     for name in ("load_front", "load_rear", "force_front", "force_rear"):
         sig[name], _ = _scale_signal(sig[name], r.g, p.scale_resolution, p.scale_noise, rng)
