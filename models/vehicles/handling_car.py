@@ -56,7 +56,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from models.linear import Linearisation, TrimResult, linearise, trim
+from models.linear import Linearisation, TrimResult, jacobian, linearise, trim
 from models.magic_formula import MagicFormulaTyre
 
 G = 9.81
@@ -430,8 +430,18 @@ def simulate(op: OperatingPoint, steering: callable, t_end: float, n_out: int = 
         # tyre forces no longer make the problem stiff -- an explicit method is cheaper
         sol = solve_ivp(f, (0.0, t_end), op.x, method="RK45", t_eval=t_eval, rtol=1e-4, atol=1e-6)
     else:
+        typical = np.maximum(np.abs(op.x), 1e-3)
+
+        def jac(t, x):
+            # central differences with per-state steps (Richardson, no step search), one vectorised
+            # call: with scipy's own num_jac, blind to the states' scales (omega ~ 100, z_u ~ 1e-4),
+            # BDF needed ~10 times as many Jacobians and twice the RHS calls
+            u[0] = steering(t)
+            return jacobian(lambda z: car.rhs(z, u), x, rel_step=1e-6, typical=typical, max_halvings=0,
+                            vectorized=True).J
+
         sol = solve_ivp(f, (0.0, t_end), op.x, method="BDF", t_eval=t_eval, rtol=1e-6, atol=1e-8, max_step=0.05,
-                        vectorized=True)
+                        vectorized=True, jac=jac)
     if not sol.success:
         raise RuntimeError(f"integration failed: {sol.message}")
     sw = np.array([steering(t) for t in sol.t])

@@ -138,6 +138,18 @@ def test_bode_phase_is_unwrapped_and_matches_python_control():
     np.testing.assert_allclose(bode(-sys, w).phase_deg, -180 - 4 * np.degrees(np.arctan(w)), atol=1e-9)
 
 
+def test_frequency_response_equals_python_controls_for_the_handling_car():
+    from models.linear import channel_response
+    from models.vehicles.handling_car import CarParameters, linearise_car, trim_car
+
+    sys = linearise_car(trim_car(CarParameters(), 25.0)).sys
+    w = np.logspace(-2, 3, 200)
+    for out in range(sys.noutputs):
+        ours = channel_response(sys, w, 0, out)
+        theirs = np.asarray(control.frequency_response(sys[out, 0], w).complex).reshape(-1)
+        np.testing.assert_allclose(ours, theirs, rtol=1e-9, atol=1e-12 * np.max(np.abs(theirs)))
+
+
 def test_subsystem_keeps_named_channels():
     sys = control.ss(np.diag([-1.0, -2.0]), [[1.0, 0.0], [0.0, 1.0]], np.eye(2), np.zeros((2, 2)),
                      states=["a", "b"], inputs=["u1", "u2"], outputs=["y1", "y2"])
