@@ -579,36 +579,36 @@ def reference_loop_damping(tp: float):
 
 
 TASKS = [
-    Task("front_distance", "f: distance from the centre of gravity to the front axle, from the four tyre normal "
+    Task("front_distance", "$f$: distance from the centre of gravity to the front axle, from the four tyre normal "
          "forces straight ahead.", unit="m", rtol=0.0, atol=0.01, reference=lambda p: axle_distances(p)[0],
-         hint="f = L (F_z,RL + F_z,RR) / (m g), with m g the sum of the four normal forces."),
-    Task("rear_distance", "b: distance from the centre of gravity to the rear axle.", unit="m", rtol=0.0, atol=0.01,
-         reference=lambda p: axle_distances(p)[1], hint="b = L - f."),
-    Task("front_cornering_stiffness", "C12: front axle cornering stiffness, from steady cornering at the teacher's "
+         hint="$f = L\\,(F_{z,RL} + F_{z,RR})/(m g)$, with $m g$ the sum of the four normal forces."),
+    Task("rear_distance", "$b$: distance from the centre of gravity to the rear axle.", unit="m", rtol=0.0, atol=0.01,
+         reference=lambda p: axle_distances(p)[1], hint="$b = L - f$."),
+    Task("front_cornering_stiffness", "$C_{12}$: front axle cornering stiffness, from steady cornering at the teacher's "
          "speed and steering-wheel angle (see the parameters).", unit="N/rad", rtol=0.05,
          reference=lambda p: cornering_stiffnesses(p)[0],
-         hint="F_y,front = m a_y b / L; alpha_front = delta_H / i_s - beta - f r / v."),
-    Task("rear_cornering_stiffness", "C34: rear axle cornering stiffness, from the same steady cornering.", unit="N/rad",
+         hint="$F_{y,f} = m a_y b/L$; $\\alpha_f = \\delta_H/i_s - \\beta - f r/v$."),
+    Task("rear_cornering_stiffness", "$C_{34}$: rear axle cornering stiffness, from the same steady cornering.", unit="N/rad",
          rtol=0.05, reference=lambda p: cornering_stiffnesses(p)[1],
-         hint="F_y,rear = m a_y f / L; alpha_rear = -beta + b r / v."),
-    Task("steering_ratio", "i_s: the effective steering ratio, from sinusoidal steering on a road with friction 0.01.",
+         hint="$F_{y,r} = m a_y f/L$; $\\alpha_r = -\\beta + b r/v$."),
+    Task("steering_ratio", "$i_s$: the effective steering ratio, from sinusoidal steering on a road with friction 0.01.",
          unit="-", rtol=0.015, reference=effective_steering_ratio,
          hint="Amplitude of the steering-wheel angle over the amplitude of the mean front road-wheel angle."),
     Task("unsprung_yaw_inertia", "The unsprung parts' extra yaw moment of inertia about the car's centre of gravity "
          "(point masses at the wheel centres).", unit="kg m^2", rtol=0.03, reference=unsprung_yaw_inertia,
-         hint="sum of m_u (x^2 + y^2) over the four wheels, x = f or b, y = half the track."),
-    Task("bicycle_yaw_rate_gain", "The bicycle's steady-state yaw-rate gain r/delta_H at the teacher's speed, with "
+         hint="$\\sum m_u (x^2 + y^2)$ over the four wheels, $x = f$ or $b$, $y$ = half the track."),
+    Task("bicycle_yaw_rate_gain", "The bicycle's steady-state yaw-rate gain $r/\\delta_H$ at the teacher's speed, with "
          "your parameters.", unit="1/s", rtol=0.03, reference=lambda p: reference_bicycle(p).yaw_rate_gain(p.task_speed),
-         hint="v / (L (1 + K v^2)) / i_s, K = m (b C34 - f C12) / (C12 C34 L^2)."),
+         hint="$v/(L (1 + K v^2))/i_s$ with $K = m (b C_{34} - f C_{12})/(C_{12} C_{34} L^2)$."),
     Task("phase_parting_frequency", "The lowest frequency where the yaw-rate phases of the bicycle and the linearised "
          "complex model differ by 10 degrees, at the teacher's speed.", unit="rad/s", rtol=0.15,
-         reference=reference_phase_parting, hint="The bicycle experiment reports it per speed."),
+         reference=reference_phase_parting, hint="The bicycle-against-complex-model experiment reports it per speed."),
 ] + [
     Task(f"loop_damping_{str(tp).replace('.', '_')}", f"The damping ratio of the driver-vehicle loop's dominant "
          f"closed-loop pole at "
          f"preview time {tp} s, at the teacher's speed, with the driver assuming your steering ratio and the "
          "teacher's driver lag.", unit="-", rtol=0.0, atol=0.02, reference=reference_loop_damping(tp),
-         hint="driver-loop experiment: damping per preview time (negative = unstable).")
+         hint="The driver-vehicle loop experiment gives the damping per preview time (negative: unstable).")
     for tp in TASK_PREVIEW_TIMES
 ]
 
@@ -716,6 +716,6 @@ LAB = Lab(
         {"id": "tyres", "kind": "tyre", "label": "Magic Formula tyres with relaxation"},
         {"id": "suspension", "kind": "spring", "label": "springs, dampers, anti-roll bars, toe and camber"},
         {"id": "body", "kind": "vehicle", "label": "sprung body: roll, pitch, heave, yaw"},
-        {"id": "linear", "kind": "sensor", "label": "trim + linearisation -> dslin.mat"},
+        {"id": "linear", "kind": "sensor", "label": "trim and linearisation, exported as dslin.mat"},
     ],
 )
