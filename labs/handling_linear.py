@@ -402,8 +402,8 @@ def run_linearise(p: HandlingParameters, i: LineariseInputs, progress) -> Result
                       [[float(v.real), float(v.imag), float(z), float(n)]
                        for v, z, n in zip(e.values, e.damping, e.natural_frequency)])],
     )
-    res.messages.append("Download the linearisation as dslin.mat (GET /runs/{id}/data?format=mat): MATLAB's "
-                        "`load dslin` or Dymola's tloadlin read it; the state names are in xuyName.")
+    res.messages.append("The linearisation downloads as dslin.mat, the file Dymola writes: MATLAB's `load dslin` "
+                        "or Dymola's tloadlin read it; the state, input and output names are in xuyName.")
     return res
 
 
