@@ -46,6 +46,14 @@ def test_bicycle_bode_overlay_on_log_axes_and_pole_map(page):
     poles = page.evaluate("""() => { const d = document.querySelector('.experiment[data-experiment=bicycle] [data-testid=plot-poles]');
                                      return d.data.map(t => t.mode); }""")
     assert poles and set(poles) == {"markers"}
+    # the overlaid datasets share a name: one CSV link each, by index, and each downloads
+    link = view.locator("[data-testid=csv-all-bode-1]")
+    assert "dataset=1" in link.get_attribute("href")
+    with page.expect_download() as dl:
+        link.click()
+    with open(dl.value.path(), encoding="utf-8") as fh:
+        header = fh.readline()
+    assert header.startswith("frequency [rad/s],yaw_rate_magnitude [dB]")
     shot(page, "handling-bicycle")
 
 

@@ -456,11 +456,16 @@ function downloads(exp, primary) {
   const allPlotted = [...new Set(Object.values(plotted).flatMap((s) => [...s]))];
   const datasetNames = [...new Set((primary.data.datasets || []).map((d) => d.name))];
   const link = (href, text, testid) => h("a.btn.small", { href: api.url(href), download: "", dataset: { testid } }, text);
-  const rows = datasetNames.map((d) => {
+  const all = primary.data.datasets || [];
+  const rows = datasetNames.flatMap((d) => {
     const sig = plotted[d] ? [...plotted[d]].join(",") : null;
-    return h("li", h("span.muted", `${humanize(d)}: `),
-      sig ? link(`/runs/${run.id}/data?format=csv&dataset=${encodeURIComponent(d)}&signals=${encodeURIComponent(sig)}`, "CSV, plotted signals", `csv-plotted-${d}`) : null, " ",
-      link(`/runs/${run.id}/data?format=csv&dataset=${encodeURIComponent(d)}`, "CSV, all signals", `csv-all-${d}`));
+    // a name several datasets share (a sweep, two models at several speeds): one row each, by index
+    const picks = all.filter((x) => x.name === d).length > 1
+      ? all.map((x, i) => [x, i]).filter(([x]) => x.name === d).map(([x, i]) => ({ key: String(i), text: `${humanize(d)}, ${x.label || `#${i}`}`, id: `${d}-${i}` }))
+      : [{ key: d, text: humanize(d), id: d }];
+    return picks.map((pk) => h("li", h("span.muted", `${pk.text}: `),
+      sig ? link(`/runs/${run.id}/data?format=csv&dataset=${encodeURIComponent(pk.key)}&signals=${encodeURIComponent(sig)}`, "CSV, plotted signals", `csv-plotted-${pk.id}`) : null, " ",
+      link(`/runs/${run.id}/data?format=csv&dataset=${encodeURIComponent(pk.key)}`, "CSV, all signals", `csv-all-${pk.id}`)));
   });
   // matrices (a linearisation): MATLAB files; a state space (A, B, C, D or A:<system>...) as dslin.mat
   const matrices = run.matrices || [];
