@@ -5,7 +5,8 @@ side, for one state or many at once).
 Speed: the demanded wheel force is feed-forward (mass x reference acceleration + the road load at
 the reference speed) plus feedback on the speed error and on the distance error (the car's route
 station against the cycle's distance). The distance term is what keeps the car at its place on the
-route, so it reaches the split-friction patch when the cycle does, in every coupling mode.
+route, so it reaches the split-friction patch when the cycle does, in every coupling mode. When a
+wheel spins (slip above 0.15) the drive force is eased off, as a driver or a traction control does.
 
 Steering (reference vehicle-models.md section 4.2, preview follower): feed-forward from the route's
 curvature ahead (Ackermann angle plus the understeer term eta a_y) plus a correction from the
@@ -27,12 +28,28 @@ class SpeedController:
     distance_gain: float = 0.6  # 1/s^2: acceleration per m of distance error
     max_deceleration: float = 9.0  # m/s^2 the driver may ask for
     hold_force: float = 3000.0  # N of brake force while the cycle stands still
+    distance_limit: float = 0.5  # m
+    slip_threshold: float = 0.15  # longitudinal slip above which the driver eases off the throttle
+    slip_band: float = 0.05
 
     def wheel_force(self, mass, v_ref, a_ref, s_ref, v, s, road_load_ref):
         """Demanded total wheel force [N] (> 0 drive, < 0 brake)."""
-        accel = a_ref + self.speed_gain * (v_ref - v) + self.distance_gain * (s_ref - s)
+        accel = a_ref + self.speed_gain * (v_ref - v) + self.distance_gain * self.distance_error(s_ref - s)
         accel = np.maximum(accel, -self.max_deceleration)
         return mass * accel + road_load_ref
+
+    def distance_error(self, error):
+        """The distance error the driver acts on: itself when small, at most +-distance_limit
+        (smoothly, tanh): a car that lost distance (spinning on ice) makes it up gently instead of
+        racing and braking behind the cycle."""
+        return self.distance_limit * np.tanh(np.asarray(error) / self.distance_limit)
+
+    def traction_factor(self, max_slip):
+        """Share of the demanded drive force the driver (or a traction control) lets through when a
+        wheel spins: 1 up to ``slip_threshold``, falling smoothly (1/(1 + x^2)) above it. Without it
+        a front wheel on ice would spin at many times the road speed under the distance feedback."""
+        excess = np.maximum(np.asarray(max_slip) - self.slip_threshold, 0.0) / self.slip_band
+        return 1.0 / (1.0 + excess * excess)
 
     def hold_weight(self, v_ref):
         """1 while the cycle stands still (brake held), 0 once it moves faster than 0.2 m/s."""

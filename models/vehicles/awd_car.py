@@ -251,7 +251,7 @@ class AwdSimulation:
         ctrl = self.controller
         demand = ctrl.wheel_force(m, v_ref, a_ref, s_ref, vx, s, c.road_load(v_ref))
         hold = ctrl.hold_weight(v_ref)
-        drive_force = np.maximum(demand, 0.0) * (1 - hold)
+        drive_force = np.maximum(demand, 0.0) * (1 - hold) * ctrl.traction_factor(kap.max(axis=0))
         brake_force = np.maximum(-demand, 0.0) * (1 - hold) + hold * ctrl.hold_force
         i_g = self.gear_ratios[gear]
         gb, fd, rd = dl.gearbox, dl.front, dl.rear
@@ -443,10 +443,12 @@ class AwdSimulation:
         ctrl = self.controller
         # driver (speed), engine, gearbox, final drive
         v_ref_load = 0.5 * c.air_density * c.drag_area * v_ref * v_ref + c.rolling_coefficient() * m * GRAVITY * tanh(v_ref / 0.1)
-        accel = a_ref + ctrl.speed_gain * (v_ref - vx) + ctrl.distance_gain * (s_ref - s)
+        accel = (a_ref + ctrl.speed_gain * (v_ref - vx)
+                 + ctrl.distance_gain * ctrl.distance_limit * tanh((s_ref - s) / ctrl.distance_limit))
         demand = m * max(accel, -ctrl.max_deceleration) + v_ref_load
         hold = min(max(1.0 - v_ref / 0.2, 0.0), 1.0)
-        drive_force = max(demand, 0.0) * (1 - hold)
+        excess = max(max(kap) - ctrl.slip_threshold, 0.0) / ctrl.slip_band
+        drive_force = max(demand, 0.0) * (1 - hold) / (1.0 + excess * excess)
         brake_force = max(-demand, 0.0) * (1 - hold) + hold * ctrl.hold_force
         i_g = float(self.gear_ratios[gear])
         gb, fd, rd = dl.gearbox, dl.front, dl.rear

@@ -46,7 +46,8 @@ def test_front_wheel_drive_needs_least_energy_and_locked_most(cycles):
     assert work["off"] < work["on-demand"] < work["locked"], work
     assert metric(cycles["off"], "loss_coupling") == 0.0
     assert metric(cycles["off"], "loss_rear_diff") == 0.0
-    assert metric(cycles["locked"], "loss_tyre_longitudinal") > metric(cycles["off"], "loss_tyre_longitudinal")
+    # locked: the rear drive carries torque also when it is not needed (wind-up), so it loses more there
+    assert metric(cycles["locked"], "loss_rear_diff") > metric(cycles["on-demand"], "loss_rear_diff") > 0
 
 
 def test_losses_add_up_to_the_engine_work(cycles):

@@ -1,0 +1,130 @@
+"""AWD-lab benchmarks: medians of repeats, with a baseline measured in the same run.
+
+Bars (issue 9): the full 1080 s cycle <= 2 s wall on one core (aim 1 s), the split-friction corner
+alone <= 0.2 s, and the same manoeuvre side by side with the CommonRoad multi-body model (PyPI
+``commonroad-vehicle-models``, integrated with scipy's odeint as its README does) as a ratio of
+real-time factors.
+Baseline: 10^5 iterations of a scalar Python loop (the interpreter's speed on this machine).
+There is no compile or warm-up step (no JIT): the first run is as fast as the others (measured:
+"first" column). CommonRoad lives in its own virtualenv (it is no project dependency): set
+VDLAB_CR_PYTHON to its interpreter (default /tmp/crvenv/bin/python); without it that row is skipped.
+Run: .venv/bin/python benchmarks/bench_awd.py [cycle_repeats] [corner_repeats]
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import statistics
+import subprocess
+import sys
+import time
+
+import numpy as np
+
+import labs.awd_coupling as A
+from models.cycles import builtin_cycle
+
+CYCLE_REPEATS = int(sys.argv[1]) if len(sys.argv) > 1 else 3
+CORNER_REPEATS = int(sys.argv[2]) if len(sys.argv) > 2 else 5
+CR_PYTHON = os.environ.get("VDLAB_CR_PYTHON", "/tmp/crvenv/bin/python")
+P = A.AwdParameters()
+
+
+def timed(fn):
+    t0, c0 = time.perf_counter(), time.process_time()
+    out = fn()
+    return time.perf_counter() - t0, time.process_time() - c0, out
+
+
+def repeat(fn, n):
+    runs = [timed(fn) for _ in range(n)]
+    return runs[0], statistics.median(r[0] for r in runs), statistics.median(r[1] for r in runs), runs[-1][2]
+
+
+def baseline() -> None:
+    x = 0.0
+    for k in range(100_000):
+        x += k * 1e-9
+
+
+def cycle(mode: str):
+    return A._simulate(P, mode, builtin_cycle("urban-1080"), "cycle", A.no_progress)
+
+
+def corner(mode: str):
+    return A._simulate(P, mode, builtin_cycle("urban-1080"), "corner", A.no_progress)
+
+
+CR_SCRIPT = r"""
+import json, sys, time
+import numpy as np
+from scipy.integrate import odeint
+from vehiclemodels.parameters_vehicle2 import parameters_vehicle2
+from vehiclemodels.init_mb import init_mb
+from vehiclemodels.vehicle_dynamics_mb import vehicle_dynamics_mb
+d = json.load(sys.stdin)
+t = np.asarray(d["t"]); delta = np.asarray(d["delta"]); ax = np.asarray(d["ax"])
+p = parameters_vehicle2()
+p.steering.v_max, p.steering.v_min = 10.0, -10.0  # no steering-rate clamp (the replayed trace is the input)
+ddelta = np.gradient(delta, t)
+x0 = init_mb([0.0, 0.0, delta[0], max(d["v0"], 0.2), 0.0, 0.0, 0.0], p)
+def rhs(x, tt):
+    k = min(int(np.searchsorted(t, tt)), len(t) - 1)
+    return vehicle_dynamics_mb(x, [ddelta[k], ax[k]], p)
+ts = []
+for _ in range(d["repeats"]):
+    t0 = time.perf_counter()
+    sol = odeint(rhs, x0, t - t[0], rtol=1e-5, atol=1e-7)
+    ts.append(time.perf_counter() - t0)
+print(json.dumps({"median": float(np.median(ts)), "final_speed": float(sol[-1, 3])}))
+"""
+
+
+def commonroad_row(res) -> str:
+    if not os.path.exists(CR_PYTHON):
+        return f"CommonRoad MB: skipped (no interpreter at {CR_PYTHON}; install commonroad-vehicle-models there)"
+    o = res.outputs
+    step = max(1, int(round(0.05 / (res.t[1] - res.t[0]))))
+    payload = {"t": res.t[::step].tolist(), "delta": o["delta"][::step].tolist(), "ax": o["ax"][::step].tolist(),
+               "v0": float(res.state("vx")[0]), "repeats": 3}
+    proc = subprocess.run([CR_PYTHON, "-c", CR_SCRIPT], input=json.dumps(payload), capture_output=True, text=True,
+                          timeout=1200)
+    if proc.returncode != 0:
+        return "CommonRoad MB: failed: " + proc.stderr.strip().splitlines()[-1]
+    cr = json.loads(proc.stdout)
+    return cr
+
+
+def main() -> None:
+    load = os.getloadavg()
+    print(f"cores {os.cpu_count()}, load average {load[0]:.2f} {load[1]:.2f} {load[2]:.2f} (at start)")
+    base = statistics.median(timed(baseline)[0] for _ in range(9))
+    print(f"baseline (1e5-iteration Python loop): {base * 1e3:.2f} ms")
+    print(f"{'case':44s} {'first s':>8s} {'median s':>9s} {'cpu s':>7s} {'x base':>8s} {'RTF':>8s} {'rhs':>7s} {'jac':>6s}")
+    for mode in ("off", "on-demand", "locked"):
+        first, med, cpu, out = repeat(lambda: cycle(mode), CYCLE_REPEATS)
+        res = out[3]
+        sim_time = res.t[-1] - res.t[0]
+        print(f"{'urban-1080 cycle (1080 s), ' + mode:44s} {first[0]:8.2f} {med:9.2f} {cpu:7.2f} {med / base:8.0f} "
+              f"{sim_time / med:8.0f} {res.rhs_calls:7d} {res.jac_calls:6d}")
+    first, med, cpu, out = repeat(lambda: corner("on-demand"), CORNER_REPEATS)
+    res = out[3]
+    sim_time = res.t[-1] - res.t[0]
+    ours_rtf = sim_time / med
+    print(f"{'split-mu corner alone (%.0f s), on-demand' % sim_time:44s} {first[0]:8.2f} {med:9.3f} {cpu:7.3f} "
+          f"{med / base:8.0f} {ours_rtf:8.0f} {res.rhs_calls:7d} {res.jac_calls:6d}")
+    cr = commonroad_row(res)
+    if isinstance(cr, str):
+        print(cr)
+    else:
+        cr_rtf = sim_time / cr["median"]
+        print(f"{'CommonRoad MB, same steering + ax replayed':44s} {'':8s} {cr['median']:9.3f} {'':7s} "
+              f"{cr['median'] / base:8.0f} {cr_rtf:8.1f}")
+        print(f"real-time factor ratio (this model / CommonRoad MB) on the corner: {ours_rtf / cr_rtf:.2f}")
+    load = os.getloadavg()
+    print(f"load average {load[0]:.2f} {load[1]:.2f} {load[2]:.2f} (at end)")
+
+
+if __name__ == "__main__":
+    main()
