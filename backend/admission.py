@@ -125,7 +125,7 @@ class AdmissionGate:
 
     The gate is kept at ``scope["state"]["admission"]`` (``request.state.admission``) so a route that
     waits a long time without a thread or a connection (``POST /runs?wait=S``) can give its slot
-    back meanwhile (:func:`suspended`).
+    back meanwhile (:func:`release_slot`, :func:`reacquire_slot`).
     """
 
     def __init__(self, app: ASGIApp, gate: Gate):
@@ -160,17 +160,19 @@ class _Held:
         self.gate, self.holding = gate, True
 
 
-@asynccontextmanager
-async def suspended(state) -> AsyncIterator[None]:
-    """Give the request's slot back for the block (nothing of the gate's may be used in it); then
-    wait for one again. Raises :class:`Overloaded` when no slot comes back in time: the caller
-    answers with what it knew before the block."""
+def release_slot(state) -> None:
+    """Give the request's slot back while it waits without a thread or a connection (e.g. for a
+    run's result). Nothing of the gate's may be used until :func:`reacquire_slot`; a request that
+    ends without it is fine (the middleware releases only a slot that is held)."""
     held: _Held | None = getattr(state, "admission", None)
-    if held is None or not held.holding:
-        yield
-        return
-    held.holding = False
-    held.gate.release()
-    yield  # an exception in the block propagates without a slot: the error handlers need none
-    await held.gate.acquire()
-    held.holding = True
+    if held is not None and held.holding:
+        held.holding = False
+        held.gate.release()
+
+
+async def reacquire_slot(state) -> None:
+    """Wait for a slot again (raises :class:`Overloaded` as a new request would)."""
+    held: _Held | None = getattr(state, "admission", None)
+    if held is not None and not held.holding:
+        await held.gate.acquire()
+        held.holding = True

@@ -84,11 +84,13 @@ def current_login(request: Request, db: DB, _openapi: Annotated[str | None, Depe
     if via_cookie and request.method not in SAFE_METHODS and not csrf_matches(row, request.headers.get(CSRF_HEADER)):
         raise ApiError(403, f"missing or wrong {CSRF_HEADER} header (copy it from the {CSRF_COOKIE} cookie)",
                        code="csrf")
+    row.user  # noqa: B018 - loads the user here, in this dependency's thread, so current_user needs none
     request.state.login = row
     return row
 
 
-def current_user(login: Annotated[Token, Depends(current_login)]) -> User:
+async def current_user(login: Annotated[Token, Depends(current_login)]) -> User:
+    # async: no I/O here (the user was loaded with the login), and one thread hop less per request
     return login.user
 
 

@@ -16,7 +16,9 @@ from __future__ import annotations
 
 import csv
 import io
+import json
 import math
+import zlib
 from typing import Any, Iterable, Mapping, Sequence
 
 import numpy as np
@@ -110,8 +112,26 @@ def summarize(result: Result) -> dict[str, Any]:
 # --------------------------------------------------------------------------------------------
 
 
+# Packed float arrays: MAGIC, one JSON line {"keys": [...], "shapes": [...]}, then zlib (level 1)
+# over the float64 bytes of every array, concatenated and byte-shuffled (byte 0 of every number,
+# then byte 1, ...: the shuffle filter of HDF5 and Blosc, which are not dependencies here). Why not
+# np.savez_compressed: its deflate at level 6 cost more CPU per run than the clutch model itself
+# (7 ms vs 3 ms for 45 000 numbers), for a larger blob (160 kB vs 85 kB). Older runs stored as npz
+# archives are read as before.
+PACK_MAGIC = b"VDLAB-F8Z1\n"
+
+
+def _shuffled_zlib(flat: np.ndarray) -> bytes:
+    return zlib.compress(np.ascontiguousarray(flat.view(np.uint8).reshape(-1, 8).T).tobytes(), 1)
+
+
+def _unshuffled(data: bytes, count: int) -> np.ndarray:
+    raw = np.frombuffer(zlib.decompress(data), dtype=np.uint8)
+    return np.ascontiguousarray(raw.reshape(8, count).T).view("<f8").reshape(-1)
+
+
 def pack(result: Result) -> bytes:
-    """Every array of the result in one compressed npz archive (keys d{i}_x, d{i}_s{j}, m{k})."""
+    """Every array of the result in one compressed blob (keys d{i}_x, d{i}_s{j}, m{k})."""
     arrays: dict[str, np.ndarray] = {}
     for i, d in enumerate(result.datasets):
         arrays[f"d{i}_x"] = np.asarray(d.x.values, dtype=float)
@@ -119,17 +139,33 @@ def pack(result: Result) -> bytes:
             arrays[f"d{i}_s{j}"] = np.asarray(s.values, dtype=float)
     for k, m in enumerate(result.matrices):
         arrays[f"m{k}"] = np.asarray(m.values)
-    buf = io.BytesIO()
-    np.savez_compressed(buf, **arrays)
-    return buf.getvalue()
+    if any(a.dtype.kind != "f" for a in arrays.values()):  # e.g. an integer or complex matrix
+        buf = io.BytesIO()
+        np.savez_compressed(buf, **arrays)
+        return buf.getvalue()
+    header = {"keys": list(arrays), "shapes": [list(a.shape) for a in arrays.values()]}
+    flat = np.concatenate([a.astype("<f8").reshape(-1) for a in arrays.values()]) if arrays else np.zeros(0)
+    return PACK_MAGIC + json.dumps(header).encode() + b"\n" + _shuffled_zlib(flat)
+
+
+def _unpack_arrays(blob: bytes) -> dict[str, np.ndarray]:
+    if not blob.startswith(PACK_MAGIC):
+        with np.load(io.BytesIO(blob), allow_pickle=False) as npz:
+            return {k: npz[k] for k in npz.files}
+    head, _, data = blob[len(PACK_MAGIC):].partition(b"\n")
+    header = json.loads(head)
+    sizes = [int(np.prod(shape)) for shape in header["shapes"]]
+    flat = _unshuffled(data, sum(sizes))
+    arrays, start = {}, 0
+    for key, shape, size in zip(header["keys"], header["shapes"], sizes):
+        arrays[key] = flat[start:start + size].reshape(shape)
+        start += size
+    return arrays
 
 
 def unpack(summary: Mapping[str, Any], blob: bytes | None) -> Result:
     """Rebuild the result from its stored summary and archive (arrays empty when blob is None)."""
-    arrays: Mapping[str, np.ndarray] = {}
-    if blob:
-        with np.load(io.BytesIO(blob), allow_pickle=False) as npz:
-            arrays = {k: npz[k] for k in npz.files}
+    arrays: Mapping[str, np.ndarray] = _unpack_arrays(blob) if blob else {}
     empty = np.zeros(0)
 
     datasets = []

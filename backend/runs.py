@@ -63,6 +63,7 @@ STATUS_QUEUED, STATUS_RUNNING, STATUS_DONE, STATUS_FAILED = "queued", "running",
 ACTIVE = (STATUS_QUEUED, STATUS_RUNNING)
 PROGRESS_DB_INTERVAL_S = 0.5
 PROGRESS_SEND_INTERVAL_S = 0.1
+RUNNING_WRITE_DELAY_S = 0.5  # a run going longer than this is marked running in the database
 WORKER_START_TIMEOUT_S = 120.0  # a worker that has not even imported the labs by then is broken
 
 
@@ -273,7 +274,10 @@ class _Job:
     run_id: int
     payload: dict[str, Any]
     wall_limit_s: float | None = None  # the experiment's own wall-time limit, if above the setting
+    # Result: the stored outcome (the values written to the Run row), or None when storing failed.
     future: concurrent.futures.Future = field(default_factory=concurrent.futures.Future)
+    started_at: datetime | None = None  # when its worker said "started" (UTC)
+    running_stored: bool = False  # status "running" written to the Run row
 
 
 @dataclass
@@ -506,6 +510,15 @@ class RunService:
         done, _ = await asyncio.wait({asyncio.wrap_future(fut)}, timeout=timeout)
         return bool(done)
 
+    async def wait_outcome_async(self, run_id: int, timeout: float) -> dict[str, Any] | None:
+        """The stored outcome (the values written to the Run row, ``data`` included) if the run
+        finishes within ``timeout`` s and was stored; else None (read the Run row instead)."""
+        fut = self.future(run_id)
+        if fut is None or timeout <= 0:
+            return None
+        done, _ = await asyncio.wait({asyncio.wrap_future(fut)}, timeout=timeout)
+        return fut.result() if done else None
+
     def live_progress(self, run_id: int) -> float | None:
         with self._lock:
             return self._progress.get(run_id)
@@ -640,7 +653,24 @@ class RunService:
         """The wall-time limit of one job: the setting, or the experiment's own limit when larger."""
         return max(self.settings.run_wall_time_s, job.wall_limit_s or 0.0)
 
+    def _store_running(self) -> None:
+        """Write status "running" for runs going longer than RUNNING_WRITE_DELAY_S."""
+        now = time.monotonic()
+        with self._lock:
+            started = [w.job for w in self._workers if w.job is not None and not w.job.running_stored
+                       and w.job_started is not None and now - w.job_started >= RUNNING_WRITE_DELAY_S]
+        for job in started:
+            job.running_stored = True
+            self._update(job.run_id, status=STATUS_RUNNING, started_at=job.started_at)
+
+    def live_status(self, run_id: int) -> str | None:
+        """"running" for a run a worker has started (the Run row may still say queued), else None."""
+        with self._lock:
+            job = self._jobs.get(run_id)
+        return STATUS_RUNNING if job is not None and job.started_at is not None else None
+
     def _check_deadlines(self) -> None:
+        self._store_running()
         now = time.monotonic()
         with self._lock:
             workers = list(self._workers)
@@ -667,8 +697,11 @@ class RunService:
         if job is None or msg[1] != job.run_id:
             return  # a late message of a run that was already finished
         if kind == "started":
+            # Not written yet: most runs finish within milliseconds, and their outcome carries
+            # started_at. A run still going after RUNNING_WRITE_DELAY_S is marked running in the
+            # Run row by _store_running (GET /runs/{id} shows it running from memory meanwhile).
             w.job_started = time.monotonic()
-            self._update(job.run_id, status=STATUS_RUNNING, started_at=utcnow())
+            job.started_at = utcnow()
         elif kind == "progress":
             fraction = float(msg[2])
             with self._lock:
@@ -693,21 +726,23 @@ class RunService:
 
     def _finish(self, job: _Job, status: str, *, error: str | None = None, summary: dict | None = None,
                 blob: bytes | None = None, wall_time_s: float | None = None) -> None:
-        values: dict[str, Any] = {"status": status, "finished_at": utcnow(), "error": error}
+        finished = utcnow()
+        values: dict[str, Any] = {"status": status, "finished_at": finished, "error": error,
+                                  "started_at": job.started_at or finished}
         if wall_time_s is not None:
             values["wall_time_s"] = float(wall_time_s)
         if status == STATUS_DONE:
             values.update(progress=1.0, summary=summary, metrics=(summary or {}).get("metrics"), data=blob)
+        stored: dict[str, Any] | None = None
         try:
+            # One UPDATE, no read first; the outcome is committed before anyone hears of it, so a run
+            # reported done is stored.
             with self.sessionmaker() as db:
-                row = db.get(Run, job.run_id)
-                if row is not None:
-                    if row.started_at is None:
-                        values["started_at"] = values["finished_at"]
-                    for k, v in values.items():
-                        setattr(row, k, v)
-                    db.commit()
+                if db.execute(update(Run).where(Run.id == job.run_id).values(**values)).rowcount:
+                    stored = values
+                db.commit()
         except Exception:  # noqa: BLE001
+            stored = None
             log.exception("could not store the outcome of run %s", job.run_id)
         finally:
             with self._lock:
@@ -715,5 +750,5 @@ class RunService:
                 self._progress.pop(job.run_id, None)
             self._progress_written.pop(job.run_id, None)
             if not job.future.done():
-                job.future.set_result(status)
+                job.future.set_result(stored)
 

@@ -10,8 +10,9 @@ from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import JSONResponse, PlainTextResponse
 from pydantic import BaseModel, ConfigDict, Field
 from sqlalchemy import func, select
-from sqlalchemy.orm import Session
+from sqlalchemy.orm import Session, defer
 
+from backend import admission
 from backend.db.tables import Assignment, Run, User
 from backend.deps import DB, MAX_ID, CurrentUser, IdPath, SettingsDep, course_role, is_staff
 from backend.errors import ERRORS, ApiError
@@ -164,16 +165,21 @@ def _viewer_is_staff(db: Session, viewer: User, run: Run) -> bool:
     return assignment is not None and is_staff(course_role(db, viewer, assignment.course_id))
 
 
-def run_out(db: Session, viewer: User, run: Run, live_progress: float | None = None) -> dict[str, Any]:
-    """The ``Run`` JSON; a student's assignment run shows visible parameters only."""
+def run_out(db: Session, viewer: User, run: Run, live_progress: float | None = None,
+            live_status: str | None = None) -> dict[str, Any]:
+    """The ``Run`` JSON; a student's assignment run shows visible parameters only.
+
+    ``live_status`` ("running" from the runner's memory) overrides a stored "queued": a run's
+    start is written to the database only once it has run for a while (backend.runs)."""
     parameters = dict(run.parameters or {})
     if run.assignment_id is not None and not _viewer_is_staff(db, viewer, run):
         parameters = visible_parameters(_lab_or_none(run.lab_id), parameters)
     summary = run.summary or {}
-    progress = run.progress if live_progress is None or run.status not in ("queued", "running") else live_progress
+    status = live_status if live_status and run.status == "queued" else run.status
+    progress = run.progress if live_progress is None or status not in ("queued", "running") else live_progress
     return {
         "id": run.id, "lab": run.lab_id, "experiment": run.experiment_id, "assignment": run.assignment_id,
-        "status": run.status, "progress": 1.0 if run.status == "done" else float(progress or 0.0),
+        "status": status, "progress": 1.0 if status == "done" else float(progress or 0.0),
         "error": run.error, "inputs": run.inputs or {}, "parameters": parameters,
         "model_version": run.model_version, "cached": run.cached_from is not None,
         "created_at": run.created_at, "started_at": run.started_at, "finished_at": run.finished_at,
@@ -185,8 +191,10 @@ def run_out(db: Session, viewer: User, run: Run, live_progress: float | None = N
 
 
 def readable_run(db: Session, user: User, run_id: int) -> Run:
-    """The run when the user owns it or is staff of its assignment's course; 404 otherwise."""
-    run = db.get(Run, run_id)
+    """The run when the user owns it or is staff of its assignment's course; 404 otherwise.
+
+    Its arrays (``data``) are read only when used: a poll of GET /runs/{id} needs none of them."""
+    run = db.get(Run, run_id, options=[defer(Run.data)])
     if run is None or (run.user_id != user.id and not _viewer_is_staff(db, user, run)):
         raise ApiError(404, f"no run {run_id} of yours")
     return run
@@ -205,18 +213,45 @@ async def create_run(body: RunCreate, request: Request, response: Response, db: 
                      wait: float = Query(0, ge=0, le=60, description="seconds to wait for the result")) -> dict:
     """Validate and start a run. With ``?wait=S`` the answer waits up to S s for the result."""
     runner = request.app.state.runner
-    run = await run_in_threadpool(runner.submit, db, user, body.lab, body.experiment, body.parameters,
-                                  body.inputs, body.assignment)
-    if run.status not in ("done", "failed") and wait > 0:
-        await runner.wait_async(run.id, wait)
 
-    def reload() -> dict:
-        db.refresh(run)
-        return run_out(db, user, run, runner.live_progress(run.id))
+    def start() -> tuple[Run, dict]:
+        run = runner.submit(db, user, body.lab, body.experiment, body.parameters, body.inputs, body.assignment)
+        out = run_out(db, user, run)
+        db.commit()  # ends the read transaction: no connection is held while the run is waited for
+        return run, out
 
-    out = await run_in_threadpool(reload)
+    run, out = await run_in_threadpool(start)
+    if out["status"] not in ("done", "failed") and wait > 0:
+        # Waiting needs neither a thread nor a connection: the admission slot goes back meanwhile.
+        admission.release_slot(request.state)
+        outcome = await runner.wait_outcome_async(run.id, wait)
+        if outcome is not None:
+            out = with_outcome(out, outcome)  # what was just stored, without reading it back
+        else:  # still running after ?wait (or its outcome could not be stored): the database says
+            try:
+                await admission.reacquire_slot(request.state)
+            except admission.Overloaded:
+                out["status"] = runner.live_status(run.id) or out["status"]
+            else:
+                def reload() -> dict:
+                    db.refresh(run)
+                    return run_out(db, user, run, runner.live_progress(run.id), runner.live_status(run.id))
+
+                out = await run_in_threadpool(reload)
     response.status_code = 201 if out["status"] in ("done", "failed") else 202
     return out
+
+
+def with_outcome(out: dict[str, Any], outcome: dict[str, Any]) -> dict[str, Any]:
+    """The Run JSON ``out`` updated with a finished run's stored values (see RunService._finish)."""
+    summary = outcome.get("summary") or {}
+    status = outcome["status"]
+    return {**out, "status": status, "progress": 1.0 if status == "done" else out["progress"],
+            "error": outcome.get("error"), "started_at": outcome.get("started_at"),
+            "finished_at": outcome.get("finished_at"), "wall_time_s": outcome.get("wall_time_s"),
+            "metrics": outcome.get("metrics") or summary.get("metrics") or {},
+            "datasets": summary.get("datasets", []), "matrices": summary.get("matrices", []),
+            "tables": summary.get("tables", []), "messages": summary.get("messages", [])}
 
 
 @router.get("/runs", response_model=RunPage, responses={**ERRORS})
@@ -248,7 +283,8 @@ def list_runs(db: DB, user: CurrentUser, settings: SettingsDep, request: Request
 def get_run(run_id: IdPath, db: DB, user: CurrentUser, request: Request) -> dict:
     """One run: status, progress 0..1, metrics, dataset and signal names with units, error."""
     run = readable_run(db, user, run_id)
-    return run_out(db, user, run, request.app.state.runner.live_progress(run.id))
+    runner = request.app.state.runner
+    return run_out(db, user, run, runner.live_progress(run.id), runner.live_status(run.id))
 
 
 @router.get("/runs/{run_id}/data", response_model=RunData,

@@ -121,3 +121,41 @@ def test_pools_are_sized_for_the_admitted_requests(app, settings):
     with TestClient(app) as client:
         tokens = client.portal.call(lambda: to_thread.current_default_thread_limiter().total_tokens)
     assert tokens >= settings.max_concurrent_requests
+
+
+def test_a_run_waited_for_gives_its_slot_back(tmp_path, monkeypatch):
+    # One slot, a short queue: a POST /runs?wait=S holds no slot while it waits for its run, so
+    # other requests are served meanwhile (else they would be refused after the 1 s queue wait).
+    import threading
+    import time
+
+    from fastapi.testclient import TestClient
+
+    import labs
+    from backend.app import create_app
+    from backend.config import Settings
+    from tests.api.test_runs import FIRST_ORDER, signed_in
+
+    monkeypatch.setitem(labs.registry(), FIRST_ORDER.id, FIRST_ORDER)
+    app = create_app(Settings(database_url=f"sqlite:///{tmp_path / 't.db'}", workers=1, secret_key="t",
+                              max_concurrent_requests=1, request_queue_timeout_s=1.0))
+    with TestClient(app) as client:
+        alice = signed_in(app)
+        client.post("/api/v1/runs", params={"wait": 10}, headers=alice.headers,
+                    json={"lab": FIRST_ORDER.id, "experiment": "step"})  # the worker is up
+        answer = {}
+
+        def long_run():
+            answer["run"] = client.post("/api/v1/runs", params={"wait": 20}, headers=alice.headers,
+                                        json={"lab": FIRST_ORDER.id, "experiment": "sleep",
+                                              "inputs": {"seconds": 2.5, "steps": 5}})
+
+        t = threading.Thread(target=long_run)
+        t.start()
+        time.sleep(0.8)
+        t0 = time.monotonic()
+        me = client.get("/api/v1/auth/me", headers=alice.headers)
+        assert me.status_code == 200 and time.monotonic() - t0 < 1.0, me.text
+        t.join(30)
+        assert answer["run"].status_code == 201 and answer["run"].json()["status"] == "done"
+        assert app.state.admission.busy == 0
