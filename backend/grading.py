@@ -453,6 +453,7 @@ def _design_fields(task: Task, exc: ValidationError) -> list[dict[str, str]]:
 
 
 MAX_NAMED_UNKNOWN = 10  # unknown answer keys named in a 422
+NOT_ANSWERED = "not answered"  # the feedback of a task left empty
 
 
 def _short(key: str, limit: int = 64) -> str:
@@ -534,7 +535,7 @@ def grade_submission(lab: Lab, params: Mapping[str, Any], reference_answers: Map
         raw = answers.get(task.id)
         base = {"submitted": _submitted_text(raw), "value": None, "unit": task.unit, "tolerance": tol, "hints": []}
         if task.id not in parsed:
-            result = {**base, "correct": False, "score": 0.0, "feedback": "not answered"}
+            result = {**base, "correct": False, "score": 0.0, "feedback": NOT_ANSWERED}
         elif task.kind == "design":
             if task.grade_design is None:
                 result = {**base, "correct": False, "score": 0.0, "feedback": "this task is graded by your teacher",
@@ -617,7 +618,7 @@ def credited(lab: Lab | None, submissions: list[Any], policy: str = DEFAULT_SCOR
         entry = _task_entry(None, None)
         for s in submissions:
             r = s.results.get(t)
-            if r is None or r.get("feedback") == "not answered":
+            if r is None or r.get("feedback") == NOT_ANSWERED:  # an unanswered task is no attempt at it
                 continue
             if entry["score"] is None or float(r.get("score") or 0.0) >= float(entry["score"] or 0.0):
                 entry = _task_entry(r, s.attempt)
