@@ -208,7 +208,7 @@ class HandlingCar:
 
     # -- the right-hand side ------------------------------------------------------------------
 
-    def evaluate(self, x: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, dict]:
+    def evaluate(self, x: np.ndarray, u: np.ndarray, details: bool = True) -> tuple[np.ndarray, dict]:
         """dx/dt and the tyre/suspension details at one state (N_STATES,) or at k states at once
         (N_STATES, k) with inputs (1,) or (1, k): the vectorised form serves implicit solvers and
         finite-difference Jacobians, one call for every column."""
@@ -302,6 +302,8 @@ class HandlingCar:
         dx[25:29] = dalp
         dx[29] = steer_rate
         dx[30] = dsteer_rate
+        if not details:  # the solvers' path: no per-wheel details to pack
+            return (dx[:, 0] if single else dx), {}
         info = {"Fz": Fz, "Fx": Fx_t, "Fy": Fy_t, "Fy_body": Fy_b, "delta": delta, "gamma": gamma, "a_x": a_x,
                 "a_y": a_y, "suspension_force": F_s, "compression": d, "drag": drag}
         if single:
@@ -309,7 +311,7 @@ class HandlingCar:
         return dx, info
 
     def rhs(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
-        return self.evaluate(x, u)[0]
+        return self.evaluate(x, u, details=False)[0]
 
     def outputs(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
         """[yaw rate, lateral acceleration (dv_y/dt + v_x r), lateral velocity]."""
