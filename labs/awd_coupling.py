@@ -10,11 +10,11 @@ from __future__ import annotations
 
 import math
 from dataclasses import replace
-from functools import lru_cache
+from collections import OrderedDict
 from typing import Literal
 
 import numpy as np
-from pydantic import Field, model_validator
+from pydantic import Field, field_validator, model_validator
 
 from labs.base import (TEXTS_DIR, Animation, Dataset, Experiment, ExperimentInputs, Lab, LabError, Metric,
                        MetricSpec, ParameterSet, Plot, ProgressFn, Result, Series, SignalSpec, Task, no_progress,
@@ -125,14 +125,37 @@ class CycleInputs(ExperimentInputs):
     custom_speed: list[float] | None = Field(None, max_length=MAX_CUSTOM_POINTS,
                                              description="custom cycle: speeds [m/s] >= 0, one per time")
 
+    @field_validator("custom_time")
+    @classmethod
+    def _times(cls, t: list[float] | None) -> list[float] | None:
+        if t is None:
+            return t
+        if len(t) < 2:
+            raise ValueError("a cycle needs at least 2 points")
+        k = next((k for k in range(1, len(t)) if not t[k] > t[k - 1]), None)
+        if k is not None:
+            raise ValueError(f"time must increase strictly (custom_time[{k}] = {t[k]:g} <= custom_time[{k - 1}] = {t[k - 1]:g})")
+        if t[-1] - t[0] > MAX_CYCLE_DURATION:
+            raise ValueError(f"a custom cycle may last at most {MAX_CYCLE_DURATION:g} s (got {t[-1] - t[0]:g} s)")
+        return t
+
+    @field_validator("custom_speed")
+    @classmethod
+    def _speeds(cls, v: list[float] | None, info) -> list[float] | None:
+        if v is None:
+            return v
+        t = info.data.get("custom_time")
+        if t is not None and len(t) != len(v):
+            raise ValueError(f"needs one speed per time: {len(v)} speeds for {len(t)} times (same length)")
+        validate_cycle(t if t is not None and len(t) == len(v) else list(range(len(v))), v,
+                       max_points=MAX_CUSTOM_POINTS)
+        return v
+
     @model_validator(mode="after")
     def _custom(self):
         if self.cycle == "custom":
             if self.custom_time is None or self.custom_speed is None:
                 raise ValueError("cycle 'custom' needs custom_time and custom_speed")
-            t, _ = validate_cycle(self.custom_time, self.custom_speed, max_points=MAX_CUSTOM_POINTS)
-            if t[-1] > MAX_CYCLE_DURATION:
-                raise ValueError(f"a custom cycle may last at most {MAX_CYCLE_DURATION:g} s (got {t[-1]:g} s)")
         elif self.custom_time is not None or self.custom_speed is not None:
             raise ValueError("custom_time and custom_speed are only used with cycle 'custom'")
         return self
@@ -168,10 +191,8 @@ def _key(p: AwdParameters) -> str:
     return p.model_dump_json()
 
 
-@lru_cache(maxsize=6)
-def _simulate_cached(pjson: str, mode: str, cycle_name: str, window: str) -> tuple:
-    p = AwdParameters.model_validate_json(pjson)
-    return _simulate(p, mode, builtin_cycle(cycle_name), window, no_progress)
+_CACHE: OrderedDict[tuple, tuple] = OrderedDict()
+_CACHE_SIZE = 6  # a student's three cycle runs and three corners (the tasks reuse the runs' results)
 
 
 def _simulate(p: AwdParameters, mode: str, cycle: Cycle, window: str, progress: ProgressFn):
@@ -204,11 +225,20 @@ def corner_window(ref: Reference, route: Route) -> tuple[float, float]:
 
 
 def simulate(p: AwdParameters, mode: str, cycle: Cycle, window: str, progress: ProgressFn = no_progress):
-    if cycle.name in BUILTIN_CYCLES:
-        out = _simulate_cached(_key(p), mode, cycle.name, window)
+    """One simulation; built-in cycles are kept (a few, in this process) so the reference answers of
+    the tasks reuse the runs a student just made instead of simulating the cycle again."""
+    if cycle.name not in BUILTIN_CYCLES:
+        return _simulate(p, mode, cycle, window, progress)
+    key = (_key(p), mode, cycle.name, window)
+    if key in _CACHE:
+        _CACHE.move_to_end(key)
         progress(1.0)
-        return out
-    return _simulate(p, mode, cycle, window, progress)
+        return _CACHE[key]
+    out = _simulate(p, mode, cycle, window, progress)
+    _CACHE[key] = out
+    while len(_CACHE) > _CACHE_SIZE:
+        _CACHE.popitem(last=False)
+    return out
 
 
 # --------------------------------------------------------------------------------------------

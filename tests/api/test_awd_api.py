@@ -55,6 +55,6 @@ def test_cycle_limits_and_bad_custom_cycle_are_422(client, people):
     r = client.post(f"{API}/runs", headers=alice.headers,
                     json={"lab": "awd-coupling", "experiment": "urban-cycle",
                           "inputs": {"cycle": "custom", "custom_time": [0, 5, 3], "custom_speed": [0, 1, 0]}})
-    assert r.status_code == 422 and "custom" in r.text and "increase" in r.text, r.text
+    assert r.status_code == 422 and "inputs.custom_time" in r.text and "increase" in r.text, r.text
     r = client.get(f"{API}/runs/1/data?max_points=1", headers=alice.headers)
     assert r.status_code == 422, r.text
