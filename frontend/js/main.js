@@ -6,7 +6,7 @@ import { session, loadSession, logout, isStaff } from "./session.js";
 import { loginView } from "./views/login.js";
 import { coursesView, courseView } from "./views/courses.js";
 import { assignmentLabView, sandboxListView, sandboxLabView } from "./views/lab.js";
-import { assignmentEditView, parametersView, gradebookView, studentAsView, auditView } from "./views/teach.js";
+import { assignmentEditView, parametersView, gradebookView, studentAsView, auditView, classAnalyticsView } from "./views/teach.js";
 import { passwordView, passwordNudge, mustChangePassword } from "./views/account.js";
 
 const PUBLIC = new Set(["/login"]);
@@ -91,6 +91,7 @@ async function main() {
   route("/teach/assignments/:id/students/:student", studentAsView);
   route("/account/password", passwordView);
   route("/teach/assignments/:id/audit", auditView);
+  route("/teach/assignments/:id/analytics", classAnalyticsView);
   route("/", () => { navigate("#/courses", { replace: true }); return h("div"); });
   setNotFound(notFound);
 

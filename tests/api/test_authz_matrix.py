@@ -213,6 +213,9 @@ def matrix(app, people, w) -> list[Row]:
         Row("GET", "/assignments/{assignment_id}/gradebook", staff_only(), ids={"assignment_id": truck}),
         Row("GET", "/assignments/{assignment_id}/gradebook.csv", staff_only(), ids={"assignment_id": truck}),
         Row("GET", "/assignments/{assignment_id}/audit", staff_only(), ids={"assignment_id": truck}),
+        # --- class analytics (issue 13): every student's answers by name, so teachers only
+        Row("GET", "/assignments/{assignment_id}/analytics", staff_only(), ids={"assignment_id": truck}),
+        Row("GET", "/assignments/{assignment_id}/analytics.csv", staff_only(), ids={"assignment_id": truck}),
         # --- meta
         Row("GET", "/health", _exp(anon=200)),
     ]

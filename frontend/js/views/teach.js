@@ -6,6 +6,7 @@ import { navigate } from "../router.js";
 import { parseNumber, symbolNode, boundsText, paramForm } from "../forms.js";
 import { renderInline } from "../markdown.js";
 import { teacherNotes } from "./lab.js";
+import { analyticsView } from "./analytics.js";
 
 const courseCodes = new Map();
 
@@ -38,7 +39,7 @@ function taskLegend(tasks) {
 }
 
 function teacherTabs(id, current) {
-  const links = [["edit", "Settings"], ["parameters", "Parameter sets"], ["gradebook", "Gradebook"], ["audit", "Audit log"]];
+  const links = [["edit", "Settings"], ["parameters", "Parameter sets"], ["gradebook", "Gradebook"], ["analytics", "Class analytics"], ["audit", "Audit log"]];
   return h("nav.subnav", { "aria-label": "Assignment" }, links.map(([k, t]) =>
     h("a", { href: `#/teach/assignments/${id}/${k}`, "aria-current": k === current ? "page" : null }, t)));
 }
@@ -483,6 +484,13 @@ function fmtAny(v, sig = 6) {
   if (Array.isArray(v)) return v.map((x) => fmt(x, sig)).join(", ");
   if (typeof v === "object") return JSON.stringify(v);
   return fmt(v, sig);
+}
+
+// ------------------------------------------------------------------------ class analytics (views/analytics.js)
+
+export function classAnalyticsView({ id }) {
+  return analyticsView({ id }, (assignment) => [crumbs(assignment.course_id, assignment, "Class analytics"),
+    h("h1", `Class analytics: ${assignment.title}`), teacherTabs(id, "analytics")]);
 }
 
 // ------------------------------------------------------------------------ gradebook
