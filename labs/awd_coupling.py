@@ -214,13 +214,20 @@ def _simulate(p: AwdParameters, mode: str, cycle: Cycle, window: str, progress: 
 
 
 def corner_window(ref: Reference, route: Route) -> tuple[float, float]:
-    """From 8 s before the car reaches the patch's corner to 12 s after the patch ends (20..40 s)."""
+    """The split-friction corner alone: from 8 s before the corner (or, when the cycle stops on the
+    patch, 4 s before it pulls away: the car stands still there, a consistent start) to 12 s after
+    the patch ends, 20..40 s in all."""
     patch = route.patch
     corner = next(c for c in route.corners if c.s_start <= patch.s_start <= c.s_end)
     t_in = ref.time_at_distance(corner.s_start)
-    t_out = ref.time_at_distance(patch.s_end)
     t0 = max(0.0, t_in - 8.0)
-    t1 = min(ref.t[-1], max(t0 + 20.0, min(t0 + 40.0, t_out + 12.0)))
+    on_patch = (ref.s >= patch.s_start) & (ref.s <= patch.s_end)
+    standing = on_patch & (ref.v <= 1e-3)
+    if standing.any():
+        k = int(np.flatnonzero(standing)[-1])  # the last standstill sample on the patch: it pulls away next
+        t0 = max(t0, float(ref.t[k]) - 4.0)
+    t_out = float(ref.t[min(int(np.searchsorted(ref.s, patch.s_end)), ref.t.size - 1)])
+    t1 = min(float(ref.t[-1]), max(t0 + 20.0, min(t0 + 40.0, t_out + 12.0)))
     return round(t0, 2), round(t1, 2)
 
 

@@ -55,6 +55,7 @@ STATE_NAMES = (["x", "y", "heading", "vx", "vy", "yaw_rate"] + [f"w_{w}" for w i
 N_DYN = 22
 N_STATES = len(STATE_NAMES)
 I_W, I_K, I_A, I_CAP, I_S, I_AX, I_AY, I_E = 6, 10, 14, 18, 19, 20, 21, 22
+MAX_STEP = 0.25  # s, the solver's largest step (a quarter of the cycle's sampling interval)
 
 
 @dataclass(frozen=True)
@@ -601,8 +602,10 @@ class AwdSimulation:
             times = np.concatenate([[ta], between, [tb]])
             if tb - ta < 1e-9:
                 continue
+            # hmax: the right-hand side depends on time through the cycle (1 s samples); standing
+            # still it is zero, and an unbounded step would stride over the moment the cycle pulls away
             sol, info = odeint(self._rhs, x, times, args=(gear,), Dfun=self._jac, rtol=rtol, atol=atol,
-                               mxstep=200000, full_output=True)
+                               mxstep=200000, hmax=MAX_STEP, full_output=True)
             if info["message"] != "Integration successful.":
                 raise RuntimeError(f"integration failed at t = {ta:g}..{tb:g} s: {info['message']}")
             # rows of sol for the outputs: the start (if it is an output), the interior, the end (last)

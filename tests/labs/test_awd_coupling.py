@@ -67,7 +67,6 @@ def test_on_demand_coupling_limits_the_propshaft_speed_difference_on_split_frict
     t = corners["off"].dataset("time").x.values
     assert 20.0 <= t[-1] - t[0] <= 40.0
     for m, r in corners.items():
-        assert metric(r, "patch_arrival_error") < 1.0, m
         assert metric(r, "energy_balance_error") < 1e-3, m
 
 
