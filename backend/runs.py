@@ -737,18 +737,24 @@ class RunService:
         try:
             # One UPDATE, no read first; the outcome is committed before anyone hears of it, so a run
             # reported done is stored.
+            # Only over an unfinished row (a run finished once stays as it was stored).
             with self.sessionmaker() as db:
-                if db.execute(update(Run).where(Run.id == job.run_id).values(**values)).rowcount:
+                if db.execute(update(Run).where(Run.id == job.run_id, Run.status.in_(ACTIVE))
+                              .values(**values)).rowcount:
                     stored = values
                 db.commit()
         except Exception:  # noqa: BLE001
             stored = None
             log.exception("could not store the outcome of run %s", job.run_id)
         finally:
-            with self._lock:
-                self._jobs.pop(job.run_id, None)
-                self._progress.pop(job.run_id, None)
-            self._progress_written.pop(job.run_id, None)
-            if not job.future.done():
-                job.future.set_result(stored)
+            self._complete(job, stored)
+
+    def _complete(self, job: _Job, stored: dict[str, Any] | None) -> None:
+        """Forget a finished job and wake its waiters with the stored values (None: read the row)."""
+        with self._lock:
+            self._jobs.pop(job.run_id, None)
+            self._progress.pop(job.run_id, None)
+        self._progress_written.pop(job.run_id, None)
+        if not job.future.done():
+            job.future.set_result(stored)
 
