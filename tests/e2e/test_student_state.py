@@ -95,6 +95,12 @@ def test_answers_come_from_the_server_and_focus_stays_on_run(live_server, new_pa
     page2.keyboard.press("Enter")
     page2.wait_for_function("() => /done/.test(document.querySelector('.experiment .status').textContent)")
     assert page2.evaluate("() => document.activeElement && document.activeElement.dataset.testid") == "run"
+    # one Tab on, the animation is one Enter away (not behind every plot's tool bar)
+    page2.wait_for_selector("[data-testid=anim-play]")
+    page2.keyboard.press("Tab")
+    assert page2.evaluate("() => document.activeElement.dataset.testid") == "to-animation"
+    page2.keyboard.press("Enter")
+    assert page2.evaluate("() => document.activeElement.dataset.testid") == "anim-play"
 
     # a heading focused after navigation (for screen readers) draws no input-like ring
     page2.keyboard.press("Shift+Tab")  # keyboard modality, so :focus-visible would apply

@@ -199,12 +199,19 @@ function experimentView(ctx, exp) {
   const runBtn = h("button.btn.primary.run", { type: "submit", dataset: { testid: "run" } }, "Run");
   const progress = h("progress", { max: 1, value: 0, hidden: true, "aria-label": "Run progress" });
   const status = h("p.status", { role: "status", "aria-live": "polite" });
+  // From Run the keyboard reaches the animation in one step, not through every plot's tool bar.
+  const toAnimation = h("a.btn.small.ghost", { href: "#", hidden: true, dataset: { testid: "to-animation" } }, "Go to the animation");
+  toAnimation.addEventListener("click", (ev) => {
+    ev.preventDefault();
+    const play = root.querySelector("[data-testid=anim-play]");
+    if (play) { play.scrollIntoView({ block: "center" }); play.focus(); }
+  });
   const err = h("div.error", { role: "alert" });
   const form = h("form.card.inputs-card", { novalidate: true },
     h("h2", exp.title || humanize(exp.id)),
     exp.description ? renderMarkdown(h("div.hint"), exp.description) : null,
     inputsForm.el,
-    h("div.run-row", runBtn, progress, status), err);
+    h("div.run-row", runBtn, progress, status, toAnimation), err);
   const runsList = h("div.runs-list");
   const runsCard = h("section.card.runs-card", h("h2", "My runs"), h("p.hint", "Tick runs to overlay them in the plots."), runsList);
   const results = h("div.results");
@@ -255,6 +262,7 @@ function experimentView(ctx, exp) {
     if (player) { player.destroy(); player = null; }
     if (anim && anim.destroy) anim.destroy();
     anim = null;
+    toAnimation.hidden = true;
     plotDivs.forEach(purge);
     plotDivs = [];
     clear(results);
@@ -305,6 +313,7 @@ function experimentView(ctx, exp) {
       }
     }, { speed: Number(spec.options && spec.options.playback_speed) || 0.25 });
     append(card, player.el);
+    toAnimation.hidden = false;
   }
 
   const unfinished = (r) => r.status === "queued" || r.status === "running";
