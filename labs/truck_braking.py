@@ -496,7 +496,7 @@ LAB = TruckBrakingLab(
     title="Truck braking: axle scales, brake design to ECE R13, lock-up",
     summary="Find a 4x2 truck's mass and centre of gravity on virtual axle scales, design its brakes with a "
             "load-sensing valve to pass ECE R13 laden and unladen, and see why the rear wheels must not lock first.",
-    version="1",
+    version="2",  # 2: measured axle loads and braking forces (cached version-1 runs had them exact)
     parameters=TruckBrakingParameters,
     experiments=[
         Experiment(
