@@ -15,7 +15,7 @@ from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
 from backend import errors
 from backend.admission import AdmissionGate, Gate
-from backend.api import analytics, assignments, auth, courses, labs, runs, users
+from backend.api import analytics, assignments, auth, courses, labs, lti, runs, users
 from backend.config import Settings, get_settings, server_secret
 from backend.db.session import init_database
 
@@ -60,7 +60,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
                                settings.max_queued_requests)
     app.add_middleware(AdmissionGate, gate=app.state.admission)  # outermost: before the body is read
 
-    for module in (auth, users, labs, runs, courses, assignments, analytics):
+    for module in (auth, users, labs, runs, courses, assignments, analytics, lti):
         app.include_router(module.router, prefix="/api/v1")
 
     @app.get("/api/v1/health", tags=["meta"], response_model=HealthOut, summary="Liveness check (no sign-in)")

@@ -1,4 +1,4 @@
-"""The ``vdlab`` command: serve, demo, user add / set-password, run.
+"""The ``vdlab`` command: serve, demo, user add / set-password, run, lti (backend/lti/cli.py).
 
 Every command that uses a database applies its pending migrations first
 (:func:`backend.db.session.init_database`), so nobody runs a separate migration step.
@@ -408,6 +408,10 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--csv", metavar="FILE", help="write the dataset (one file per dataset when several) as CSV")
     run.add_argument("--json", action="store_true", help="print the result summary as JSON instead of a table")
     run.set_defaults(func=cmd_run)
+
+    from backend.lti.cli import add_lti_commands
+
+    add_lti_commands(sub, database)
     return parser
 
 

@@ -28,6 +28,7 @@ from backend.db.tables import Assignment, AuditEntry, Membership, ParameterSetRo
 from backend.deps import DB, MAX_ID, CurrentUser, IdPath, get_assignment_for, get_course_for, is_staff
 from backend.api.labs import TaskOut, task_out
 from backend.api.uploads import CsvUpload, csv_request_body
+from backend.lti import services as lti_services
 from backend.errors import ERRORS, ApiError
 from labs.base import Lab, LabError
 
@@ -543,6 +544,7 @@ def submit(assignment_id: IdPath, body: SubmissionCreate, request: Request, user
         db.rollback()
         raise ApiError(409, f"no attempts left ({a.max_attempts} of {a.max_attempts} used)", code="no_attempts_left")
     s.attempt = used_now  # the tolerance used is stored per task in results[task]["tolerance"]
+    lti_services.after_graded_submission(request, db, a, user)  # AGS: queues the score for the LMS (if linked)
     best = grading.credited(lab, [*subs, s], a.scoring or grading.DEFAULT_SCORING)["score"]
     left = None if a.max_attempts is None else max(0, a.max_attempts - used_now)
     return _submission_out(s, row.roll, left, best)

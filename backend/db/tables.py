@@ -194,3 +194,101 @@ class AuditEntry(Base):
     assignment_id: Mapped[int | None] = mapped_column(Integer, nullable=True)
     student_id: Mapped[int | None] = mapped_column(Integer, nullable=True)
     details: Mapped[dict[str, Any]] = mapped_column(default=dict)
+
+
+# --------------------------------------------------------------------------------------------
+# LTI 1.3 (backend/lti): platforms, the tool's keys, launch state, and what a launch maps to
+# --------------------------------------------------------------------------------------------
+
+
+class LtiPlatform(Base):
+    """An LMS registered by an admin: its issuer and client id, its URLs, its deployment ids."""
+
+    __tablename__ = "lti_platforms"
+    __table_args__ = (UniqueConstraint("issuer", "client_id"),)
+    id: Mapped[int] = mapped_column(primary_key=True)
+    name: Mapped[str] = mapped_column(String(200), default="")
+    issuer: Mapped[str] = mapped_column(String(500))
+    client_id: Mapped[str] = mapped_column(String(200))
+    auth_login_url: Mapped[str] = mapped_column(String(1000))
+    auth_token_url: Mapped[str] = mapped_column(String(1000))
+    auth_audience: Mapped[str | None] = mapped_column(String(1000), nullable=True)
+    jwks_url: Mapped[str] = mapped_column(String(1000))
+    deployment_ids: Mapped[list[Any]] = mapped_column(default=list)
+    created_at: Mapped[datetime] = mapped_column(default=utcnow)
+
+
+class LtiToolKey(Base):
+    """The tool's RSA key pair (signs deep-linking responses and service token requests)."""
+
+    __tablename__ = "lti_tool_keys"
+    id: Mapped[int] = mapped_column(primary_key=True)
+    kid: Mapped[str] = mapped_column(String(64), unique=True)
+    private_pem: Mapped[str] = mapped_column(Text)
+    public_pem: Mapped[str] = mapped_column(Text)
+    created_at: Mapped[datetime] = mapped_column(default=utcnow)
+
+
+class LtiLaunchState(Base):
+    """Short-lived OIDC state: nonces issued at login (deleted when used: a replay finds none) and
+    validated launches kept for deep linking. In the database so any web process can finish a login."""
+
+    __tablename__ = "lti_launch_state"
+    key: Mapped[str] = mapped_column(String(255), primary_key=True)
+    value: Mapped[dict[str, Any]] = mapped_column(JSON)
+    expires_at: Mapped[datetime] = mapped_column(index=True)
+
+
+class LtiUser(Base):
+    __tablename__ = "lti_users"
+    __table_args__ = (UniqueConstraint("platform_id", "sub"),)
+    id: Mapped[int] = mapped_column(primary_key=True)
+    platform_id: Mapped[int] = mapped_column(ForeignKey("lti_platforms.id", ondelete="CASCADE"), index=True)
+    sub: Mapped[str] = mapped_column(String(255))
+    user_id: Mapped[int] = mapped_column(ForeignKey("users.id", ondelete="CASCADE"), index=True)
+
+
+class LtiContext(Base):
+    """An LMS course (context) mapped to a vdlab course, with the service URLs its launches carried."""
+
+    __tablename__ = "lti_contexts"
+    __table_args__ = (UniqueConstraint("platform_id", "context_id"),)
+    id: Mapped[int] = mapped_column(primary_key=True)
+    platform_id: Mapped[int] = mapped_column(ForeignKey("lti_platforms.id", ondelete="CASCADE"), index=True)
+    context_id: Mapped[str] = mapped_column(String(255))
+    deployment_id: Mapped[str] = mapped_column(String(255))
+    course_id: Mapped[int] = mapped_column(ForeignKey("courses.id", ondelete="CASCADE"), index=True)
+    memberships_url: Mapped[str | None] = mapped_column(String(1000), nullable=True)  # NRPS
+    lineitems_url: Mapped[str | None] = mapped_column(String(1000), nullable=True)  # AGS
+    ags_scopes: Mapped[list[Any]] = mapped_column(default=list)
+
+
+class LtiResourceLink(Base):
+    """An LMS link (placement) that opens one vdlab assignment; its AGS line item once known."""
+
+    __tablename__ = "lti_resource_links"
+    __table_args__ = (UniqueConstraint("context_id", "resource_link_id"),)
+    id: Mapped[int] = mapped_column(primary_key=True)
+    context_id: Mapped[int] = mapped_column(ForeignKey("lti_contexts.id", ondelete="CASCADE"), index=True)
+    resource_link_id: Mapped[str] = mapped_column(String(255))
+    assignment_id: Mapped[int | None] = mapped_column(ForeignKey("assignments.id", ondelete="SET NULL"),
+                                                      nullable=True, index=True)
+    lineitem_url: Mapped[str | None] = mapped_column(String(1000), nullable=True)
+
+
+class LtiScoreSend(Base):
+    """One score passback (AGS) to send or sent: the teacher-visible log, and the retry queue."""
+
+    __tablename__ = "lti_score_log"
+    id: Mapped[int] = mapped_column(primary_key=True)
+    resource_link_id: Mapped[int] = mapped_column(ForeignKey("lti_resource_links.id", ondelete="CASCADE"), index=True)
+    assignment_id: Mapped[int] = mapped_column(ForeignKey("assignments.id", ondelete="CASCADE"), index=True)
+    student_id: Mapped[int] = mapped_column(ForeignKey("users.id", ondelete="CASCADE"), index=True)
+    status: Mapped[str] = mapped_column(String(16), default="pending", index=True)  # pending | sent | failed
+    tries: Mapped[int] = mapped_column(Integer, default=0)
+    next_try_at: Mapped[datetime] = mapped_column(default=utcnow)
+    score_given: Mapped[float | None] = mapped_column(Float, nullable=True)  # what was (last) sent, 0..1
+    lineitem_url: Mapped[str | None] = mapped_column(String(1000), nullable=True)
+    last_error: Mapped[str | None] = mapped_column(Text, nullable=True)
+    created_at: Mapped[datetime] = mapped_column(default=utcnow)
+    sent_at: Mapped[datetime | None] = mapped_column(nullable=True)

@@ -8,6 +8,7 @@ import { coursesView, courseView } from "./views/courses.js";
 import { assignmentLabView, sandboxListView, sandboxLabView } from "./views/lab.js";
 import { assignmentEditView, parametersView, gradebookView, studentAsView, auditView, classAnalyticsView } from "./views/teach.js";
 import { passwordView, passwordNudge, mustChangePassword } from "./views/account.js";
+import { deepLinkView, ltiAdminView } from "./views/lti.js";
 
 const PUBLIC = new Set(["/login"]);
 
@@ -25,6 +26,7 @@ function header() {
     const here = currentPath().path;
     const link = (href, text) => h("a", { href, "aria-current": here.startsWith(href.slice(1)) ? "page" : null }, text);
     append(nav, link("#/courses", isStaff(u) ? "Courses" : "My courses"), link("#/sandbox", "Sandbox"));
+    if (u.role === "admin") append(nav, link("#/admin/lti", "LMS platforms"));
     const btn = h("button.btn.ghost.user-button", { type: "button", "aria-haspopup": "true", "aria-expanded": "false", dataset: { testid: "user-menu" } },
       h("span.avatar", { "aria-hidden": "true" }, (u.name || u.username || "?").slice(0, 1).toUpperCase()),
       h("span", u.name || u.username));
@@ -92,6 +94,8 @@ async function main() {
   route("/account/password", passwordView);
   route("/teach/assignments/:id/audit", auditView);
   route("/teach/assignments/:id/analytics", classAnalyticsView);
+  route("/lti/deep-link/:launch", deepLinkView);
+  route("/admin/lti", ltiAdminView);
   route("/", () => { navigate("#/courses", { replace: true }); return h("div"); });
   setNotFound(notFound);
 

@@ -139,6 +139,17 @@ def matrix(app, people, w) -> list[Row]:
         enrol(app, w["course"], v, "student")
         return v.id
 
+    def new_platform(actor):
+        """A fresh platform registration for each DELETE."""
+        from backend.db.tables import LtiPlatform
+
+        with app.state.sessionmaker() as db:
+            row = LtiPlatform(issuer=f"https://lms{next(_unique)}.test", client_id="c", auth_login_url="https://x.test/a",
+                              auth_token_url="https://x.test/t", jwks_url="https://x.test/j", deployment_ids=["1"])
+            db.add(row)
+            db.commit()
+            return row.id
+
     def new_name(prefix):
         return lambda actor: f"{prefix}{next(_unique)}"
 
@@ -216,6 +227,31 @@ def matrix(app, people, w) -> list[Row]:
         # --- class analytics (issue 13): every student's answers by name, so teachers only
         Row("GET", "/assignments/{assignment_id}/analytics", staff_only(), ids={"assignment_id": truck}),
         Row("GET", "/assignments/{assignment_id}/analytics.csv", staff_only(), ids={"assignment_id": truck}),
+        # --- LTI 1.3 (issue 13). Protocol endpoints take no vdlab sign-in: the LMS's signed messages are
+        # the credentials (tests/api/test_lti.py runs them for real); here, what each caller gets without them.
+        Row("GET", "/lti/jwks", _exp(anon=200)),
+        Row("GET", "/lti/login", _exp(anon=400, alice=400, bob=400, other_teacher=400, teacher=400, admin=400),
+            query="iss=https%3A%2F%2Funregistered.test&login_hint=x"),
+        Row("POST", "/lti/login", _exp(anon=400, alice=400, bob=400, other_teacher=400, teacher=400, admin=400),
+            data={"iss": "https://unregistered.test", "login_hint": "x"}),
+        Row("POST", "/lti/launch", _exp(anon=401, alice=401, bob=401, other_teacher=401, teacher=401, admin=401),
+            data={"id_token": "a.b.c", "state": "state-none"}),
+        # a deep-linking launch belongs to the teacher who made it: anyone else, 404
+        Row("GET", "/lti/deep-link/{launch_id}", _exp(alice=404, bob=404, other_teacher=404, teacher=404, admin=404),
+            ids={"launch_id": "no-such-launch"}),
+        Row("POST", "/lti/deep-link/{launch_id}", _exp(alice=404, bob=404, other_teacher=404, teacher=404, admin=404),
+            ids={"launch_id": "no-such-launch"}, json={"assignment_id": clutch}),
+        Row("GET", "/lti/platforms", _exp(alice=403, bob=403, other_teacher=403, teacher=403, admin=200)),
+        Row("POST", "/lti/platforms", _exp(alice=403, bob=403, other_teacher=403, teacher=403, admin=201),
+            json=lambda a: {"issuer": f"https://lms{next(_unique)}.test", "client_id": "c",
+                            "auth_login_url": "https://lms.test/auth", "auth_token_url": "https://lms.test/token",
+                            "jwks_url": "https://lms.test/jwks", "deployment_ids": ["1"]}),
+        Row("DELETE", "/lti/platforms/{platform_id}", _exp(alice=403, bob=403, other_teacher=403, teacher=403, admin=204),
+            ids={"platform_id": new_platform}),
+        # the course has no LMS context: the teacher's sync is a 409 saying so
+        Row("POST", "/courses/{course_id}/lti/roster-sync", staff_only(409), ids={"course_id": course}),
+        Row("GET", "/assignments/{assignment_id}/lti/scores", staff_only(), ids={"assignment_id": truck}),
+        Row("POST", "/assignments/{assignment_id}/lti/scores/resend", staff_only(), ids={"assignment_id": truck}),
         # --- meta
         Row("GET", "/health", _exp(anon=200)),
     ]

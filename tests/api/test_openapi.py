@@ -6,7 +6,10 @@ import pytest
 from fastapi.testclient import TestClient
 
 API = "/api/v1"
-PUBLIC = {("post", f"{API}/auth/token"), ("post", f"{API}/auth/login"), ("get", f"{API}/health")}
+PUBLIC = {("post", f"{API}/auth/token"), ("post", f"{API}/auth/login"), ("get", f"{API}/health"),
+          # LTI 1.3 protocol endpoints: the LMS's signed messages are the credentials (backend/api/lti.py)
+          ("get", f"{API}/lti/jwks"), ("get", f"{API}/lti/login"), ("post", f"{API}/lti/login"),
+          ("post", f"{API}/lti/launch")}
 
 
 @pytest.fixture
@@ -26,8 +29,12 @@ def test_every_route_has_a_success_schema(spec):
     problems = []
     for method, path, op in operations(spec):
         ok = {code: r for code, r in op["responses"].items() if code.startswith("2")}
-        if not ok:
+        redirects = {code: r for code, r in op["responses"].items() if code in ("302", "303")}
+        if not ok and not redirects:
             problems.append(f"{method} {path}: no 2xx response")
+        for code, response in redirects.items():  # a redirect's "result" is where it sends the browser
+            if "Location" not in (response.get("headers") or {}):
+                problems.append(f"{method} {path} {code}: no Location header documented")
         for code, response in ok.items():
             if code == "204":
                 continue

@@ -7,6 +7,7 @@ import { api } from "../api.js";
 import { fmt } from "../format.js";
 import { PLOT_CONFIG } from "../plots.js";
 import { renderInline } from "../markdown.js";
+import { scoreLogCard } from "./lti.js";
 
 function pct(x) { return x === null || x === undefined ? "–" : `${Math.round(x * 100)} %`; }
 
@@ -53,7 +54,9 @@ function taskCard(task, i, data) {
       `Solved by ${task.solved} of ${task.attempted} who answered (${pct(task.success_rate)}); `,
       `${task.students - task.attempted} of ${task.students} students have not answered. `,
       task.attempts_to_success.median !== null ? `Attempts to success: median ${fmt(task.attempts_to_success.median)}, mean ${fmt(task.attempts_to_success.mean)}.` : ""));
-  if (task.relative_error) {
+  if (task.relative_error && task.attempted === 0) {
+    append(card, h("p.muted", "No answers yet."));
+  } else if (task.relative_error) {
     const slips = Object.entries(task.slips || {}).filter(([, n]) => n > 0);
     append(card, histogramPlot(task),
       h("table.data.slips", { dataset: { testid: `slips-${task.id}` } },
@@ -61,8 +64,17 @@ function taskCard(task, i, data) {
         h("thead", h("tr", h("th", { scope: "col" }, "Slip"), h("th", { scope: "col" }, "Answers"))),
         h("tbody", slips.length ? slips.map(([k, n]) => h("tr", h("th", { scope: "row" }, data.slip_labels[k] || k), h("td.num", n)))
           : h("tr", h("td", { colspan: 2 }, "No wrong answers yet.")))));
-    for (const [name, points] of Object.entries(task.over_parameters || {})) {
-      if (points.some((p) => p.submitted !== null || p.reference !== null)) append(card, parameterPlot(task, name, points));
+    // one plot at a time, over the parameter chosen (a lab has many per-student parameters)
+    const over = Object.entries(task.over_parameters || {});
+    if (over.length) {
+      const host = h("div");
+      const selectId = `over-${task.id}`;
+      const select = h("select", { id: selectId, dataset: { testid: `over-select-${task.id}` } },
+        over.map(([name]) => h("option", { value: name }, name)));
+      const draw = () => { const [name, points] = over.find(([n]) => n === select.value); host.replaceChildren(parameterPlot(task, name, points)); };
+      select.addEventListener("change", draw);
+      append(card, h("div.field", h("label", { for: selectId }, "Answers over the parameter"), select), host);
+      draw();
     }
   }
   if (task.failing_checks) {
@@ -82,5 +94,6 @@ export async function analyticsView({ id }, header) {
     h("p.muted", `${data.students} students · ${data.with_parameter_set} with a parameter set · ${data.submitting} have submitted`),
     h("div.actions", h("a.btn", { href: api.url(`/assignments/${id}/analytics.csv`), download: `analytics-${id}.csv`, dataset: { testid: "analytics-csv" } }, "Export analytics CSV")));
   data.tasks.forEach((t, i) => append(page, taskCard(t, i, data)));
+  append(page, await scoreLogCard(id));
   return page;
 }

@@ -1,0 +1,320 @@
+"""Routes: vdlab as an LTI 1.3 tool. Logic in backend/lti/ (pylti1p3 does the protocol).
+
+For the LMS (no vdlab sign-in; the messages are signed):
+    GET  /lti/jwks            the tool's public keys
+    GET|POST /lti/login       OIDC third-party login initiation -> 302 to the platform's auth URL
+    POST /lti/launch          the id_token: validated, mapped to an account and course, signed in
+                              (session cookie), 303 to the assignment (or the deep-linking page)
+Teachers:
+    POST /lti/deep-link/{launch_id}         pick (or create) the assignment; the signed response for the LMS
+    POST /courses/{id}/lti/roster-sync      NRPS: the LMS course's members become course members
+    GET  /assignments/{id}/lti/scores       the AGS passback log; POST .../resend sends failed ones again
+Admins:
+    GET|POST /lti/platforms, DELETE /lti/platforms/{id}   registration (also `vdlab lti add-platform`)
+"""
+
+from __future__ import annotations
+
+from datetime import datetime
+from typing import Annotated, Any
+
+from fastapi import APIRouter, Form, Path, Query, Request, Response
+from fastapi.responses import RedirectResponse
+from pydantic import BaseModel, ConfigDict, Field
+from sqlalchemy import event, select
+
+import labs
+from backend.db.tables import Assignment, LtiPlatform
+from backend.deps import CSRF_COOKIE, DB, MAX_ID, SESSION_COOKIE, CurrentUser, IdPath, SettingsDep, get_assignment_for, get_course_for, \
+    require_global_role
+from backend.errors import ERRORS, ApiError
+from backend.lti import keys, launch as lti_launch, platforms, services
+from backend.lti.adapter import http_session
+from backend.security import issue_token
+from labs.base import LabError
+
+router = APIRouter(tags=["lti"])
+
+REDIRECT = {"description": "Redirect (Location header)", "headers": {"Location": {"schema": {"type": "string"}}}}
+
+
+class Jwk(BaseModel):
+    model_config = ConfigDict(extra="allow")
+    kty: str
+    kid: str
+    alg: str
+    use: str
+    n: str
+    e: str
+
+
+class JwksOut(BaseModel):
+    keys: list[Jwk]
+
+
+class PlatformIn(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    name: str = Field(default="", max_length=200)
+    issuer: str = Field(max_length=500, description="the platform's iss, e.g. https://canvas.instructure.com")
+    client_id: str = Field(max_length=200)
+    auth_login_url: str = Field(max_length=1000, description="the platform's OIDC authorisation endpoint")
+    auth_token_url: str = Field(max_length=1000, description="the platform's OAuth2 token endpoint (services)")
+    auth_audience: str | None = Field(default=None, max_length=1000)
+    jwks_url: str = Field(max_length=1000, description="the platform's public keys")
+    deployment_ids: list[Annotated[str, Field(max_length=255)]] = Field(min_length=1, max_length=100)
+
+
+class PlatformOut(BaseModel):
+    id: int
+    name: str
+    issuer: str
+    client_id: str
+    auth_login_url: str
+    auth_token_url: str
+    auth_audience: str | None
+    jwks_url: str
+    deployment_ids: list[str]
+    created_at: datetime
+
+
+class ToolUrls(BaseModel):
+    login_url: str
+    launch_url: str
+    redirect_uris: str
+    deep_linking_url: str
+    jwks_url: str
+    target_link_uri: str
+    domain: str
+
+
+class PlatformsOut(BaseModel):
+    items: list[PlatformOut]
+    tool: ToolUrls
+
+
+class DeepLinkIn(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    assignment_id: int | None = Field(default=None, ge=1, le=MAX_ID, description="an assignment of the course")
+    lab: str | None = Field(default=None, min_length=1, max_length=64, description="or: create one from this lab")
+    title: str | None = Field(default=None, min_length=1, max_length=200)
+
+
+class DeepLinkOut(BaseModel):
+    assignment_id: int
+    return_url: str
+    jwt: str
+    form_html: str = Field(description="an auto-submitting form that posts the JWT to the LMS")
+
+
+class RosterSyncOut(BaseModel):
+    members: int
+    new_accounts: int
+    new_memberships: int
+    inactive: int
+
+
+class ScoreSendOut(BaseModel):
+    id: int
+    student: dict[str, Any]
+    status: str
+    tries: int
+    score: float | None
+    lineitem_url: str | None
+    last_error: str | None
+    created_at: datetime
+    sent_at: datetime | None
+    next_try_at: datetime | None
+
+
+class ScoreLogOut(BaseModel):
+    items: list[ScoreSendOut]
+    total: int
+    limit: int
+    offset: int
+
+
+class ResendOut(BaseModel):
+    requeued: int
+
+
+def _base(request: Request) -> str:
+    return str(request.base_url).rstrip("/")
+
+
+def _secure(request: Request, settings) -> bool:
+    return request.url.scheme == "https" or bool(settings.cookie_secure)
+
+
+# --------------------------------------------------------------------------------------------
+# protocol endpoints (called by the LMS / the browser coming from it)
+# --------------------------------------------------------------------------------------------
+
+
+@router.get("/lti/jwks", response_model=JwksOut, summary="The tool's public keys (JWKS), for the LMS")
+def jwks(db: DB) -> JwksOut:
+    return JwksOut(**keys.jwks(db))
+
+
+def _login(request: Request, params: dict[str, Any], db, settings) -> Response:
+    launch_url = platforms.tool_urls(_base(request))["launch_url"]
+    return lti_launch.login_redirect(db, params, request.cookies, _secure(request, settings), launch_url)
+
+
+@router.get("/lti/login", status_code=302, response_class=Response, responses={302: REDIRECT, **ERRORS},
+            summary="OIDC login initiation (the LMS sends the browser here)")
+def login_get(request: Request, db: DB, settings: SettingsDep,
+              iss: str = Query(max_length=500), login_hint: str = Query(max_length=2000),
+              target_link_uri: str | None = Query(None, max_length=2000),
+              lti_message_hint: str | None = Query(None, max_length=4000),
+              client_id: str | None = Query(None, max_length=200),
+              lti_deployment_id: str | None = Query(None, max_length=255)) -> Response:
+    return _login(request, dict(request.query_params), db, settings)
+
+
+@router.post("/lti/login", status_code=302, response_class=Response, responses={302: REDIRECT, **ERRORS},
+             summary="OIDC login initiation (form post)")
+def login_post(request: Request, db: DB, settings: SettingsDep,
+               iss: Annotated[str, Form(max_length=500)], login_hint: Annotated[str, Form(max_length=2000)],
+               target_link_uri: Annotated[str | None, Form(max_length=2000)] = None,
+               lti_message_hint: Annotated[str | None, Form(max_length=4000)] = None,
+               client_id: Annotated[str | None, Form(max_length=200)] = None,
+               lti_deployment_id: Annotated[str | None, Form(max_length=255)] = None) -> Response:
+    params = {k: v for k, v in dict(iss=iss, login_hint=login_hint, target_link_uri=target_link_uri,
+                                    lti_message_hint=lti_message_hint, client_id=client_id,
+                                    lti_deployment_id=lti_deployment_id).items() if v is not None}
+    return _login(request, params, db, settings)
+
+
+@router.post("/lti/launch", status_code=303, response_class=Response, responses={303: REDIRECT, **ERRORS},
+             summary="The LTI launch (id_token): signs the LMS user in and opens the linked assignment")
+def launch(request: Request, db: DB, settings: SettingsDep,
+           id_token: Annotated[str, Form(max_length=100_000)], state: Annotated[str, Form(max_length=500)]) -> Response:
+    result = lti_launch.handle_launch(db, {"id_token": id_token, "state": state}, request.cookies,
+                                      _secure(request, settings), http_session(request.app.state))
+    if result.kind == "deep_link":
+        target = f"/#/lti/deep-link/{result.launch_id}"
+    elif result.assignment_id is not None:
+        target = (f"/#/teach/assignments/{result.assignment_id}/gradebook" if result.role == "teacher"
+                  else f"/#/assignments/{result.assignment_id}")
+    else:
+        target = f"/#/courses/{result.course_id}"
+    response = RedirectResponse(target, status_code=303)
+    secret, csrf, _row = issue_token(db, result.user, "cookie", settings.token_ttl_hours)
+    # inside an LMS iframe the cookie is third-party: only SameSite=None (with Secure) is sent there
+    secure = _secure(request, settings)
+    common = dict(max_age=int(settings.token_ttl_hours * 3600), path="/", secure=secure,
+                  samesite="none" if secure else "lax")
+    response.set_cookie(SESSION_COOKIE, secret, httponly=True, **common)
+    response.set_cookie(CSRF_COOKIE, csrf, httponly=False, **common)
+    return response
+
+
+# --------------------------------------------------------------------------------------------
+# teachers
+# --------------------------------------------------------------------------------------------
+
+
+class DeepLinkInfo(BaseModel):
+    course_id: int
+
+
+def _deep_link_course(db, user, launch_id: str) -> int:
+    owner = lti_launch.deep_link_owner(db, launch_id)
+    if owner is None or owner["user_id"] != user.id:
+        raise ApiError(404, "no deep-linking launch of yours with this id (it lasts an hour)")
+    get_course_for(db, user, owner["course_id"], "teacher")
+    return owner["course_id"]
+
+
+@router.get("/lti/deep-link/{launch_id}", response_model=DeepLinkInfo, responses={**ERRORS},
+            summary="The course a deep-linking launch is for (the page lists its assignments)")
+def deep_link_info(launch_id: Annotated[str, Path(min_length=1, max_length=200)], user: CurrentUser,
+                   db: DB) -> DeepLinkInfo:
+    return DeepLinkInfo(course_id=_deep_link_course(db, user, launch_id))
+
+
+@router.post("/lti/deep-link/{launch_id}", response_model=DeepLinkOut, responses={**ERRORS},
+             summary="Deep linking: the assignment to place in the LMS (an existing one, or a new one from a lab)")
+def deep_link(launch_id: Annotated[str, Path(min_length=1, max_length=200)], body: DeepLinkIn, request: Request,
+              user: CurrentUser, db: DB) -> DeepLinkOut:
+    course_id = _deep_link_course(db, user, launch_id)
+    if body.assignment_id is not None:
+        a = db.get(Assignment, body.assignment_id)
+        if a is None or a.course_id != course_id:
+            raise ApiError(422, f"assignment {body.assignment_id} is not in this course",
+                           fields=[{"field": "assignment_id", "message": "not an assignment of this course"}])
+    elif body.lab:
+        try:
+            lab = labs.get_lab(body.lab)
+        except LabError as exc:
+            raise ApiError(422, str(exc), fields=[{"field": "lab", "message": str(exc)}]) from None
+        a = Assignment(course_id=course_id, lab_id=lab.id, title=(body.title or lab.title).strip(), description="",
+                       tolerances={}, parameter_overrides={})
+        db.add(a)
+        db.flush()
+    else:
+        raise ApiError(422, "give assignment_id or lab", fields=[{"field": "assignment_id", "message": "required"}])
+    out = services.deep_link_response(db, launch_id, a, platforms.tool_urls(_base(request))["launch_url"],
+                                      http_session(request.app.state))
+    return DeepLinkOut(assignment_id=a.id, **out)
+
+
+@router.post("/courses/{course_id}/lti/roster-sync", response_model=RosterSyncOut, responses={**ERRORS},
+             summary="Names and Role Provisioning: the LMS course's members become members here")
+def roster_sync(course_id: IdPath, request: Request, user: CurrentUser, db: DB) -> RosterSyncOut:
+    get_course_for(db, user, course_id, "teacher")
+    return RosterSyncOut(**services.sync_roster(db, course_id, http_session(request.app.state)))
+
+
+@router.get("/assignments/{assignment_id}/lti/scores", response_model=ScoreLogOut, responses={**ERRORS},
+            summary="What was sent to the LMS gradebook (AGS), newest first")
+def score_log(assignment_id: IdPath, request: Request, user: CurrentUser, db: DB,
+              limit: int = Query(50, ge=1), offset: int = Query(0, ge=0, le=MAX_ID)) -> ScoreLogOut:
+    a, _ = get_assignment_for(db, user, assignment_id, "teacher")
+    limit = max(1, min(limit, request.app.state.settings.page_size_max))
+    total, items = services.score_log(db, a.id, limit, offset)
+    return ScoreLogOut(items=[ScoreSendOut(**i) for i in items], total=total, limit=limit, offset=offset)
+
+
+@router.post("/assignments/{assignment_id}/lti/scores/resend", response_model=ResendOut, responses={**ERRORS},
+             summary="Queue the failed score sends of this assignment again")
+def resend_scores(assignment_id: IdPath, request: Request, user: CurrentUser, db: DB) -> ResendOut:
+    a, _ = get_assignment_for(db, user, assignment_id, "teacher")
+    n = services.resend(db, a.id)
+    if n and getattr(request.app.state, "lti_send_in_background", True):
+        state, sessionmaker = request.app.state, request.app.state.sessionmaker
+        event.listen(db, "after_commit", lambda _s: services.start_sender(state, sessionmaker), once=True)
+    return ResendOut(requeued=n)
+
+
+# --------------------------------------------------------------------------------------------
+# admins: platform registration
+# --------------------------------------------------------------------------------------------
+
+
+@router.get("/lti/platforms", response_model=PlatformsOut, responses={**ERRORS},
+            summary="Registered LMS platforms, and the tool's URLs to paste into an LMS (admin)")
+def list_platforms(request: Request, user: CurrentUser, db: DB) -> PlatformsOut:
+    require_global_role(user, "admin")
+    rows = db.scalars(select(LtiPlatform).order_by(LtiPlatform.id))
+    return PlatformsOut(items=[PlatformOut(**platforms.platform_dict(p)) for p in rows],
+                        tool=ToolUrls(**platforms.tool_urls(_base(request))))
+
+
+@router.post("/lti/platforms", response_model=PlatformOut, status_code=201, responses={**ERRORS},
+             summary="Register an LMS platform (or update one: same issuer and client id) (admin)")
+def add_platform(body: PlatformIn, user: CurrentUser, db: DB) -> PlatformOut:
+    require_global_role(user, "admin")
+    row, _created = platforms.add_platform(db, **body.model_dump())
+    return PlatformOut(**platforms.platform_dict(row))
+
+
+@router.delete("/lti/platforms/{platform_id}", status_code=204, responses={**ERRORS},
+               summary="Remove a platform registration (its launches stop working) (admin)")
+def delete_platform(platform_id: IdPath, user: CurrentUser, db: DB) -> Response:
+    require_global_role(user, "admin")
+    row = db.get(LtiPlatform, platform_id)
+    if row is None:
+        raise ApiError(404, f"no platform {platform_id}")
+    db.delete(row)
+    return Response(status_code=204)

@@ -1,0 +1,104 @@
+"""LMS people and courses -> vdlab accounts, courses and course roles (launch and roster sync).
+
+- A person is an ``(platform, sub)``; the first time one comes, a vdlab account is made for them
+  (username ``lti<platform>-<sub>``, cut to the username rule) with a random password nobody is told:
+  they sign in through the LMS. Name and email follow the LMS on every launch.
+- A context (LMS course) is mapped to one vdlab course, made on first launch (code from the LMS's
+  label when free, else ``LTI<platform>-<context>``).
+- Roles (LIS vocabulary): Instructor, Administrator, ContentDeveloper or TeachingAssistant -> the
+  course role teacher, anything else (Learner, ...) -> student. The LMS is the truth for the course
+  role at each launch and roster sync; the global role of a new account is its first course role.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import re
+import secrets
+from typing import Any, Iterable
+
+from sqlalchemy import select
+from sqlalchemy.orm import Session
+
+from backend import accounts
+from backend.db.tables import Course, LtiContext, LtiPlatform, LtiUser, Membership, User
+from backend.security import hash_password
+
+STAFF_ROLES = ("Instructor", "Administrator", "ContentDeveloper", "TeachingAssistant")
+
+
+def course_role(roles: Iterable[str]) -> str:
+    """'teacher' or 'student' from LTI role URIs (membership#Instructor...) or short names (NRPS)."""
+    for role in roles or ():
+        name = str(role).rsplit("#", 1)[-1].rsplit("/", 1)[-1]
+        if name in STAFF_ROLES:
+            return "teacher"
+    return "student"
+
+
+def _username(db: Session, platform: LtiPlatform, sub: str) -> str:
+    base = re.sub(r"[^a-z0-9._-]+", "-", sub.lower()).strip("-._") or "user"
+    name = f"lti{platform.id}-{base}"[:64]
+    if accounts.username_problem(name) is None and accounts.find_user(db, name) is None:
+        return name
+    # a sub that does not fit (too long, or taken after cutting): a digest of it is unique enough
+    return f"lti{platform.id}-{hashlib.sha256(sub.encode()).hexdigest()[:24]}"
+
+
+def _clean_name(value: Any) -> str:
+    text = str(value or "").strip()[:200]
+    return "" if accounts.text_problem(text, "the name") else text
+
+
+def _clean_email(value: Any) -> str:
+    text = str(value or "").strip()
+    return "" if accounts.email_problem(text) else text
+
+
+def person(db: Session, platform: LtiPlatform, sub: str, name: Any, email: Any, role: str) -> User:
+    """The vdlab account of this LMS user (made now on first sight)."""
+    link = db.scalar(select(LtiUser).where(LtiUser.platform_id == platform.id, LtiUser.sub == sub))
+    if link is not None:
+        user = db.get(User, link.user_id)
+        if _clean_name(name):
+            user.name = _clean_name(name)
+        if _clean_email(email):
+            user.email = _clean_email(email)
+        return user
+    user = User(username=_username(db, platform, sub), name=_clean_name(name), email=_clean_email(email),
+                role=role, password_hash=hash_password(secrets.token_urlsafe(32)), must_change_password=False)
+    db.add(user)
+    db.flush()
+    db.add(LtiUser(platform_id=platform.id, sub=sub, user_id=user.id))
+    db.flush()
+    return user
+
+
+def context_course(db: Session, platform: LtiPlatform, deployment_id: str, context: dict[str, Any]) -> LtiContext:
+    """The mapping of this LMS context to a vdlab course (course made now on first launch)."""
+    context_id = str(context.get("id") or "")
+    row = db.scalar(select(LtiContext).where(LtiContext.platform_id == platform.id,
+                                             LtiContext.context_id == context_id))
+    if row is not None:
+        return row
+    title = _clean_name(context.get("title") or context.get("label")) or f"LMS course {context_id}"
+    code = re.sub(r"[^A-Za-z0-9._-]+", "-", str(context.get("label") or "")).strip("-._")[:64]
+    if not code or not re.match(accounts.COURSE_CODE_PATTERN, code) or \
+            db.scalar(select(Course.id).where(Course.code == code)) is not None:
+        code = f"LTI{platform.id}-{hashlib.sha256(context_id.encode()).hexdigest()[:12]}"
+    course = accounts.create_course(db, None, code, title)
+    row = LtiContext(platform_id=platform.id, context_id=context_id, deployment_id=deployment_id, course_id=course.id)
+    db.add(row)
+    db.flush()
+    return row
+
+
+def enrol(db: Session, course_id: int, user: User, role: str) -> bool:
+    """Give the user this course role (the LMS decides); True when the membership is new."""
+    row = accounts.membership(db, course_id, user.id)
+    if row is None:
+        db.add(Membership(course_id=course_id, user_id=user.id, role=role))
+        db.flush()
+        return True
+    row.role = role
+    return False

@@ -1,0 +1,159 @@
+"""OIDC login initiation and the launch: validated by pylti1p3, then mapped to vdlab.
+
+pylti1p3 checks the state (cookie set at login), the nonce (one we issued), the registration
+(issuer + client id = the ``aud``), the signature against the platform's JWKS (fetched from the
+registered URL), ``exp``/``iat`` (PyJWT), the deployment id and the message claims. Added here:
+the nonce is *used up* (pylti1p3 only checks that it was issued, so the same id_token posted twice
+would pass: a replay), and with several audiences ``azp`` must be our client id (LTI 1.3 core 5.1.2).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Mapping
+
+from pylti1p3.exception import LtiException, OIDCException
+from sqlalchemy import select
+from sqlalchemy.orm import Session
+
+from backend.db.tables import Assignment, LtiContext, LtiPlatform, LtiResourceLink, User
+from backend.errors import ApiError
+from backend.lti import identity
+from backend.lti.adapter import (CookieJar, DbLaunchStorage, DbToolConf, Launch, Login, LtiRequest, purge_expired,
+                                 session_service)
+
+CLAIM = "https://purl.imsglobal.org/spec/lti/claim/"
+NRPS_CLAIM = "https://purl.imsglobal.org/spec/lti-nrps/claim/namesroleservice"
+AGS_CLAIM = "https://purl.imsglobal.org/spec/lti-ags/claim/endpoint"
+DL_CLAIM = "https://purl.imsglobal.org/spec/lti-dl/claim/deep_linking_settings"
+
+
+def _rejected(message: str) -> ApiError:
+    return ApiError(401, f"LTI launch rejected: {message}", code="lti_rejected")
+
+
+def login_redirect(db: Session, params: Mapping[str, Any], cookies: Mapping[str, str], secure: bool,
+                   launch_url: str):
+    """The platform's third-party login initiation -> 302 to its auth URL, with state cookie and nonce."""
+    request = LtiRequest(params, cookies, secure)
+    storage = DbLaunchStorage(db)
+    purge_expired(db)
+    jar = CookieJar(request)
+    login = Login(request, DbToolConf(db), session_service(request, storage), jar)
+    try:
+        return login.redirect(launch_url)
+    except OIDCException as exc:
+        raise ApiError(400, f"LTI login: {exc}", code="lti_login",
+                       fields=[{"field": "iss", "message": str(exc)}]) from None
+
+
+@dataclass
+class LaunchResult:
+    user: User
+    course_id: int
+    role: str
+    kind: str  # resource | deep_link
+    assignment_id: int | None = None
+    launch_id: str | None = None
+
+
+def validate(db: Session, params: Mapping[str, Any], cookies: Mapping[str, str], secure: bool, http) -> Launch:
+    request = LtiRequest(params, cookies, secure)
+    storage = DbLaunchStorage(db)
+    service = session_service(request, storage)
+    launch = Launch(request, DbToolConf(db), service, CookieJar(request), requests_session=http)
+    if not params.get("id_token"):
+        raise ApiError(422, "the launch has no id_token", fields=[{"field": "id_token", "message": "required"}])
+    try:
+        data = launch.get_launch_data()
+    except LtiException as exc:
+        raise _rejected(str(exc)) from None
+    except (KeyError, TypeError, ValueError, AttributeError) as exc:
+        # a token pylti1p3 trips over (no kid in the header, a claim of the wrong type): refused, not a 500
+        raise _rejected(f"malformed id_token ({type(exc).__name__}: {exc})") from None
+    if not isinstance(data.get("sub"), str) or not data["sub"]:
+        raise _rejected("the id_token has no subject (sub)")
+    # used once: a second launch with the same id_token (or nonce) finds it gone
+    if not storage.take(service._get_key("nonce", str(data.get("nonce")))):
+        raise _rejected("this id_token was used already (replay)")
+    aud = data.get("aud")
+    if isinstance(aud, list) and len(aud) > 1 and data.get("azp") != launch.get_client_id():
+        raise _rejected("several audiences and azp is not this tool's client id")
+    return launch
+
+
+def handle_launch(db: Session, params: Mapping[str, Any], cookies: Mapping[str, str], secure: bool,
+                  http) -> LaunchResult:
+    launch = validate(db, params, cookies, secure, http)
+    data = launch.get_launch_data()
+    platform = DbToolConf(db).platform(data["iss"], launch.get_client_id())
+    deployment_id = str(data.get(CLAIM + "deployment_id"))
+    role = identity.course_role(data.get(CLAIM + "roles") or [])
+    user = identity.person(db, platform, str(data["sub"]), data.get("name") or
+                           " ".join(x for x in (data.get("given_name"), data.get("family_name")) if x),
+                           data.get("email"), role)
+    context = data.get(CLAIM + "context")
+    if not isinstance(context, dict) or not context.get("id"):
+        raise _rejected("vdlab needs a context (a course) in the launch")
+    ctx = identity.context_course(db, platform, deployment_id, context)
+    identity.enrol(db, ctx.course_id, user, role)
+    _remember_services(ctx, data)
+    if launch.is_deep_link_launch():
+        if role != "teacher":
+            raise ApiError(403, "only a teacher of the course can add vdlab content to it")
+        launch_id = launch.get_launch_id()
+        DbLaunchStorage(db).set_value(f"vdlab-deep-link-{launch_id}", {"user_id": user.id, "course_id": ctx.course_id},
+                                      exp=3600)
+        return LaunchResult(user, ctx.course_id, role, "deep_link", launch_id=launch_id)
+    link = _resource_link(db, ctx, data)
+    return LaunchResult(user, ctx.course_id, role, "resource", assignment_id=link.assignment_id if link else None)
+
+
+def _remember_services(ctx: LtiContext, data: Mapping[str, Any]) -> None:
+    nrps = data.get(NRPS_CLAIM) or {}
+    if nrps.get("context_memberships_url"):
+        ctx.memberships_url = nrps["context_memberships_url"]
+    ags = data.get(AGS_CLAIM) or {}
+    if ags.get("lineitems"):
+        ctx.lineitems_url = ags["lineitems"]
+    if ags.get("scope"):
+        ctx.ags_scopes = list(ags["scope"])
+
+
+def _resource_link(db: Session, ctx: LtiContext, data: Mapping[str, Any]) -> LtiResourceLink | None:
+    """The link row, bound to the assignment named by the link's custom parameter (deep linking sets it)."""
+    claim = data.get(CLAIM + "resource_link") or {}
+    if not claim.get("id"):
+        return None
+    link = db.scalar(select(LtiResourceLink).where(LtiResourceLink.context_id == ctx.id,
+                                                   LtiResourceLink.resource_link_id == str(claim["id"])))
+    if link is None:
+        link = LtiResourceLink(context_id=ctx.id, resource_link_id=str(claim["id"]))
+        db.add(link)
+    wanted = (data.get(CLAIM + "custom") or {}).get("assignment_id")
+    if wanted is not None and str(wanted).isdigit():
+        a = db.get(Assignment, int(wanted))
+        if a is not None and a.course_id == ctx.course_id:  # never an assignment of another course
+            link.assignment_id = a.id
+    ags = data.get(AGS_CLAIM) or {}
+    if ags.get("lineitem"):
+        link.lineitem_url = ags["lineitem"]
+    db.flush()
+    return link
+
+
+def deep_link_owner(db: Session, launch_id: str) -> dict[str, Any] | None:
+    return DbLaunchStorage(db).get_value(f"vdlab-deep-link-{launch_id}")
+
+
+def restore(db: Session, launch_id: str, http) -> Launch:
+    """A validated deep-linking launch kept in storage (pylti1p3's from_cache)."""
+    request = LtiRequest({}, {}, False)
+    storage = DbLaunchStorage(db)
+    launch = Launch.from_cache(launch_id, request, DbToolConf(db), session_service(request, storage),
+                               CookieJar(request), requests_session=http)
+    return launch
+
+
+def platform_of(db: Session, platform_id: int) -> LtiPlatform | None:
+    return db.get(LtiPlatform, platform_id)
