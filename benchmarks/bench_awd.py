@@ -5,8 +5,11 @@ alone <= 0.2 s, and the same manoeuvre side by side with the CommonRoad multi-bo
 ``commonroad-vehicle-models``, integrated with scipy's odeint as its README does) as a ratio of
 real-time factors.
 Baseline: 10^5 iterations of a scalar Python loop (the interpreter's speed on this machine).
-There is no compile or warm-up step (no JIT): the first run is as fast as the others (measured:
-"first" column). CommonRoad lives in its own virtualenv (it is no project dependency): set
+Compile: the right-hand side, Jacobian and tyre are numba kernels cached on disk
+(:mod:`models.jit`). The one-off compile is measured in a fresh process with an empty
+NUMBA_CACHE_DIR (import + first corner minus a warm corner), and the cached start in a second fresh
+process on that cache; the timed runs below run on compiled code.
+CommonRoad lives in its own virtualenv (it is no project dependency): set
 VDLAB_CR_PYTHON to its interpreter (default /tmp/crvenv/bin/python); without it that row is skipped.
 Run: .venv/bin/python benchmarks/bench_awd.py [cycle_repeats] [corner_repeats]
 """
@@ -18,6 +21,7 @@ import os
 import statistics
 import subprocess
 import sys
+import tempfile
 import time
 
 import numpy as np
@@ -96,12 +100,44 @@ def commonroad_row(res) -> str:
     return cr
 
 
+COMPILE_SCRIPT = r"""
+import json, time
+t0 = time.perf_counter()
+import labs.awd_coupling as A
+from models.cycles import builtin_cycle
+t1 = time.perf_counter()
+A._simulate(A.AwdParameters(), "on-demand", builtin_cycle("urban-1080"), "corner", A.no_progress)
+t2 = time.perf_counter()
+A._simulate(A.AwdParameters(), "on-demand", builtin_cycle("urban-1080"), "corner", A.no_progress)
+t3 = time.perf_counter()
+print(json.dumps({"import": t1 - t0, "first_corner": t2 - t1, "warm_corner": t3 - t2}))
+"""
+
+
+def compile_rows() -> None:
+    """A cold process (empty numba cache: it compiles) and a second one on that cache (it loads)."""
+    with tempfile.TemporaryDirectory(prefix="vdlab-numba-") as cache:
+        env = dict(os.environ, NUMBA_CACHE_DIR=cache)
+        for label in ("cold (compiles, empty cache)", "cached (second process)"):
+            proc = subprocess.run([sys.executable, "-c", COMPILE_SCRIPT], env=env, capture_output=True, text=True,
+                                  timeout=900, cwd=os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+            if proc.returncode != 0:
+                print(f"compile {label}: failed: {proc.stderr.strip().splitlines()[-1]}")
+                continue
+            d = json.loads(proc.stdout)
+            print(f"start {label:30s}: import {d['import']:.2f} s, first corner {d['first_corner']:.2f} s, "
+                  f"warm corner {d['warm_corner']:.3f} s -> compile/load {d['first_corner'] - d['warm_corner']:.2f} s")
+
+
 def main() -> None:
     load = os.getloadavg()
     print(f"cores {os.cpu_count()}, load average {load[0]:.2f} {load[1]:.2f} {load[2]:.2f} (at start)")
+    compile_rows()
+    corner("on-demand")  # this process's own first call loads the compiled kernels
     base = statistics.median(timed(baseline)[0] for _ in range(9))
     print(f"baseline (1e5-iteration Python loop): {base * 1e3:.2f} ms")
     print(f"{'case':44s} {'first s':>8s} {'median s':>9s} {'cpu s':>7s} {'x base':>8s} {'RTF':>8s} {'rhs':>7s} {'jac':>6s}")
+    print("(median s: wall; cpu s: CPU median; x base: wall median / baseline; RTF: simulated / wall)")
     for mode in ("off", "on-demand", "locked"):
         first, med, cpu, out = repeat(lambda: cycle(mode), CYCLE_REPEATS)
         res = out[3]

@@ -28,6 +28,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from models.jit import njit_cached
+
 OFF, ON_DEMAND, LOCKED = "off", "on-demand", "locked"
 COUPLING_MODES = (OFF, ON_DEMAND, LOCKED)
 
@@ -71,6 +73,23 @@ class Engine:
         return Engine(self.speeds, tuple(factor * t for t in self.torques), self.idle_speed)
 
 
+@njit_cached
+def _shift_schedule(speed, up, down):
+    """The hysteresis loop of :meth:`Gearbox.schedule`, compiled: it runs over every sample of a
+    cycle's reference (10^5 for 18 min), ~0.1 s in Python. A state machine, so no numpy form."""
+    gear = np.zeros(speed.size, dtype=np.int64)
+    g = 0
+    top = up.size
+    for k in range(speed.size):
+        v = speed[k]
+        while g < top and v > up[g]:
+            g += 1
+        while g > 0 and v < down[g - 1]:
+            g -= 1
+        gear[k] = g
+    return gear
+
+
 @dataclass(frozen=True)
 class Gearbox:
     """Fixed ratios with one efficiency; a speed-based shift schedule with hysteresis."""
@@ -91,15 +110,8 @@ class Gearbox:
 
     def schedule(self, speed: np.ndarray) -> np.ndarray:
         """Gear index (0 = first) for a speed trace, with hysteresis, starting in first gear."""
-        gear = np.zeros(len(speed), dtype=int)
-        g = 0
-        for k, v in enumerate(speed):
-            while g < len(self.ratios) - 1 and v > self.upshift_speeds[g]:
-                g += 1
-            while g > 0 and v < self.downshift_speeds[g - 1]:
-                g -= 1
-            gear[k] = g
-        return gear
+        return _shift_schedule(np.asarray(speed, dtype=float), np.asarray(self.upshift_speeds, dtype=float),
+                               np.asarray(self.downshift_speeds, dtype=float))
 
     def output_torque(self, torque_in, speed_in, gear: int):
         return efficiency_output(torque_in, speed_in, self.ratios[gear], self.efficiency)

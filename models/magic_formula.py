@@ -33,10 +33,13 @@ REX1, REX2, REY1, REY2, RHY2, PEY5, PKY5, RBX3.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field, replace
 
 import numpy as np
+
+from models.jit import njit_cached
 
 
 def _mf(B, C, E, x):
@@ -250,49 +253,84 @@ def _mf_slope(B, C, D, E, x):
     return D * np.cos(C * np.arctan(phi)) * C / (1.0 + phi**2) * dphi
 
 
-def forces_scalar(tyre: MagicFormulaTyre, kappa: float, alpha: float, Fz: float, gamma: float = 0.0,
-                  mu_scale: float = 1.0) -> tuple[float, float]:
-    """:meth:`MagicFormulaTyre.forces` for one tyre on Python floats (math, no numpy).
+# -- one tyre on plain floats, compiled ------------------------------------------------------------
+
+# The coefficients :func:`forces_packed` reads, in the order of :attr:`MagicFormulaTyre.packed`.
+PACKED_FIELDS = ("Fz0", "mu_scale", "gamma_max", "pcx1", "pdx1", "pdx2", "pex1", "pex2", "pex3", "pex4", "pkx1",
+                 "pkx2", "pkx3", "phx1", "phx2", "pvx1", "pvx2", "rbx1", "rbx2", "rcx1", "rex1", "rex2", "rhx1",
+                 "pcy1", "pdy1", "pdy2", "pdy3", "pey1", "pey2", "pey3", "pey4", "pky1", "pky2", "pky3", "pky4",
+                 "pky6", "pky7", "phy1", "phy2", "pvy1", "pvy2", "pvy3", "pvy4", "rby1", "rby2", "rby3", "rcy1",
+                 "rey1", "rhy1", "rvy1", "rvy2", "rvy3", "rvy4", "rvy5", "rvy6")
+
+
+def _packed(self: MagicFormulaTyre) -> np.ndarray:
+    """The coefficients as one float array (:data:`PACKED_FIELDS`), for compiled code (computed once
+    per instance: the dataclass is frozen)."""
+    return np.array([float(getattr(self, f)) for f in PACKED_FIELDS])
+
+
+MagicFormulaTyre.packed = functools.cached_property(_packed)
+MagicFormulaTyre.packed.__set_name__(MagicFormulaTyre, "packed")
+
+
+@njit_cached
+def forces_packed(c, kappa, alpha, Fz, gamma, mu_scale):
+    """:meth:`MagicFormulaTyre.forces` for one tyre on floats, coefficients ``c`` =
+    ``tyre.packed``; compiled (numba) so a vehicle right-hand side can call it from compiled code.
 
     Hand-written twin of the vectorised method because numpy's per-call overhead (about 1 us per
-    operation on tiny arrays) makes a vehicle right-hand side evaluated tens of thousands of times
-    several times slower; tests check that both give the same forces."""
+    operation on tiny arrays) would dominate a right-hand side evaluated ~10^5 times per run;
+    tests check that both give the same forces."""
     if Fz <= 0:
         return 0.0, 0.0
-    T = tyre
-    mu = T.mu_scale * mu_scale
-    g = min(max(gamma, -T.gamma_max), T.gamma_max)
-    dfz = (Fz - T.Fz0) / T.Fz0
+    (Fz0, mu0, gamma_max, pcx1, pdx1, pdx2, pex1, pex2, pex3, pex4, pkx1, pkx2, pkx3, phx1, phx2, pvx1, pvx2,
+     rbx1, rbx2, rcx1, rex1, rex2, rhx1) = (c[0], c[1], c[2], c[3], c[4], c[5], c[6], c[7], c[8], c[9], c[10], c[11],
+                                          c[12], c[13], c[14], c[15], c[16], c[17], c[18], c[19], c[20], c[21], c[22])
+    (pcy1, pdy1, pdy2, pdy3, pey1, pey2, pey3, pey4, pky1, pky2, pky3, pky4, pky6, pky7, phy1, phy2, pvy1, pvy2,
+     pvy3, pvy4) = (c[23], c[24], c[25], c[26], c[27], c[28], c[29], c[30], c[31], c[32], c[33], c[34], c[35], c[36],
+                    c[37], c[38], c[39], c[40], c[41], c[42])
+    (rby1, rby2, rby3, rcy1, rey1, rhy1, rvy1, rvy2, rvy3, rvy4, rvy5, rvy6) = (
+        c[43], c[44], c[45], c[46], c[47], c[48], c[49], c[50], c[51], c[52], c[53], c[54])
+    mu = mu0 * mu_scale
+    g = min(max(gamma, -gamma_max), gamma_max)
+    dfz = (Fz - Fz0) / Fz0
     atan, sin, cos = math.atan, math.sin, math.cos
     # Fx0
-    Dx = (T.pdx1 + T.pdx2 * dfz) * mu * Fz
-    Kx = Fz * (T.pkx1 + T.pkx2 * dfz) * math.exp(T.pkx3 * dfz)
-    kx = kappa + T.phx1 + T.phx2 * dfz
+    Dx = (pdx1 + pdx2 * dfz) * mu * Fz
+    Kx = Fz * (pkx1 + pkx2 * dfz) * math.exp(pkx3 * dfz)
+    kx = kappa + phx1 + phx2 * dfz
     sgn = 1.0 if kx > 0 else (-1.0 if kx < 0 else 0.0)
-    Ex = min((T.pex1 + T.pex2 * dfz + T.pex3 * dfz * dfz) * (1.0 - T.pex4 * sgn), 1.0)
-    Bx = Kx / (T.pcx1 * Dx + 1e-12)
+    Ex = min((pex1 + pex2 * dfz + pex3 * dfz * dfz) * (1.0 - pex4 * sgn), 1.0)
+    Bx = Kx / (pcx1 * Dx + 1e-12)
     bx = Bx * kx
-    Fx0 = Dx * sin(T.pcx1 * atan(bx - Ex * (bx - atan(bx)))) + Fz * (T.pvx1 + T.pvx2 * dfz) * mu
+    Fx0 = Dx * sin(pcx1 * atan(bx - Ex * (bx - atan(bx)))) + Fz * (pvx1 + pvx2 * dfz) * mu
     # Fy0
-    muy = (T.pdy1 + T.pdy2 * dfz) / (1.0 + T.pdy3 * g * g) * mu
+    muy = (pdy1 + pdy2 * dfz) / (1.0 + pdy3 * g * g) * mu
     Dy = muy * Fz
-    Ky = T.pky1 * T.Fz0 * sin(T.pky4 * atan(Fz / (T.pky2 * T.Fz0))) / (1.0 + T.pky3 * g * g)
-    SVyg = Fz * (T.pvy3 + T.pvy4 * dfz) * g * mu
-    SHy = T.phy1 + T.phy2 * dfz + (Fz * (T.pky6 + T.pky7 * dfz) * g - SVyg) / (Ky - 1e-9)
+    Ky = pky1 * Fz0 * sin(pky4 * atan(Fz / (pky2 * Fz0))) / (1.0 + pky3 * g * g)
+    SVyg = Fz * (pvy3 + pvy4 * dfz) * g * mu
+    SHy = phy1 + phy2 * dfz + (Fz * (pky6 + pky7 * dfz) * g - SVyg) / (Ky - 1e-9)
     ay = alpha + SHy
     sgn = 1.0 if ay > 0 else (-1.0 if ay < 0 else 0.0)
-    Ey = min((T.pey1 + T.pey2 * dfz) * (1.0 - (T.pey3 + T.pey4 * g) * sgn), 1.0)
-    By = Ky / (T.pcy1 * Dy - 1e-12)
+    Ey = min((pey1 + pey2 * dfz) * (1.0 - (pey3 + pey4 * g) * sgn), 1.0)
+    By = Ky / (pcy1 * Dy - 1e-12)
     by = By * ay
-    Fy0 = Dy * sin(T.pcy1 * atan(by - Ey * (by - atan(by)))) + Fz * (T.pvy1 + T.pvy2 * dfz) * mu + SVyg
+    Fy0 = Dy * sin(pcy1 * atan(by - Ey * (by - atan(by)))) + Fz * (pvy1 + pvy2 * dfz) * mu + SVyg
     # combined slip
-    Bxa = T.rbx1 * cos(atan(T.rbx2 * kappa))
-    Exa = min(T.rex1 + T.rex2 * dfz, 1.0)
-    x1, x0 = Bxa * (alpha + T.rhx1), Bxa * T.rhx1
-    Gxa = cos(T.rcx1 * atan(x1 - Exa * (x1 - atan(x1)))) / cos(T.rcx1 * atan(x0 - Exa * (x0 - atan(x0))))
-    Byk = T.rby1 * cos(atan(T.rby2 * (alpha - T.rby3)))
-    Eyk = min(T.rey1, 1.0)
-    y1, y0 = Byk * (kappa + T.rhy1), Byk * T.rhy1
-    Gyk = cos(T.rcy1 * atan(y1 - Eyk * (y1 - atan(y1)))) / cos(T.rcy1 * atan(y0 - Eyk * (y0 - atan(y0))))
-    DVyk = muy * Fz * (T.rvy1 + T.rvy2 * dfz + T.rvy3 * g) * cos(atan(T.rvy4 * alpha))
-    return Fx0 * Gxa, Fy0 * Gyk + DVyk * sin(T.rvy5 * atan(T.rvy6 * kappa))
+    Bxa = rbx1 * cos(atan(rbx2 * kappa))
+    Exa = min(rex1 + rex2 * dfz, 1.0)
+    x1, x0 = Bxa * (alpha + rhx1), Bxa * rhx1
+    Gxa = cos(rcx1 * atan(x1 - Exa * (x1 - atan(x1)))) / cos(rcx1 * atan(x0 - Exa * (x0 - atan(x0))))
+    Byk = rby1 * cos(atan(rby2 * (alpha - rby3)))
+    Eyk = min(rey1, 1.0)
+    y1, y0 = Byk * (kappa + rhy1), Byk * rhy1
+    Gyk = cos(rcy1 * atan(y1 - Eyk * (y1 - atan(y1)))) / cos(rcy1 * atan(y0 - Eyk * (y0 - atan(y0))))
+    DVyk = muy * Fz * (rvy1 + rvy2 * dfz + rvy3 * g) * cos(atan(rvy4 * alpha))
+    return Fx0 * Gxa, Fy0 * Gyk + DVyk * sin(rvy5 * atan(rvy6 * kappa))
+
+
+def forces_scalar(tyre: MagicFormulaTyre, kappa: float, alpha: float, Fz: float, gamma: float = 0.0,
+                  mu_scale: float = 1.0) -> tuple[float, float]:
+    """:meth:`MagicFormulaTyre.forces` for one tyre on Python floats (the compiled
+    :func:`forces_packed`)."""
+    return forces_packed(tyre.packed, float(kappa), float(alpha), float(Fz), float(gamma), float(mu_scale))

@@ -42,7 +42,7 @@ from models.cycles import Patch, Reference, Route
 from models.drivers import PreviewSteering, SpeedController
 from models.driveline import LOCKED, OFF, ON_DEMAND, POWER_SCALE, Coupling, Driveline, efficiency_output
 from models.magic_formula import MagicFormulaTyre
-from models.magic_formula import forces_scalar as _forces_scalar
+from models.vehicles import awd_kernel as _kernel
 
 GRAVITY = 9.81
 WHEELS = ("fl", "fr", "rl", "rr")
@@ -157,7 +157,7 @@ class AwdSimulation:
         self.gear_of_ref = c.driveline.gearbox.schedule(ref.v)
         self.rhs_calls = 0
         self.jac_calls = 0
-        self._prepare_scalar()
+        self._D = _kernel.pack(self)
 
     # -- the right-hand side, vectorised over columns ---------------------------------------------
 
@@ -358,208 +358,19 @@ class AwdSimulation:
 
     # -- integration ----------------------------------------------------------------------------
 
-    def _rhs(self, x, t, gear):
-        self.rhs_calls += 1
-        return self._rhs_scalar(x, t, gear)
 
     def _rhs_vectorised(self, x, t, gear):
         return self.core(t, x[:, None], gear)[:, 0]
 
-    # -- the same right-hand side on Python floats ------------------------------------------------
-
-    def _prepare_scalar(self) -> None:
-        """Plain-float copies of everything :meth:`_rhs_scalar` reads (lists index ~10x faster than
-        numpy arrays element by element)."""
-        c, dl = self.car, self.car.driveline
-        self._ref_lists = (self.ref.v.tolist(), self.ref.a.tolist(), self.ref.s.tolist())
-        r = self.route
-        self._route_lists = (r.x.tolist(), r.y.tolist(), r.heading.tolist(), r.curvature.tolist())
-        self._xi = self.x_i[:, 0].tolist()
-        self._yi = self.y_i[:, 0].tolist()
-        self._fz0 = self.Fz_static[:, 0].tolist()
-        self._sk = self.sigma_k[:, 0].tolist()
-        self._sa = self.sigma_a[:, 0].tolist()
-        self._eng = (list(map(float, dl.engine.speeds)), list(map(float, dl.engine.torques)))
-        fb = c.brake_front_share / 2
-        self._bshare = [fb, fb, 0.5 - fb, 0.5 - fb]
-
-    def _route_at(self, s: float):
-        r = self.route
-        xs, ys, hs, ks = self._route_lists
-        n = len(xs) - 1
-        q = s / r.ds
-        if q <= 0:
-            return xs[0], ys[0], hs[0], ks[0]
-        i = int(q)
-        if i >= n:
-            over = s - r.s[-1]
-            return xs[n] + over * math.cos(hs[n]), ys[n] + over * math.sin(hs[n]), hs[n], 0.0
-        f = q - i
-        g = 1.0 - f
-        return (xs[i] * g + xs[i + 1] * f, ys[i] * g + ys[i + 1] * f, hs[i] * g + hs[i + 1] * f,
-                ks[i] * g + ks[i + 1] * f)
+    # -- the same right-hand side, compiled, for the solver -------------------------------------
 
     def _rhs_scalar(self, X, t, gear):
-        """:meth:`core` for one state on Python floats: the solver calls this (numpy's per-call
-        overhead on 4-element arrays would make each call ~5x slower); tests check both agree."""
-        c, dl = self.car, self.car.driveline
-        sin, cos, tanh, atan = math.sin, math.cos, math.tanh, math.atan
-        R, Iw, m, L = c.wheel_radius, c.wheel_inertia, c.mass, c.wheelbase
-        x = X.tolist()
-        px, py, psi, vx, vy, r = x[0], x[1], x[2], x[3], x[4], x[5]
-        w = x[I_W:I_W + 4]
-        kap = x[I_K:I_K + 4]
-        alp = x[I_A:I_A + 4]
-        cap, s, axl, ayl = x[I_CAP], x[I_S], x[I_AX], x[I_AY]
-        # reference
-        vl, al, sl = self._ref_lists
-        q = min(max(t / self.ref.dt, 0.0), len(vl) - 1.000001)
-        i = int(q)
-        f = q - i
-        v_ref = vl[i] + f * (vl[i + 1] - vl[i])
-        a_ref = al[i] + f * (al[i + 1] - al[i])
-        s_ref = sl[i] + f * (sl[i + 1] - sl[i])
-        xr, yr, hr, kr = self._route_at(s)
-        sh, ch = sin(hr), cos(hr)
-        lateral_error = -(px - xr) * sh + (py - yr) * ch
-        cpsi, spsi = cos(psi), sin(psi)
-        vX, vY = vx * cpsi - vy * spsi, vx * spsi + vy * cpsi
-        s_dot = (vX * ch + vY * sh) / (1.0 - kr * lateral_error)
-        st = self.steering
-        Lp = max(st.min_preview, st.preview_time * abs(vx))
-        xr2, yr2, hr2, _ = self._route_at(s + Lp)
-        preview_error = -(px + Lp * cpsi - xr2) * sin(hr2) + (py + Lp * spsi - yr2) * cos(hr2)
-        k_ff = self._route_at(s + c.cg_to_front)[3]
-        delta = atan(L * k_ff) + st.understeer_gradient * vx * vx * k_ff - 2.0 * L * preview_error / (Lp * Lp)
-        delta = min(max(delta, -0.6), 0.6)
-        td = math.tan(delta)
-        d_fl = atan(L * td / (L - 0.5 * c.track_front * td))
-        d_fr = atan(L * td / (L + 0.5 * c.track_front * td))
-        deltas = (d_fl, d_fr, 0.0, 0.0)
-        dlong = m * c.cg_height * axl / (2 * L)
-        dlat_f = m * c.cg_height * ayl * c.front_roll_share / c.track_front
-        dlat_r = m * c.cg_height * ayl * (1 - c.front_roll_share) / c.track_rear
-        dFz = (-dlong - dlat_f, -dlong + dlat_f, dlong - dlat_r, dlong + dlat_r)
-        patch = self.route.patch
-        ctrl = self.controller
-        # driver (speed), engine, gearbox, final drive
-        v_ref_load = 0.5 * c.air_density * c.drag_area * v_ref * v_ref + c.rolling_coefficient() * m * GRAVITY * tanh(v_ref / 0.1)
-        accel = (a_ref + ctrl.speed_gain * (v_ref - vx)
-                 + ctrl.distance_gain * ctrl.distance_limit * tanh((s_ref - s) / ctrl.distance_limit))
-        demand = m * max(accel, -ctrl.max_deceleration) + v_ref_load
-        hold = min(max(1.0 - v_ref / 0.2, 0.0), 1.0)
-        excess = max(max(kap) - ctrl.slip_threshold, 0.0) / ctrl.slip_band
-        drive_force = max(demand, 0.0) * (1 - hold) / (1.0 + excess * excess)
-        brake_force = max(-demand, 0.0) * (1 - hold) + hold * ctrl.hold_force
-        i_g = float(self.gear_ratios[gear])
-        gb, fd, rd = dl.gearbox, dl.front, dl.rear
-        w_cf = 0.5 * (w[0] + w[1])
-        w_cr = 0.5 * (w[2] + w[3])
-        w_go = fd.ratio * w_cf
-        w_gi = i_g * w_go
-        w_e = max(w_gi, dl.engine.idle_speed)
-        t_e = drive_force * R / (i_g * fd.ratio * gb.efficiency * fd.efficiency)
-        es, et = self._eng
-        j = 1
-        while j < len(es) - 1 and w_e > es[j]:
-            j += 1
-        t_max = et[j - 1] + (et[j] - et[j - 1]) * min(max((w_e - es[j - 1]) / (es[j] - es[j - 1]), 0.0), 1.0)
-        t_e = min(t_e, t_max)
-        t_go = gb.efficiency ** tanh(t_e * w_gi / POWER_SCALE) * i_g * t_e
-        t_carrier = fd.efficiency ** tanh(t_go * w_go / POWER_SCALE) * fd.ratio * t_go
-        fr = c.rolling_coefficient()
-        sum_fx = sum_fy = yaw_moment = 0.0
-        dX = [0.0] * N_STATES
-        rest = [0.0] * 4
-        p_tx = p_ty = p_roll = p_brake = 0.0
-        forces_scalar = _forces_scalar
-        tyre = c.tyre
-        for k in range(4):
-            cd, sd = cos(deltas[k]), sin(deltas[k])
-            vxi = vx - r * self._yi[k]
-            vyi = vy + r * self._xi[k]
-            Vx = vxi * cd + vyi * sd
-            Vy = -vxi * sd + vyi * cd
-            Fz = max(self._fz0[k] + dFz[k], 50.0)
-            mu = c.mu_scale
-            if patch is not None:
-                s_w = s + self._xi[k]
-                on = min(max((s_w - patch.s_start) / 0.5 + 0.5, 0.0), 1.0) * min(max((patch.s_end - s_w) / 0.5 + 0.5, 0.0), 1.0)
-                side = patch.mu_left if k in (0, 2) else patch.mu_right
-                mu = mu + on * (side - mu)
-            Fx_t, Fy_t = forces_scalar(tyre, kap[k], alp[k], Fz, 0.0, mu)
-            slip_x = R * w[k] - Vx
-            absV = abs(Vx)
-            low = min(max(1.0 - absV / c.v_low, 0.0), 1.0) ** 2
-            vden = max(absV, c.v_low)
-            drx = slip_x - vden * kap[k]
-            dry = Vy - vden * alp[k]
-            dX[I_K + k] = drx / self._sk[k]
-            dX[I_A + k] = dry / self._sa[k]
-            Fx = Fx_t + c.low_speed_damping * low * slip_x + c.carcass_damping * drx
-            Fy = Fy_t - c.low_speed_damping * low * Vy - c.carcass_damping * dry
-            Fxb = Fx * cd - Fy * sd
-            Fyb = Fx * sd + Fy * cd
-            sum_fx += Fxb
-            sum_fy += Fyb
-            yaw_moment += self._xi[k] * Fyb - self._yi[k] * Fxb
-            turning = tanh(w[k] / c.brake_speed_scale)
-            t_brake = brake_force * R * self._bshare[k] * turning
-            t_roll = fr * Fz * R * turning
-            rest[k] = t_brake + t_roll + R * Fx
-            p_tx += Fx * slip_x
-            p_ty -= Fy * Vy
-            p_roll += t_roll * w[k]
-            p_brake += t_brake * w[k]
-        drag = 0.5 * c.air_density * c.drag_area * vx * abs(vx)
-        sum_fx -= drag
-        # coupling
-        cp = dl.coupling
-        i_r = rd.ratio
-        w_pf, w_pr = i_r * w_cf, i_r * w_cr
-        dw = w_pf - w_pr
-        A = (i_r / (2 * Iw)) * (t_carrier - rest[0] - rest[1] + rest[2] + rest[3])
-        e = rd.efficiency ** tanh(A)
-        B = (i_r * i_r / (2 * Iw)) * (1.0 + e)
-        needed = (A + c.stick_rate * dw) / B
-        if cp.mode == OFF:
-            capacity = cap_dot = 0.0
-        elif cp.mode == LOCKED:
-            capacity, cap_dot = cp.capacity, 0.0
-        else:
-            capacity = max(cap, 0.0)
-            cap_dot = (min(cp.capacity, cp.preload + cp.gain * math.sqrt(dw * dw + 1e-6)) - cap) / cp.lag
-        t_c = min(max(needed, -capacity), capacity)
-        t_rear = rd.efficiency ** tanh(t_c * w_pr / POWER_SCALE) * i_r * t_c
-        t_front_each = 0.5 * (t_carrier - i_r * t_c)
-        drive = (t_front_each, t_front_each, 0.5 * t_rear, 0.5 * t_rear)
-        for k in range(4):
-            dX[I_W + k] = (drive[k] - rest[k]) / Iw
-        ax = sum_fx / m
-        ay = sum_fy / m
-        dX[0], dX[1], dX[2] = vX, vY, r
-        dX[3] = ax + r * vy
-        dX[4] = ay - r * vx
-        dX[5] = yaw_moment / c.yaw_inertia
-        dX[I_CAP] = cap_dot
-        dX[I_S] = s_dot
-        dX[I_AX] = (ax - axl) / c.load_lag
-        dX[I_AY] = (ay - ayl) / c.load_lag
-        dX[I_E:] = [t_e * w_e, t_e * (w_e - w_gi), t_e * w_gi - t_go * w_go, t_go * w_go - t_carrier * w_cf,
-                    t_c * dw, t_c * w_pr - t_rear * w_cr, p_tx, p_ty, p_roll, drag * vx, p_brake]
-        return dX
+        """:meth:`core` for one state, compiled (:mod:`models.vehicles.awd_kernel`): the solver's
+        right-hand side; tests check both agree."""
+        return _kernel.rhs(float(t), np.ascontiguousarray(X, dtype=float), float(self.gear_ratios[gear]), self._D)
 
     def _jac(self, x, t, gear):
-        """Forward-difference Jacobian from ONE vectorised evaluation (n+1 columns). The energy
-        columns are zero (nothing depends on an energy), so only the dynamic columns are formed."""
-        self.jac_calls += 1
-        h = 1e-7 * np.maximum(np.abs(x[:N_DYN]), 1e-2)
-        X = np.repeat(x[:, None], N_DYN + 1, axis=1)
-        X[np.arange(N_DYN), np.arange(1, N_DYN + 1)] += h
-        F = self.core(t, X, gear)
-        J = np.zeros((N_STATES, N_STATES))
-        J[:, :N_DYN] = (F[:, 1:] - F[:, :1]) / h
-        return J
+        return _kernel.jacobian(float(t), x, float(self.gear_ratios[gear]), self._D)
 
     def initial_state(self, t0: float) -> np.ndarray:
         """At the reference's place and speed at t0, on the route, rolling freely, no slip."""
@@ -604,8 +415,11 @@ class AwdSimulation:
                 continue
             # hmax: the right-hand side depends on time through the cycle (1 s samples); standing
             # still it is zero, and an unbounded step would stride over the moment the cycle pulls away
-            sol, info = odeint(self._rhs, x, times, args=(gear,), Dfun=self._jac, rtol=rtol, atol=atol,
+            sol, info = odeint(_kernel.rhs_odeint, x, times, args=(float(self.gear_ratios[gear]), self._D),
+                               Dfun=_kernel.jacobian_odeint, rtol=rtol, atol=atol,
                                mxstep=200000, hmax=MAX_STEP, full_output=True)
+            self.rhs_calls += int(info["nfe"][-1])
+            self.jac_calls += int(info["nje"][-1])
             if info["message"] != "Integration successful.":
                 raise RuntimeError(f"integration failed at t = {ta:g}..{tb:g} s: {info['message']}")
             # rows of sol for the outputs: the start (if it is an output), the interior, the end (last)
