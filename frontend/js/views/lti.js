@@ -13,8 +13,8 @@ export async function deepLinkView({ launch }) {
     ...items(assignments).map((a) => ({ value: `a:${a.id}`, label: a.title, hint: a.lab })),
     ...items(labs).map((l) => ({ value: `l:${l.id}`, label: `New assignment: ${l.title}`, hint: l.id })),
   ];
-  const radios = choices.map((c, i) => h("label.choice",
-    h("input", { type: "radio", name: "dl-choice", value: c.value, checked: i === 0 ? true : null }), ` ${c.label} `, h("span.muted", c.hint)));
+  const radios = choices.map((c, i) => h("div.choice", h("label",
+    h("input", { type: "radio", name: "dl-choice", value: c.value, checked: i === 0 ? true : null }), ` ${c.label} `, h("span.muted", c.hint))));
   const form = h("form.card", { dataset: { testid: "deep-link" } }, h("fieldset", h("legend", "Place in the LMS course"), radios),
     status, h("button.btn.primary", { type: "submit" }, "Add to the LMS"));
   form.addEventListener("submit", async (ev) => {
