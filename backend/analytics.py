@@ -91,7 +91,8 @@ def varied_parameters(sets: list[ParameterSetRow]) -> list[str]:
 
 
 def _first_correct(subs: list[Submission], task_id: str) -> int | None:
-    """Which attempt (1-based over all of the student's submissions) first solved the task."""
+    """Which of the student's answers to the task (1-based; submissions that left it empty are not
+    counted) first solved it: "attempts to success" counts tries at this task, not whole submissions."""
     for n, s in enumerate(subs, start=1):
         if (s.results.get(task_id) or {}).get("correct"):
             return n

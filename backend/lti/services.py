@@ -191,8 +191,11 @@ def deliver_due(db: Session, http, now: datetime | None = None) -> dict[str, int
     """Send every pending score whose time has come; the caller commits. Returns counts."""
     now = now or _now()
     out = {"sent": 0, "retry": 0, "failed": 0}
+    # FOR UPDATE SKIP LOCKED on PostgreSQL: two web processes' senders never take the same row
+    # (SQLite has one writer at a time anyway; SQLAlchemy leaves the clause out there)
     rows = list(db.scalars(select(LtiScoreSend).where(LtiScoreSend.status == "pending",
-                                                      LtiScoreSend.next_try_at <= now).order_by(LtiScoreSend.id)))
+                                                      LtiScoreSend.next_try_at <= now).order_by(LtiScoreSend.id)
+                           .with_for_update(skip_locked=True)))
     for row in rows:
         row.tries += 1
         try:
