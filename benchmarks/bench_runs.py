@@ -205,6 +205,11 @@ def main() -> None:
         ("    of which the workers (model, result packing)", f"{cpu_per_run - web_per_run:9.2f} ms"),
         ("  service share (server CPU - model)", f"{service_ms:9.2f} ms"),
         ("  service / model", f"{service_ms / model_ms:9.2f} x"),
+        # What the CPU per run allows on this machine when nothing else runs: every core busy with
+        # runs, and the web process (one core: the GIL) not past its own limit. A bound, not a
+        # measurement: on a shared machine the measured saturation above is lower.
+        (f"  capacity bound on {os.cpu_count()} idle cores",
+         f"{min(os.cpu_count() * 1e3 / cpu_per_run, 1e3 / web_per_run):7.1f} runs/s"),
         (f"arrivals at {args.rate:g} runs/s for 10 s: p50 / p95",
          f"{pct(arr, .5) * 1e3:.0f} / {pct(arr, .95) * 1e3:.0f} ms"),
     ]
