@@ -55,7 +55,7 @@ from backend.config import Settings, server_secret
 from backend.db.tables import Run, User
 from backend.errors import ApiError, pydantic_422
 from labs import get_lab
-from labs.base import Lab
+from labs.base import Lab, MissingEstimates, with_estimates
 
 log = logging.getLogger("vdlab.runs")
 
@@ -385,6 +385,7 @@ class RunService:
         parameters = dict(parameters or {})
         inputs = dict(inputs or {})
 
+        hidden: set[str] = set()  # parameters this run must not compute with (its estimate inputs stand in)
         if assignment_id is not None:
             assignment, role = get_assignment_for(db, user, assignment_id)
             if assignment.lab_id != lab_obj.id:
@@ -394,13 +395,16 @@ class RunService:
                 full = self._validate_parameters(lab_obj, parameters)
             else:
                 full = self._assignment_parameters(db, lab_obj, assignment, user, parameters)
+                hidden = lab_obj.hidden_parameters()
         else:
             full = self._validate_parameters(lab_obj, parameters)
 
+        inputs = self._fill_estimates(lab_obj, exp, full, inputs, hidden)
         try:
             inputs_model = exp.inputs.model_validate(inputs)
         except ValidationError as exc:
             raise pydantic_422(exc, "inputs") from None
+        self._check_estimates(lab_obj, exp, full, inputs_model)
         inputs_full = inputs_model.model_dump(mode="json")
         check_limits(self.settings, exp, inputs_model, inputs_full)
         check_output_size(self.settings, lab_obj, exp, full, inputs_model)
@@ -440,6 +444,36 @@ class RunService:
         self._ensure_thread()
         self._wake()
         return run
+
+    @staticmethod
+    def _fill_estimates(lab: Lab, exp, full: Mapping[str, Any], inputs: Mapping[str, Any],
+                        hidden: set[str]) -> dict[str, Any]:
+        """Omitted estimate inputs (``Experiment.estimates``) take their parameter's value, except for a
+        parameter hidden from this student: then a 422 names each missing input and what to measure."""
+        try:
+            return exp.fill_estimates(full, inputs, hidden)
+        except MissingEstimates as exc:
+            raise ApiError(422, str(exc), fields=exc.fields) from None
+
+    @staticmethod
+    def _check_estimates(lab: Lab, exp, full: Mapping[str, Any], inputs_model) -> None:
+        """422 before the run when the estimates do not make a consistent parameter set (laden mass below
+        the unladen one), named by the inputs, not by the (possibly hidden) parameters."""
+        if not exp.estimates:
+            return
+        try:
+            with_estimates(lab.validate_parameters(full), inputs_model, exp.estimates)
+        except ValidationError as exc:
+            by_param = {p: i for i, p in exp.estimates.items()}
+            fields = []
+            for err in exc.errors():
+                loc = err.get("loc") or ()
+                name = by_param.get(str(loc[0])) if loc else None
+                message = str(err.get("msg", "invalid")).removeprefix("Value error, ")
+                fields.append({"field": f"inputs.{name}" if name else "inputs",
+                               "message": message + " (with your estimates)"})
+            raise ApiError(422, "invalid inputs: " + "; ".join(f"{f['field']}: {f['message']}" for f in fields[:5]),
+                           fields=fields) from None
 
     @staticmethod
     def _validate_parameters(lab: Lab, parameters: Mapping[str, Any]) -> dict[str, Any]:

@@ -20,7 +20,7 @@ import math
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Literal, Mapping, Sequence
+from typing import Any, Callable, Collection, Literal, Mapping, Sequence
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
@@ -87,7 +87,7 @@ def parameter_specs(model: type[BaseModel]) -> list[dict[str, Any]]:
     props = schema.get("properties", {})
     specs = []
     for name, info in model.model_fields.items():
-        prop = props.get(name, {})
+        prop = _unwrap_optional(props.get(name, {}))
         meta = field_meta(model, name)
         specs.append(
             {
@@ -108,6 +108,15 @@ def parameter_specs(model: type[BaseModel]) -> list[dict[str, Any]]:
             }
         )
     return specs
+
+
+def _unwrap_optional(prop: dict) -> dict:
+    """An optional field (``float | None``, e.g. an estimate input) described by its non-null branch, so its
+    spec has the number type and bounds a form needs; default and description stay the field's."""
+    branches = [b for b in prop.get("anyOf", []) if b.get("type") != "null"]
+    if len(branches) != 1 or len(branches) == len(prop.get("anyOf", [])):
+        return prop
+    return {**{k: v for k, v in prop.items() if k != "anyOf"}, **branches[0]}
 
 
 def _enum_values(schema: dict, prop: dict) -> list | None:
@@ -306,12 +315,47 @@ class Experiment:
     max_duration: float | None = None
     wall_time_s: float | None = None
     output_points: Callable[[Any, Any], int] | None = None
+    # Estimate inputs: {input name: parameter name}. Each input stands in for a parameter that may be
+    # hidden (a mass found on the axle scales): the experiment computes with the student's value, never
+    # with the hidden one, which would otherwise come back out of its results. Each such input is an
+    # optional field (None = not given) whose description says what to measure.
+    # See :meth:`fill_estimates` and :func:`with_estimates`.
+    estimates: Mapping[str, str] = field(default_factory=dict)
 
     def expected_points(self, params: Any, inputs: Any) -> int | None:
         """``output_points(params, inputs)`` as an int, None when the experiment does not declare it."""
         if self.output_points is None:
             return None
         return int(self.output_points(params, inputs))
+
+    def fill_estimates(self, parameters: Mapping[str, Any], inputs: Mapping[str, Any],
+                       hidden: Collection[str] = ()) -> dict[str, Any]:
+        """``inputs`` with every omitted estimate set to its parameter's value, unless that parameter is in
+        ``hidden`` (a student's assignment run): then the estimate must be given, and a missing one raises
+        :class:`MissingEstimates` (every missing one named, with what to measure). Where nothing is hidden
+        (sandbox, teachers) the default is the parameter itself, so results are those of the true values."""
+        filled = dict(inputs)
+        missing = []
+        for input_name, param_name in self.estimates.items():
+            if filled.get(input_name) is not None:
+                continue
+            if param_name in hidden:
+                missing.append(input_name)
+            elif param_name in parameters:
+                filled[input_name] = parameters[param_name]
+        if missing:
+            raise MissingEstimates(self, missing)
+        return filled
+
+
+def with_estimates(params: ParameterSet, inputs: BaseModel, estimates: Mapping[str, str]) -> ParameterSet:
+    """The parameter set the experiment computes with: each estimated parameter replaced by its estimate
+    input (None leaves the parameter as it is), validated again (raises pydantic.ValidationError, e.g.
+    "mass_laden must be greater than mass_unladen" for inconsistent estimates)."""
+    update = {p: getattr(inputs, i) for i, p in estimates.items() if getattr(inputs, i, None) is not None}
+    if not update:
+        return params
+    return type(params).model_validate({**params.model_dump(), **update})
 
 
 def grid_points(duration: float, step: float) -> int:
@@ -363,6 +407,19 @@ class Task:
 
 class LabError(ValueError):
     """A problem with a request to a lab that a person can fix (unknown experiment, bad value)."""
+
+
+class MissingEstimates(LabError):
+    """Estimate inputs a run must have because their parameters are hidden (``fields`` as in a 422)."""
+
+    def __init__(self, experiment: Experiment, names: Sequence[str]):
+        self.fields = []
+        for name in names:
+            what = experiment.inputs.model_fields[name].description or name
+            self.fields.append({"field": f"inputs.{name}",
+                                "message": f"required: {experiment.estimates[name]} is hidden in this assignment, so "
+                                           f"this experiment uses your own value; enter the {what}"})
+        super().__init__("missing estimate(s) " + "; ".join(f"{f['field']}: {f['message']}" for f in self.fields))
 
 
 @dataclass
@@ -439,7 +496,7 @@ class Lab:
         """Validate and run one experiment (pydantic.ValidationError on bad values)."""
         exp = self.experiment(experiment_id)
         p = self.validate_parameters(parameters)
-        i = exp.inputs.model_validate(dict(inputs))
+        i = exp.inputs.model_validate(exp.fill_estimates(p.model_dump(mode="json"), inputs))
         return exp.run(p, i, progress)
 
     # -- answers ------------------------------------------------------------------------------

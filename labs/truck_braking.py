@@ -15,7 +15,8 @@ import numpy as np
 from pydantic import model_validator
 
 from labs.base import (TEXTS_DIR, Animation, Dataset, DesignGrade, Experiment, ExperimentInputs, Lab, Metric,
-                       MetricSpec, ParameterSet, Plot, Result, Series, SignalSpec, Table, Task, param)
+                       MetricSpec, ParameterSet, Plot, Result, Series, SignalSpec, Table, Task, param,
+                       with_estimates)
 from models.brakes import CHAMBER_FORCE_6_1BAR, BrakeSystem, KneePointValve, NoValve, ProportionalValve, kth_brake_gain
 from models.regulations import adhesion_curves, check_compliance, load_rules, mfdd
 from models.tyres import CombinedSlipTyre
@@ -123,6 +124,36 @@ class BrakeDesignInputs(ExperimentInputs):
         if not self.threshold_pressure < self.max_pressure:
             raise ValueError("threshold_pressure must be below max_pressure")
         return self
+
+
+_HOW = {"mass": "the axle scales at standstill, m = (W1 + W2)/g",
+        "cg_x": "the axle scales at standstill, l1 = L W2/(W1 + W2)",
+        "cg_height": "the axle scales while accelerating and braking, h = L (W2 - W2,0)/(m a)"}
+
+
+def _estimate(kind: str, state: str, unit: str, what: str, **bounds):
+    return param(None, unit=unit, description=f"your measured {what}, {state} (from {_HOW[kind]}); "
+                 "the check computes with it, the grade with the real truck", **bounds)
+
+
+class BrakeDesignCheckInputs(BrakeDesignInputs):
+    """The brake-design experiment's inputs: the design plus the truck as the student measured it.
+
+    Why: the check's curves, pressures and margins are functions of the masses and CoG positions; computed
+    from the true (hidden) truck they would give them back exactly (m = (gain_f + gain_r)(p_full - p_0)/(z g)
+    from the braking rate at full pressure), bypassing the scales' resolution and noise. Bounds are those
+    of the parameters. Omitted (None) = the true value where it is not hidden (sandbox, teachers)."""
+
+    mass_unladen_estimate: float | None = _estimate("mass", "unladen", "kg", "total mass", gt=2000, le=18000)
+    mass_laden_estimate: float | None = _estimate("mass", "laden", "kg", "total mass", gt=2000, le=40000)
+    cg_x_unladen_estimate: float | None = _estimate("cg_x", "unladen", "m", "front axle to CoG distance", gt=0, le=7.0)
+    cg_x_laden_estimate: float | None = _estimate("cg_x", "laden", "m", "front axle to CoG distance", gt=0, le=7.0)
+    cg_height_unladen_estimate: float | None = _estimate("cg_height", "unladen", "m", "CoG height", gt=0.6, le=3.0)
+    cg_height_laden_estimate: float | None = _estimate("cg_height", "laden", "m", "CoG height", gt=0.6, le=3.0)
+
+
+# estimate input -> the hidden parameter it stands in for (Experiment.estimates)
+BRAKE_ESTIMATES = {f"{q}_{s}_estimate": f"{q}_{s}" for s in STATES for q in ("mass", "cg_x", "cg_height")}
 
 
 class StraightBrakingInputs(BrakeDesignInputs):
@@ -238,7 +269,10 @@ def compliance(p: TruckBrakingParameters, d: BrakeDesignInputs):
     return brakes, rules, out
 
 
-def run_brake_design(p: TruckBrakingParameters, d: BrakeDesignInputs, progress) -> Result:
+def run_brake_design(p: TruckBrakingParameters, d: BrakeDesignCheckInputs, progress) -> Result:
+    # the truck as the student measured it (their estimates; the true values only where none is given,
+    # which the service allows only where they are not hidden): nothing below sees a hidden value
+    p = with_estimates(p, d, BRAKE_ESTIMATES)
     brakes, r, checks = compliance(p, d)
     res = Result()
     rows = []
@@ -496,7 +530,9 @@ LAB = TruckBrakingLab(
     title="Truck braking: axle scales, brake design to ECE R13, lock-up",
     summary="Find a 4x2 truck's mass and centre of gravity on virtual axle scales, design its brakes with a "
             "load-sensing valve to pass ECE R13 laden and unladen, and see why the rear wheels must not lock first.",
-    version="2",  # 2: measured axle loads and braking forces (cached version-1 runs had them exact)
+    # 2: measured axle loads and braking forces (cached version-1 runs had them exact);
+    # 3: the brake-design check computes with the student's estimates of the hidden masses and CoG
+    version="3",
     parameters=TruckBrakingParameters,
     experiments=[
         Experiment(
@@ -516,7 +552,7 @@ LAB = TruckBrakingLab(
             id="brake-design", title="Brake design check (ECE R13)",
             description="Adhesion utilisation f1(z), f2(z) laden and unladen against the regulation's corridor, "
                         "with pass/fail, margins and failing z ranges per condition.",
-            inputs=BrakeDesignInputs, run=run_brake_design,
+            inputs=BrakeDesignCheckInputs, run=run_brake_design, estimates=BRAKE_ESTIMATES,
             signals=[SignalSpec("f1", "-"), SignalSpec("f2", "-"), SignalSpec("ideal", "-")],
             metrics=[MetricSpec(f"{s}_{c}_pass", "-") for s in STATES for c in ("braking_rate", "lock_sequence", "type0")]
             + [MetricSpec("all_pass", "-")],

@@ -149,3 +149,85 @@ def test_braking_forces_do_not_give_the_mass_exactly(client, setup):
     assert masses
     assert all(abs(m - HIDDEN["mass_laden"]) > 1e-3 for m in masses[:20])
     assert all(abs(m - HIDDEN["mass_laden"]) < 0.02 * HIDDEN["mass_laden"] for m in masses[:20])  # still physics
+
+
+# --------------------------------------------------------------------------------------------
+# brake-design: the check computes with the student's estimates, never with the hidden truck
+# --------------------------------------------------------------------------------------------
+
+# a student's measured truck (near the hidden one, but not equal to it)
+ESTIMATES = {"mass_unladen_estimate": 8200.0, "mass_laden_estimate": 17400.0, "cg_x_unladen_estimate": 1.75,
+             "cg_x_laden_estimate": 2.50, "cg_height_unladen_estimate": 0.95, "cg_height_laden_estimate": 1.40}
+DESIGN = {"front_brake_gain": 11169.0, "rear_brake_gain": 11169.0, "threshold_pressure": 0.3, "max_pressure": 7.0,
+          "valve": "proportional", "rear_ratio_unladen": 0.5, "rear_ratio_laden": 0.9}
+
+
+def _brake_design(client, person, aid, inputs):
+    r = client.post(f"{API}/runs?wait=60", headers=person.headers,
+                    json={"lab": LAB_ID, "experiment": "brake-design", "assignment": aid, "inputs": inputs})
+    assert r.status_code == 201 and r.json()["status"] == "done", r.text
+    data = client.get(f"{API}/runs/{r.json()['id']}/data", headers=person.headers)
+    assert data.status_code == 200, data.text
+    body = r.json()
+    return ({k: m["value"] for k, m in body["metrics"].items()},
+            {d["name"]: {s["name"]: s["values"] for s in [d["x"], *d["series"]]} for d in data.json()["datasets"]},
+            data.json().get("tables"))
+
+
+def test_brake_design_output_does_not_depend_on_the_hidden_truck(client, setup, people):
+    """Before the fix the check used the true truck: m = (gain_f + gain_r)(p_full - p_0)/(z g) from
+    laden_z_full_pressure gave the hidden laden mass to 1e-12. Now: another hidden truck, the same
+    estimates, the same output; and the formula gives back the estimate."""
+    aid, alice = setup
+    first = _brake_design(client, alice, aid, {**DESIGN, **ESTIMATES})
+    other = {"mass_unladen": 7500.0, "mass_laden": 16500.0, "cg_x_unladen": 1.6, "cg_x_laden": 2.3,
+             "cg_height_unladen": 1.02, "cg_height_laden": 1.22}
+    r = client.put(f"{API}/assignments/{aid}/parameters/{alice.id}", headers=people["teacher"].headers,
+                   json={"values": {**other, **VISIBLE}})
+    assert r.status_code == 200, r.text
+    second = _brake_design(client, alice, aid, {**DESIGN, **ESTIMATES})
+    assert first == second
+    # force balance at full pressure (the curve's last point): m z g = gain_f (p_f - p_0) + gain_r (p_r - p_0)
+    metrics, curves, _ = first
+    z = metrics["laden_z_full_pressure"]
+    laden = curves["adhesion_laden"]
+    assert laden["z"][-1] == pytest.approx(z, rel=1e-12)
+    p0 = DESIGN["threshold_pressure"]
+    force = (DESIGN["front_brake_gain"] * (laden["pressure_front"][-1] - p0)
+             + DESIGN["rear_brake_gain"] * (laden["pressure_rear"][-1] - p0))
+    assert force / (z * G) == pytest.approx(ESTIMATES["mass_laden_estimate"], rel=1e-9)
+
+
+def test_a_missing_estimate_is_a_422_naming_it_and_what_to_measure(client, setup):
+    aid, alice = setup
+    partial = {k: v for k, v in ESTIMATES.items() if k != "cg_height_laden_estimate"}
+    status, body = _post(client, alice, aid, {}, {**DESIGN, **partial}, experiment="brake-design")
+    assert status == 422, body
+    fields = body["error"]["fields"]
+    assert [f["field"] for f in fields] == ["inputs.cg_height_laden_estimate"]
+    assert "hidden" in fields[0]["message"] and "axle scales" in fields[0]["message"]
+    assert str(HIDDEN["cg_height_laden"]) not in str(body)
+    status, body = _post(client, alice, aid, {}, DESIGN, experiment="brake-design")
+    assert status == 422 and {f["field"] for f in body["error"]["fields"]} == {f"inputs.{n}" for n in ESTIMATES}
+
+
+def test_inconsistent_estimates_are_a_422_naming_the_inputs(client, setup):
+    aid, alice = setup
+    swapped = {**ESTIMATES, "mass_unladen_estimate": 17400.0, "mass_laden_estimate": 8200.0}
+    status, body = _post(client, alice, aid, {}, {**DESIGN, **swapped}, experiment="brake-design")
+    assert status == 422, body
+    assert body["error"]["fields"][0]["field"] == "inputs"
+    assert "mass_laden must be greater than mass_unladen" in body["error"]["message"]
+
+
+def test_a_teacher_in_the_assignment_gets_the_true_truck_by_default(client, setup, people):
+    """Nothing is hidden from a teacher: omitted estimates are the parameters' values (here the lab
+    defaults, as the teacher sends no parameters), so the check is that of the true truck."""
+    aid, _ = setup
+    from labs.truck_braking import LAB
+
+    teacher = people["teacher"]
+    metrics, _, _ = _brake_design(client, teacher, aid, DESIGN)
+    direct = LAB.run("brake-design", LAB.default_parameters(), DESIGN)
+    assert metrics["laden_z_full_pressure"] == pytest.approx(direct.metric("laden_z_full_pressure"), rel=1e-12)
+    assert metrics["all_pass"] == direct.metric("all_pass")
