@@ -418,7 +418,7 @@ class MissingEstimates(LabError):
             what = experiment.inputs.model_fields[name].description or name
             self.fields.append({"field": f"inputs.{name}",
                                 "message": f"required: {experiment.estimates[name]} is hidden in this assignment, so "
-                                           f"this experiment uses your own value; enter the {what}"})
+                                           f"this experiment computes with the value you enter here: {what}"})
         super().__init__("missing estimate(s) " + "; ".join(f"{f['field']}: {f['message']}" for f in self.fields))
 
 

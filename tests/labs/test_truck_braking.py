@@ -152,3 +152,89 @@ def test_stopping_distance_task_regrades_the_students_own_design():
     ref = LAB.reference_answers(P)["stopping_distance"]
     assert set(ref) == set(task.design_inputs.model_fields) and 15 < ref["stopping_distance"] < 36.7
     assert task.grade_design(params, task.design_inputs(**ref)).score == 1.0
+
+
+# --------------------------------------------------------------------------------------------
+# brake-design: the check computes with the student's estimates (issue 11.1)
+# --------------------------------------------------------------------------------------------
+
+TRUE_TRUCK = {n: P[n] for n in LAB.hidden_parameters()}
+
+
+def _estimates(values):
+    return {f"{n}_estimate": v for n, v in values.items()}
+
+
+def _outputs(r):
+    """Everything a brake-design result shows, comparable with == (NaN, the curves' gaps, as None)."""
+    def values(series):
+        return [None if np.isnan(v) else float(v) for v in series.values]
+    return ({k: m.value for k, m in r.metrics.items()},
+            [(d.name, [values(s) for s in [d.x, *d.series]]) for d in r.datasets], r.tables[0].rows)
+
+
+def test_brake_design_declares_one_estimate_per_hidden_parameter():
+    exp = LAB.experiment("brake-design")
+    assert set(exp.estimates.values()) == LAB.hidden_parameters()
+    specs = {s["name"]: s for s in parameter_specs(exp.inputs)}
+    for name, param_name in exp.estimates.items():
+        spec = specs[name]  # the Execute form's field: a number with the parameter's unit and bounds
+        meta = {s["name"]: s for s in parameter_specs(LAB.parameters)}[param_name]
+        assert spec["type"] == "number" and spec["unit"] == meta["unit"] and spec["default"] is None
+        assert spec["maximum"] == meta["maximum"] and spec["exclusive_minimum"] == meta["exclusive_minimum"]
+        assert "measured" in spec["description"] and "axle scales" in spec["description"]
+
+
+def test_omitted_estimates_are_the_true_truck_and_match_the_textbook():
+    """Sandbox: no estimate given = the parameters' values (results as before the estimates existed).
+    Without a valve, at full pressure m z g = (gain_f + gain_r)(p_full - p_0)."""
+    design = {"valve": "none", "front_brake_gain": 11169.0, "rear_brake_gain": 11169.0}
+    omitted = LAB.run("brake-design", P, design)
+    explicit = LAB.run("brake-design", P, {**design, **_estimates(TRUE_TRUCK)})
+    assert _outputs(omitted) == _outputs(explicit)
+    for s in ("laden", "unladen"):
+        z = (2 * 11169.0) * (7.0 - 0.3) / (P[f"mass_{s}"] * G)
+        assert omitted.metric(f"{s}_z_full_pressure") == pytest.approx(z, rel=1e-12)
+
+
+def test_brake_design_output_follows_the_estimates_not_the_hidden_truck():
+    design = {"valve": "proportional", "rear_ratio_unladen": 0.5, "rear_ratio_laden": 0.9}
+    est = _estimates({"mass_unladen": 8000.0, "mass_laden": 17000.0, "cg_x_unladen": 1.7, "cg_x_laden": 2.5,
+                      "cg_height_unladen": 1.0, "cg_height_laden": 1.3})
+    other = {**P, "mass_unladen": 7200.0, "mass_laden": 16100.0, "cg_x_unladen": 1.55, "cg_x_laden": 2.3,
+             "cg_height_unladen": 0.9, "cg_height_laden": 1.45}
+    a = LAB.run("brake-design", P, {**design, **est})
+    b = LAB.run("brake-design", other, {**design, **est})
+    assert _outputs(a) == _outputs(b)
+    assert _outputs(a) != _outputs(LAB.run("brake-design", P, design))  # the estimates are used
+    assert a.metric("laden_z_full_pressure") == pytest.approx(
+        LAB.run("brake-design", {**P, "mass_laden": 17000.0, "mass_unladen": 8000.0, "cg_x_unladen": 1.7,
+                                 "cg_x_laden": 2.5, "cg_height_unladen": 1.0, "cg_height_laden": 1.3},
+                design).metric("laden_z_full_pressure"), rel=1e-12)
+
+
+def test_the_grade_still_uses_the_real_truck():
+    """The graded design task takes the design only (no estimates) and re-checks it on the true truck."""
+    task = LAB.task("brake_design")
+    assert not set(LAB.experiment("brake-design").estimates) & set(task.design_inputs.model_fields)
+    design = task.design_inputs(valve="proportional", rear_ratio_unladen=0.5)
+    p = LAB.validate_parameters(P)
+    truth = LAB.run("brake-design", P, design.model_dump())
+    assert task.grade_design(p, design).score == pytest.approx(
+        sum(bool(truth.metric(f"{s}_{c}_pass")) for s in ("laden", "unladen")
+            for c in ("braking_rate", "lock_sequence", "type0")) / 6)
+
+
+def test_hidden_parameters_need_estimates_and_bad_estimates_name_the_field():
+    from labs.base import MissingEstimates, with_estimates
+
+    exp = LAB.experiment("brake-design")
+    with pytest.raises(MissingEstimates) as e:
+        exp.fill_estimates(P, {"mass_laden_estimate": 17000.0}, LAB.hidden_parameters())
+    assert {f["field"] for f in e.value.fields} == {f"inputs.{n}" for n in exp.estimates} - {"inputs.mass_laden_estimate"}
+    with pytest.raises(ValidationError) as e:
+        LAB.run("brake-design", P, {"mass_laden_estimate": 500.0})
+    assert "mass_laden_estimate" in str(e.value)
+    swapped = exp.inputs(**_estimates({**TRUE_TRUCK, "mass_laden": 8000.0, "mass_unladen": 17000.0}))
+    with pytest.raises(ValidationError, match="mass_laden must be greater than mass_unladen"):
+        with_estimates(LAB.validate_parameters(P), swapped, exp.estimates)
