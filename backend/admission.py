@@ -15,7 +15,8 @@ connections (``backend.db.session`` and the lifespan size both from the same set
 admitted request always finds a thread and a connection, and the only wait left is the SQLite
 write lock, whose holder can always make progress.
 
-A request that waits longer than ``request_queue_timeout_s`` for a slot, or arrives while
+A request that waits longer than ``request_queue_timeout_s`` for a slot, that would (the queue
+ahead of it is longer than the recent service rate drains in that time), or that arrives while
 ``max_queued_requests`` already wait, is answered ``503`` with ``Retry-After`` before the app reads
 its body: it stores nothing, and a client can simply send it again.
 
@@ -60,10 +61,13 @@ class Gate:
     def waiting(self) -> int:
         return len(self._waiting)
 
+    def expected_wait_s(self) -> float:
+        """How long a request joining the queue now should wait, from the recent holding times."""
+        return (self.waiting + 1) * self._hold_s / max(1, self.slots)
+
     def retry_after(self) -> int:
         """Seconds until the queue ahead of a new request should have drained (1 at least)."""
-        drain = (self.waiting + 1) * self._hold_s / max(1, self.slots)
-        return max(1, min(60, math.ceil(drain)))
+        return max(1, min(60, math.ceil(self.expected_wait_s())))
 
     async def acquire(self) -> None:
         if self.busy < self.slots and not self._waiting:
@@ -73,6 +77,10 @@ class Gate:
         if self.waiting >= self.max_queued:
             self.stats["refused"] += 1
             raise Overloaded(self.retry_after(), f"the server is busy ({self.waiting} requests waiting)")
+        if self.expected_wait_s() > self.queue_timeout_s:  # it would time out in the queue: say so now
+            self.stats["refused"] += 1
+            raise Overloaded(self.retry_after(), f"the server is busy: {self.waiting} requests are ahead, "
+                                                 f"more than it serves in {self.queue_timeout_s:g} s")
         fut: asyncio.Future = asyncio.get_running_loop().create_future()
         self._waiting.append(fut)
         self.stats["max_waiting"] = max(self.stats["max_waiting"], self.waiting)

@@ -96,6 +96,25 @@ def test_gate_refuses_after_its_timeout_and_when_the_queue_is_full():
     asyncio.run(main())
 
 
+def test_a_queue_longer_than_the_timeout_drains_is_refused_at_once():
+    async def main():
+        gate = Gate(slots=2, queue_timeout_s=1.0, max_queued=1000)
+        gate._hold_s = 0.1  # requests have held a slot 0.1 s lately: 2 slots serve 20 in 1 s
+        await gate.acquire()
+        await gate.acquire()
+        queued = [asyncio.create_task(gate.acquire()) for _ in range(20)]
+        await asyncio.sleep(0)
+        assert gate.waiting == 20  # the 20th in the queue is expected to start within 1 s
+        with pytest.raises(Overloaded) as refused:
+            await gate.acquire()  # the 21st would time out: refused without waiting
+        assert refused.value.retry_after >= 1
+        for _ in range(22):
+            gate.release()
+        await asyncio.gather(*queued)
+
+    asyncio.run(main())
+
+
 def test_a_cancelled_waiter_leaves_no_slot_behind():
     async def main():
         gate = Gate(slots=1, queue_timeout_s=5, max_queued=10)
