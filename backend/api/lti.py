@@ -24,7 +24,7 @@ from pydantic import BaseModel, ConfigDict, Field
 from sqlalchemy import event, select
 
 import labs
-from backend.db.tables import Assignment, LtiPlatform
+from backend.db.tables import Assignment, LtiContext, LtiPlatform
 from backend.deps import CSRF_COOKIE, DB, MAX_ID, SESSION_COOKIE, CurrentUser, IdPath, SettingsDep, get_assignment_for, get_course_for, \
     require_global_role
 from backend.errors import ERRORS, ApiError
@@ -257,6 +257,21 @@ def deep_link(launch_id: Annotated[str, Path(min_length=1, max_length=200)], bod
     out = services.deep_link_response(db, launch_id, a, platforms.tool_urls(_base(request))["launch_url"],
                                       http_session(request.app.state))
     return DeepLinkOut(assignment_id=a.id, **out)
+
+
+class CourseLtiOut(BaseModel):
+    linked: bool  # launched from an LMS course at least once
+    roster_service: bool  # the LMS told vdlab where its roster is (NRPS)
+    contexts: list[dict[str, Any]]
+
+
+@router.get("/courses/{course_id}/lti", response_model=CourseLtiOut, responses={**ERRORS},
+            summary="Whether this course is linked to an LMS course (and can sync its roster)")
+def course_lti(course_id: IdPath, user: CurrentUser, db: DB) -> CourseLtiOut:
+    get_course_for(db, user, course_id, "teacher")
+    rows = list(db.scalars(select(LtiContext).where(LtiContext.course_id == course_id)))
+    return CourseLtiOut(linked=bool(rows), roster_service=any(r.memberships_url for r in rows),
+                        contexts=[{"platform_id": r.platform_id, "context_id": r.context_id} for r in rows])
 
 
 @router.post("/courses/{course_id}/lti/roster-sync", response_model=RosterSyncOut, responses={**ERRORS},

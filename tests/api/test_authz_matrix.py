@@ -248,6 +248,7 @@ def matrix(app, people, w) -> list[Row]:
                             "jwks_url": "https://lms.test/jwks", "deployment_ids": ["1"]}),
         Row("DELETE", "/lti/platforms/{platform_id}", _exp(alice=403, bob=403, other_teacher=403, teacher=403, admin=204),
             ids={"platform_id": new_platform}),
+        Row("GET", "/courses/{course_id}/lti", staff_only(), ids={"course_id": course}),
         # the course has no LMS context: the teacher's sync is a 409 saying so
         Row("POST", "/courses/{course_id}/lti/roster-sync", staff_only(409), ids={"course_id": course}),
         Row("GET", "/assignments/{assignment_id}/lti/scores", staff_only(), ids={"assignment_id": truck}),

@@ -118,6 +118,7 @@ def test_deep_link_launch_roster_and_score_passback(app, client, people, platfor
                         lp.Member("s-1", "Person s-1", [lp.ROLE + "Learner"]),
                         lp.Member("s-2", "New Student", ["Learner"], email="s2@lms.test"),
                         lp.Member("s-3", "Gone Student", ["Learner"], status="Inactive")]
+    assert teacher.get(f"{API}/courses/{course_id}/lti").json()["roster_service"] is True
     r = teacher.post(f"{API}/courses/{course_id}/lti/roster-sync", headers=csrf(teacher))
     assert r.status_code == 200, r.text
     assert r.json() == {"members": 4, "new_accounts": 1, "new_memberships": 1, "inactive": 1}

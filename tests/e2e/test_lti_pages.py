@@ -72,4 +72,14 @@ def test_register_platform_and_deep_link(live_server, new_page):
     with app.state.sessionmaker() as db:
         from backend.db.tables import Assignment
 
+        course_id = db.get(Assignment, aid).course_id
         assert db.get(Assignment, aid).lab_id == "clutch-start"
+
+    # --- the course page of an LMS-linked course offers the roster sync (NRPS)
+    platform.members = [lp.Member("t-e2e", "Person t-e2e", [lp.ROLE + "Instructor"]),
+                        lp.Member("s-e2e", "Lms Student", [lp.ROLE + "Learner"])]
+    t_page.goto(f"{live_server.url}/#/courses/{course_id}")
+    t_page.click("[data-testid=lti-roster-sync] button")
+    t_page.wait_for_selector("text=1 added here")
+    t_page.wait_for_selector("[data-testid=roster] >> text=Lms Student")
+    shot(t_page, "13-lti-roster-sync")

@@ -4,6 +4,7 @@ import { api, getLab, items } from "../api.js";
 import { fmtDate, fmtScore } from "../format.js";
 import { navigate } from "../router.js";
 import { session, isStaff } from "../session.js";
+import { rosterSyncControl } from "./lti.js";
 
 export async function coursesView() {
   const courses = items(await api.get("/courses"));
@@ -167,7 +168,7 @@ function rosterSection(courseId) {
       refresh();
     } catch (e) { err2.textContent = e.message; }
   });
-  append(card, passwords, tableHost, h("div.two-col", upload, one));
+  append(card, passwords, tableHost, rosterSyncControl(courseId, refresh), h("div.two-col", upload, one));
   refresh().catch((e) => append(tableHost, h("p.error", e.message)));
   return card;
 }

@@ -101,3 +101,25 @@ export async function scoreLogCard(id) {
         h("td", i.sent_at ? fmtDate(i.sent_at) : "–"), h("td", i.last_error || ""))))),
     log.items.some((i) => i.status === "failed") ? resend : null, status);
 }
+
+/** "Sync roster from the LMS" for a course linked to an LMS course (nothing otherwise). */
+export function rosterSyncControl(courseId, onDone) {
+  const host = h("div.actions", { dataset: { testid: "lti-roster-sync" } });
+  api.get(`/courses/${courseId}/lti`).then((info) => {
+    if (!info.roster_service) return;
+    const status = h("span.status", { role: "status" });
+    const button = h("button.btn", { type: "button", onclick: async () => {
+      button.disabled = true;
+      status.textContent = "Asking the LMS…";
+      try {
+        const r = await api.post(`/courses/${courseId}/lti/roster-sync`, {});
+        status.textContent = `${r.members} members in the LMS: ${r.new_memberships} added here (${r.new_accounts} new accounts), ${r.inactive} inactive left as they are.`;
+        onDone();
+      } catch (e) {
+        status.textContent = e.message || String(e);
+      } finally { button.disabled = false; }
+    } }, "Sync roster from the LMS");
+    append(host, button, " ", status);
+  }, () => {});
+  return host;
+}
