@@ -399,7 +399,7 @@ class RunService:
         else:
             full = self._validate_parameters(lab_obj, parameters)
 
-        inputs = self._fill_estimates(lab_obj, exp, full, inputs, hidden)
+        self._require_estimates(exp, inputs, hidden)
         try:
             inputs_model = exp.inputs.model_validate(inputs)
         except ValidationError as exc:
@@ -446,12 +446,11 @@ class RunService:
         return run
 
     @staticmethod
-    def _fill_estimates(lab: Lab, exp, full: Mapping[str, Any], inputs: Mapping[str, Any],
-                        hidden: set[str]) -> dict[str, Any]:
-        """Omitted estimate inputs (``Experiment.estimates``) take their parameter's value, except for a
-        parameter hidden from this student: then a 422 names each missing input and what to measure."""
+    def _require_estimates(exp, inputs: Mapping[str, Any], hidden: set[str]) -> None:
+        """A 422 naming each estimate input (``Experiment.estimates``) this student must give because its
+        parameter is hidden, and what to measure. Elsewhere an omitted estimate means the parameter's value."""
         try:
-            return exp.fill_estimates(full, inputs, hidden)
+            exp.require_estimates(inputs, hidden)
         except MissingEstimates as exc:
             raise ApiError(422, str(exc), fields=exc.fields) from None
 

@@ -319,7 +319,7 @@ class Experiment:
     # hidden (a mass found on the axle scales): the experiment computes with the student's value, never
     # with the hidden one, which would otherwise come back out of its results. Each such input is an
     # optional field (None = not given) whose description says what to measure.
-    # See :meth:`fill_estimates` and :func:`with_estimates`.
+    # See :meth:`require_estimates` and :func:`with_estimates`.
     estimates: Mapping[str, str] = field(default_factory=dict)
 
     def expected_points(self, params: Any, inputs: Any) -> int | None:
@@ -328,29 +328,23 @@ class Experiment:
             return None
         return int(self.output_points(params, inputs))
 
-    def fill_estimates(self, parameters: Mapping[str, Any], inputs: Mapping[str, Any],
-                       hidden: Collection[str] = ()) -> dict[str, Any]:
-        """``inputs`` with every omitted estimate set to its parameter's value, unless that parameter is in
-        ``hidden`` (a student's assignment run): then the estimate must be given, and a missing one raises
-        :class:`MissingEstimates` (every missing one named, with what to measure). Where nothing is hidden
-        (sandbox, teachers) the default is the parameter itself, so results are those of the true values."""
-        filled = dict(inputs)
-        missing = []
-        for input_name, param_name in self.estimates.items():
-            if filled.get(input_name) is not None:
-                continue
-            if param_name in hidden:
-                missing.append(input_name)
-            elif param_name in parameters:
-                filled[input_name] = parameters[param_name]
+    def require_estimates(self, inputs: Mapping[str, Any], hidden: Collection[str]) -> None:
+        """Raise :class:`MissingEstimates` (every missing one named, with what to measure) when an estimate
+        input whose parameter is in ``hidden`` (a student's assignment run) is omitted or None.
+
+        Where its parameter is not hidden (sandbox, teachers) an omitted estimate stays None and
+        :func:`with_estimates` uses the parameter's value, so results are those of the true values. It is
+        not written into the inputs: a run's inputs are shown back to the student, and in the sandbox
+        the parameter may be a lab default of a hidden parameter, which students are not shown."""
+        missing = [name for name, param_name in self.estimates.items()
+                   if param_name in hidden and inputs.get(name) is None]
         if missing:
             raise MissingEstimates(self, missing)
-        return filled
 
 
 def with_estimates(params: ParameterSet, inputs: BaseModel, estimates: Mapping[str, str]) -> ParameterSet:
     """The parameter set the experiment computes with: each estimated parameter replaced by its estimate
-    input (None leaves the parameter as it is), validated again (raises pydantic.ValidationError, e.g.
+    input (None, allowed only where the parameter is not hidden, leaves it as it is), validated again (raises pydantic.ValidationError, e.g.
     "mass_laden must be greater than mass_unladen" for inconsistent estimates)."""
     update = {p: getattr(inputs, i) for i, p in estimates.items() if getattr(inputs, i, None) is not None}
     if not update:
@@ -496,7 +490,7 @@ class Lab:
         """Validate and run one experiment (pydantic.ValidationError on bad values)."""
         exp = self.experiment(experiment_id)
         p = self.validate_parameters(parameters)
-        i = exp.inputs.model_validate(exp.fill_estimates(p.model_dump(mode="json"), inputs))
+        i = exp.inputs.model_validate(dict(inputs))
         return exp.run(p, i, progress)
 
     # -- answers ------------------------------------------------------------------------------

@@ -231,3 +231,21 @@ def test_a_teacher_in_the_assignment_gets_the_true_truck_by_default(client, setu
     direct = LAB.run("brake-design", LAB.default_parameters(), DESIGN)
     assert metrics["laden_z_full_pressure"] == pytest.approx(direct.metric("laden_z_full_pressure"), rel=1e-12)
     assert metrics["all_pass"] == direct.metric("all_pass")
+
+
+def test_a_sandbox_run_needs_no_estimates_and_echoes_no_hidden_default(client, people):
+    """Sandbox: nothing is hidden from the student's own parameters, the check is that of those parameters
+    (as before the estimates existed); an omitted estimate is not filled into the run's inputs, which the
+    student sees (it would be a lab default of a hidden parameter)."""
+    from labs.truck_braking import LAB
+
+    alice = people["alice"]
+    r = client.post(f"{API}/runs?wait=60", headers=alice.headers,
+                    json={"lab": LAB_ID, "experiment": "brake-design", "inputs": DESIGN})
+    assert r.status_code == 201 and r.json()["status"] == "done", r.text
+    body = r.json()
+    assert all(body["inputs"][name] is None for name in ESTIMATES)
+    direct = LAB.run("brake-design", LAB.default_parameters(), DESIGN)
+    for name, metric in direct.metrics.items():
+        assert body["metrics"][name]["value"] == (pytest.approx(metric.value, rel=1e-12)
+                                                  if isinstance(metric.value, float) else metric.value), name

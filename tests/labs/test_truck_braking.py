@@ -230,8 +230,9 @@ def test_hidden_parameters_need_estimates_and_bad_estimates_name_the_field():
 
     exp = LAB.experiment("brake-design")
     with pytest.raises(MissingEstimates) as e:
-        exp.fill_estimates(P, {"mass_laden_estimate": 17000.0}, LAB.hidden_parameters())
+        exp.require_estimates({"mass_laden_estimate": 17000.0, "cg_x_laden_estimate": None}, LAB.hidden_parameters())
     assert {f["field"] for f in e.value.fields} == {f"inputs.{n}" for n in exp.estimates} - {"inputs.mass_laden_estimate"}
+    exp.require_estimates({}, {"wheelbase"})  # nothing estimated is hidden (sandbox, teachers): no estimate needed
     with pytest.raises(ValidationError) as e:
         LAB.run("brake-design", P, {"mass_laden_estimate": 500.0})
     assert "mass_laden_estimate" in str(e.value)
