@@ -39,6 +39,7 @@ from labs.base import (
     SignalSpec,
     Table,
     Task,
+    grid_points,
     no_progress,
     param,
 )
@@ -492,6 +493,18 @@ ANIMATION = Animation(kind="driveline", dataset="time",
                                "omega_engine": "omega_1", "omega_vehicle": "omega_2", "shaft_twist": "shaft_twist",
                                "clutch_torque": "clutch_torque", "backlash_gap": "backlash_gap"})
 
+# The fewest series one vehicle start returns (some switches add signals) and its time grid give a
+# lower bound of the result's size: the service refuses a run over its output limit before simulating
+# it and never refuses one that would fit (event instants add a few samples; the worker still checks
+# the real size).
+MIN_SERIES_PER_START = 13
+
+
+def output_points(p: ClutchStartParameters, i: VehicleStartInputs) -> int:
+    starts = len(i.values) if isinstance(i, SweepInputs) else 1
+    return starts * grid_points(i.duration, DT_OUT) * (1 + MIN_SERIES_PER_START)
+
+
 LAB = Lab(
     id="clutch-start",
     title="Clutch: vehicle start, shuffle and shunt",
@@ -503,12 +516,12 @@ LAB = Lab(
         Experiment("vehicle-start", "Vehicle start",
                    "Engine and vehicle coupled by the clutch; optional clutch ramp, elastic shaft, backlash, road load.",
                    VehicleStartInputs, run_vehicle_start, signals=SIGNALS, metrics=METRICS, plots=PLOTS,
-                   animation=ANIMATION, duration=lambda i: i.duration),
+                   animation=ANIMATION, duration=lambda i: i.duration, output_points=output_points),
         Experiment("sweep", "Parameter study",
                    "One vehicle start per value of clutch_ramp_time, backlash, shaft_stiffness or clutch_torque, "
                    "overlaid, with a table of the metrics.",
                    SweepInputs, run_sweep, signals=SIGNALS, metrics=[], plots=PLOTS,
-                   duration=lambda i: i.duration * len(i.values)),
+                   duration=lambda i: i.duration * len(i.values), output_points=output_points),
     ],
     tasks=TASKS,
     text_file=TEXTS_DIR / "clutch-start.md",

@@ -311,3 +311,19 @@ def test_the_backlash_sweep_the_text_names_shows_the_shunt_growing():
     assert all(j >= h * (1 - 1e-3) for j, h in zip(jerks, hand))  # at least the jump at the contact
     texts = {k: v.lower().replace("_", " ") for k, v in LAB.texts().items()}  # ids or labels, either way
     assert "shunt" in texts["evaluate"] and "lash at start" in texts["explore"] and "backlash" in texts["evaluate"]
+
+
+@pytest.mark.parametrize("experiment, inputs", [
+    ("vehicle-start", {"duration": 1.0}),
+    ("vehicle-start", {"flexible_shaft": True, "with_backlash": True, "clutch_ramp_time": 0.3, "duration": 1.5}),
+    ("sweep", {"variable": "backlash", "values": [0.0, 0.1], "flexible_shaft": True, "with_backlash": True,
+               "duration": 1.0}),
+])
+def test_declared_output_size_is_a_close_lower_bound_of_the_real_one(experiment, inputs):
+    """The up-front output check (issue 8.3) must never refuse a run that fits: the declared size is at
+    most the real one, and close to it (within 15 %: some switches add two signals)."""
+    exp = LAB.experiment(experiment)
+    params = LAB.validate_parameters({})
+    declared = exp.expected_points(params, exp.inputs.model_validate(inputs))
+    real = LAB.run(experiment, {}, inputs).n_points()
+    assert declared <= real <= 1.15 * declared
