@@ -317,15 +317,16 @@ def forces_packed(c, kappa, alpha, Fz, gamma, mu_scale):
     by = By * ay
     Fy0 = Dy * sin(pcy1 * atan(by - Ey * (by - atan(by)))) + Fz * (pvy1 + pvy2 * dfz) * mu + SVyg
     # combined slip
-    Bxa = rbx1 * cos(atan(rbx2 * kappa))
+    # cos(atan(z)) = 1/sqrt(1 + z^2), sin(atan(z)) = z/sqrt(1 + z^2): the same values, fewer transcendentals
+    Bxa = rbx1 / math.sqrt(1.0 + (rbx2 * kappa) ** 2)
     Exa = min(rex1 + rex2 * dfz, 1.0)
     x1, x0 = Bxa * (alpha + rhx1), Bxa * rhx1
     Gxa = cos(rcx1 * atan(x1 - Exa * (x1 - atan(x1)))) / cos(rcx1 * atan(x0 - Exa * (x0 - atan(x0))))
-    Byk = rby1 * cos(atan(rby2 * (alpha - rby3)))
+    Byk = rby1 / math.sqrt(1.0 + (rby2 * (alpha - rby3)) ** 2)
     Eyk = min(rey1, 1.0)
     y1, y0 = Byk * (kappa + rhy1), Byk * rhy1
     Gyk = cos(rcy1 * atan(y1 - Eyk * (y1 - atan(y1)))) / cos(rcy1 * atan(y0 - Eyk * (y0 - atan(y0))))
-    DVyk = muy * Fz * (rvy1 + rvy2 * dfz + rvy3 * g) * cos(atan(rvy4 * alpha))
+    DVyk = muy * Fz * (rvy1 + rvy2 * dfz + rvy3 * g) / math.sqrt(1.0 + (rvy4 * alpha) ** 2)
     return Fx0 * Gxa, Fy0 * Gyk + DVyk * sin(rvy5 * atan(rvy6 * kappa))
 
 

@@ -24,9 +24,14 @@ tyre carcass when it stops.
 
 Numerics (reference section 7): the model is stiff at low speed (wheel modes, brake friction at
 standstill, a sticking coupling), so it is integrated by LSODA (scipy ``odeint``, the compiled
-ODEPACK solver that switches between Adams and BDF itself) with a Jacobian from one vectorised
-evaluation of the right-hand side (all columns at once), in segments between gear shifts (the
-gear is a known function of time: the shift schedule runs on the reference speed).
+ODEPACK solver that switches between Adams and BDF itself), in segments between gear shifts (the
+gear is a known function of time: the shift schedule runs on the reference speed). The solver's
+right-hand side and forward-difference Jacobian are compiled twins of :meth:`AwdSimulation.core`
+(:mod:`models.vehicles.awd_kernel`, numba, cached on disk) that odeint calls directly. Why odeint
+and not a compiled integrator of our own: with the compiled callbacks a 1080 s cycle costs ~1 s
+CPU, of which the compiled RHS + Jacobian are about half and odeint's Python-callback wrapping
+and its own work the other half (cProfile, benchmarks/bench_awd.py); that meets the bar (<= 2 s)
+with a maintained solver, so no third hand-written integrator.
 """
 
 from __future__ import annotations

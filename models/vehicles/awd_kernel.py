@@ -29,8 +29,9 @@ OFF_CODE, ON_DEMAND_CODE, LOCKED_CODE = 0.0, 1.0, 2.0
  BRAKE_W, STICK, LOAD_LAG, IZ, MU_ROAD, REF_DT, ROUTE_DS, ROUTE_N, REF_N, HAS_PATCH, PATCH_A, PATCH_B, MU_LEFT,
  MU_RIGHT, MIN_PREVIEW, PREVIEW_T, USG, SPEED_GAIN, DIST_GAIN, DIST_LIMIT, MAX_DECEL, SLIP_THR, SLIP_BAND,
  HOLD_FORCE, IDLE, GB_EFF, FD_RATIO, FD_EFF, RD_RATIO, RD_EFF, CP_MODE, CP_CAP, CP_PRELOAD, CP_GAIN, CP_LAG,
- BRAKE_FRONT, POWER_SCALE, ENG_N, O_REF, O_ROUTE, O_ENG, O_TYRE, O_SK, O_SA, O_FZ) = range(59)
-N_SCALARS = 59
+ BRAKE_FRONT, POWER_SCALE, ENG_N, O_REF, O_ROUTE, O_ENG, O_TYRE, O_SK, O_SA, O_FZ, LOG_GB, LOG_FD,
+ LOG_RD) = range(62)
+N_SCALARS = 62
 CP_CODES = {"off": OFF_CODE, "on-demand": ON_DEMAND_CODE, "locked": LOCKED_CODE}
 
 
@@ -60,6 +61,8 @@ def pack(sim) -> np.ndarray:
         CP_MODE: CP_CODES[dl.coupling.mode], CP_CAP: dl.coupling.capacity, CP_PRELOAD: dl.coupling.preload,
         CP_GAIN: dl.coupling.gain, CP_LAG: dl.coupling.lag, BRAKE_FRONT: c.brake_front_share,
         POWER_SCALE: power_scale, ENG_N: len(dl.engine.speeds),
+        # eta**tanh(P/P_s) is evaluated as exp(tanh(P/P_s) log eta): one exp instead of a pow per call
+        LOG_GB: np.log(dl.gearbox.efficiency), LOG_FD: np.log(dl.front.efficiency), LOG_RD: np.log(dl.rear.efficiency),
     }
     for k, v in values.items():
         head[k] = float(v)
@@ -126,8 +129,11 @@ def rhs_into(t, x, i_g, D, dX):
     delta = atan(L * k_ff) + D[USG] * vx * vx * k_ff - 2.0 * L * preview_error / (Lp * Lp)
     delta = min(max(delta, -0.6), 0.6)
     td = math.tan(delta)
-    d_fl = atan(L * td / (L - 0.5 * D[TRACK_F] * td))
-    d_fr = atan(L * td / (L + 0.5 * D[TRACK_F] * td))
+    # Ackermann: d = atan(u); its cosine and sine are 1/sqrt(1+u^2) and u/sqrt(1+u^2) (no trig)
+    u_fl = L * td / (L - 0.5 * D[TRACK_F] * td)
+    u_fr = L * td / (L + 0.5 * D[TRACK_F] * td)
+    c_fl = 1.0 / math.sqrt(1.0 + u_fl * u_fl)
+    c_fr = 1.0 / math.sqrt(1.0 + u_fr * u_fr)
     h_cg = D[CG_H]
     dlong = m * h_cg * axl / (2 * L)
     dlat_f = m * h_cg * ayl * D[ROLL_SHARE] / D[TRACK_F]
@@ -158,8 +164,8 @@ def rhs_into(t, x, i_g, D, dX):
     e0, e1 = D[oe + j - 1], D[oe + j]
     t_max = D[oe + ne + j - 1] + (D[oe + ne + j] - D[oe + ne + j - 1]) * min(max((w_e - e0) / (e1 - e0), 0.0), 1.0)
     t_e = min(t_e, t_max)
-    t_go = gb_eff ** tanh(t_e * w_gi / ps) * i_g * t_e
-    t_carrier = fd_eff ** tanh(t_go * w_go / ps) * fd_ratio * t_go
+    t_go = math.exp(tanh(t_e * w_gi / ps) * D[LOG_GB]) * i_g * t_e
+    t_carrier = math.exp(tanh(t_go * w_go / ps) * D[LOG_FD]) * fd_ratio * t_go
     fr = D[F_ROLL]
     ot = int(D[O_TYRE])
     tyre = D[ot:ot + len(PACKED_FIELDS)]
@@ -176,14 +182,13 @@ def rhs_into(t, x, i_g, D, dX):
     p_tx = p_ty = p_roll = p_brake = 0.0
     for k in range(4):
         if k == 0:
-            dk, xi, yi, dfz, bshare = d_fl, a_f, b_f, -dlong - dlat_f, fb
+            cd, sd, xi, yi, dfz, bshare = c_fl, u_fl * c_fl, a_f, b_f, -dlong - dlat_f, fb
         elif k == 1:
-            dk, xi, yi, dfz, bshare = d_fr, a_f, -b_f, -dlong + dlat_f, fb
+            cd, sd, xi, yi, dfz, bshare = c_fr, u_fr * c_fr, a_f, -b_f, -dlong + dlat_f, fb
         elif k == 2:
-            dk, xi, yi, dfz, bshare = 0.0, x_r, b_r, dlong - dlat_r, 0.5 - fb
+            cd, sd, xi, yi, dfz, bshare = 1.0, 0.0, x_r, b_r, dlong - dlat_r, 0.5 - fb
         else:
-            dk, xi, yi, dfz, bshare = 0.0, x_r, -b_r, dlong + dlat_r, 0.5 - fb
-        cd, sd = cos(dk), sin(dk)
+            cd, sd, xi, yi, dfz, bshare = 1.0, 0.0, x_r, -b_r, dlong + dlat_r, 0.5 - fb
         vxi = vx - r * yi
         vyi = vy + r * xi
         Vx = vxi * cd + vyi * sd
@@ -232,11 +237,11 @@ def rhs_into(t, x, i_g, D, dX):
     drag = D[DRAG_K] * vx * abs(vx)
     sum_fx -= drag
     # coupling: a friction element between the propshafts
-    i_r, rd_eff = D[RD_RATIO], D[RD_EFF]
+    i_r = D[RD_RATIO]
     w_pf, w_pr = i_r * w_cf, i_r * w_cr
     dw = w_pf - w_pr
     A = (i_r / (2 * Iw)) * (t_carrier - rest0 - rest1 + rest2 + rest3)
-    e = rd_eff ** tanh(A)
+    e = math.exp(tanh(A) * D[LOG_RD])
     B = (i_r * i_r / (2 * Iw)) * (1.0 + e)
     needed = (A + D[STICK] * dw) / B
     mode = D[CP_MODE]
@@ -250,7 +255,7 @@ def rhs_into(t, x, i_g, D, dX):
         capacity = max(cap, 0.0)
         cap_dot = (min(D[CP_CAP], D[CP_PRELOAD] + D[CP_GAIN] * math.sqrt(dw * dw + 1e-6)) - cap) / D[CP_LAG]
     t_c = min(max(needed, -capacity), capacity)
-    t_rear = rd_eff ** tanh(t_c * w_pr / ps) * i_r * t_c
+    t_rear = math.exp(tanh(t_c * w_pr / ps) * D[LOG_RD]) * i_r * t_c
     t_front_each = 0.5 * (t_carrier - i_r * t_c)
     dX[I_W] = (t_front_each - rest0) / Iw
     dX[I_W + 1] = (t_front_each - rest1) / Iw
