@@ -411,8 +411,8 @@ class MissingEstimates(LabError):
         for name in names:
             what = experiment.inputs.model_fields[name].description or name
             self.fields.append({"field": f"inputs.{name}",
-                                "message": f"required: {experiment.estimates[name]} is hidden in this assignment, so "
-                                           f"this experiment computes with the value you enter here: {what}"})
+                                "message": f"required in this assignment ({experiment.estimates[name]} is hidden, "
+                                           f"the experiment computes with your value): {what}"})
         super().__init__("missing estimate(s) " + "; ".join(f"{f['field']}: {f['message']}" for f in self.fields))
 
 

@@ -126,14 +126,14 @@ class BrakeDesignInputs(ExperimentInputs):
         return self
 
 
-_HOW = {"mass": "the axle scales at standstill, m = (W1 + W2)/g",
-        "cg_x": "the axle scales at standstill, l1 = L W2/(W1 + W2)",
-        "cg_height": "the axle scales while accelerating and braking, h = L (W2 - W2,0)/(m a)"}
+_HOW = {"mass": "axle scales at standstill: m = (W1 + W2)/g",
+        "cg_x": "axle scales at standstill: l1 = L W2/(W1 + W2)",
+        "cg_height": "axle scales accelerating and braking: h = L (W2 - W2,0)/(m a)"}
 
 
 def _estimate(kind: str, state: str, unit: str, what: str, **bounds):
-    return param(None, unit=unit, description=f"your measured {what}, {state} (from {_HOW[kind]}); "
-                 "the check computes with it, the grade with the real truck", **bounds)
+    # the check uses this value, the grade the real truck (said in the lab text)
+    return param(None, unit=unit, description=f"your measured {what}, {state} ({_HOW[kind]})", **bounds)
 
 
 class BrakeDesignCheckInputs(BrakeDesignInputs):
