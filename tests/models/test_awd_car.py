@@ -71,3 +71,24 @@ def test_locked_coupling_ties_the_propshafts_and_off_carries_nothing():
     assert np.all(off.outputs["coupling_torque"] == 0.0)
     assert np.all(off.outputs["rear_axle_torque"] == 0.0)
     assert np.abs(off.outputs["prop_speed_difference"]).max() > 0.05  # the shafts are free to differ
+
+
+def test_kernels_compile_without_a_writable_cache(monkeypatch):
+    """A read-only install with no user cache directory: numba finds no cache location and refuses
+    cache=True; models.jit then compiles without caching instead of failing at import."""
+    import warnings
+
+    from numba.core import caching
+
+    from models.jit import njit_cached
+
+    monkeypatch.setattr(caching.CacheImpl, "_locator_classes", [])
+
+    def twice(x):
+        return 2.0 * x
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        compiled = njit_cached(twice)
+    assert compiled(1.5) == 3.0
+    assert any("cannot cache" in str(w.message) for w in caught)
