@@ -495,7 +495,9 @@ LAB = Lab(
     summary="A four-wheel-drive car with open differentials and a controllable coupling drives an 18-minute urban "
             "cycle: the loss of every driveline part, the extra energy of on-demand and locked four-wheel drive "
             "against front-wheel drive, and the coupling's speeds and torques when one side of a corner is slippery.",
-    version="1",
+    # 2: the compiled right-hand side (models/vehicles/awd_kernel.py) rounds differently, so the solver
+    # takes other steps and results move by ~1e-3 relative: cached version-1 runs are not served again
+    version="2",
     parameters=AwdParameters,
     experiments=[
         Experiment("coupling-map", "Coupling map", "Coupling torque against front-rear slip speed for the chosen "

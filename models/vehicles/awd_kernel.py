@@ -32,6 +32,7 @@ OFF_CODE, ON_DEMAND_CODE, LOCKED_CODE = 0.0, 1.0, 2.0
  BRAKE_FRONT, POWER_SCALE, ENG_N, O_REF, O_ROUTE, O_ENG, O_TYRE, O_SK, O_SA, O_FZ, LOG_GB, LOG_FD,
  LOG_RD) = range(62)
 N_SCALARS = 62
+N_TYRE = len(PACKED_FIELDS)  # an int global (numba freezes it; a tuple of str would be unpickled per call)
 CP_CODES = {"off": OFF_CODE, "on-demand": ON_DEMAND_CODE, "locked": LOCKED_CODE}
 
 
@@ -168,7 +169,7 @@ def rhs_into(t, x, i_g, D, dX):
     t_carrier = math.exp(tanh(t_go * w_go / ps) * D[LOG_FD]) * fd_ratio * t_go
     fr = D[F_ROLL]
     ot = int(D[O_TYRE])
-    tyre = D[ot:ot + len(PACKED_FIELDS)]
+    tyre = D[ot:ot + N_TYRE]
     osk, osa, ofz = int(D[O_SK]), int(D[O_SA]), int(D[O_FZ])
     fb = D[BRAKE_FRONT] / 2
     b_f = D[TRACK_F] / 2
