@@ -79,7 +79,8 @@ def world(app, client, people):
     enrol(app, cid, victim, "student")
     pw_user = login(client, make_user(app, "student", "pwuser"))
     return {"course_id": cid, "assignment_id": aid, "run_id": r.json()["id"], "student_id": people["bob"].id,
-            "user_id": victim.id, "lab_id": "clutch-start", "pw_user": pw_user}
+            "user_id": victim.id, "lab_id": "clutch-start", "pw_user": pw_user,
+            "launch_id": "no-such-launch", "platform_id": 1}
 
 
 def bodies(w, people) -> dict[tuple[str, str], dict[str, Any]]:
@@ -117,6 +118,17 @@ def bodies(w, people) -> dict[tuple[str, str], dict[str, Any]]:
                                                                   "as": "teacher"},
         ("POST", "/assignments/{assignment_id}/reroll"): {"json": {"student_id": w["student_id"]}, "as": "teacher"},
         ("DELETE", "/courses/{course_id}/members/{user_id}"): {"json": None, "as": "teacher"},
+        # LTI (issue 13): the protocol endpoints take the LMS's form posts without a sign-in
+        ("POST", "/lti/login"): {"data": {"iss": "https://unregistered.test", "login_hint": "x"}, "as": None},
+        ("POST", "/lti/launch"): {"data": {"id_token": "a.b.c", "state": "state-x"}, "as": None},
+        ("POST", "/lti/deep-link/{launch_id}"): {"json": {"assignment_id": w["assignment_id"]}, "as": "teacher"},
+        ("POST", "/lti/platforms"): {"json": {"name": "N", "issuer": "https://lms.test", "client_id": "c",
+                                              "auth_login_url": "https://lms.test/a", "auth_token_url": "https://lms.test/t",
+                                              "auth_audience": None, "jwks_url": "https://lms.test/j",
+                                              "deployment_ids": ["1"]}, "as": "admin"},
+        ("POST", "/courses/{course_id}/lti/roster-sync"): {"json": None, "as": "teacher"},
+        ("POST", "/assignments/{assignment_id}/lti/scores/resend"): {"json": None, "as": "teacher"},
+        ("DELETE", "/lti/platforms/{platform_id}"): {"json": None, "as": "admin"},
     }
 
 
