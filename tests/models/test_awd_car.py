@@ -92,3 +92,24 @@ def test_kernels_compile_without_a_writable_cache(monkeypatch):
         compiled = njit_cached(twice)
     assert compiled(1.5) == 3.0
     assert any("cannot cache" in str(w.message) for w in caught)
+
+
+def test_compiled_jacobian_matches_differences_of_the_vectorised_model():
+    """The solver's compiled Jacobian against central differences of :meth:`AwdSimulation.core`
+    (the readable numpy model, not the compiled twin)."""
+    car = AwdCar().with_coupling(mode="on-demand")
+    sim = sim_for(car, [0, 10, 30, 40], [0, 12, 12, 0], corners=[Corner(60.0, 10.0, 20.0, 20.0, 1)])
+    rng = np.random.default_rng(3)
+    for t in (5.0, 18.0, 33.0):
+        x = sim.initial_state(t)
+        x[:N_DYN] += rng.normal(0, 1, N_DYN) * np.r_[0.3, 0.3, 0.02, 0.2, 0.1, 0.05, [0.5] * 4, [0.01] * 8, 20, 2, 0.5, 0.5]
+        J = sim._jac(x, t, 1)
+        h = 1e-6 * np.maximum(np.abs(x[:N_DYN]), 1e-2)
+        X = np.repeat(x[:, None], 2 * N_DYN, axis=1)
+        X[np.arange(N_DYN), np.arange(N_DYN)] += h
+        X[np.arange(N_DYN), N_DYN + np.arange(N_DYN)] -= h
+        F = sim.core(t, X, 1)
+        J_ref = (F[:, :N_DYN] - F[:, N_DYN:]) / (2 * h)
+        scale = np.abs(J_ref).max(axis=1, keepdims=True) + 1e-6
+        assert np.all(np.abs(J[:, :N_DYN] - J_ref) <= 1e-3 * scale)
+        assert np.all(J[:, N_DYN:] == 0.0)  # nothing depends on an energy integral
