@@ -129,6 +129,24 @@ def compile_rows() -> None:
                   f"warm corner {d['warm_corner']:.3f} s -> compile/load {d['first_corner'] - d['warm_corner']:.2f} s")
 
 
+def reference_rows(base: float, students: int = 3) -> None:
+    """What a student's first opening of an assignment costs: backend.params.draw (called by
+    get_or_create_parameter_set) generates the values and computes the reference answers (three
+    cycles and two corners, each student's car being different)."""
+    from types import SimpleNamespace
+
+    import labs
+    from backend import params
+
+    lab = labs.get_lab("awd-coupling")
+    assignment = SimpleNamespace(id=1, parameter_overrides={})
+    runs = [timed(lambda: params.draw(lab, "bench-secret", assignment, sid, 0)) for sid in range(1, students + 1)]
+    wall = statistics.median(r[0] for r in runs)
+    cpu = statistics.median(r[1] for r in runs)
+    print(f"{'one student parameter set (values + reference answers)':44s} {'':8s} {wall:9.2f} {cpu:7.2f} "
+          f"{wall / base:8.0f}   (median of {students} students; a class of 30: ~{30 * cpu:.0f} s CPU)")
+
+
 def main() -> None:
     load = os.getloadavg()
     print(f"cores {os.cpu_count()}, load average {load[0]:.2f} {load[1]:.2f} {load[2]:.2f} (at start)")
@@ -158,6 +176,7 @@ def main() -> None:
         print(f"{'CommonRoad MB, same steering + ax replayed':44s} {'':8s} {cr['median']:9.3f} {'':7s} "
               f"{cr['median'] / base:8.0f} {cr_rtf:8.1f}")
         print(f"real-time factor ratio (this model / CommonRoad MB) on the corner: {ours_rtf / cr_rtf:.2f}")
+    reference_rows(base)
     load = os.getloadavg()
     print(f"load average {load[0]:.2f} {load[1]:.2f} {load[2]:.2f} (at end)")
 
