@@ -211,7 +211,12 @@ def readable_run(db: Session, user: User, run_id: int) -> Run:
                         **ERRORS})
 async def create_run(body: RunCreate, request: Request, response: Response, db: DB, user: CurrentUser,
                      wait: float = Query(0, ge=0, le=60, description="seconds to wait for the result")) -> dict:
-    """Validate and start a run. With ``?wait=S`` the answer waits up to S s for the result."""
+    """Validate and start a run. With ``?wait=S`` the answer waits up to S s for the result.
+
+    In a student's assignment run, an experiment's estimate inputs (``Experiment.estimates``, e.g.
+    brake-design's ``mass_laden_estimate``) stand in for hidden parameters and are required: a missing
+    one is a 422 naming ``inputs.<name>`` and what to measure. Elsewhere an omitted one means the
+    parameter's own value."""
     runner = request.app.state.runner
 
     def start() -> tuple[Run, dict]:
