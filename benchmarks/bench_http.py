@@ -21,7 +21,7 @@ import tempfile
 import time
 from pathlib import Path
 
-import httpx
+import httpx2 as httpx  # the test extra (Starlette's TestClient uses it too); plain httpx is not installed
 
 ROOT = Path(__file__).resolve().parents[1]
 SERVER = r'''

@@ -16,7 +16,7 @@ import sys
 import time
 from pathlib import Path
 
-import httpx
+import httpx2 as httpx  # the test extra (Starlette's TestClient uses it too); plain httpx is not installed
 import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
