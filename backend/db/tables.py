@@ -165,6 +165,26 @@ class Run(Base):
     started_at: Mapped[datetime | None] = mapped_column(nullable=True)
     finished_at: Mapped[datetime | None] = mapped_column(nullable=True)
     wall_time_s: Mapped[float | None] = mapped_column(Float, nullable=True)
+    # Who executes it (backend.executors): "queue" for a job queue run, else the id of the service
+    # instance whose embedded pool runs it (see ServiceInstance); NULL for runs older than this.
+    runner: Mapped[str | None] = mapped_column(String(64), nullable=True, index=True)
+    # How often a worker started it (incremented in the database as each execution begins): 1 for a
+    # normal run, 2 after a retry; "no run executed twice" is this column.
+    executions: Mapped[int] = mapped_column(Integer, default=0, server_default="0")
+
+
+class ServiceInstance(Base):
+    """A live process with an embedded run pool, beating every few seconds (backend.executors.embedded).
+
+    At start a process fails only the active runs of instances whose heartbeat is stale or missing,
+    never those of another live process."""
+
+    __tablename__ = "service_instances"
+    id: Mapped[str] = mapped_column(String(64), primary_key=True)
+    host: Mapped[str] = mapped_column(String(255), default="")
+    pid: Mapped[int] = mapped_column(Integer, default=0)
+    started_at: Mapped[datetime] = mapped_column(default=utcnow)
+    heartbeat_at: Mapped[datetime] = mapped_column(default=utcnow, index=True)
 
 
 class Submission(Base):
