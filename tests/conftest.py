@@ -1,4 +1,4 @@
-"""Shared fixtures: a fresh app on a temporary SQLite file, users, logins.
+"""Shared fixtures: a fresh app on a temporary database (SQLite file or PostgreSQL), users, logins.
 
 Every test that needs the service uses ``client`` (a fastapi TestClient with the lifespan
 running, so the run worker pool exists) and the helpers below to make users and sign in.
@@ -7,6 +7,7 @@ running, so the run worker pool exists) and the helpers below to make users and 
 from __future__ import annotations
 
 import itertools
+import os
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -40,10 +41,102 @@ def _cheap_argon2():
     security._hasher, security._DUMMY_HASH = saved
 
 
+def strict_ci() -> bool:
+    """CI=true (or any value but false/0/no): tests that need a server must run, never be skipped."""
+    return os.environ.get("CI", "").strip().lower() not in ("", "false", "0", "no")
+
+
+def server_unavailable(reason: str):
+    """A user without PostgreSQL/Redis gets a skip with the reason; CI gets a failure (green means they ran)."""
+    if strict_ci():
+        pytest.fail(f"{reason} (CI is set: the tests on real servers may not be skipped)", pytrace=False)
+    pytest.skip(reason)
+
+
+# The API suite and the CLI tests run once per database backend (test ids end in [sqlite] or
+# [postgresql]); everything else (models, labs, browser) has no database of its own to vary.
+DB_BACKENDS = ("sqlite", "postgresql")
+_BOTH_BACKENDS = ("tests/api/", "tests/test_cli.py")
+PG_TEMPLATE = "vdlab_migrated"
+
+
+def pytest_generate_tests(metafunc):
+    path = str(metafunc.definition.path).replace("\\", "/")
+    if "db_backend" in metafunc.fixturenames and any(part in path for part in _BOTH_BACKENDS):
+        metafunc.parametrize("db_backend", DB_BACKENDS, indirect=True)
+
+
+@pytest.fixture(scope="session")
+def postgres_server(tmp_path_factory):
+    """One throw-away PostgreSQL cluster for the session (tests/servers.py), with a migrated template."""
+    from tests import servers
+
+    reason = servers.postgres_missing()
+    if reason:
+        server_unavailable(reason)
+    server = servers.start_postgres(tmp_path_factory.mktemp("postgres"))
+    try:
+        # Migrated once; every test's database is a copy of it (CREATE DATABASE ... TEMPLATE, ~0.1 s)
+        # instead of running the migrations again (~0.5 s). The app still runs them at start: a no-op.
+        from backend.db.session import dispose_engines, migrate
+
+        template_url = server.create_database(name=PG_TEMPLATE)
+        migrate(template_url)
+        dispose_engines(template_url)  # a template may have no open connection while it is copied
+        yield server
+    finally:
+        server.stop()
+
+
 @pytest.fixture
-def settings(tmp_path: Path) -> Settings:
-    return Settings(database_url=f"sqlite:///{tmp_path / 'test.db'}", workers=1, secret_key="test-secret",
-                    run_wall_time_s=20.0)
+def postgres_url(postgres_server) -> str:
+    """A fresh, migrated PostgreSQL database of its own for one test; dropped afterwards."""
+    from backend.db.session import dispose_engines
+
+    url = postgres_server.create_database(template=PG_TEMPLATE)
+    yield url
+    dispose_engines(url)
+    postgres_server.drop_database(url.rsplit("/", 1)[1])
+
+
+@pytest.fixture(scope="session")
+def redis_server(tmp_path_factory):
+    """One throw-away redis-server for the session (no persistence)."""
+    from tests import servers
+
+    reason = servers.redis_missing()
+    if reason:
+        server_unavailable(reason)
+    server = servers.start_redis(tmp_path_factory.mktemp("redis"))
+    try:
+        yield server
+    finally:
+        server.stop()
+
+
+@pytest.fixture
+def redis_url(redis_server) -> str:
+    """The session's redis-server, emptied (FLUSHALL) before each test that uses it."""
+    redis_server.flushall()
+    return redis_server.url
+
+
+@pytest.fixture
+def db_backend(request) -> str:
+    """"sqlite" or "postgresql": both for tests/api and tests/test_cli.py, SQLite elsewhere."""
+    return getattr(request, "param", "sqlite")
+
+
+@pytest.fixture
+def database_url(db_backend: str, tmp_path: Path, request) -> str:
+    if db_backend == "postgresql":
+        return request.getfixturevalue("postgres_url")
+    return f"sqlite:///{tmp_path / 'test.db'}"
+
+
+@pytest.fixture
+def settings(database_url: str) -> Settings:
+    return Settings(database_url=database_url, workers=1, secret_key="test-secret", run_wall_time_s=20.0)
 
 
 @pytest.fixture

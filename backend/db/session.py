@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
-from functools import lru_cache
+import threading
+from collections import OrderedDict
 from pathlib import Path
 
 from alembic import command
 from alembic.config import Config
 from sqlalchemy import Engine, create_engine, event
-from sqlalchemy.engine import make_url
+from sqlalchemy.engine import URL, make_url
 from sqlalchemy.orm import Session, sessionmaker
 
 MIGRATIONS_DIR = Path(__file__).with_name("migrations")
@@ -32,8 +33,26 @@ def pool_options(concurrent_requests: int | None) -> dict:
             "pool_timeout": 10}
 
 
-def make_engine(database_url: str, concurrent_requests: int | None = None) -> Engine:
+def normalise_url(database_url: str | URL) -> URL:
+    """The URL with its driver: a plain ``postgresql://`` (or ``postgres://``) URL means psycopg 3.
+
+    SQLAlchemy's default PostgreSQL driver is psycopg2, which vdlab does not install; users should not
+    need to know the driver's name.
+    """
     url = make_url(database_url)
+    if url.drivername in ("postgresql", "postgres"):
+        url = url.set(drivername="postgresql+psycopg")
+    return url
+
+
+def make_engine(database_url: str, concurrent_requests: int | None = None) -> Engine:
+    url = normalise_url(database_url)
+    if url.get_backend_name() == "postgresql":
+        # pre_ping: a connection the server closed (restart, idle timeout, failover) is replaced before
+        # use instead of failing a request. READ COMMITTED is PostgreSQL's default, said here because the
+        # race protection (row locks with FOR UPDATE, unique keys) is written for it.
+        return create_engine(url, pool_pre_ping=True, isolation_level="READ COMMITTED",
+                             **pool_options(concurrent_requests))
     if url.get_backend_name() != "sqlite":
         return create_engine(url, pool_pre_ping=True, **pool_options(concurrent_requests))
     if url.database and url.database != ":memory:":
@@ -66,9 +85,39 @@ def migrate(database_url: str) -> None:
     command.upgrade(alembic_config(database_url), "head")
 
 
-@lru_cache(maxsize=8)
+# One engine (one pool) per URL and pool size, shared by the app and CLI code in a process. A process
+# normally uses one or two; tests use one database each, so the oldest beyond the bound is disposed (its
+# pooled connections closed; an engine still referenced reconnects on its next use).
+MAX_ENGINES = 8
+_engines: OrderedDict[tuple[str, int | None], Engine] = OrderedDict()
+_engines_lock = threading.Lock()
+
+
 def engine_for(database_url: str, concurrent_requests: int | None = None) -> Engine:
-    return make_engine(database_url, concurrent_requests)
+    key = (database_url, concurrent_requests)
+    with _engines_lock:
+        engine = _engines.get(key)
+        if engine is not None:
+            _engines.move_to_end(key)
+            return engine
+        engine = _engines[key] = make_engine(database_url, concurrent_requests)
+        evicted = [_engines.popitem(last=False)[1] for _ in range(len(_engines) - MAX_ENGINES)]
+    for old in evicted:
+        old.dispose()
+    return engine
+
+
+def dispose_engines(database_url: str | None = None) -> None:
+    """Close the pooled connections of the engines for ``database_url`` (every engine when None).
+
+    Before a database is dropped, and at a process's end, so no connection is left to the garbage
+    collector (psycopg warns about a connection deleted while open).
+    """
+    with _engines_lock:
+        keys = [key for key in _engines if database_url is None or key[0] == database_url]
+        engines = [_engines.pop(key) for key in keys]
+    for engine in engines:
+        engine.dispose()
 
 
 def session_factory(database_url: str, concurrent_requests: int | None = None) -> sessionmaker[Session]:
