@@ -135,6 +135,19 @@ def database_url(db_backend: str, tmp_path: Path, request) -> str:
 
 
 @pytest.fixture
+def empty_database_url(db_backend: str, tmp_path: Path, request) -> str:
+    """A database with no tables at all (for tests of the migrations themselves)."""
+    if db_backend == "postgresql":
+        from backend.db.session import dispose_engines
+
+        server = request.getfixturevalue("postgres_server")
+        url = server.create_database()
+        request.addfinalizer(lambda: (dispose_engines(url), server.drop_database(url.rsplit("/", 1)[1])))
+        return url
+    return f"sqlite:///{tmp_path / 'empty.db'}"
+
+
+@pytest.fixture
 def settings(database_url: str) -> Settings:
     return Settings(database_url=database_url, workers=1, secret_key="test-secret", run_wall_time_s=20.0)
 

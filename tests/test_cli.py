@@ -55,9 +55,9 @@ def toy_lab(monkeypatch):
 
 
 @pytest.fixture
-def db_url(tmp_path, monkeypatch):
+def db_url(database_url, monkeypatch):
     monkeypatch.setenv("VDLAB_SECRET_KEY", "cli-test-secret")
-    return f"sqlite:///{tmp_path / 'cli.db'}"
+    return database_url
 
 
 # -- user add ---------------------------------------------------------------------------------
@@ -216,7 +216,7 @@ def test_run_clutch_start_headless(tmp_path, capsys):
 # -- serve ------------------------------------------------------------------------------------
 
 
-def test_serve_applies_migrations_and_passes_flags(db_url, monkeypatch, tmp_path):
+def test_serve_applies_migrations_and_passes_flags(empty_database_url, monkeypatch):
     import uvicorn
     from sqlalchemy import inspect
 
@@ -224,7 +224,8 @@ def test_serve_applies_migrations_and_passes_flags(db_url, monkeypatch, tmp_path
 
     seen = {}
     monkeypatch.setattr(uvicorn, "run", lambda app, **kw: seen.update(app=app, **kw))
-    url = f"sqlite:///{tmp_path / 'served.db'}"
+    monkeypatch.setenv("VDLAB_SECRET_KEY", "cli-test-secret")
+    url = empty_database_url
     assert main(["serve", "--host", "0.0.0.0", "--port", "8123", "--database", url, "--workers", "3"]) == 0
     assert seen["host"] == "0.0.0.0" and seen["port"] == 8123
     settings = seen["app"].state.settings

@@ -165,8 +165,8 @@ WALL_LIMIT_S = 3.0
 
 
 @pytest.fixture
-def settings(tmp_path) -> Settings:
-    return Settings(database_url=f"sqlite:///{tmp_path / 'test.db'}", workers=1, secret_key="test-secret",
+def settings(database_url) -> Settings:
+    return Settings(database_url=database_url, workers=1, secret_key="test-secret",
                     run_wall_time_s=WALL_LIMIT_S, max_sim_duration_s=120.0, max_output_points=50_000,
                     max_sweep_values=5)
 
@@ -358,7 +358,7 @@ def test_concurrent_first_submissions_start_one_dispatcher(client, app, users):
 
     def start():
         barrier.wait()
-        runner._ensure_thread()
+        runner.executor._ensure_thread()
 
     threads = [threading.Thread(target=start) for _ in range(16)]
     for t in threads:
