@@ -51,8 +51,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         lifespan=lifespan,
     )
     app.state.settings = settings
-    app.state.secret = server_secret(settings)
     app.state.sessionmaker = init_database(settings.database_url, settings.max_concurrent_requests)
+    app.state.secret = server_secret(settings, app.state.sessionmaker)  # in the database: one for every process
     errors.install(app)
 
     app.add_middleware(BodySizeLimit, max_bytes=settings.max_body_bytes)

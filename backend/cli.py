@@ -73,7 +73,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
 
     settings = _settings(args)
     sessionmaker = init_database(settings.database_url)
-    secret = server_secret(settings)
+    secret = server_secret(settings, sessionmaker)
     with sessionmaker() as db:
         report = seed_demo(db, secret)
         db.commit()

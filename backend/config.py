@@ -2,20 +2,23 @@
 
 from __future__ import annotations
 
-import secrets
 from functools import lru_cache
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from pydantic import Field
 from pydantic_settings import BaseSettings, SettingsConfigDict
 from sqlalchemy.engine import make_url
+
+if TYPE_CHECKING:
+    from sqlalchemy.orm import Session, sessionmaker
 
 
 class Settings(BaseSettings):
     model_config = SettingsConfigDict(env_prefix="VDLAB_", env_file=".env", extra="ignore")
 
     database_url: str = "sqlite:///./vdlab.db"
-    secret_key: str | None = Field(default=None, description="HMAC key for seeds; generated and kept beside the database when unset")
+    secret_key: str | None = Field(default=None, description="HMAC key for seeds; when unset, generated once and kept in the database")
     token_ttl_hours: float = 12.0
     cookie_secure: bool = False  # set true behind HTTPS
     workers: int = Field(default=2, ge=1, le=64, description="simulation worker processes")
@@ -38,6 +41,23 @@ class Settings(BaseSettings):
     request_queue_timeout_s: float = Field(default=10.0, gt=0,
                                            description="longest wait in that queue before a 503 with Retry-After")
     max_queued_requests: int = Field(default=2000, ge=0, description="longer queue: an immediate 503")
+    # Run execution (backend/executors): the embedded pool by default, RQ on Redis when queue_url is set.
+    queue_url: str | None = Field(default=None, description="redis://host:port/db: runs go to RQ workers (vdlab worker)")
+    queue_name: str = Field(default="vdlab-runs", pattern=r"^[A-Za-z0-9_-]{1,64}$",
+                            description="RQ queue name; also the prefix of job ids and wake-up channels")
+    queue_retries: int = Field(default=1, ge=0, le=5, description="a run whose worker died is run again this often")
+    # How soon a dead worker's run is found: its execution heartbeat expires queue_heartbeat_grace_s after
+    # the last beat (every queue_job_monitoring_s), and a worker's maintenance (every
+    # queue_maintenance_interval_s) retries or fails it. RQ's defaults are 30 s, 60 s and 600 s.
+    queue_job_monitoring_s: int = Field(default=10, ge=1, le=300)
+    queue_heartbeat_grace_s: int = Field(default=30, ge=1, le=600)
+    queue_maintenance_interval_s: int = Field(default=60, ge=1, le=3600)
+    queue_worker_ttl_s: int = Field(default=420, ge=16, le=3600, description="RQ worker key lifetime; idle "
+                                    "workers wake every queue_worker_ttl_s - 15 s for maintenance")
+    # Embedded pools beat here (backend/executors/instances.py); a process starting up fails the active
+    # runs of pools whose beat is older than instance_stale_s, never those of a live process.
+    instance_heartbeat_s: float = Field(default=5.0, gt=0, le=300)
+    instance_stale_s: float = Field(default=30.0, gt=0)
 
 
 @lru_cache(maxsize=1)
@@ -46,7 +66,9 @@ def get_settings() -> Settings:
 
 
 def secret_file_for(database_url: str) -> Path:
-    """Where the generated server secret lives: beside a SQLite file, else in the working dir."""
+    """Where versions before issue 12 kept the generated secret: beside a SQLite file, else the working dir.
+
+    Read once, to move an existing install's secret into the database (backend.secrets_store)."""
     url = make_url(database_url)
     if url.get_backend_name() == "sqlite" and url.database and url.database != ":memory:":
         db = Path(url.database)
@@ -54,15 +76,15 @@ def secret_file_for(database_url: str) -> Path:
     return Path(".vdlab-secret")
 
 
-def server_secret(settings: Settings) -> str:
-    """The configured secret, or the one generated on first start and kept beside the database."""
+def server_secret(settings: Settings, sessionmaker: sessionmaker[Session] | None = None) -> str:
+    """VDLAB_SECRET_KEY, else the generated secret stored in the database (one for every process).
+
+    ``sessionmaker`` is the caller's (already migrated) session factory; without one the database
+    is migrated and opened here."""
     if settings.secret_key:
         return settings.secret_key
-    path = secret_file_for(settings.database_url)
-    if path.exists():
-        return path.read_text().strip()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    value = secrets.token_hex(32)
-    path.write_text(value + "\n")
-    path.chmod(0o600)
-    return value
+    from backend.db.session import init_database
+    from backend.secrets_store import stored_secret
+
+    return stored_secret(sessionmaker or init_database(settings.database_url),
+                         secret_file_for(settings.database_url))

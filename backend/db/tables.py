@@ -83,6 +83,17 @@ class LoginFailure(Base):
     at: Mapped[datetime] = mapped_column(default=utcnow, index=True)
 
 
+class ServerValue(Base):
+    """A value the whole installation shares, generated once (the server secret: backend.secrets_store).
+
+    In the database, not in a file on one machine, so every web process and worker reads the same one."""
+
+    __tablename__ = "server_values"
+    name: Mapped[str] = mapped_column(String(64), primary_key=True)
+    value: Mapped[str] = mapped_column(Text)
+    created_at: Mapped[datetime] = mapped_column(default=utcnow)
+
+
 class Course(Base):
     __tablename__ = "courses"
     id: Mapped[int] = mapped_column(primary_key=True)

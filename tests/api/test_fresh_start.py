@@ -1,5 +1,6 @@
 """A fresh `make run`-style start (vdlab demo, then vdlab serve for a moment) leaves `git status` clean
-(issue 11.3: the signing key `<db>.secret` showed as untracked, one `git add -A` from being committed),
+(issue 11.3: the signing key `<db>.secret` showed as untracked, one `git add -A` from being committed;
+since issue 12.3 the key is in the database and no key file is written),
 and the server refuses an oversized request head (issue 11.6: a 10 MB header was answered 200).
 
 The start runs in a scratch git repository holding the project's own .gitignore, with the working
@@ -90,10 +91,13 @@ def test_a_fresh_start_leaves_git_status_clean(fresh_start):
     r = httpx.post(f"http://127.0.0.1:{port}/api/v1/auth/token", data={"username": "nobody", "password": "x"})
     assert r.status_code == 401  # the server wrote to its database
     written = sorted(p.name for p in work.iterdir() if p.name not in (".git", ".gitignore"))
-    assert "vdlab.db" in written and "vdlab.db.secret" in written, written
+    assert "vdlab.db" in written, written
+    # the generated signing key lives in the database now (issue 12.3: one for every web process), so
+    # no key file is written at all; the .gitignore entries stay for installs from before
+    assert not any("secret" in name for name in written), written
     assert _git(work, "status", "--porcelain", "--untracked-files=all") == ""
     ignored = _git(work, "status", "--porcelain", "--ignored", "--untracked-files=all")
-    assert "vdlab.db.secret" in ignored
+    assert "vdlab.db" in ignored
 
 
 def test_an_oversized_request_head_is_refused(fresh_start):

@@ -1,0 +1,111 @@
+"""State that must be one for the whole installation, not one per web process (issue 12.3).
+
+Two apps (create_app twice: two `vdlab serve` processes) on one database share the generated server
+secret (so a student's parameter set and reference answers do not depend on which process drew
+them) and the login rate limits. The secret lives in the database: no process writes it to its own
+disk, an old install's secret file is moved in once, VDLAB_SECRET_KEY still wins.
+"""
+
+from __future__ import annotations
+
+import threading
+
+from fastapi.testclient import TestClient
+from sqlalchemy import select
+
+from backend.app import create_app
+from backend.config import Settings, secret_file_for
+from backend.db.session import init_database
+from backend.db.tables import Assignment, ServerValue
+from backend.params import draw
+from backend.secrets_store import SECRET_NAME, stored_secret
+from tests.conftest import make_user
+
+API = "/api/v1"
+
+
+def _settings(url: str, **extra) -> Settings:
+    return Settings(database_url=url, workers=1, run_wall_time_s=20.0, **extra)
+
+
+def _stored_rows(url: str) -> list[str]:
+    with init_database(url)() as db:
+        return list(db.scalars(select(ServerValue.value).where(ServerValue.name == SECRET_NAME)))
+
+
+def test_two_apps_on_one_database_share_the_generated_secret(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)  # a non-SQLite fallback file would land here: none must
+    url = f"sqlite:///{tmp_path / 'shared.db'}"
+    first, second = create_app(_settings(url)), create_app(_settings(url))
+    assert first.state.secret == second.state.secret
+    assert len(first.state.secret) == 64  # 32 random bytes, hex
+    assert _stored_rows(url) == [first.state.secret]
+    # nothing on either process's disk: another machine could not have read it
+    assert not secret_file_for(url).exists() and not (tmp_path / ".vdlab-secret").exists()
+    # the same student's parameter set and reference answers, whichever process draws them
+    import labs
+
+    lab = next(iter(labs.registry().values()))
+    assignment = Assignment(id=7, course_id=1, lab_id=lab.id, title="t")
+    assert draw(lab, first.state.secret, assignment, 42, 0) == draw(lab, second.state.secret, assignment, 42, 0)
+
+
+def test_an_existing_secret_file_is_moved_into_the_database_once(tmp_path):
+    url = f"sqlite:///{tmp_path / 'old.db'}"
+    legacy = secret_file_for(url)
+    legacy.write_text("a-secret-from-before-issue-12\n")
+    assert create_app(_settings(url)).state.secret == "a-secret-from-before-issue-12"  # seeds unchanged
+    legacy.unlink()  # e.g. another machine, which never had the file
+    assert create_app(_settings(url)).state.secret == "a-secret-from-before-issue-12"
+    assert _stored_rows(url) == ["a-secret-from-before-issue-12"]
+
+
+def test_a_second_machines_different_file_does_not_split_the_secret(tmp_path, caplog):
+    url = f"sqlite:///{tmp_path / 'db.db'}"
+    make_session = init_database(url)
+    machine_a, machine_b = tmp_path / "a.secret", tmp_path / "b.secret"
+    machine_a.write_text("from-machine-a")
+    machine_b.write_text("from-machine-b")
+    assert stored_secret(make_session, machine_a) == "from-machine-a"
+    assert stored_secret(make_session, machine_b) == "from-machine-a"
+    assert "holds a different secret from the database's" in caplog.text
+
+
+def test_the_configured_secret_key_wins_and_stores_nothing(tmp_path):
+    url = f"sqlite:///{tmp_path / 'k.db'}"
+    app = create_app(_settings(url, secret_key="configured"))
+    assert app.state.secret == "configured"
+    assert _stored_rows(url) == []
+
+
+def test_processes_starting_together_end_with_one_secret(tmp_path):
+    url = f"sqlite:///{tmp_path / 'race.db'}"
+    make_session = init_database(url)
+    barrier, got = threading.Barrier(8), []
+
+    def start() -> None:
+        barrier.wait()
+        got.append(stored_secret(make_session))  # each proposes its own random value
+
+    threads = [threading.Thread(target=start) for _ in range(8)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join(timeout=60)
+    assert len(got) == 8 and len(set(got)) == 1, got
+    assert _stored_rows(url) == got[:1]
+
+
+def test_login_limits_hold_across_two_apps_on_one_database(tmp_path):
+    url = f"sqlite:///{tmp_path / 'limits.db'}"
+    first, second = create_app(_settings(url, secret_key="s")), create_app(_settings(url, secret_key="s"))
+    person = make_user(first, "student", "shared")
+    limit = first.state.settings.login_max_failures
+    with TestClient(first) as a, TestClient(second) as b:
+        for i in range(limit):
+            client = a if i % 2 else b  # the failures are spread over both processes
+            r = client.post(f"{API}/auth/token", data={"username": person.username, "password": "typo"})
+            assert r.status_code == 401, r.text
+        for client in (a, b):  # locked on both, with the right password, though each saw only some failures
+            r = client.post(f"{API}/auth/token", data={"username": person.username, "password": person.password})
+            assert r.status_code == 429, r.text
