@@ -33,9 +33,9 @@ def _stored_rows(url: str) -> list[str]:
         return list(db.scalars(select(ServerValue.value).where(ServerValue.name == SECRET_NAME)))
 
 
-def test_two_apps_on_one_database_share_the_generated_secret(tmp_path, monkeypatch):
-    monkeypatch.chdir(tmp_path)  # a non-SQLite fallback file would land here: none must
-    url = f"sqlite:///{tmp_path / 'shared.db'}"
+def test_two_apps_on_one_database_share_the_generated_secret(database_url, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)  # the old non-SQLite key file (./.vdlab-secret) would land here: none must
+    url = database_url
     first, second = create_app(_settings(url)), create_app(_settings(url))
     assert first.state.secret == second.state.secret
     assert len(first.state.secret) == 64  # 32 random bytes, hex
@@ -50,9 +50,10 @@ def test_two_apps_on_one_database_share_the_generated_secret(tmp_path, monkeypat
     assert draw(lab, first.state.secret, assignment, 42, 0) == draw(lab, second.state.secret, assignment, 42, 0)
 
 
-def test_an_existing_secret_file_is_moved_into_the_database_once(tmp_path):
-    url = f"sqlite:///{tmp_path / 'old.db'}"
-    legacy = secret_file_for(url)
+def test_an_existing_secret_file_is_moved_into_the_database_once(database_url, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    url = database_url
+    legacy = secret_file_for(url)  # <db>.secret beside SQLite, ./.vdlab-secret for PostgreSQL
     legacy.write_text("a-secret-from-before-issue-12\n")
     assert create_app(_settings(url)).state.secret == "a-secret-from-before-issue-12"  # seeds unchanged
     legacy.unlink()  # e.g. another machine, which never had the file
@@ -60,9 +61,8 @@ def test_an_existing_secret_file_is_moved_into_the_database_once(tmp_path):
     assert _stored_rows(url) == ["a-secret-from-before-issue-12"]
 
 
-def test_a_second_machines_different_file_does_not_split_the_secret(tmp_path, caplog):
-    url = f"sqlite:///{tmp_path / 'db.db'}"
-    make_session = init_database(url)
+def test_a_second_machines_different_file_does_not_split_the_secret(database_url, tmp_path, caplog):
+    make_session = init_database(database_url)
     machine_a, machine_b = tmp_path / "a.secret", tmp_path / "b.secret"
     machine_a.write_text("from-machine-a")
     machine_b.write_text("from-machine-b")
@@ -71,15 +71,15 @@ def test_a_second_machines_different_file_does_not_split_the_secret(tmp_path, ca
     assert "holds a different secret from the database's" in caplog.text
 
 
-def test_the_configured_secret_key_wins_and_stores_nothing(tmp_path):
-    url = f"sqlite:///{tmp_path / 'k.db'}"
+def test_the_configured_secret_key_wins_and_stores_nothing(database_url):
+    url = database_url
     app = create_app(_settings(url, secret_key="configured"))
     assert app.state.secret == "configured"
     assert _stored_rows(url) == []
 
 
-def test_processes_starting_together_end_with_one_secret(tmp_path):
-    url = f"sqlite:///{tmp_path / 'race.db'}"
+def test_processes_starting_together_end_with_one_secret(database_url):
+    url = database_url
     make_session = init_database(url)
     barrier, got = threading.Barrier(8), []
 
@@ -96,8 +96,8 @@ def test_processes_starting_together_end_with_one_secret(tmp_path):
     assert _stored_rows(url) == got[:1]
 
 
-def test_login_limits_hold_across_two_apps_on_one_database(tmp_path):
-    url = f"sqlite:///{tmp_path / 'limits.db'}"
+def test_login_limits_hold_across_two_apps_on_one_database(database_url):
+    url = database_url
     first, second = create_app(_settings(url, secret_key="s")), create_app(_settings(url, secret_key="s"))
     person = make_user(first, "student", "shared")
     limit = first.state.settings.login_max_failures
