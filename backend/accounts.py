@@ -20,6 +20,7 @@ from sqlalchemy.orm import Session
 
 from backend.config import Settings
 from backend.csvfiles import read_rows
+from backend.db.locks import lock_names
 from backend.db.tables import Course, LoginFailure, Membership, User
 from backend.errors import ApiError
 from backend.security import hash_password, new_password
@@ -336,21 +337,25 @@ def _now() -> datetime:
     return datetime.now(timezone.utc)
 
 
-def _retry_at(db: Session, column, value: str, since: datetime, limit: int, window_s: float) -> datetime | None:
+def _retry_at(db: Session, column, value: str, since: datetime, limit: int, window_s: float,
+              excluding: int | None = None) -> datetime | None:
     """When the failures of this account / client fall below ``limit`` again (None: not limited)."""
-    times = db.scalars(select(LoginFailure.at).where(column == value, LoginFailure.at > since)
-                       .order_by(LoginFailure.at)).all()
+    query = select(LoginFailure.at).where(column == value, LoginFailure.at > since)
+    if excluding is not None:
+        query = query.where(LoginFailure.id != excluding)
+    times = db.scalars(query.order_by(LoginFailure.at)).all()
     if len(times) < limit:
         return None
     # The block lifts when enough of the oldest failures have left the window.
     return times[len(times) - limit] + timedelta(seconds=window_s)
 
 
-def check_login_allowed(db: Session, username: str, client: str, settings: Settings) -> None:
+def check_login_allowed(db: Session, username: str, client: str, settings: Settings,
+                        excluding: int | None = None) -> None:
     """429 with Retry-After when this account or this client address has too many recent failures.
 
     Checked before the password is verified, so a blocked guesser learns nothing, not even from a
-    right password.
+    right password. ``excluding``: the caller's own attempt (see :func:`begin_login_attempt`).
     """
     now = _now()
     since = now - timedelta(seconds=settings.login_window_s)
@@ -359,8 +364,8 @@ def check_login_allowed(db: Session, username: str, client: str, settings: Setti
     # per account at login_max_failures; per address only at the much higher login_client_max_failures
     # (a class behind one NAT address must not be locked out by one student's typos)
     client_limit = settings.login_client_max_failures
-    account_at = _retry_at(db, LoginFailure.username, username, since, settings.login_max_failures, window)
-    client_at = _retry_at(db, LoginFailure.client, client[:64], since, client_limit, window)
+    account_at = _retry_at(db, LoginFailure.username, username, since, settings.login_max_failures, window, excluding)
+    client_at = _retry_at(db, LoginFailure.client, client[:64], since, client_limit, window, excluding)
     retry_at = max((t for t in (account_at, client_at) if t is not None), default=None)
     if retry_at is None:
         return
@@ -373,12 +378,36 @@ def check_login_allowed(db: Session, username: str, client: str, settings: Setti
                    headers={"Retry-After": str(seconds)})
 
 
-def record_login_failure(db: Session, username: str, client: str, settings: Settings) -> None:
+def begin_login_attempt(db: Session, username: str, client: str, settings: Settings) -> int:
+    """Count a sign-in attempt before its password is verified: a 429 over a limit, else its id.
+
+    The attempt is stored (and committed) as a failure at once; a right password removes it
+    (:func:`clear_login_failures`, :func:`forget_login_attempt`), a wrong one leaves it. Counting first and
+    storing after the Argon2 verification (a fraction of a second) let every attempt that arrived within
+    that time pass the check: 50 guesses sent at once were all verified against a limit of 5. Now the
+    check and the store are one step, one transaction at a time per account and client: PostgreSQL by
+    named locks (``backend.db.locks``), SQLite by its single writer, taken by the INSERT before the count.
+    """
     now = _now()
+    username, client = normalize_username(username)[:64], client[:64]
+    lock_names(db, f"login-account:{username}", f"login-client:{client}")
+    attempt = LoginFailure(username=username, client=client, at=now)
+    db.add(attempt)
+    db.flush()
+    try:
+        check_login_allowed(db, username, client, settings, excluding=attempt.id)
+    except ApiError:
+        db.rollback()  # a refused attempt is not counted (nor verified)
+        raise
     # Old rows are no use to anyone: drop them while we are here (the `at` column is indexed).
     db.execute(delete(LoginFailure).where(LoginFailure.at <= now - timedelta(seconds=settings.login_window_s)))
-    db.add(LoginFailure(username=normalize_username(username)[:64], client=client[:64], at=now))
-    db.flush()
+    db.commit()  # counted even though the request may end in an error; the locks end here
+    return attempt.id
+
+
+def forget_login_attempt(db: Session, attempt_id: int) -> None:
+    """The attempt was a right password: it is not a failure."""
+    db.execute(delete(LoginFailure).where(LoginFailure.id == attempt_id))
 
 
 def clear_login_failures(db: Session, username: str, client: str) -> None:

@@ -137,6 +137,18 @@ def get_or_create_parameter_set(db: Session, secret: str, assignment: Assignment
     return row
 
 
+def lock_parameter_set(db: Session, row: ParameterSetRow) -> ParameterSetRow:
+    """The row again, locked until the caller's transaction ends, with what is committed now.
+
+    PostgreSQL: ``SELECT ... FOR UPDATE``; a second transaction locking the same set (a second tab
+    submitting, a teacher's re-roll) waits for this one's commit, and under READ COMMITTED its next
+    statements then see what this one wrote. SQLite has no row locks (SQLAlchemy leaves the clause out):
+    there the single writer serialises, see the re-count in ``backend.api.assignments.submit``.
+    """
+    return db.scalars(select(ParameterSetRow).where(ParameterSetRow.id == row.id).with_for_update()
+                      .execution_options(populate_existing=True)).one()
+
+
 def course_students(db: Session, course_id: int) -> list[User]:
     return list(
         db.scalars(

@@ -520,6 +520,10 @@ def submit(assignment_id: IdPath, body: SubmissionCreate, request: Request, user
         raise ApiError(422, "no answers given; send {\"answers\": {\"task_id\": value}}",
                        fields=[{"field": "answers", "message": "give at least one answer"}])
     row = params.get_or_create_parameter_set(db, _secret(request), a, user)
+    # One submission of a student at a time on PostgreSQL: the set's row lock is held until this request
+    # commits, so a second tab counts after this one's submission is visible (READ COMMITTED would let
+    # both count the same number and both pass the limit).
+    row = params.lock_parameter_set(db, row)
     subs = _my_submissions(db, a.id, user.id)
     used, left, best = _progress(a, subs, row.roll)
     if left is not None and left <= 0:
@@ -537,7 +541,9 @@ def submit(assignment_id: IdPath, body: SubmissionCreate, request: Request, user
     )
     db.add(s)
     db.flush()
-    # re-count under the write lock: two tabs submitting at once must not exceed the limit
+    # Re-count after the INSERT: on SQLite the INSERT took the database's single write lock (it has no row
+    # locks), so a second tab's submission cannot be counted in between; on PostgreSQL the row lock above
+    # already made the first count exact and this one agrees with it.
     used_now = db.scalar(select(func.count(Submission.id)).where(
         Submission.assignment_id == a.id, Submission.student_id == user.id, Submission.roll == row.roll)) or 0
     if a.max_attempts is not None and used_now > a.max_attempts:

@@ -6,7 +6,7 @@
 
 A wrong username and a wrong password give the same 401 and cost the same Argon2 verification.
 Failures are rate-limited per account and per client address (``LoginFailure`` rows; see
-``backend.accounts.check_login_allowed``): over the limit every attempt is a 429 with Retry-After.
+``backend.accounts.begin_login_attempt``): over the limit every attempt is a 429 with Retry-After.
 """
 
 from __future__ import annotations
@@ -66,14 +66,13 @@ def client_address(request: Request) -> str:
 def authenticate(db: Session, settings: Settings, request: Request, username: str, password: str) -> User:
     """The user for these credentials, or 401 (same message and cost for a bad name or password) / 429."""
     client = client_address(request)
-    accounts.check_login_allowed(db, username, client, settings)
+    # 429, or the attempt is stored (committed) as a failure until the password proves right
+    accounts.begin_login_attempt(db, username, client, settings)
     user = accounts.find_user(db, username)
     ok = verify_password(password, user.password_hash if user else None)
     if not ok or user is None:
-        accounts.record_login_failure(db, username, client, settings)
-        db.commit()  # the failure must count even though this request ends in an error
         raise ApiError(401, f"{BAD_LOGIN}; check both and try again", headers={"WWW-Authenticate": "Bearer"})
-    accounts.clear_login_failures(db, username, client)
+    accounts.clear_login_failures(db, username, client)  # this attempt's row too
     return user
 
 
@@ -124,12 +123,11 @@ def change_password(body: PasswordChange, request: Request, user: CurrentUser, d
                     login: Annotated[Token, Depends(current_login)]) -> Response:
     client = client_address(request)
     # A stolen session must not become a password-guessing oracle: same limits as signing in.
-    accounts.check_login_allowed(db, user.username, client, settings)
+    attempt = accounts.begin_login_attempt(db, user.username, client, settings)
     if not verify_password(body.current_password, user.password_hash):
-        accounts.record_login_failure(db, user.username, client, settings)
-        db.commit()
         message = "the current password is wrong"
         raise ApiError(422, message, fields=[{"field": "current_password", "message": message}])
+    accounts.forget_login_attempt(db, attempt)
     accounts.set_password(db, user, body.new_password)
     db.execute(update(Token).where(Token.user_id == user.id, Token.id != login.id, Token.revoked_at.is_(None))
                .values(revoked_at=datetime.now(timezone.utc)))
