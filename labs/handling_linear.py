@@ -227,9 +227,25 @@ def _vehicle_outputs(sys):
     return subsystem(sys, ["steering_wheel_angle"], ["yaw_rate", "lateral_acceleration"])
 
 
+# "Departs", measurably: the two responses differ by the same relative amount DEPARTURE_ERROR in
+# either part of H = |H| e^{j phi}. A phase error of 1 deg is a 1.75 % error of H, the same as a
+# magnitude error of 20 log10(1.0175) = 0.15 dB; both are about the line width on a Bode plot
+# spanning 340 deg and 75 dB. The course (paper 5.3) sees the phase part from about 1 rad/s and
+# the magnitude from about 4 rad/s.
+PHASE_DEPARTURE_DEG = 1.0
+DEPARTURE_ERROR = math.radians(PHASE_DEPARTURE_DEG)
+MAGNITUDE_DEPARTURE_DB = 20 * math.log10(1 + DEPARTURE_ERROR)
+
+
 def phase_parting_frequency(omega: np.ndarray, phase_a: np.ndarray, phase_b: np.ndarray, limit: float = 10.0):
     """The lowest frequency where |phase_a - phase_b| reaches ``limit`` degrees (linear interpolation)."""
-    diff = np.abs(phase_a - phase_b)
+    return departure_frequency(omega, phase_a - phase_b, limit)
+
+
+def departure_frequency(omega: np.ndarray, difference: np.ndarray, limit: float):
+    """The lowest frequency where |difference| reaches ``limit`` (interpolated in log frequency), or
+    None if it stays below over the range."""
+    diff = np.abs(difference)
     above = np.flatnonzero(diff >= limit)
     if above.size == 0:
         return None
@@ -444,6 +460,15 @@ def run_bicycle(p: HandlingParameters, i: BicycleInputs, progress) -> Result:
         res.metrics[f"phase_parting_frequency_{tag}"] = Metric(
             part, "rad/s", f"lowest frequency where the yaw-rate phases differ by 10 deg at {v:g} m/s",
             "" if part is not None else "the phases stay within 10 deg over the range")
+        ph_dep = departure_frequency(w, bc[0].phase_deg - bb[0].phase_deg, PHASE_DEPARTURE_DEG)
+        mag_dep = departure_frequency(w, bc[0].magnitude_db - bb[0].magnitude_db, MAGNITUDE_DEPARTURE_DB)
+        res.metrics[f"phase_departure_frequency_{tag}"] = Metric(
+            ph_dep, "rad/s", f"lowest frequency where the yaw-rate phases differ by {PHASE_DEPARTURE_DEG:g} deg at {v:g} m/s",
+            "" if ph_dep is not None else "the phases stay together over the range")
+        res.metrics[f"magnitude_departure_frequency_{tag}"] = Metric(
+            mag_dep, "rad/s", f"lowest frequency where the yaw-rate magnitudes differ by {MAGNITUDE_DEPARTURE_DB:.2f} dB "
+            f"(the same 1.75 % error as {PHASE_DEPARTURE_DEG:g} deg of phase) at {v:g} m/s",
+            "" if mag_dep is not None else "the magnitudes stay together over the range")
         rows.append([v, g_b, g_c, dmag, part])
         if n == 0:
             res.matrices += _state_space_matrices(bs, f"bicycle {v:g} m/s")
@@ -632,7 +657,7 @@ LAB = Lab(
     title="Handling: linearisation, bicycle model and a preview driver",
     summary="Linearise a 31-state car about straight running, find the parameters of a bicycle model by virtual "
             "experiments, compare both in Bode diagrams over speed, and close a preview-driver loop around the car.",
-    version="1",
+    version="2",  # 2: load-dependent MF 5.2 lateral relaxation lengths (answers moved ~1e-3..1e-2)
     parameters=HandlingParameters,
     experiments=[  # in the course's order: linearise (5.1), then the virtual experiments (5.2), ...
         Experiment(id="linearise", title="Linearise",

@@ -147,6 +147,22 @@ class CarParameters:
         return self.sprung_yaw_inertia + self.unsprung_yaw_inertia + self.sprung_mass * dx**2
 
 
+# MF 5.2 lateral relaxation length (MF-Tyre 5.2, as restated in shared/reference/vehicle-models.md
+# section 2.3): sigma_alpha = PTY1 R0 sin(2 atan(Fz / (PTY2 Fz0))), so it grows with load and peaks at
+# PTY2 Fz0. PTY1 2.1439, PTY2 1.9829 are the values of the TNO MF-Tyre 5.2 sample passenger-car tyre
+# (205/60R15-class, file MagicFormula52_Parameters.tir distributed with MFeval), the one published
+# relaxation-length set for a car tyre of this size; Table A3.1 of the book (our force coefficients)
+# gives none, and the MF 6.1 route |Ky/C_Fy| rests on a placeholder carcass stiffness (100 kN/m).
+# For this car: 0.51 m front, 0.38 m rear at the static loads (0.35-0.45 m before), inside the
+# 0.3-1 m Pacejka gives for passenger-car tyres.
+PTY1, PTY2 = 2.1439, 1.9829
+SIGMA_ALPHA_MIN = 0.05  # m: a floor for an unloaded (lifted) wheel, where the formula gives 0
+
+
+def lateral_relaxation_length(Fz, R0: float, Fz0: float):
+    return np.maximum(PTY1 * R0 * np.sin(2.0 * np.arctan(np.maximum(Fz, 0.0) / (PTY2 * Fz0))), SIGMA_ALPHA_MIN)
+
+
 class HandlingCar:
     """The car's right-hand side ``rhs(x, u)`` and outputs at one drive torque and road friction."""
 
@@ -185,11 +201,11 @@ class HandlingCar:
         # broadcasts over its coefficients as over its slips), front and rear scaled apart
         scale = np.array([p.cornering_scale_front] * 2 + [p.cornering_scale_rear] * 2).reshape(4, 1)
         self.tyres = replace(tyre, pky1=tyre.pky1 * scale)
-        # relaxation lengths at the static loads: in a steady state the slip-rate numerators vanish,
-        # so their load dependence does not enter the linearisation; it saves two calls per RHS
-        sig_k, sig_a = self.tyres.relaxation_lengths(self.F_z0)
+        # longitudinal relaxation at the static loads (MF 6.1 |Kx/C_Fx|): in a steady state the
+        # slip-rate numerators vanish, so load dependence would not enter the linearisation
+        sig_k, _ = self.tyres.relaxation_lengths(self.F_z0)
         self.sigma_kappa = np.maximum(sig_k, 0.02)
-        self.sigma_alpha = np.maximum(sig_a, 0.05)
+        self.sigma_alpha = lateral_relaxation_length(self.F_z0, tyre.R0, tyre.Fz0)  # static; the RHS uses Fz
         self.m = p.mass
         self.Jz = p.yaw_inertia
         self.mu = p.road_mu
@@ -252,7 +268,9 @@ class HandlingCar:
         # transient slip (relaxation)
         aVx = np.abs(Vx)
         dkap = (-(Vx - omega * Re) - aVx * kap) / self.sigma_kappa
-        dalp = (Vy - aVx * alp) / self.sigma_alpha
+        # the lateral relaxation length grows with the tyre's load (at the instantaneous load: a
+        # lightly loaded inner tyre builds its force over a shorter distance than the outer one)
+        dalp = (Vy - aVx * alp) / lateral_relaxation_length(Fz, p.tyre.R0, p.tyre.Fz0)
 
         # wheels: front-wheel drive, torque split equally
         T = self.drive_split * self.drive_torque
