@@ -52,12 +52,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, replace
+from types import SimpleNamespace
 
 import numpy as np
-from scipy.integrate import solve_ivp
+from scipy.integrate import odeint
 
-from models.linear import Linearisation, TrimResult, jacobian, linearise, trim
+from models.linear import Linearisation, TrimResult, linearise, trim
 from models.magic_formula import MagicFormulaTyre
+from models.vehicles import handling_kernel as kernel
 
 G = 9.81
 WHEELS = ("fl", "fr", "rl", "rr")
@@ -426,44 +428,37 @@ def simulate(op: OperatingPoint, steering: callable, t_end: float, n_out: int = 
              road_mu: float | None = None, drive_torque: float | None = None, progress=None) -> TimeResponse:
     """Integrate from the operating point with the steering-wheel angle ``steering(t)`` [rad].
 
-    BDF with the vectorised right-hand side: the wheel-spin / longitudinal-relaxation and wheel-hop
-    modes (|lambda| ~ 190 1/s) hold an explicit method to ~0.017 s steps (about 2500 RHS calls for
-    5 s); BDF needs a few hundred, and each finite-difference Jacobian is one vectorised call.
-    On a road with friction below 0.1, RK45 (see the comment below).
+    LSODA with the compiled right-hand side and Jacobian (``handling_kernel``): the wheel-spin /
+    longitudinal-relaxation and wheel-hop modes (|lambda| ~ 190 1/s) hold an explicit method to
+    ~0.017 s steps (about 2500 RHS calls for 5 s); the stiff method needs a few hundred.
     """
     p = op.car.p if road_mu is None else replace(op.car.p, road_mu=road_mu)
     car = HandlingCar(p, op.car.drive_torque if drive_torque is None else drive_torque)
+    D = kernel.pack(car)  # the solver calls the compiled twin of car.rhs (same equations, tested)
     t_eval = np.linspace(0.0, t_end, n_out)
-    u = np.zeros(1)
     last = [0.0]
 
     def f(t, x):
-        u[0] = steering(t)
         if progress is not None and t - last[0] > 0.05 * t_end:
             last[0] = t
             progress(min(0.95, t / t_end))
-        return car.rhs(x, u)
+        return kernel.rhs(x, steering(t), D)
 
-    if p.road_mu < 0.1:
-        # on ice the slip stiffness stays while the peak falls with mu, so the force curves saturate
-        # within a slip of ~1e-4: BDF's Newton iterations keep re-factorising there, while the small
-        # tyre forces no longer make the problem stiff -- an explicit method is cheaper
-        sol = solve_ivp(f, (0.0, t_end), op.x, method="RK45", t_eval=t_eval, rtol=1e-4, atol=1e-6)
-    else:
-        typical = np.maximum(np.abs(op.x), 1e-3)
+    typical = np.maximum(np.abs(op.x), 1e-3)
 
-        def jac(t, x):
-            # central differences with per-state steps (Richardson, no step search), one vectorised
-            # call: with scipy's own num_jac, blind to the states' scales (omega ~ 100, z_u ~ 1e-4),
-            # BDF needed ~10 times as many Jacobians and twice the RHS calls
-            u[0] = steering(t)
-            return jacobian(lambda z: car.rhs(z, u), x, rel_step=1e-6, typical=typical, max_halvings=0,
-                            vectorized=True).J
+    def jac(x, t):
+        # central differences with per-state steps: a difference scheme blind to the states' scales
+        # (omega ~ 100, z_u ~ 1e-4) needed ~10 times as many Jacobians
+        return kernel.jacobian(x, steering(t), D, typical)
 
-        sol = solve_ivp(f, (0.0, t_end), op.x, method="BDF", t_eval=t_eval, rtol=1e-6, atol=1e-8, max_step=0.05,
-                        vectorized=True, jac=jac)
-    if not sol.success:
-        raise RuntimeError(f"integration failed: {sol.message}")
+    # LSODA (odeint): it switches between Adams (on ice, where the tyres no longer make the problem
+    # stiff) and BDF (on grip) by itself, and its step loop runs in compiled code: scipy's BDF,
+    # written in Python, spent 0.13 s CPU on its own bookkeeping for a 5 s step steer, LSODA 0.015 s
+    y, out = odeint(lambda x, t: f(t, x), op.x, t_eval, Dfun=jac, rtol=1e-6, atol=1e-8, hmax=0.05, mxstep=20000,
+                    full_output=True)
+    if out["message"] != "Integration successful.":
+        raise RuntimeError(f"integration failed: {out['message']}")
+    sol = SimpleNamespace(t=t_eval, y=y.T)
     sw = np.array([steering(t) for t in sol.t])
     keys = ("Fz", "Fy", "Fx", "delta", "gamma")
     dx, inf = car.evaluate(sol.y, sw[None, :])  # every sample in one vectorised call

@@ -136,3 +136,41 @@ def test_on_ice_the_road_wheels_follow_the_steering_wheel_by_the_steering_ratio(
     assert np.max(np.abs(tr.info["Fy"])) <= 0.0105 * np.max(tr.info["Fz"])
     ratio_low, _ = _ice_ratio(op, 0.002)
     assert ratio_low == pytest.approx(P.steering_ratio, rel=0.003)
+
+
+def test_compiled_kernel_is_the_vectorised_model():
+    """The time responses integrate the compiled twin (handling_kernel); it must be the same
+    equations as HandlingCar.evaluate at states away from any trim (left/right differing
+    cornering scales, a cornering operating point, random perturbations of every state)."""
+    from dataclasses import replace
+
+    from models.linear import jacobian
+    from models.vehicles import handling_kernel as kernel
+
+    p = replace(P, cornering_scale_front=0.9, cornering_scale_rear=1.1)
+    op = trim_car(p, 25.0, math.radians(20.0))
+    D = kernel.pack(op.car)
+    rng = np.random.default_rng(3)
+    for _ in range(30):
+        x = op.x * (1 + 0.1 * rng.standard_normal(N_STATES)) + 1e-3 * rng.standard_normal(N_STATES)
+        u = np.array([0.3 * rng.standard_normal()])
+        np.testing.assert_allclose(kernel.rhs(x, u[0], D), op.car.rhs(x, u), rtol=1e-10, atol=1e-9)
+    typical = np.maximum(np.abs(op.x), 1e-3)
+    J = kernel.jacobian(op.x, op.u[0], D, typical)
+    J_ref = jacobian(lambda z: op.car.rhs(z, op.u), op.x, rel_step=1e-6, typical=typical, max_halvings=0,
+                     vectorized=True).J
+    assert np.max(np.abs(J - J_ref)) <= 1e-7 * np.max(np.abs(J_ref))
+
+
+def test_lateral_relaxation_length_grows_with_load_within_the_passenger_car_range():
+    """MF 5.2 sigma_alpha = PTY1 R0 sin(2 atan(Fz/(PTY2 Fz0))): 0.3-1 m for a passenger-car tyre at its
+    loads (Pacejka), growing with load up to PTY2 Fz0."""
+    from models.vehicles.handling_car import HandlingCar, lateral_relaxation_length
+
+    t = P.tyre
+    loads = np.array([1000.0, 2500.0, 4000.0, 6000.0])
+    sig = lateral_relaxation_length(loads, t.R0, t.Fz0)
+    assert np.all(np.diff(sig) > 0)
+    static = HandlingCar(P).sigma_alpha.ravel()
+    assert np.all((static > 0.3) & (static < 1.0))
+    assert static[0] > static[2]  # the heavier front axle relaxes over a longer distance
