@@ -1,4 +1,4 @@
-"""The ``vdlab`` command: serve, demo, user add / set-password, run, lti (backend/lti/cli.py).
+"""The ``vdlab`` command: serve, worker, demo, user add / set-password, run, lti (backend/lti/cli.py).
 
 Every command that uses a database applies its pending migrations first
 (:func:`backend.db.session.init_database`), so nobody runs a separate migration step.
@@ -59,6 +59,21 @@ def cmd_serve(args: argparse.Namespace) -> int:
                 forwarded_allow_ips=args.forwarded_allow_ips, http="h11",
                 h11_max_incomplete_event_size=args.max_header_bytes)
     return 0
+
+
+# --------------------------------------------------------------------------------------------
+# worker
+# --------------------------------------------------------------------------------------------
+
+
+def cmd_worker(args: argparse.Namespace) -> int:
+    """RQ workers that execute the runs of every web process using this queue (backend/executors/rq_queue.py)."""
+    from backend.executors.rq_queue import run_workers
+
+    if args.workers < 1:
+        return _fail("-n must be at least 1", 2)
+    settings = _settings(args, queue_url=args.queue_url)
+    return run_workers(settings, workers=args.workers, burst=args.burst)
 
 
 # --------------------------------------------------------------------------------------------
@@ -371,6 +386,16 @@ def build_parser() -> argparse.ArgumentParser:
     serve.add_argument("--max-header-bytes", type=int, default=MAX_HEADER_BYTES, metavar="N",
                        help=f"largest request line + headers accepted (default {MAX_HEADER_BYTES})")
     serve.set_defaults(func=cmd_serve)
+
+    worker = sub.add_parser("worker", help="execute runs from the queue (VDLAB_QUEUE_URL) on this machine",
+                            description="Starts N RQ workers; each run executes in its own forked process. "
+                                        "SIGTERM or Ctrl+C: finish the current runs, then stop.")
+    worker.add_argument("--queue-url", metavar="URL", help="redis://HOST:PORT/DB (overrides VDLAB_QUEUE_URL)")
+    worker.add_argument("--database-url", "--database", dest="database", metavar="URL",
+                        help="SQLAlchemy URL of the database the web processes use (overrides VDLAB_DATABASE_URL)")
+    worker.add_argument("-n", "--workers", type=int, default=1, metavar="N", help="worker processes (default 1)")
+    worker.add_argument("--burst", action="store_true", help="stop once the queue is empty")
+    worker.set_defaults(func=cmd_worker)
 
     demo = sub.add_parser("demo", help="seed the demo course VD101 (idempotent) and print its accounts")
     database(demo)
