@@ -1,7 +1,9 @@
 """Handling-lab benchmarks: medians of repeats, with a baseline measured in the same run.
 
 Bars (issue 10): trim plus linearisation <= 0.5 s; a 500-point Bode of both models <= 50 ms;
-a steady-cornering run <= 1 s; a 5 s step steer <= 1 s.
+a steady-cornering run <= 1 s; a 5 s step steer <= 1 s. The time responses run the compiled
+right-hand side (models/vehicles/handling_kernel.py, numba, cached on disk); the warm-up call of each
+case loads it, so a process's very first step steer also pays that load (printed below the table).
 Baseline: 10^5 iterations of a scalar Python loop (the interpreter's speed on this machine), so the
 ratios (CPU time over the baseline's CPU time) compare across machines. Wall and CPU medians are both
 printed: on a shared machine the wall time includes the other processes. Every "cold" case starts
@@ -71,6 +73,9 @@ def main() -> None:
         bode(lin, w, 0, "yaw_rate")
         bode(bike, w, 0, "yaw_rate")
 
+    t0 = time.perf_counter()
+    H.LAB.run("step-steer", p.model_dump(), {"duration": 5.0})  # first in this process: loads the kernel
+    first_step = time.perf_counter() - t0
     rows = []
 
     def case(name, fn, bar, repeats=REPEATS):
@@ -87,6 +92,9 @@ def main() -> None:
             "steady-cornering", p.model_dump(), {"speed": 30.0, "steering_wheel_angle": 10.0})), 1.0),
         ("5 s step steer (cold, lab, 251 samples)", cold(lambda: H.LAB.run(
             "step-steer", p.model_dump(), {"duration": 5.0})), 1.0),
+        ("5 s step steer (trim cached: the integration)", lambda: H.LAB.run(
+            "step-steer", p.model_dump(), {"duration": 5.0}), None),
+        ("sine steer on ice, 4 s (trim cached)", lambda: H.LAB.run("sine-steer", p.model_dump(), {}), None),
         ("linearise experiment (cold, 300-point Bode)", cold(lambda: H.LAB.run(
             "linearise", p.model_dump(), {})), None),
         ("driver-loop experiment, 3 preview times", lambda: H.LAB.run("driver-loop", p.model_dump(), {}), None),
@@ -94,6 +102,8 @@ def main() -> None:
             p.model_dump())), None, max(3, REPEATS // 3)),
     ]:
         case(name, fn, bar, *rep)
+    print(f"first step steer in this process (compiled kernel loaded from its cache, or compiled): "
+          f"{first_step * 1e3:.0f} ms wall")
     print(f"load average: {', '.join(f'{x:.2f}' for x in os.getloadavg())}; repeats {REPEATS}")
     print(f"{'case':50s} {'wall':>10s} {'cpu':>10s} {'bar':>8s} {'ratio':>8s}  ok (wall)")
     for name, t, c, bar in rows:
