@@ -174,3 +174,40 @@ def test_lateral_relaxation_length_grows_with_load_within_the_passenger_car_rang
     static = HandlingCar(P).sigma_alpha.ravel()
     assert np.all((static > 0.3) & (static < 1.0))
     assert static[0] > static[2]  # the heavier front axle relaxes over a longer distance
+
+
+def _extra_lag_ms(p: CarParameters, speed: float = 30.0) -> float:
+    """The complex model's yaw-rate group delay at low frequency over that of the bicycle matched to
+    it in steady state (same m, J_z, f, b, i_s; C12, C34 from its steady yaw-rate and side-slip gains)."""
+    from models.linear import bode
+    from models.vehicles.bicycle import Bicycle
+
+    lin = linearise_car(trim_car(p, speed))
+    g = dc_gain(subsystem(lin.sys, ["steering_wheel_angle"], ["yaw_rate", "lateral_velocity"]))
+    r, beta = g[0, 0], g[1, 0] / speed
+    f, b, L, m = p.cg_to_front, p.cg_to_rear, p.wheelbase, p.mass
+    ay = speed * r
+    C12 = m * ay * b / L / (1 / p.steering_ratio - beta - f * r / speed)
+    C34 = m * ay * f / L / (-beta + b * r / speed)
+    bike = Bicycle(m, p.yaw_inertia, f, b, C12, C34, p.steering_ratio).state_space(speed)
+    w = np.array([0.02, 0.05])
+    sys = subsystem(lin.sys, ["steering_wheel_angle"], ["yaw_rate"])
+    dphi = np.radians(bode(sys, w).phase_deg - bode(bike, w).phase_deg)
+    return float(-dphi[1] / w[1] * 1e3)
+
+
+def test_what_makes_the_phase_lag_at_low_frequency(monkeypatch):
+    """The decomposition the student text quotes (30 m/s): against a bicycle matched in steady state
+    the car lags by ~12 ms; the tyres' relaxation and the steering's damping behind its compliance
+    each add ~8 ms, roll (camber and roll steer, acting with the body's roll) takes lag back."""
+    from dataclasses import replace
+
+    from models.vehicles import handling_car as hc
+
+    base = _extra_lag_ms(P)
+    assert 8.0 < base < 16.0
+    assert base - _extra_lag_ms(replace(P, steering_damping=0.0)) > 5.0
+    assert _extra_lag_ms(replace(P, anti_roll_front=1e8, anti_roll_rear=1e8)) - base > 4.0  # roll: a lead
+    assert _extra_lag_ms(replace(P, toe_gain_front=0.0, toe_gain_rear=0.0)) - base > 1.0  # roll steer: a lead
+    monkeypatch.setattr(hc, "lateral_relaxation_length", lambda Fz, R0, Fz0: np.full(np.shape(Fz), 1e-3))
+    assert base - _extra_lag_ms(P) > 5.0
