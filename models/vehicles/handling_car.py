@@ -100,6 +100,10 @@ class CarParameters:
     rolling_radius: float = 0.30
     wheel_spin_inertia: float = 1.0
     steering_ratio: float = 16.0
+    # the steering's compliance, inertia and damping are assumptions (no published set found for a
+    # car of this class); what they imply: a steering mode at 11 Hz with damping ratio 0.46, a
+    # time constant c/k = 13 ms behind the compliance (about 8 ms of the yaw response's lag at
+    # 30 m/s) and 1.6 deg of road-wheel compliance steer per g of front-axle force through the trail
     steering_stiffness: float = 12e3  # N m/rad, referred to the road-wheel angle
     steering_inertia: float = 2.5  # kg m^2 about the kingpins, both wheels
     steering_damping: float = 160.0  # N m s/rad
@@ -155,7 +159,7 @@ class CarParameters:
 # (205/60R15-class, file MagicFormula52_Parameters.tir distributed with MFeval), the one published
 # relaxation-length set for a car tyre of this size; Table A3.1 of the book (our force coefficients)
 # gives none, and the MF 6.1 route |Ky/C_Fy| rests on a placeholder carcass stiffness (100 kN/m).
-# For this car: 0.51 m front, 0.38 m rear at the static loads (0.35-0.45 m before), inside the
+# For this car: 0.51 m front, 0.38 m rear at the static loads (0.43/0.32 m from |Ky/C_Fy|), inside the
 # 0.3-1 m Pacejka gives for passenger-car tyres.
 PTY1, PTY2 = 2.1439, 1.9829
 SIGMA_ALPHA_MIN = 0.05  # m: a floor for an unloaded (lifted) wheel, where the formula gives 0
