@@ -318,8 +318,7 @@ def on_job_failure(job, connection, exc_type, exc_value, tb) -> None:
         log.warning("run %s: %s; it will be retried", run_id, getattr(exc_type, "__name__", exc_type))
         return
     if exc_type is not None and issubclass(exc_type, AbandonedJobError):
-        message = ("the worker running it stopped (killed, or lost its connection to the queue)"
-                   + (" on every attempt" if job.number_of_retries else "") + "; submit it again")
+        message = "the worker running it stopped (killed, or lost its connection to the queue); submit it again"
     else:
         message = f"the worker failed: {getattr(exc_type, '__name__', exc_type)}: {exc_value}; submit it again"
     _fail_run(job, run_id, message)
@@ -331,8 +330,15 @@ def on_horse_killed(job, retpid, ret_val, rusage) -> None:
     run_id = _run_id_of(job)
     if run_id is None or job.should_retry:
         return
-    how = f"signal {os.WTERMSIG(ret_val)}" if ret_val and os.WIFSIGNALED(ret_val) else f"status {ret_val}"
-    _fail_run(job, run_id, f"the process running it was killed ({how}) on every attempt; submit it again")
+    if ret_val and os.WIFSIGNALED(ret_val):
+        how = f"was killed (signal {os.WTERMSIG(ret_val)})"
+    elif ret_val and os.WIFEXITED(ret_val):
+        how = f"exited with status {os.WEXITSTATUS(ret_val)}"
+    else:
+        how = f"ended without an outcome (wait status {ret_val})"
+    with _sessionmaker()() as db:
+        tries = db.scalar(select(Run.executions).where(Run.id == run_id)) or 1
+    _fail_run(job, run_id, f"the process running it {how}, on each of {tries} attempt(s); submit it again")
 
 
 class VdlabWorker(Worker):
