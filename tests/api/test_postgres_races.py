@@ -143,3 +143,19 @@ def test_concurrent_wrong_passwords_are_verified_at_most_the_limit(app, client, 
     r = client.post(f"{API}/auth/token", data={"username": victim.username, "password": victim.password})
     assert r.status_code == 429 and int(r.headers["Retry-After"]) > 0
     assert len(verified) == 5
+
+
+def test_the_migrations_give_the_declared_schema(empty_database_url):
+    """Alembic's own comparison (types and server defaults included) finds nothing between the migrated
+    database and backend/db/tables.py, on SQLite and on PostgreSQL alike."""
+    from alembic.autogenerate import compare_metadata
+    from alembic.migration import MigrationContext
+
+    from backend.db.session import dispose_engines, engine_for, migrate
+    from backend.db.tables import Base
+
+    migrate(empty_database_url)
+    with engine_for(empty_database_url).connect() as connection:
+        context = MigrationContext.configure(connection, opts={"compare_type": True, "compare_server_default": True})
+        assert compare_metadata(context, Base.metadata) == []
+    dispose_engines(empty_database_url)
