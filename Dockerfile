@@ -27,9 +27,10 @@ RUN pip install -e . \
  && mkdir -p /data && chown vdlab:vdlab /data
 
 USER vdlab
-# The AWD model's numba kernels compiled once at build time into the user's cache
-# (~/.cache/numba: /app is not writable for this user), so no worker compiles them on its first run.
-RUN vdlab run awd-coupling split-mu-corner > /dev/null
+# The numba kernels of the AWD model and the handling car compiled once at build time into the user's
+# cache (~/.cache/numba: /app is not writable for this user), so no worker compiles them on its first run.
+RUN vdlab run awd-coupling split-mu-corner > /dev/null \
+ && vdlab run handling-linear step-steer > /dev/null
 VOLUME ["/data"]
 EXPOSE 8000
 
