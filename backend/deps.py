@@ -51,9 +51,10 @@ def get_db(request: Request) -> Iterator[Session]:
 DB = Annotated[Session, Depends(get_db, scope="function")]
 SettingsDep = Annotated[Settings, Depends(get_settings_dep)]
 
-# Ids and offsets are SQLite INTEGERs (64-bit): a larger number must be a 422, not an OverflowError (500)
-# when it is bound to a query. Every id in a path, a query or a body is bounded by MAX_ID.
-MAX_ID = 2**63 - 1
+# Ids are INTEGER columns: 32-bit on PostgreSQL (SQLAlchemy binds them as ``::INTEGER``, and a larger value
+# is a DataError there) and 64-bit on SQLite (an OverflowError when bound). A larger number must be a 422,
+# not a 500: every id and offset in a path, a query or a body is bounded by MAX_ID, the smaller of the two.
+MAX_ID = 2**31 - 1
 IdPath = Annotated[int, Path(ge=1, le=MAX_ID)]
 
 

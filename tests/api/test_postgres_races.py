@@ -159,3 +159,14 @@ def test_the_migrations_give_the_declared_schema(empty_database_url):
         context = MigrationContext.configure(connection, opts={"compare_type": True, "compare_server_default": True})
         assert compare_metadata(context, Base.metadata) == []
     dispose_engines(empty_database_url)
+
+
+def test_ids_past_a_32_bit_integer_are_a_422_naming_the_field(app, client):
+    """PostgreSQL's INTEGER id columns end at 2**31 - 1 (a larger bound value was a DataError, a 500)."""
+    teacher = login(client, make_user(app, "teacher"))
+    for url, field in ((f"/runs/{2**31}", "run_id"), (f"/courses/{2**31}", "course_id"),
+                       (f"/runs?offset={2**31}", "offset"), (f"/runs?assignment={2**31}", "assignment")):
+        r = client.get(API + url, headers=teacher.headers)
+        assert r.status_code == 422, (url, r.text)
+        assert any(field in f["field"] for f in r.json()["error"]["fields"]), (url, r.text)
+    assert client.get(f"{API}/runs/{2**31 - 1}", headers=teacher.headers).status_code == 404
