@@ -158,7 +158,7 @@ def store_outcome(sessionmaker_: sessionmaker[Session], run_id: int, values: Map
     execution as it starts, see :func:`claim`)."""
     extra = {"executions": Run.executions + 1} if count_execution else {}
     with sessionmaker_() as db:
-        n = db.execute(update(Run).where(Run.id == run_id, Run.status.in_(ACTIVE)).values(**values, **extra)).rowcount
+        n = db.connection().execute(update(Run).where(Run.id == run_id, Run.status.in_(ACTIVE)).values(**values, **extra)).rowcount
         db.commit()
     return bool(n)
 
@@ -166,7 +166,7 @@ def store_outcome(sessionmaker_: sessionmaker[Session], run_id: int, values: Map
 def update_active(sessionmaker_: sessionmaker[Session], run_id: int, **values: Any) -> bool:
     """Progress or status "running" of an unfinished run (a late write never touches a finished one)."""
     with sessionmaker_() as db:
-        n = db.execute(update(Run).where(Run.id == run_id, Run.status.in_(ACTIVE)).values(**values)).rowcount
+        n = db.connection().execute(update(Run).where(Run.id == run_id, Run.status.in_(ACTIVE)).values(**values)).rowcount
         db.commit()
     return bool(n)
 
@@ -178,7 +178,7 @@ def claim(sessionmaker_: sessionmaker[Session], run_id: int) -> bool:
     Atomic in the database (``executions = executions + 1`` in the UPDATE), so two workers that
     both start the same run are both counted."""
     with sessionmaker_() as db:
-        n = db.execute(update(Run).where(Run.id == run_id, Run.status.in_(ACTIVE))
+        n = db.connection().execute(update(Run).where(Run.id == run_id, Run.status.in_(ACTIVE))
                        .values(executions=Run.executions + 1)).rowcount
         db.commit()
     return bool(n)

@@ -32,6 +32,7 @@ What happens when (``Run.error`` names it; nothing stays queued or running):
 
 from __future__ import annotations
 
+import gc
 import logging
 import math
 import os
@@ -193,7 +194,8 @@ class QueueExecutor:
 # --------------------------------------------------------------------------------------------
 
 _settings: Settings | None = None  # set by run_workers before the workers fork
-_sessionmakers: dict[int, sessionmaker[Session]] = {}
+_engine = None  # the worker's engine; each forked process drops the inherited pool, keeps the rest
+_engine_pid = 0
 
 
 def _worker_settings() -> Settings:
@@ -201,16 +203,32 @@ def _worker_settings() -> Settings:
 
 
 def _sessionmaker() -> sessionmaker[Session]:
-    """This process's own engine: a work horse is forked from its worker, and a connection must never
-    be shared across a fork (the horse creates its own and never touches the inherited one)."""
-    pid = os.getpid()
-    sm = _sessionmakers.get(pid)
-    if sm is None:
+    """This process's sessions. A connection must never be shared across a fork: a work horse (or a
+    pool's worker) disposes the pool it inherited without closing its connections (they are the
+    parent's) and opens its own. The engine itself is kept: its dialect and its cache of compiled
+    statements (warmed by run_workers) spare each horse ~30 ms of SQL compilation per run."""
+    global _engine, _engine_pid
+
+    if _engine is None:
         from backend.db.session import make_engine
 
-        sm = _sessionmakers[pid] = sessionmaker(bind=make_engine(_worker_settings().database_url),
-                                                expire_on_commit=False)
-    return sm
+        _engine, _engine_pid = make_engine(_worker_settings().database_url), os.getpid()
+    elif _engine_pid != os.getpid():
+        _engine.dispose(close=False)
+        _engine_pid = os.getpid()
+    return sessionmaker(bind=_engine, expire_on_commit=False)
+
+
+def _warm_statements() -> None:
+    """Compile, once in the worker, the statements every run executes (on run id 0: no row changes)."""
+    sm = _sessionmaker()
+    claim(sm, 0)
+    update_active(sm, 0, status=STATUS_RUNNING, started_at=utcnow(), progress=0.0)
+    update_active(sm, 0, progress=0.5)
+    for outcome in (failed("warm-up", 0.0), {"status": "done", "summary": {}, "blob": b"", "wall_time_s": 0.0}):
+        store_outcome(sm, 0, outcome_values(outcome, utcnow()))
+    with sm() as db:
+        db.scalar(select(Run.executions).where(Run.id == 0))
 
 
 def _announce(connection: redis.Redis | None, queue_name: str, run_id: int) -> None:
@@ -403,10 +421,15 @@ def run_workers(settings: Settings, workers: int = 1, burst: bool = False) -> in
         print(f"error: cannot use the database {settings.database_url}: {type(exc).__name__}: {exc}", file=sys.stderr)
         return 1
     _settings = settings
+    _warm_statements()
     # Import every lab once here: each worker is forked from this process and each horse from its
     # worker, so no run imports numpy / scipy / numba again.
     import_labs()
     import backend.results  # noqa: F401 - summarize / pack, used by every run
+    # Objects that exist now live as long as the worker: keep the garbage collector of every forked
+    # horse from walking (and so copying) their memory pages.
+    gc.collect()
+    gc.freeze()
 
     print(f"vdlab worker: {workers} RQ worker(s) on queue {settings.queue_name!r} at {settings.queue_url} "
           f"(database {settings.database_url}){' until the queue is empty' if burst else ''}", flush=True)

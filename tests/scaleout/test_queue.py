@@ -22,11 +22,12 @@ import httpx2 as httpx
 import pytest
 from fastapi.testclient import TestClient
 from sqlalchemy import func, select
+from sqlalchemy.orm import defer
 
 import labs
 from backend.app import create_app
 from backend.config import Settings
-from backend.db.session import init_database
+from backend.db.session import init_database, session_factory
 from backend.db.tables import Run, User
 from backend.security import issue_token
 from tests.conftest import make_user
@@ -63,8 +64,13 @@ def bearer(database_url: str, username: str = "student") -> dict[str, str]:
 
 
 def rows(database_url: str, *where) -> list[Run]:
-    with init_database(database_url)() as db:
-        return list(db.scalars(select(Run).where(*where).order_by(Run.id)))
+    with session_factory(database_url)() as db:  # the migrated database's cached engine
+        return list(db.scalars(select(Run).where(*where).options(defer(Run.data)).order_by(Run.id)))
+
+
+def count(database_url: str, *where) -> int:
+    with session_factory(database_url)() as db:
+        return db.scalar(select(func.count()).select_from(Run).where(*where)) or 0
 
 
 def wait_until(condition, timeout_s: float, what: str, logs=lambda: ""):
@@ -256,7 +262,7 @@ def test_500_runs_over_two_web_processes_and_two_workers_all_finish_each_execute
     t0 = time.monotonic()
     answers = asyncio.run(_submit_all([w.url for w in webs], headers, clutch_bodies(500)))
     assert [code for code, _ in answers] == [202] * 500, answers[:3]
-    wait_until(lambda: len(rows(postgres_url, Run.status.in_(FINISHED))) == 500, 240, "500 runs finished",
+    wait_until(lambda: count(postgres_url, Run.status.in_(FINISHED)) == 500, 240, "500 runs finished",
                service_processes.logs)
     elapsed = time.monotonic() - t0
     done = rows(postgres_url)
