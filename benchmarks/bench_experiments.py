@@ -1,7 +1,7 @@
 """What each lab experiment costs a worker, and what a run and a submission write to the database.
 
 Run: .venv/bin/python benchmarks/bench_experiments.py [--repeats 3] [--only LAB/EXPERIMENT ...]
-                                                     [--db-runs 5] [--db-submissions 40] [--no-db]
+                                                     [--db-runs 5] [--db-submissions 40] [--no-db | --db-only]
 
 Part 1, per experiment (every experiment of ``labs.registry()`` with default parameters and inputs,
 then the other runs the awd-coupling and clutch-start tasks ask for, ``TASK_RUNS``),
@@ -173,7 +173,7 @@ def print_part1(rows: list[dict], repeats: int) -> None:
 # part 2: what runs and submissions write to PostgreSQL
 # --------------------------------------------------------------------------------------------
 
-DB_EXPERIMENTS = [("awd-coupling", "urban-cycle"), ("clutch-start", "vehicle-start")]
+DB_EXPERIMENTS = [("awd-coupling", "urban-cycle"), ("awd-coupling", "split-mu-corner"), ("clutch-start", "vehicle-start")]
 PLOT_POINTS = 6000  # frontend/js/views/lab.js: samples per dataset the lab page draws
 
 
@@ -268,6 +268,8 @@ def part2(n: int, n_submissions: int) -> dict:
                     assert r.status_code == 201 and r.json()["status"] == "done" and not r.json().get("cached"), r.text
                     ids.append(r.json()["id"])
                 after = _pg_counters(pg, counter, ["runs"])
+                row_bytes = [pg.execute("SELECT pg_column_size(r.*), octet_length(data) FROM runs r WHERE id = %s",
+                                        (i,)).fetchone() for i in ids]
                 view_cpu = []
                 for i in ids:  # what the lab page fetches to draw a run (frontend/js/views/lab.js PLOT_POINTS)
                     c0 = time.process_time()
@@ -275,8 +277,6 @@ def part2(n: int, n_submissions: int) -> dict:
                     view_cpu.append(time.process_time() - c0)
                     assert r.status_code == 200, r.text
                 view_bytes = len(r.content)
-                row_bytes = [pg.execute("SELECT pg_column_size(r.*), octet_length(data) FROM runs r WHERE id = %s",
-                                        (i,)).fetchone() for i in ids]
                 out[f"{lab_id}/{exp_id}"] = {
                     "runs": n, "row_bytes": statistics.median(b for b, _ in row_bytes),
                     "data_bytes": statistics.median(d for _, d in row_bytes),
@@ -285,6 +285,22 @@ def part2(n: int, n_submissions: int) -> dict:
                     "commits": (after["commits"] - before["commits"]) / n,
                     "writes": (after["writes"] - before["writes"]) / n,
                     "web_cpu_s": web_cpu / n, "view_cpu_s": statistics.median(view_cpu), "view_bytes": view_bytes}
+                # The same runs again: served from the cache (no worker), but each answer is a new Run row
+                # (backend/runs.py copies the cached result into it)
+                again = _pg_counters(pg, counter, ["runs"])
+                c0 = time.process_time()
+                for k in range(n):
+                    body["parameters"] = distinct_parameters(lab, k)
+                    r = client.post("/api/v1/runs?wait=60", json=body, headers=headers)
+                    assert r.status_code == 201 and r.json().get("cached"), r.text
+                cached_cpu = (time.process_time() - c0) / n
+                again_after = _pg_counters(pg, counter, ["runs"])
+                out[f"{lab_id}/{exp_id} cached"] = {
+                    "runs": n, "row_bytes": statistics.median(b for b, _ in row_bytes),
+                    "table_growth_bytes": (again_after["runs"] - again["runs"]) / n,
+                    "wal_bytes": _wal_bytes(pg, again["lsn"], again_after["lsn"]) / n,
+                    "commits": (again_after["commits"] - again["commits"]) / n,
+                    "writes": (again_after["writes"] - again["writes"]) / n, "web_cpu_s": cached_cpu}
             answer = {"answers": {"vehicle_inertia": "1.5"}}
             r = client.post(f"/api/v1/assignments/{assignment_id}/submissions", json=answer, headers=headers)
             assert r.status_code == 201, r.text  # the first also draws the parameter set: not counted
@@ -332,6 +348,7 @@ def main() -> None:
     ap.add_argument("--db-runs", type=int, default=5, help="runs of each experiment stored in part 2")
     ap.add_argument("--db-submissions", type=int, default=40, help="submissions stored in part 2")
     ap.add_argument("--no-db", action="store_true", help="skip part 2")
+    ap.add_argument("--db-only", action="store_true", help="skip part 1")
     ap.add_argument("--json", type=Path, help="also write every figure to this file")
     ap.add_argument("--one", nargs=2, metavar=("LAB", "EXPERIMENT"), help=argparse.SUPPRESS)
     ap.add_argument("--inputs", default="{}", help=argparse.SUPPRESS)
@@ -339,8 +356,9 @@ def main() -> None:
     if args.one:
         print(json.dumps(measure_one(args.one[0], args.one[1], args.repeats, json.loads(args.inputs))))
         return
-    rows = part1(args.repeats, args.only)
-    print_part1(rows, args.repeats)
+    rows = [] if args.db_only else part1(args.repeats, args.only)
+    if rows:
+        print_part1(rows, args.repeats)
     db = {} if args.no_db else part2(args.db_runs, args.db_submissions)
     if db:
         print_part2(db)
