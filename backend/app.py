@@ -39,6 +39,11 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         await anyio.to_thread.run_sync(labs.registry)
         await anyio.to_thread.run_sync(grading.ureg)
         app.state.runner = RunService(settings, app.state.sessionmaker)
+        if getattr(app.state, "lti_send_in_background", True):
+            from backend.lti import services as lti_services
+
+            # LTI scores another (stopped) process queued or was retrying: delivered from here
+            await anyio.to_thread.run_sync(lti_services.resume_pending, app.state, app.state.sessionmaker)
         try:
             yield
         finally:

@@ -224,6 +224,20 @@ def next_due(db: Session) -> datetime | None:
 _sender_lock = threading.Lock()
 
 
+def resume_pending(state: Any, sessionmaker) -> bool:
+    """At a process's start: deliver what another process left pending (True when there is some).
+
+    The retry schedule lives in the sender thread of the process that queued a score (it sleeps
+    until the next try is due); when that process stops, nobody else knew. The rows are in the
+    database, so any process that starts (a restart, or another web process) picks them up."""
+    with sessionmaker() as db:
+        pending = db.scalar(select(LtiScoreSend.id).where(LtiScoreSend.status == "pending").limit(1))
+    if pending is None:
+        return False
+    start_sender(state, sessionmaker)
+    return True
+
+
 def start_sender(state: Any, sessionmaker) -> None:
     """One sender thread per app: delivers what is due, sleeps until the next retry, ends when nothing is left."""
     with _sender_lock:

@@ -9,6 +9,7 @@ disk, an old install's secret file is moved in once, VDLAB_SECRET_KEY still wins
 from __future__ import annotations
 
 import threading
+import time
 
 from fastapi.testclient import TestClient
 from sqlalchemy import select
@@ -19,6 +20,8 @@ from backend.db.session import init_database
 from backend.db.tables import Assignment, ServerValue
 from backend.params import draw
 from backend.secrets_store import SECRET_NAME, stored_secret
+from tests.api.test_grading import FAKE_LAB, fake_lab  # noqa: F401 (fixture)
+from tests.api.test_lti import platform  # noqa: F401 (fixture)
 from tests.conftest import make_user
 
 API = "/api/v1"
@@ -109,3 +112,47 @@ def test_login_limits_hold_across_two_apps_on_one_database(database_url):
         for client in (a, b):  # locked on both, with the right password, though each saw only some failures
             r = client.post(f"{API}/auth/token", data={"username": person.username, "password": person.password})
             assert r.status_code == 429, r.text
+
+
+def test_a_score_another_process_left_pending_is_sent_by_the_next_one_to_start(app, client, people, platform,
+                                                                               fake_lab):  # noqa: F811
+    """The LTI retry schedule lived only in the sender thread of the process that queued the score: a
+    retry due after that process stopped waited for someone else's next score. Now any process that
+    starts delivers what is pending."""
+    from datetime import datetime, timedelta, timezone
+
+    from sqlalchemy import update
+
+    from backend.db.tables import LtiScoreSend
+    from backend.lti import services
+    from tests.api import lti_platform as lp
+    from tests.api.test_lti import browser, csrf, launch
+
+    app.state.lti_send_in_background = False  # the first process sends once, by hand, then "stops"
+    teacher = browser(app)
+    r, _t, _a = launch(teacher, platform, "t-7", [lp.ROLE + "Instructor"], message_type="LtiDeepLinkingRequest")
+    launch_id = r.headers["location"].rsplit("/", 1)[-1]
+    aid = teacher.post(f"{API}/lti/deep-link/{launch_id}", headers=csrf(teacher),
+                       json={"lab": FAKE_LAB.id}).json()["assignment_id"]
+    student = browser(app)
+    launch(student, platform, "s-7", [lp.ROLE + "Learner"], custom={"assignment_id": str(aid)})
+    platform.fail_scores = 1
+    r = student.post(f"{API}/assignments/{aid}/submissions", headers=csrf(student), json={"answers": {"stop_time": "1 s"}})
+    assert r.status_code == 201, r.text
+    with app.state.sessionmaker() as db:
+        assert services.deliver_due(db, app.state.lti_http) == {"sent": 0, "retry": 1, "failed": 0}
+        # the retry's time comes while that process is gone
+        db.execute(update(LtiScoreSend).values(next_try_at=datetime.now(timezone.utc) - timedelta(seconds=1)))
+        db.commit()
+    assert platform.scores == []
+    second = create_app(app.state.settings)  # another process on the same database starts
+    second.state.lti_http = app.state.lti_http  # its platform calls reach the test platform
+    with TestClient(second):
+        for _ in range(200):
+            if platform.scores:
+                break
+            time.sleep(0.05)
+    assert len(platform.scores) == 1 and platform.scores[0]["userId"] == "s-7"
+    with app.state.sessionmaker() as db:
+        row = db.scalar(select(LtiScoreSend))
+        assert (row.status, row.tries) == ("sent", 2)
