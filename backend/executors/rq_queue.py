@@ -36,6 +36,7 @@ import gc
 import logging
 import math
 import os
+import signal
 import sys
 import threading
 import time
@@ -48,7 +49,6 @@ from redis.exceptions import RedisError
 from rq import Queue, Retry, Worker, get_current_job
 from rq.callbacks import Callback
 from rq.timeouts import JobTimeoutException
-from rq.worker_pool import WorkerPool
 from sqlalchemy import select
 from sqlalchemy.orm import Session, sessionmaker
 
@@ -420,24 +420,80 @@ def run_workers(settings: Settings, workers: int = 1, burst: bool = False) -> in
     except Exception as exc:  # noqa: BLE001 - say it and stop, as for Redis
         print(f"error: cannot use the database {settings.database_url}: {type(exc).__name__}: {exc}", file=sys.stderr)
         return 1
+    if workers > 1:
+        return _supervise(settings, workers, burst)
     _settings = settings
     _warm_statements()
-    # Import every lab once here: each worker is forked from this process and each horse from its
-    # worker, so no run imports numpy / scipy / numba again.
+    # Import every lab once here: each horse is forked from this worker, so no run imports numpy /
+    # scipy / numba again.
     import_labs()
     import backend.results  # noqa: F401 - summarize / pack, used by every run
+
     # Objects that exist now live as long as the worker: keep the garbage collector of every forked
     # horse from walking (and so copying) their memory pages.
     gc.collect()
     gc.freeze()
-
-    print(f"vdlab worker: {workers} RQ worker(s) on queue {settings.queue_name!r} at {settings.queue_url} "
+    print(f"vdlab worker: RQ worker on queue {settings.queue_name!r} at {settings.queue_url} "
           f"(database {settings.database_url}){' until the queue is empty' if burst else ''}", flush=True)
-    if workers == 1:
-        worker = VdlabWorker([settings.queue_name], connection=connect(settings.queue_url))
-        worker.work(burst=burst, logging_level="INFO", with_scheduler=False)
-        return 0
-    pool = WorkerPool([settings.queue_name], connection=connect(settings.queue_url), num_workers=workers,
-                      worker_class=VdlabWorker)
-    pool.start(burst=burst, logging_level="INFO")
+    worker = VdlabWorker([settings.queue_name], connection=connect(settings.queue_url))
+    worker.work(burst=burst, logging_level="INFO", with_scheduler=False)
+    return 0
+
+
+def _die_with_parent() -> None:
+    """In a supervised worker before it starts: SIGKILL when the supervisor dies (Linux prctl)."""
+    try:
+        import ctypes
+
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        pass
+
+
+def _supervise(settings: Settings, workers: int, burst: bool) -> int:
+    """N ``vdlab worker -n 1`` subprocesses, one replaced when it dies unless stopping.
+
+    Not rq's WorkerPool: its workers got a SIGTERM sent to the process group and the pool's own
+    SIGINT, and then hung in their shutdown (two threads on a lock) until SIGKILL. Here each worker
+    has its own process group and gets each SIGTERM / SIGINT sent to this process exactly once (the
+    first: warm shutdown; a second: rq's cold shutdown); each imports the labs once itself."""
+    import subprocess
+
+    argv = [sys.executable, "-m", "backend.cli", "worker", "-n", "1", *(["--burst"] if burst else [])]
+    # URLs in the environment, not on the command line: `ps` shows a command line to every user.
+    env = {**os.environ, "VDLAB_QUEUE_URL": settings.queue_url, "VDLAB_DATABASE_URL": settings.database_url,
+           "VDLAB_QUEUE_NAME": settings.queue_name}
+    stopping = False
+    children: dict[int, subprocess.Popen] = {}
+
+    def spawn() -> None:
+        # Own process group: a signal to our group reaches a worker once, from us (rq hung in its
+        # shutdown when a group signal and ours both arrived). The kernel kills it when we die.
+        child = subprocess.Popen(argv, env=env, process_group=0, preexec_fn=_die_with_parent)
+        children[child.pid] = child
+
+    def forward(signum, _frame) -> None:
+        nonlocal stopping
+        stopping = True
+        for child in list(children.values()):
+            if child.poll() is None:
+                child.send_signal(signum)
+
+    signal.signal(signal.SIGTERM, forward)
+    signal.signal(signal.SIGINT, forward)
+    print(f"vdlab worker: {workers} RQ workers on queue {settings.queue_name!r} at {settings.queue_url} "
+          f"(database {settings.database_url})", flush=True)
+    for _ in range(workers):
+        spawn()
+    while children:
+        try:
+            pid, status = os.wait()
+        except ChildProcessError:
+            break
+        except InterruptedError:
+            continue
+        if children.pop(pid, None) is not None and not stopping and not burst:
+            log.warning("worker %s ended (wait status %s); starting another", pid, status)
+            time.sleep(1.0)  # a worker that dies at once must not spin
+            spawn()
     return 0

@@ -48,8 +48,10 @@ def queue_env(database_url: str, redis_url: str, **extra: str) -> dict[str, str]
             "VDLAB_RUN_WALL_TIME_S": f"{WALL_LIMIT_S:g}", "PYTHONPATH": str(ROOT), **FAST_RECOVERY, **extra}
 
 
-def start_workers(service_processes, env: dict[str, str], n: int) -> list:
-    return [service_processes.worker(["worker"], env, ready="Listening on", timeout_s=90) for _ in range(n)]
+def start_workers(service_processes, env: dict[str, str], n: int, per_process: int = 1) -> list:
+    """``n`` `vdlab worker -n per_process` processes, each ready when its log says it listens."""
+    return [service_processes.worker(["worker", "-n", str(per_process)], env, ready="Listening on", timeout_s=90)
+            for _ in range(n)]
 
 
 def bearer(database_url: str, username: str = "student") -> dict[str, str]:
@@ -257,7 +259,9 @@ def test_500_runs_over_two_web_processes_and_two_workers_all_finish_each_execute
         postgres_url, redis_url, service_processes):
     env = queue_env(postgres_url, redis_url)
     webs = [service_processes.serve(env) for _ in range(2)]
-    start_workers(service_processes, env, 2)
+    # Two worker commands of two RQ workers each: a run spends most of its ~0.2 s in round trips
+    # (Redis, the database, the fork), so four workers keep the two cores busy.
+    start_workers(service_processes, env, 2, per_process=2)
     headers = bearer(postgres_url)
     t0 = time.monotonic()
     answers = asyncio.run(_submit_all([w.url for w in webs], headers, clutch_bodies(500)))
