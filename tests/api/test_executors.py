@@ -1,0 +1,118 @@
+"""The executors behind RunService (backend/executors): which one runs, who owns a run, the queue down.
+
+On SQLite and PostgreSQL (database_url). The queue's behaviour with real workers is in
+tests/scaleout/test_queue.py; here nothing needs a worker.
+"""
+
+from __future__ import annotations
+
+from datetime import timedelta
+
+import pytest
+from fastapi.testclient import TestClient
+from sqlalchemy import select
+
+from backend.app import create_app
+from backend.config import Settings
+from backend.db.session import init_database
+from backend.db.tables import Run, ServiceInstance, User
+from backend.executors import executor_for
+from backend.executors.embedded import EmbeddedExecutor
+from backend.executors.instances import LEFTOVER_MESSAGE, fail_orphaned_runs
+from backend.executors.job import utcnow
+from backend.security import issue_token
+from tests.conftest import make_user
+from tests.servers import free_port
+
+
+def test_the_embedded_pool_is_the_default_and_a_queue_url_chooses_rq(database_url):
+    from backend.executors.rq_queue import QueueExecutor
+
+    sm = init_database(database_url)
+    embedded = executor_for(Settings(database_url=database_url, secret_key="k"), sm)
+    try:
+        assert isinstance(embedded, EmbeddedExecutor)
+        with sm() as db:  # it beats in service_instances and owns its runs by that id
+            assert db.get(ServiceInstance, embedded.owner) is not None
+    finally:
+        embedded.shutdown()
+    with sm() as db:
+        assert db.get(ServiceInstance, embedded.owner) is None  # a clean stop removes its row
+    queue = executor_for(Settings(database_url=database_url, secret_key="k",
+                                  queue_url=f"redis://127.0.0.1:{free_port()}/0"), sm)
+    assert isinstance(queue, QueueExecutor) and queue.owner == "queue"
+    queue.shutdown()
+
+
+def _run(db, user_id: int, runner: str | None, status: str = "running") -> Run:
+    run = Run(user_id=user_id, lab_id="clutch-start", experiment_id="vehicle-start", parameters={}, inputs={},
+              status=status, model_version="2", cache_key="x" * 64, runner=runner)
+    db.add(run)
+    return run
+
+
+def test_start_up_fails_only_the_runs_of_owners_that_stopped_beating(database_url):
+    sm = init_database(database_url)
+    now = utcnow()
+    with sm() as db:
+        user = User(username="u", name="", email="", role="student", password_hash="!")
+        db.add(user)
+        db.flush()
+        db.add_all([ServiceInstance(id="live", host="a", pid=1, heartbeat_at=now),
+                    ServiceInstance(id="stale", host="b", pid=2, heartbeat_at=now - timedelta(seconds=120))])
+        runs = [_run(db, user.id, "live"), _run(db, user.id, "live", "queued"), _run(db, user.id, "stale"),
+                _run(db, user.id, "gone"), _run(db, user.id, None), _run(db, user.id, "queue"),
+                _run(db, user.id, "stale", "done")]
+        db.commit()
+        ids = [r.id for r in runs]
+    assert fail_orphaned_runs(sm, stale_after_s=30) == 3
+    with sm() as db:
+        rows = {r.id: r for r in db.scalars(select(Run))}
+        assert [rows[i].status for i in ids] == ["running", "queued", "failed", "failed", "failed", "running", "done"]
+        assert all(rows[i].error == LEFTOVER_MESSAGE and rows[i].finished_at for i in ids[2:5])
+        # the stale instance is forgotten, the live one kept
+        assert {i.id for i in db.scalars(select(ServiceInstance))} == {"live"}
+
+
+def test_a_second_app_on_the_same_database_leaves_the_first_ones_live_runs_alone(database_url):
+    settings = Settings(database_url=database_url, secret_key="k", workers=1)
+    first = create_app(settings)
+    with TestClient(first):
+        owner = first.state.runner.executor.owner
+        person = make_user(first, "student")
+        with first.state.sessionmaker() as db:
+            live = _run(db, person.id, owner)
+            db.commit()
+            live_id = live.id
+        second = create_app(settings)
+        with TestClient(second):
+            with second.state.sessionmaker() as db:
+                assert db.get(Run, live_id).status == "running"
+
+
+def test_an_unreachable_queue_fails_the_run_and_answers_503_with_retry_after(database_url):
+    settings = Settings(database_url=database_url, secret_key="k", queue_url=f"redis://127.0.0.1:{free_port()}/0")
+    app = create_app(settings)
+    with TestClient(app) as client:
+        person = make_user(app, "student")
+        with app.state.sessionmaker() as db:
+            token, _, _ = issue_token(db, db.get(User, person.id), "bearer", 1.0)
+            db.commit()
+        r = client.post("/api/v1/runs", params={"wait": 5},
+                        json={"lab": "clutch-start", "experiment": "vehicle-start"},
+                        headers={"Authorization": f"Bearer {token}"})
+        assert r.status_code == 503, r.text
+        assert int(r.headers["Retry-After"]) > 0
+        assert "queue is unreachable" in r.json()["error"]["message"]
+        with app.state.sessionmaker() as db:
+            (run,) = db.scalars(select(Run)).all()
+            assert run.status == "failed" and "queue is unreachable" in run.error and run.finished_at
+            assert run.runner == "queue" and run.executions == 0
+
+
+@pytest.mark.parametrize("setting", ["queue_name"])
+def test_a_queue_name_that_cannot_be_a_job_id_prefix_is_refused(setting):
+    from pydantic import ValidationError
+
+    with pytest.raises(ValidationError, match=setting):
+        Settings(**{setting: "bad name:with spaces"})
