@@ -14,7 +14,9 @@ do not count for another:
   work around it (``summarize`` + ``pack``, what a worker does before it stores the result);
 - peak RSS: ``resource.getrusage(RUSAGE_SELF).ru_maxrss`` after the imports and after the runs: the
   second is what one worker process needs at least; their difference is the run's own peak;
-- result size: numbers in the result, packed bytes (the Run row's ``data``) and summary JSON bytes.
+- result size: numbers in the result, packed bytes (the Run row's ``data``) and summary JSON bytes;
+- and a split-mu-corner run in a forked child (as RQ's work horse per job), from a parent that never
+  ran the AWD model and from one that did: what warming the kernels in the worker would save.
 
 Part 2, the database, measured on a throw-away PostgreSQL cluster (tests/servers.py; skipped with a
 reason when PostgreSQL is not installed): a real app (create_app + TestClient) stores
@@ -167,6 +169,35 @@ def print_part1(rows: list[dict], repeats: int) -> None:
         print(f"{name:50s} {r['first_cpu_s']:8.3f}s {r['model_cpu_s']:8.3f}s {r['store_cpu_s']:7.3f}s "
               f"{r['wall_s']:6.3f}s {r['rss_imported_mb']:6.0f}MB {r['rss_peak_mb']:6.0f}MB {r['points']:9d} "
               f"{r['data_bytes'] / 1024:7.1f}kB {r['summary_bytes'] / 1024:6.1f}kB")
+
+
+def fork_check(repeats: int = 3) -> dict:
+    """CPU of one split-mu-corner run in a process forked from this one, as RQ forks a work horse per
+    job: first from a parent that imported the labs but never ran the AWD model (each child loads
+    the numba kernels itself), then from a parent that ran it once (the children inherit them)."""
+    import labs
+
+    lab = labs.get_lab("awd-coupling")
+
+    def in_child(k: int) -> float:
+        read, write = os.pipe()
+        pid = os.fork()
+        if pid == 0:
+            params = {**lab.default_parameters(), **distinct_parameters(lab, k)}
+            c0 = time.process_time()
+            lab.run("split-mu-corner", params, {})
+            os.write(write, repr(time.process_time() - c0).encode())
+            os._exit(0)
+        os.close(write)
+        os.waitpid(pid, 0)
+        with os.fdopen(read) as f:
+            return float(f.read())
+
+    labs.registry()
+    cold = [in_child(k) for k in range(repeats)]
+    lab.run("split-mu-corner", {**lab.default_parameters(), **distinct_parameters(lab, 999)}, {})
+    warm = [in_child(100 + k) for k in range(repeats)]
+    return {"cold_parent_s": statistics.median(cold), "warm_parent_s": statistics.median(warm)}
 
 
 # --------------------------------------------------------------------------------------------
@@ -352,18 +383,29 @@ def main() -> None:
     ap.add_argument("--json", type=Path, help="also write every figure to this file")
     ap.add_argument("--one", nargs=2, metavar=("LAB", "EXPERIMENT"), help=argparse.SUPPRESS)
     ap.add_argument("--inputs", default="{}", help=argparse.SUPPRESS)
+    ap.add_argument("--fork-check", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args()
+    if args.fork_check:
+        print(json.dumps(fork_check()))
+        return
     if args.one:
         print(json.dumps(measure_one(args.one[0], args.one[1], args.repeats, json.loads(args.inputs))))
         return
     rows = [] if args.db_only else part1(args.repeats, args.only)
+    fork = {}
     if rows:
         print_part1(rows, args.repeats)
+        if not args.only or "awd-coupling/split-mu-corner" in args.only:
+            fork = json.loads(subprocess.run([sys.executable, __file__, "--fork-check"], cwd=ROOT, capture_output=True,
+                                             text=True, timeout=600, check=True).stdout.strip().splitlines()[-1])
+            print(f"\nsplit-mu-corner in a forked child (an RQ work horse), CPU, median of 3: "
+                  f"{fork['cold_parent_s']:.3f} s when the parent never ran the model, "
+                  f"{fork['warm_parent_s']:.3f} s when it did")
     db = {} if args.no_db else part2(args.db_runs, args.db_submissions)
     if db:
         print_part2(db)
     if args.json:
-        args.json.write_text(json.dumps({"experiments": rows, "database": db}, indent=1))
+        args.json.write_text(json.dumps({"experiments": rows, "fork": fork, "database": db}, indent=1))
 
 
 if __name__ == "__main__":
