@@ -136,7 +136,7 @@ class EmbeddedExecutor:
         self._stopping = threading.Event()
         self._thread: threading.Thread | None = None
         self.stats = {"started_workers": 0, "killed_workers": 0}
-        self._heartbeat = InstanceHeartbeat(sessionmaker_, settings.instance_heartbeat_s)
+        self._heartbeat = InstanceHeartbeat(sessionmaker_, settings.instance_heartbeat_s, settings.instance_stale_s)
         self.owner = self._heartbeat.id  # Run.runner of the runs this process executes
 
     # -- the executor interface ----------------------------------------------------------------

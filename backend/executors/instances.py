@@ -13,6 +13,7 @@ import logging
 import os
 import socket
 import threading
+import time
 import uuid
 from datetime import timedelta
 
@@ -49,9 +50,12 @@ def fail_orphaned_runs(sessionmaker_: sessionmaker[Session], stale_after_s: floa
 class InstanceHeartbeat:
     """This process's ``service_instances`` row, beaten by a daemon thread until :meth:`stop`."""
 
-    def __init__(self, sessionmaker_: sessionmaker[Session], interval_s: float):
+    def __init__(self, sessionmaker_: sessionmaker[Session], interval_s: float, stale_after_s: float | None = None):
         self.sessionmaker = sessionmaker_
         self.interval_s = interval_s
+        # Also sweep now and then: a process that crashed and came back within stale_after_s did not
+        # fail its old runs at start (its old row still looked live); a later sweep does.
+        self.stale_after_s = stale_after_s
         self.id = f"{socket.gethostname()[:40]}-{os.getpid()}-{uuid.uuid4().hex[:8]}"
         with sessionmaker_() as db:
             db.add(ServiceInstance(id=self.id, host=socket.gethostname()[:255], pid=os.getpid()))
@@ -69,9 +73,13 @@ class InstanceHeartbeat:
             db.commit()
 
     def _loop(self) -> None:
+        last_sweep = time.monotonic()
         while not self._stop.wait(self.interval_s):
             try:
                 self.beat()
+                if self.stale_after_s and time.monotonic() - last_sweep >= self.stale_after_s:
+                    last_sweep = time.monotonic()
+                    fail_orphaned_runs(self.sessionmaker, self.stale_after_s)
             except Exception:  # noqa: BLE001 - a database hiccup must not end the heartbeat
                 log.exception("instance heartbeat failed")
 

@@ -209,14 +209,21 @@ def _sessionmaker() -> sessionmaker[Session]:
     statements (warmed by run_workers) spare each horse ~30 ms of SQL compilation per run."""
     global _engine, _engine_pid
 
-    if _engine is None:
+    url = _worker_settings().database_url
+    if _engine is None or _engine.url.render_as_string(hide_password=False) != _engine_url(url):
         from backend.db.session import make_engine
 
-        _engine, _engine_pid = make_engine(_worker_settings().database_url), os.getpid()
+        _engine, _engine_pid = make_engine(url), os.getpid()
     elif _engine_pid != os.getpid():
         _engine.dispose(close=False)
         _engine_pid = os.getpid()
     return sessionmaker(bind=_engine, expire_on_commit=False)
+
+
+def _engine_url(url: str) -> str:
+    from backend.db.session import normalise_url
+
+    return normalise_url(url).render_as_string(hide_password=False)
 
 
 def _warm_statements() -> None:
@@ -378,6 +385,15 @@ class VdlabWorker(Worker):
         within ``queue_heartbeat_grace_s`` + one maintenance interval."""
         return int(self.job_monitoring_interval + self.heartbeat_grace_s)
 
+    def run_maintenance_tasks(self) -> None:
+        """RQ's maintenance (abandoned jobs retried or failed), then runs whose job was lost."""
+        super().run_maintenance_tasks()
+        for queue in self.queues:
+            try:
+                fail_lost_runs(self.connection, queue.name)
+            except Exception:  # noqa: BLE001 - maintenance must not take the worker down
+                self.log.exception("could not check for lost runs")
+
     def maintain_heartbeats(self, job, execution) -> None:
         super().maintain_heartbeats(job, execution)
         if not job.started_at or not job.timeout or job.timeout < 0:
@@ -390,6 +406,33 @@ class VdlabWorker(Worker):
             job.retries_left = 0  # a run over its limit is not run again
             self.log.warning("run %s: horse %s over the wall-time limit, killing it", run_id, self.horse_pid)
             self.kill_horse()
+
+
+LOST_AFTER_S = 60.0  # a web process enqueues within milliseconds of committing the row
+LOST_MESSAGE = ("the queue lost its job (the web process stopped before handing it over, or Redis lost its "
+                "data); submit it again")
+
+
+def fail_lost_runs(connection: redis.Redis, queue_name: str, older_than_s: float = LOST_AFTER_S) -> int:
+    """Fail queue runs still unfinished whose RQ job does not exist: nothing would ever run them.
+
+    (A job exists from enqueue until RESULT_TTL_S after success or FAILURE_TTL_S after failure, and a
+    run is finished long before either expires.)"""
+    from datetime import timedelta
+
+    from rq.job import Job
+
+    cutoff = utcnow() - timedelta(seconds=older_than_s)
+    with _sessionmaker()() as db:
+        ids = list(db.scalars(select(Run.id).where(Run.runner == QUEUE_OWNER, Run.status.in_(ACTIVE),
+                                                   Run.created_at < cutoff).order_by(Run.id).limit(1000)))
+    lost = [i for i in ids if not Job.exists(job_id(queue_name, i), connection=connection)]
+    for run_id in lost:
+        if store_outcome(_sessionmaker(), run_id, outcome_values(failed(LOST_MESSAGE), None)):
+            _announce(connection, queue_name, run_id)
+    if lost:
+        log.warning("failed %d queue run(s) whose job was lost", len(lost))
+    return len(lost)
 
 
 def check_redis(url: str) -> str | None:

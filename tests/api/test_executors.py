@@ -116,3 +116,32 @@ def test_a_queue_name_that_cannot_be_a_job_id_prefix_is_refused(setting):
 
     with pytest.raises(ValidationError, match=setting):
         Settings(**{setting: "bad name:with spaces"})
+
+
+def test_a_queue_run_whose_job_was_lost_is_failed_by_the_workers_maintenance(database_url, redis_url, monkeypatch):
+    # e.g. the web process died between committing the row and enqueueing its job: nothing would run it
+    import redis
+
+    from backend.executors import rq_queue
+
+    monkeypatch.setattr(rq_queue, "_settings", Settings(database_url=database_url, queue_url=redis_url))
+    sm = init_database(database_url)
+    old = utcnow() - timedelta(seconds=2 * rq_queue.LOST_AFTER_S)
+    with sm() as db:
+        user = User(username="u", name="", email="", role="student", password_hash="!")
+        db.add(user)
+        db.flush()
+        lost, young, enqueued, embedded = (_run(db, user.id, "queue", "queued"), _run(db, user.id, "queue"),
+                                           _run(db, user.id, "queue", "queued"), _run(db, user.id, "other"))
+        for run in (lost, enqueued, embedded):
+            run.created_at = old
+        db.commit()
+    connection = redis.Redis.from_url(redis_url)
+    rq_queue.Queue("vdlab-runs", connection=connection).enqueue_call(
+        "backend.executors.rq_queue.perform_run", args=({"run_id": enqueued.id}, 1.0),
+        job_id=rq_queue.job_id("vdlab-runs", enqueued.id))
+    assert rq_queue.fail_lost_runs(connection, "vdlab-runs") == 1
+    with sm() as db:
+        assert db.get(Run, lost.id).status == "failed" and db.get(Run, lost.id).error == rq_queue.LOST_MESSAGE
+        assert [db.get(Run, r.id).status for r in (young, enqueued, embedded)] == ["running", "queued", "running"]
+    rq_queue._engine.dispose()
