@@ -3,7 +3,7 @@
 Run: .venv/bin/python benchmarks/bench_queue.py [--runs 200] [--clients 4] [--sequential 40] [--rounds 3]
 
 The rigid clutch run (clutch-start vehicle-start, default inputs, 3 s simulated), every run distinct
-so none is served from the cache, on one SQLite database, one simulation worker in each mode
+so none is served from the cache, on one SQLite (or ``--database postgresql``) database, one simulation worker in each mode
 (``--workers 1`` in the embedded pool, ``vdlab worker -n 1`` on the queue). Both modes are measured
 in the same process, alternately, ``--rounds`` times; the table shows medians over the rounds:
 
@@ -111,6 +111,8 @@ def main() -> None:
     ap.add_argument("--clients", type=int, default=4)
     ap.add_argument("--sequential", type=int, default=40)
     ap.add_argument("--rounds", type=int, default=3)
+    ap.add_argument("--database", choices=["sqlite", "postgresql"], default="sqlite",
+                    help="postgresql: a throw-away cluster from tests/servers.py (Debian's postgresql)")
     args = ap.parse_args()
 
     from tests.servers import redis_missing, start_redis
@@ -121,7 +123,14 @@ def main() -> None:
     results: dict[str, list[dict[str, float]]] = {"embedded": [], "queue": []}
     load_before = os.getloadavg()[0]
     with tempfile.TemporaryDirectory() as tmp:
-        db_url = f"sqlite:///{Path(tmp) / 'bench.db'}"
+        pg = None
+        if args.database == "postgresql":
+            from tests.servers import start_postgres
+
+            pg = start_postgres(tmp)
+            db_url = pg.create_database()
+        else:
+            db_url = f"sqlite:///{Path(tmp) / 'bench.db'}"
         token = seed_user(db_url)
         redis = start_redis(tmp)
         try:
@@ -136,12 +145,17 @@ def main() -> None:
                     results["queue"].append(measure(server.url, token, pids, args, first + 1_000_000))
         finally:
             redis.stop()
+            if pg is not None:
+                from backend.db.session import dispose_engines
+
+                dispose_engines()
+                pg.stop()
 
     def med(mode: str, key: str) -> float:
         return statistics.median(x[key] for x in results[mode])
 
     print(f"\nRun queue cost (clutch-start vehicle-start, rigid, 3 s; never cached; 1 simulation worker; "
-          f"SQLite; medians of {args.rounds} alternating rounds)")
+          f"{args.database}; medians of {args.rounds} alternating rounds)")
     print(f"machine: {os.cpu_count()} CPUs, load {load_before:.2f} before, {os.getloadavg()[0]:.2f} after")
     print(f"model alone, CPU per run (median of 30): {model_ms:.2f} ms")
     print(f"{'figure':50s} {'embedded':>10s} {'RQ queue':>10s} {'ratio':>7s}")

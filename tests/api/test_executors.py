@@ -145,3 +145,16 @@ def test_a_queue_run_whose_job_was_lost_is_failed_by_the_workers_maintenance(dat
         assert db.get(Run, lost.id).status == "failed" and db.get(Run, lost.id).error == rq_queue.LOST_MESSAGE
         assert [db.get(Run, r.id).status for r in (young, enqueued, embedded)] == ["running", "queued", "running"]
     rq_queue._engine.dispose()
+
+
+def test_vdlab_worker_says_clearly_when_the_queue_is_not_configured_or_unreachable(database_url, monkeypatch,
+                                                                                    capsys):
+    from backend.cli import main
+
+    monkeypatch.delenv("VDLAB_QUEUE_URL", raising=False)
+    assert main(["worker", "--database-url", database_url]) == 2
+    assert "VDLAB_QUEUE_URL" in capsys.readouterr().err
+    url = f"redis://127.0.0.1:{free_port()}/0"
+    assert main(["worker", "--database-url", database_url, "--queue-url", url]) == 1
+    assert f"cannot reach Redis at {url}" in capsys.readouterr().err
+    assert main(["worker", "--database-url", database_url, "-n", "0"]) == 2
