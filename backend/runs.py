@@ -24,7 +24,7 @@ from typing import Any, Mapping
 
 from pydantic import ValidationError
 from sqlalchemy import select
-from sqlalchemy.orm import Session, sessionmaker
+from sqlalchemy.orm import Session, defer, sessionmaker
 
 from backend.config import Settings, server_secret
 from backend.db.tables import Run, User
@@ -197,12 +197,15 @@ class RunService:
             # a sandbox run never reuses an assignment run: "cached" (or its speed) would tell a student
             # that the parameters they guessed are exactly someone's hidden values
             same.append(Run.assignment_id.is_(None))
-        source = db.scalars(select(Run).where(*same).order_by(Run.id).limit(1)).first()
+        # The arrays are neither read nor copied: a cached run keeps data NULL and is served from its
+        # source's row (``cached_from``; backend.api.runs reads it there). A copy per cache hit made a
+        # class's reruns of one AWD cycle cost 2.7 MB of database each (docs/deadline-cost.md).
+        source = db.scalars(select(Run).options(defer(Run.data)).where(*same).order_by(Run.id).limit(1)).first()
         if source is not None:
             now = utcnow()
             run.status, run.progress = STATUS_DONE, 1.0
             run.cached_from = source.cached_from or source.id
-            run.metrics, run.summary, run.data = source.metrics, source.summary, source.data
+            run.metrics, run.summary = source.metrics, source.summary
             run.started_at = run.finished_at = now
             run.wall_time_s = 0.0
             db.add(run)

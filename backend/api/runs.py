@@ -292,6 +292,13 @@ def get_run(run_id: IdPath, db: DB, user: CurrentUser, request: Request) -> dict
     return run_out(db, user, run, runner.live_progress(run.id), runner.live_status(run.id))
 
 
+def stored_arrays(db: Session, run: Run) -> bytes | None:
+    """The packed arrays of a finished run: its own, or (a cache hit stores none) its source run's."""
+    if run.data is not None or run.cached_from is None:
+        return run.data
+    return db.scalar(select(Run.data).where(Run.id == run.cached_from))
+
+
 @router.get("/runs/{run_id}/data", response_model=RunData,
             responses={200: {"content": {"text/csv": {"schema": {"type": "string"}},
                                          "application/x-matlab-data": {"schema": {"type": "string", "format": "binary"}}},
@@ -316,7 +323,7 @@ def get_run_data(run_id: IdPath, db: DB, user: CurrentUser,
     if run.status != "done" or run.summary is None:
         raise ApiError(409, f"run {run_id} is {run.status}; its data exists once it is done"
                        + (f" (error: {run.error})" if run.error else ""))
-    result = unpack(run.summary, run.data)
+    result = unpack(run.summary, stored_arrays(db, run))
     picked = [s for s in (signals or "").split(",") if s.strip()] or None  # empty: every series
     try:
         if format == "mat":

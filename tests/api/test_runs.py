@@ -475,6 +475,12 @@ def test_identical_run_is_served_from_the_cache(client, users):
     with client.app.state.sessionmaker() as db:
         assert db.get(Run, second["id"]).cached_from == first["id"]
         assert db.get(Run, second["id"]).user_id == bob.id
+        # the arrays are stored once: the cache hit is served from the original's row
+        assert db.get(Run, second["id"]).data is None and db.get(Run, first["id"]).data is not None
+    for fmt in ("csv", "mat"):
+        a = client.get(f"{API}/runs/{first['id']}/data?format={fmt}", headers=alice.headers)
+        b = client.get(f"{API}/runs/{second['id']}/data?format={fmt}", headers=bob.headers)
+        assert (a.status_code, fmt) == (b.status_code, fmt) and (a.status_code != 200 or a.content == b.content)
     third = post_run(client, alice, parameters={"time_constant": 0.7}, inputs={"duration": 1.0}).json()
     assert third["cached"] is True
     with client.app.state.sessionmaker() as db:
