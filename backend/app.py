@@ -7,7 +7,7 @@ from pathlib import Path
 from typing import Literal
 
 import anyio.to_thread
-from fastapi import FastAPI
+from fastapi import Depends, FastAPI
 from fastapi.responses import FileResponse
 from fastapi.staticfiles import StaticFiles
 from pydantic import BaseModel
@@ -16,6 +16,7 @@ from starlette.types import ASGIApp, Message, Receive, Scope, Send
 from backend import errors
 from backend.admission import AdmissionGate, Gate
 from backend.api import analytics, assignments, auth, courses, labs, lti, runs, users
+from backend.api.nul_guard import refuse_nul_characters
 from backend.config import Settings, get_settings, server_secret
 from backend.db.session import init_database
 
@@ -66,7 +67,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.add_middleware(AdmissionGate, gate=app.state.admission)  # outermost: before the body is read
 
     for module in (auth, users, labs, runs, courses, assignments, analytics, lti):
-        app.include_router(module.router, prefix="/api/v1")
+        # NUL in any text is a 422 naming the field (PostgreSQL cannot store it: backend/api/nul_guard.py)
+        app.include_router(module.router, prefix="/api/v1", dependencies=[Depends(refuse_nul_characters)])
 
     @app.get("/api/v1/health", tags=["meta"], response_model=HealthOut, summary="Liveness check (no sign-in)")
     def health() -> HealthOut:

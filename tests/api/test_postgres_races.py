@@ -170,3 +170,25 @@ def test_ids_past_a_32_bit_integer_are_a_422_naming_the_field(app, client):
         assert r.status_code == 422, (url, r.text)
         assert any(field in f["field"] for f in r.json()["error"]["fields"]), (url, r.text)
     assert client.get(f"{API}/runs/{2**31 - 1}", headers=teacher.headers).status_code == 404
+
+
+def test_nul_in_any_text_is_a_422_naming_the_field(app, client):
+    """PostgreSQL cannot store U+0000 (it was a 500 there, SQLite stored it): refused in path, query, form
+    and JSON alike, before the route runs."""
+    teacher = login(client, make_user(app, "teacher"))
+    admin = login(client, make_user(app, "admin"))
+    cases = [
+        (client.get(f"{API}/runs", params={"lab": "clutch\x00start"}, headers=teacher.headers), "lab"),
+        (client.post(f"{API}/auth/token", data={"username": "alice\x00", "password": "whatever-1"}), "username"),
+        (client.post(f"{API}/courses", headers=teacher.headers, json={"code": "N1", "title": "a\x00b"}), "title"),
+        (client.post(f"{API}/lti/platforms", headers=admin.headers,
+                     json={"issuer": "https://lms.example.org", "client_id": "c\x00", "name": "LMS"}), "client_id"),
+        (client.post(f"{API}/courses", headers=teacher.headers, json={"code": "N2", "title": "t", "x\x00": 1}), "x\x00"),
+    ]
+    for r, field in cases:
+        assert r.status_code == 422, (field, r.status_code, r.text)
+        assert field in {f["field"] for f in r.json()["error"]["fields"]}, (field, r.text)
+        assert "NUL" in r.json()["error"]["message"]
+    # an escaped backslash before u0000 is ordinary text, not a NUL
+    r = client.post(f"{API}/courses", headers=teacher.headers, json={"code": "N3", "title": "path \\u0000 shown"})
+    assert r.status_code == 201, r.text
