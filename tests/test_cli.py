@@ -231,3 +231,40 @@ def test_serve_applies_migrations_and_passes_flags(empty_database_url, monkeypat
     settings = seen["app"].state.settings
     assert settings.database_url == url and settings.workers == 3
     assert "users" in inspect(engine_for(url)).get_table_names()
+
+
+def test_every_database_command_takes_a_plain_postgresql_url(postgres_server, tmp_path):
+    """``VDLAB_DATABASE_URL=postgresql://...`` (no driver named) in real `vdlab` processes: an empty database
+    is migrated by the first command, and each command's work is seen by the next."""
+    import os
+    import subprocess
+    import sys
+
+    from backend.db.session import dispose_engines
+
+    url = postgres_server.create_database()  # empty: no template
+    plain = url.replace("postgresql+psycopg://", "postgresql://")
+    env = {k: v for k, v in os.environ.items() if not k.startswith("VDLAB_")}
+    env.update(VDLAB_DATABASE_URL=plain, VDLAB_SECRET_KEY="cli-test-secret")
+    vdlab = [sys.executable, "-c", "import sys; from backend.cli import main; sys.exit(main())"]
+
+    def run(*args: str) -> str:
+        done = subprocess.run([*vdlab, *args], env=env, cwd=tmp_path, capture_output=True, text=True, timeout=120)
+        assert done.returncode == 0, (args, done.stdout, done.stderr)
+        return done.stdout
+
+    try:
+        assert "VD101" in run("demo")
+        run("user", "add", "pgadmin", "--role", "admin", "--password", "pg-secret-123")
+        run("user", "set-password", "pgadmin", "--password", "pg-secret-456")
+        run("lti", "add-platform", "--issuer", "https://lms.example.org", "--client-id", "vd", "--deployment-id", "d1",
+            "--auth-login-url", "https://lms.example.org/auth", "--auth-token-url", "https://lms.example.org/token",
+            "--jwks-url", "https://lms.example.org/jwks")
+        assert "https://lms.example.org" in run("lti", "list-platforms")
+        with init_database(url)() as db:
+            admin = db.query(User).filter_by(username="pgadmin").one()
+            assert verify_password("pg-secret-456", admin.password_hash)
+            assert db.query(User).count() > 1  # the demo's accounts too
+    finally:
+        dispose_engines(url)
+        postgres_server.drop_database(url.rsplit("/", 1)[1])
