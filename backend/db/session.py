@@ -51,7 +51,12 @@ def make_engine(database_url: str, concurrent_requests: int | None = None) -> En
         # pre_ping: a connection the server closed (restart, idle timeout, failover) is replaced before
         # use instead of failing a request. READ COMMITTED is PostgreSQL's default, said here because the
         # race protection (row locks with FOR UPDATE, unique keys) is written for it.
-        return create_engine(url, pool_pre_ping=True, isolation_level="READ COMMITTED",
+        # connect_timeout: an unreachable server fails a start or a request within seconds, not after the
+        # operating system's TCP timeout (minutes); application_name shows vdlab in pg_stat_activity.
+        # Either may be set in the URL's query instead (?connect_timeout=30), which wins.
+        connect_args = {k: v for k, v in {"connect_timeout": 10, "application_name": "vdlab"}.items()
+                        if k not in url.query}
+        return create_engine(url, pool_pre_ping=True, isolation_level="READ COMMITTED", connect_args=connect_args,
                              **pool_options(concurrent_requests))
     if url.get_backend_name() != "sqlite":
         return create_engine(url, pool_pre_ping=True, **pool_options(concurrent_requests))
