@@ -316,18 +316,22 @@ def part2(n: int, n_submissions: int) -> dict:
                     "commits": (after["commits"] - before["commits"]) / n,
                     "writes": (after["writes"] - before["writes"]) / n,
                     "web_cpu_s": web_cpu / n, "view_cpu_s": statistics.median(view_cpu), "view_bytes": view_bytes}
-                # The same runs again: served from the cache (no worker), but each answer is a new Run row
-                # (backend/runs.py copies the cached result into it)
+                # The same runs again: served from the cache (no worker); each answer is a new Run row
+                # that points at its source's arrays (cached_from) instead of holding a copy
                 again = _pg_counters(pg, counter, ["runs"])
                 c0 = time.process_time()
+                cached_ids = []
                 for k in range(n):
                     body["parameters"] = distinct_parameters(lab, k)
                     r = client.post("/api/v1/runs?wait=60", json=body, headers=headers)
                     assert r.status_code == 201 and r.json().get("cached"), r.text
+                    cached_ids.append(r.json()["id"])
                 cached_cpu = (time.process_time() - c0) / n
                 again_after = _pg_counters(pg, counter, ["runs"])
+                cached_rows = [pg.execute("SELECT pg_column_size(r.*) FROM runs r WHERE id = %s", (i,)).fetchone()[0]
+                               for i in cached_ids]
                 out[f"{lab_id}/{exp_id} cached"] = {
-                    "runs": n, "row_bytes": statistics.median(b for b, _ in row_bytes),
+                    "runs": n, "row_bytes": statistics.median(cached_rows),
                     "table_growth_bytes": (again_after["runs"] - again["runs"]) / n,
                     "wal_bytes": _wal_bytes(pg, again["lsn"], again_after["lsn"]) / n,
                     "commits": (again_after["commits"] - again["commits"]) / n,
