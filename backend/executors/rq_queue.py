@@ -257,7 +257,8 @@ def _fail_run(job, run_id: int, message: str) -> bool:
 
 class _Reporter:
     """Status "running" after RUNNING_WRITE_DELAY_S and progress at most every PROGRESS_DB_INTERVAL_S,
-    written by a thread of the horse: a lab stuck in C code still shows running."""
+    written by a thread of the horse, so a run also shows running while its lab computes in C code
+    that releases the GIL (numpy, most of scipy) and does not call back."""
 
     def __init__(self, sm: sessionmaker[Session], run_id: int):
         self.sm, self.run_id = sm, run_id
