@@ -386,6 +386,16 @@ class VdlabWorker(Worker):
         within ``queue_heartbeat_grace_s`` + one maintenance interval."""
         return int(self.job_monitoring_interval + self.heartbeat_grace_s)
 
+    def subscribe(self) -> None:
+        """RQ's command channel (stop a job, shut down), read by a thread that waits at most 1 s per
+        read: RQ's 60 s made a warm shutdown hang up to a minute (closing the channel waits for that
+        thread's read)."""
+        self.log.info("Worker %s: subscribing to channel %s", self.name, self.pubsub_channel_name)
+        self.pubsub = self.connection.pubsub()
+        self.pubsub.subscribe(**{self.pubsub_channel_name: self.handle_payload})
+        self.pubsub_thread = self.pubsub.run_in_thread(sleep_time=1.0, daemon=True,
+                                                       exception_handler=self._pubsub_exception_handler)
+
     def run_maintenance_tasks(self) -> None:
         """RQ's maintenance (abandoned jobs retried or failed), then runs whose job was lost."""
         super().run_maintenance_tasks()
