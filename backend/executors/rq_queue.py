@@ -507,10 +507,11 @@ def _die_with_parent() -> None:
 def _supervise(settings: Settings, workers: int, burst: bool) -> int:
     """N ``vdlab worker -n 1`` subprocesses, one replaced when it dies unless stopping.
 
-    Not rq's WorkerPool: its workers got a SIGTERM sent to the process group and the pool's own
-    SIGINT, and then hung in their shutdown (two threads on a lock) until SIGKILL. Here each worker
-    has its own process group and gets each SIGTERM / SIGINT sent to this process exactly once (the
-    first: warm shutdown; a second: rq's cold shutdown); each imports the labs once itself."""
+    Not rq's WorkerPool: it does not pass our worker settings (intervals) to its workers, and each
+    of them gets a signal sent to the process group plus the pool's own SIGINT. Here each worker has
+    its own process group and gets each SIGTERM / SIGINT sent to this process exactly once (the first:
+    warm shutdown; a second: rq's cold shutdown); each imports the labs once itself. (Shutdowns that
+    hung for up to a minute were RQ's command-channel reader: see VdlabWorker.subscribe.)"""
     import subprocess
 
     argv = [sys.executable, "-m", "backend.cli", "worker", "-n", "1", *(["--burst"] if burst else [])]
