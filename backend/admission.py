@@ -18,10 +18,7 @@ write lock, whose holder can always make progress.
 A request that waits longer than ``request_queue_timeout_s`` for a slot, that would (the queue
 ahead of it is longer than the recent service rate drains in that time), or that arrives while
 ``max_queued_requests`` already wait, is answered ``503`` with ``Retry-After`` before the app reads
-its body: it stores nothing, and a client can simply send it again. Requests already waiting are
-re-judged whenever a slot is released: one that can no longer expect a slot before its own deadline
-is refused then, not after sitting out the whole timeout (a cold burst, where the estimate of the
-holding time is still being learned, used to wait the full 10 s before its 503s).
+its body: it stores nothing, and a client can simply send it again.
 
 Per process, in memory: that is all it has to be. It protects this process's threads and
 connections; N web processes each have their own.
@@ -55,12 +52,9 @@ class Gate:
     def __init__(self, slots: int, queue_timeout_s: float, max_queued: int):
         self.slots, self.queue_timeout_s, self.max_queued = slots, queue_timeout_s, max_queued
         self.busy = 0
-        # Each waiter: its future (a slot handed over, or Overloaded) and its deadline (loop time).
-        self._waiting: collections.deque[tuple[asyncio.Future, float]] = collections.deque()
-        # Average of how long a request holds a slot (the Retry-After and shedding estimate): the plain
-        # mean of the first samples, so a cold start learns it within a few releases, then exponential.
+        self._waiting: collections.deque[asyncio.Future] = collections.deque()
+        # Exponential average of how long a request holds a slot: the Retry-After estimate.
         self._hold_s = 0.01
-        self._samples = 0
         self.stats = {"admitted": 0, "refused": 0, "max_waiting": 0}
 
     @property
@@ -87,18 +81,13 @@ class Gate:
             self.stats["refused"] += 1
             raise Overloaded(self.retry_after(), f"the server is busy: {self.waiting} requests are ahead, "
                                                  f"more than it serves in {self.queue_timeout_s:g} s")
-        loop = asyncio.get_running_loop()
-        fut: asyncio.Future = loop.create_future()
-        entry = (fut, loop.time() + self.queue_timeout_s)
-        self._waiting.append(entry)
+        fut: asyncio.Future = asyncio.get_running_loop().create_future()
+        self._waiting.append(fut)
         self.stats["max_waiting"] = max(self.stats["max_waiting"], self.waiting)
         try:
             await asyncio.wait_for(asyncio.shield(fut), self.queue_timeout_s)
-        except Overloaded:  # shed by a release: it could no longer expect a slot in time
-            self.stats["refused"] += 1
-            raise
         except BaseException as exc:  # the timeout, or the request's task was cancelled
-            self._give_up(entry)
+            self._give_up(fut)
             if not isinstance(exc, asyncio.TimeoutError):
                 raise
             self.stats["refused"] += 1
@@ -106,52 +95,28 @@ class Gate:
                              f"the server is busy: no capacity within {self.queue_timeout_s:g} s") from None
         self.stats["admitted"] += 1  # the releaser counted us in busy already
 
-    def _give_up(self, entry: tuple[asyncio.Future, float]) -> None:
-        fut = entry[0]
-        if fut.done() and not fut.cancelled() and fut.exception() is None:
+    def _give_up(self, fut: asyncio.Future) -> None:
+        if fut.done() and not fut.cancelled():
             self._release_slot()  # handed a slot just as the wait ended: pass it on
             return
-        if fut.done() and not fut.cancelled():
-            fut.exception()  # shed at the same moment: retrieved, so asyncio does not log it
         fut.cancel()
         try:
-            self._waiting.remove(entry)
+            self._waiting.remove(fut)
         except ValueError:
             pass
 
     def _release_slot(self) -> None:
         while self._waiting:
-            fut, _ = self._waiting.popleft()
+            fut = self._waiting.popleft()
             if not fut.done():
                 fut.set_result(None)  # the slot passes on: busy stays the same
                 return
         self.busy -= 1
 
-    def _shed(self) -> None:
-        """Refuse, from the back of the queue, the waiters that can no longer expect a slot before their
-        deadline (position x holding time / slots). Stops at the first one that still can: those ahead of
-        it are nearer the front, so the estimate only errs towards keeping a request."""
-        if not self._waiting:
-            return
-        now = asyncio.get_running_loop().time()
-        per_slot = self._hold_s / max(1, self.slots)
-        while self._waiting:
-            fut, deadline = self._waiting[-1]
-            if not fut.done() and now + len(self._waiting) * per_slot <= deadline:
-                return
-            self._waiting.pop()
-            if not fut.done():
-                fut.set_exception(Overloaded(
-                    self.retry_after(),
-                    f"the server is busy: {len(self._waiting)} requests are ahead, more than it serves "
-                    f"before this one's {self.queue_timeout_s:g} s are up"))
-
     def release(self, held_s: float | None = None) -> None:
         if held_s is not None:
-            self._samples += 1
-            self._hold_s += max(0.1, 1.0 / self._samples) * (held_s - self._hold_s)
+            self._hold_s += 0.1 * (held_s - self._hold_s)
         self._release_slot()
-        self._shed()
 
     @asynccontextmanager
     async def slot(self) -> AsyncIterator[None]:

@@ -115,43 +115,6 @@ def test_a_queue_longer_than_the_timeout_drains_is_refused_at_once():
     asyncio.run(main())
 
 
-def test_a_cold_burst_is_shed_once_the_holding_time_is_known_not_after_the_timeout():
-    """A burst at start-up queues on the optimistic first estimate (10 ms a request); the first
-    release teaches the gate that a request holds its slot 0.3 s, and the waiters that cannot get a
-    slot within their 2 s are refused then, not after waiting the 2 s out (before: all of them waited)."""
-    async def main():
-        gate = Gate(slots=1, queue_timeout_s=2.0, max_queued=1000)
-        await gate.acquire()
-        loop = asyncio.get_running_loop()
-        outcome: dict[int, tuple[str, float]] = {}
-
-        async def waiter(i):
-            t0 = loop.time()
-            try:
-                await gate.acquire()
-            except Overloaded:
-                outcome[i] = ("refused", loop.time() - t0)
-                return
-            outcome[i] = ("admitted", loop.time() - t0)
-            await asyncio.sleep(0.3)
-            gate.release(0.3)
-
-        tasks = [asyncio.create_task(waiter(i)) for i in range(30)]
-        await asyncio.sleep(0.3)
-        assert gate.waiting == 30  # all queued: 30 x 10 ms is well inside 2 s
-        gate.release(0.3)
-        await asyncio.gather(*tasks)
-        refused = [t for kind, t in outcome.values() if kind == "refused"]
-        admitted = sorted(t for kind, t in outcome.values() if kind == "admitted")
-        # 2 s at 0.3 s a request: about 6 of the 30 can be served in time; the rest are told at once
-        assert 3 <= len(admitted) <= 8 and len(refused) == 30 - len(admitted)
-        assert max(refused) < 0.6  # refused at the first release (0.3 s), not at the 2 s timeout
-        assert max(admitted) <= 2.0 + 0.1
-        assert gate.busy == 0 and gate.waiting == 0
-
-    asyncio.run(main())
-
-
 def test_a_cancelled_waiter_leaves_no_slot_behind():
     async def main():
         gate = Gate(slots=1, queue_timeout_s=5, max_queued=10)
