@@ -498,6 +498,8 @@ LAB = Lab(
     # 2: the compiled right-hand side (models/vehicles/awd_kernel.py) rounds differently, so the solver
     # takes other steps and results move by ~1e-3 relative: cached version-1 runs are not served again
     version="2",
+    # loads the numba kernels (car, tyres, driveline): a forked run without them pays ~0.3 s CPU to load them
+    warm_up="split-mu-corner",
     parameters=AwdParameters,
     experiments=[
         Experiment("coupling-map", "Coupling map", "Coupling torque against front-rear slip speed for the chosen "

@@ -427,6 +427,9 @@ class Lab:
     tasks: Sequence[Task]
     text_file: Path | None = None  # markdown with '## Explore', '## Execute', '## Evaluate'
     diagram: list[dict[str, str]] = field(default_factory=list)  # components for the Explore view
+    # A cheap experiment, run once with the defaults by a process that forks a child per run (the queue's
+    # `vdlab worker`), so compiled kernels are loaded before the fork instead of in every child.
+    warm_up: str | None = None
 
     def experiment(self, experiment_id: str) -> Experiment:
         for e in self.experiments:

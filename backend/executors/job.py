@@ -79,6 +79,24 @@ def import_labs() -> None:
         traceback.print_exc()
 
 
+def warm_up_labs() -> list[str]:
+    """Run each lab's ``warm_up`` experiment once with its defaults (``Lab.warm_up``), so the compiled
+    kernels are loaded in this process and every process forked from it; returns what ran. Not for the
+    embedded pool: its workers live long, and only their first run pays the loading."""
+    import labs
+
+    done = []
+    for lab in labs.registry().values():
+        if lab.warm_up is None:
+            continue
+        try:
+            lab.run(lab.warm_up, {}, {})
+            done.append(f"{lab.id}/{lab.warm_up}")
+        except Exception:  # noqa: BLE001 - a failing warm-up only costs speed; the runs report errors
+            traceback.print_exc()
+    return done
+
+
 def execute(payload: Mapping[str, Any], progress: Callable[[float], None],
             started: Callable[[], None] = lambda: None) -> dict[str, Any]:
     """Run one payload; returns the outcome ``{"status", "error", "summary", "blob", "wall_time_s"}``.

@@ -58,7 +58,7 @@ from backend.executors import ExecutorUnavailable
 from backend.executors.instances import QUEUE_OWNER
 from backend.executors.job import (ACTIVE, PROGRESS_DB_INTERVAL_S, RUNNING_WRITE_DELAY_S, STATUS_RUNNING, claim,
                                    execute, failed, import_labs, outcome_values, store_outcome, update_active,
-                                   utcnow, wall_time_message)
+                                   utcnow, wall_time_message, warm_up_labs)
 
 log = logging.getLogger("vdlab.runs")
 
@@ -483,12 +483,15 @@ def run_workers(settings: Settings, workers: int = 1, burst: bool = False) -> in
     import_labs()
     import backend.results  # noqa: F401 - summarize / pack, used by every run
 
+    warmed = warm_up_labs()  # compiled kernels loaded once here, not in every horse (docs/deadline-cost.md)
+
     # Objects that exist now live as long as the worker: keep the garbage collector of every forked
     # horse from walking (and so copying) their memory pages.
     gc.collect()
     gc.freeze()
     print(f"vdlab worker: RQ worker on queue {settings.queue_name!r} at {settings.queue_url} "
-          f"(database {settings.database_url}){' until the queue is empty' if burst else ''}", flush=True)
+          f"(database {settings.database_url}){' until the queue is empty' if burst else ''}; "
+          f"warmed up: {', '.join(warmed) or 'nothing'}", flush=True)
     worker = VdlabWorker([settings.queue_name], connection=connect(settings.queue_url))
     worker.work(burst=burst, logging_level="INFO", with_scheduler=False)
     return 0

@@ -158,3 +158,25 @@ def test_vdlab_worker_says_clearly_when_the_queue_is_not_configured_or_unreachab
     assert main(["worker", "--database-url", database_url, "--queue-url", url]) == 1
     assert f"cannot reach Redis at {url}" in capsys.readouterr().err
     assert main(["worker", "--database-url", database_url, "-n", "0"]) == 2
+
+
+def test_the_queue_worker_warms_up_each_lab_that_names_a_cheap_experiment(monkeypatch):
+    """``vdlab worker`` runs each lab's ``warm_up`` experiment before it forks its horses (the compiled
+    kernels then load once per worker, not once per run); a failing warm-up costs speed, not the worker."""
+    from backend.executors.job import warm_up_labs
+    from labs import registry
+    from labs.base import Lab
+
+    named = {(lab.id, lab.warm_up) for lab in registry().values() if lab.warm_up}
+    assert {("awd-coupling", "split-mu-corner"), ("handling-linear", "step-steer")} <= named
+    for lab_id, exp in named:
+        registry()[lab_id].experiment(exp)  # an experiment that exists (LabError otherwise)
+    calls = []
+    monkeypatch.setattr(Lab, "run", lambda self, exp, params, inputs, progress=None: calls.append((self.id, exp)))
+    assert sorted(warm_up_labs()) == sorted(f"{a}/{b}" for a, b in named) and set(calls) == named
+
+    def broken(self, exp, params, inputs, progress=None):
+        raise RuntimeError("no kernel today")
+
+    monkeypatch.setattr(Lab, "run", broken)
+    assert warm_up_labs() == []
