@@ -61,9 +61,9 @@ services:
       retries: 10
     restart: unless-stopped
 
-  # The migrations, once, before any web process or worker starts: N processes migrating an empty
-  # database at the same moment would race on the same CREATE TABLEs. No demo accounts here; the
-  # first admin: docker compose run --rm vdlab-init vdlab user add NAME --role admin
+  # The migrations, once, before any web process or worker starts (every process would apply them too,
+  # taking turns under an advisory lock; one place to see them fail is clearer). No demo accounts here;
+  # the first admin: docker compose run --rm vdlab-init vdlab user add NAME --role admin
   vdlab-init:
     profiles: ["scale"]
     build: .
