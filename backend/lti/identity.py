@@ -15,9 +15,10 @@ from __future__ import annotations
 import hashlib
 import re
 import secrets
-from typing import Any, Iterable
+from typing import Any, Callable, Iterable, TypeVar
 
 from sqlalchemy import select
+from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
 from backend import accounts
@@ -25,6 +26,21 @@ from backend.db.tables import Course, LtiContext, LtiPlatform, LtiUser, Membersh
 from backend.security import hash_password
 
 STAFF_ROLES = ("Instructor", "Administrator", "ContentDeveloper", "TeachingAssistant")
+T = TypeVar("T")
+
+
+def _first_of_race(db: Session, create: Callable[[], T], find: Callable[[], T | None]) -> T:
+    """``create()`` in a SAVEPOINT; when a concurrent first launch (a double click on the LMS link, two
+    tabs) stored the same row first, the unique key refuses ours: roll back to the savepoint and return
+    what the winner stored (``find()``), as ``backend.params.get_or_create_parameter_set`` does."""
+    try:
+        with db.begin_nested():
+            return create()
+    except IntegrityError:
+        existing = find()
+        if existing is None:  # not a race on this key: a real integrity problem
+            raise
+        return existing
 
 
 def course_role(roles: Iterable[str]) -> str:
@@ -57,48 +73,66 @@ def _clean_email(value: Any) -> str:
 
 def person(db: Session, platform: LtiPlatform, sub: str, name: Any, email: Any, role: str) -> User:
     """The vdlab account of this LMS user (made now on first sight)."""
-    link = db.scalar(select(LtiUser).where(LtiUser.platform_id == platform.id, LtiUser.sub == sub))
-    if link is not None:
-        user = db.get(User, link.user_id)
-        if _clean_name(name):
-            user.name = _clean_name(name)
-        if _clean_email(email):
-            user.email = _clean_email(email)
+    def linked() -> User | None:
+        link = db.scalar(select(LtiUser).where(LtiUser.platform_id == platform.id, LtiUser.sub == sub))
+        return None if link is None else db.get(User, link.user_id)
+
+    def create() -> User:
+        user = User(username=_username(db, platform, sub), name=_clean_name(name), email=_clean_email(email),
+                    role=role, password_hash=hash_password(secrets.token_urlsafe(32)), must_change_password=False)
+        db.add(user)
+        db.flush()
+        db.add(LtiUser(platform_id=platform.id, sub=sub, user_id=user.id))
+        db.flush()
         return user
-    user = User(username=_username(db, platform, sub), name=_clean_name(name), email=_clean_email(email),
-                role=role, password_hash=hash_password(secrets.token_urlsafe(32)), must_change_password=False)
-    db.add(user)
-    db.flush()
-    db.add(LtiUser(platform_id=platform.id, sub=sub, user_id=user.id))
-    db.flush()
+
+    user = linked() or _first_of_race(db, create, linked)
+    if _clean_name(name):
+        user.name = _clean_name(name)
+    if _clean_email(email):
+        user.email = _clean_email(email)
     return user
 
 
 def context_course(db: Session, platform: LtiPlatform, deployment_id: str, context: dict[str, Any]) -> LtiContext:
     """The mapping of this LMS context to a vdlab course (course made now on first launch)."""
     context_id = str(context.get("id") or "")
-    row = db.scalar(select(LtiContext).where(LtiContext.platform_id == platform.id,
-                                             LtiContext.context_id == context_id))
-    if row is not None:
+
+    def mapped() -> LtiContext | None:
+        return db.scalar(select(LtiContext).where(LtiContext.platform_id == platform.id,
+                                                  LtiContext.context_id == context_id))
+
+    def create() -> LtiContext:
+        title = _clean_name(context.get("title") or context.get("label")) or f"LMS course {context_id}"
+        code = re.sub(r"[^A-Za-z0-9._-]+", "-", str(context.get("label") or "")).strip("-._")[:64]
+        if not code or not re.match(accounts.COURSE_CODE_PATTERN, code) or \
+                db.scalar(select(Course.id).where(Course.code == code)) is not None:
+            code = f"LTI{platform.id}-{hashlib.sha256(context_id.encode()).hexdigest()[:12]}"
+        course = accounts.create_course(db, None, code, title)
+        row = LtiContext(platform_id=platform.id, context_id=context_id, deployment_id=deployment_id,
+                         course_id=course.id)
+        db.add(row)
+        db.flush()
         return row
-    title = _clean_name(context.get("title") or context.get("label")) or f"LMS course {context_id}"
-    code = re.sub(r"[^A-Za-z0-9._-]+", "-", str(context.get("label") or "")).strip("-._")[:64]
-    if not code or not re.match(accounts.COURSE_CODE_PATTERN, code) or \
-            db.scalar(select(Course.id).where(Course.code == code)) is not None:
-        code = f"LTI{platform.id}-{hashlib.sha256(context_id.encode()).hexdigest()[:12]}"
-    course = accounts.create_course(db, None, code, title)
-    row = LtiContext(platform_id=platform.id, context_id=context_id, deployment_id=deployment_id, course_id=course.id)
-    db.add(row)
-    db.flush()
-    return row
+
+    return mapped() or _first_of_race(db, create, mapped)
 
 
 def enrol(db: Session, course_id: int, user: User, role: str) -> bool:
     """Give the user this course role (the LMS decides); True when the membership is new."""
     row = accounts.membership(db, course_id, user.id)
     if row is None:
-        db.add(Membership(course_id=course_id, user_id=user.id, role=role))
-        db.flush()
-        return True
-    row.role = role
+        created: list[Membership] = []
+
+        def create() -> Membership:
+            new = Membership(course_id=course_id, user_id=user.id, role=role)
+            db.add(new)
+            db.flush()
+            created.append(new)
+            return new
+
+        row = _first_of_race(db, create, lambda: accounts.membership(db, course_id, user.id))
+        if created:
+            return True
+    row.role = role  # the LMS decides, also over what a concurrent launch stored
     return False

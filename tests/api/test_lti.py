@@ -278,3 +278,35 @@ def test_jwks_is_the_key_the_tool_signs_with(client):
     keys = client.get(f"{API}/lti/jwks").json()["keys"]
     assert len(keys) == 1 and keys[0]["kty"] == "RSA" and keys[0]["alg"] == "RS256"
     assert client.get(f"{API}/lti/jwks").json()["keys"] == keys  # made once, kept
+
+
+def test_concurrent_first_launches_of_one_person_make_one_account_course_and_membership(app, platform):
+    """A double click on the LMS link (or two tabs) on someone's very first launch: every launch signs
+    them in, and exactly one account, one course and one membership exist (before: the losers of the
+    race hit the unique keys, a 500)."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    from backend.db.tables import LtiContext, LtiUser
+
+    browsers = [browser(app) for _ in range(6)]
+    ready = []
+    for b in browsers:  # each tab gets its own login state and nonce first, as a browser would
+        auth = lp.start_login(b)
+        ready.append((b, platform.id_token(auth["nonce"], "double-click", [lp.ROLE + "Learner"]), auth["state"]))
+
+    def post(item):
+        b, token, state = item
+        return b.post(f"{API}/lti/launch", data={"id_token": token, "state": state}, follow_redirects=False)
+
+    with ThreadPoolExecutor(len(ready)) as pool:
+        responses = list(pool.map(post, ready))
+    assert [r.status_code for r in responses] == [303] * len(ready), [r.text[:200] for r in responses]
+    with app.state.sessionmaker() as db:
+        links = db.scalars(select(LtiUser).where(LtiUser.sub == "double-click")).all()
+        assert len(links) == 1
+        contexts = db.scalars(select(LtiContext)).all()
+        assert len(contexts) == 1
+        members = db.scalars(select(Membership).where(Membership.user_id == links[0].user_id)).all()
+        assert [(m.course_id, m.role) for m in members] == [(contexts[0].course_id, "student")]
+    for b in browsers:
+        assert b.get(f"{API}/auth/me").json()["id"] == links[0].user_id
