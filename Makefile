@@ -54,8 +54,9 @@ run: $(STAMP)
 test: $(TEST_STAMP) browser services
 	$(BIN)/python -m pytest
 
-# The benchmarks drive the app through Starlette's TestClient, which needs httpx2 (a test extra).
-bench: $(TEST_STAMP)
+# The benchmarks drive the app through Starlette's TestClient, which needs httpx2 (a test extra);
+# bench_queue and bench_experiments start throw-away PostgreSQL and Redis servers (make services).
+bench: $(TEST_STAMP) services
 	for f in benchmarks/bench_*.py; do $(BIN)/python $$f || exit 1; done
 
 clean:
