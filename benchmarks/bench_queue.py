@@ -31,7 +31,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from benchmarks.bench_runs import Client, model_cpu_ms, read_back, seed_user, tree_cpu_s  # noqa: E402
+from benchmarks.bench_runs import Client, model_cpu_ms, read_back, saturation, seed_user, tree_cpu_s  # noqa: E402
 from benchmarks.load_class import Server  # noqa: E402
 
 
@@ -74,30 +74,12 @@ async def sequential(url: str, token: str, n: int, first: int) -> list[float]:
         await c.conn.close()
 
 
-async def saturation(url: str, token: str, runs: int, clients: int, first: int) -> tuple[float, int]:
-    counter = iter(range(first, first + runs))
-    last_id = 0
-
-    async def loop() -> None:
-        nonlocal last_id
-        c = Client(url, token)
-        try:
-            for k in counter:
-                last_id = max(last_id, (await c.run(k))[1]["id"])
-        finally:
-            await c.conn.close()
-
-    t0 = time.perf_counter()
-    await asyncio.gather(*[loop() for _ in range(clients)])
-    return runs / (time.perf_counter() - t0), last_id
-
-
 def measure(url: str, token: str, pids, args, first: int) -> dict[str, float]:
     async def scenario():
         await sequential(url, token, 4, first)  # warm: the pool / the worker, connections
         lat = await sequential(url, token, args.sequential, first + 10)
         cpu0 = sum(tree_cpu_s(p) for p in pids())
-        rate, last_id = await saturation(url, token, args.runs, args.clients, first + 1000)
+        rate, _latencies, last_id = await saturation(url, token, args.runs, args.clients, first + 1000)
         cpu = (sum(tree_cpu_s(p) for p in pids()) - cpu0) / args.runs * 1e3
         await read_back(url, token, last_id)
         return {"latency_ms": statistics.median(lat) * 1e3, "rate": rate, "cpu_ms": cpu}
