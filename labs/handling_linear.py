@@ -20,8 +20,9 @@ from labs.base import (TEXTS_DIR, Animation, Dataset, Experiment, ExperimentInpu
                        ParameterSet, Plot, Result, Series, SignalSpec, Table, Task, param)
 from models.linear import bode, dc_gain, eigen, subsystem
 from models.preview_driver import PreviewDriver, closed_loop, loop_poles
+from models.vehicles.bicycle import STATES as BICYCLE_STATES
 from models.vehicles.bicycle import Bicycle
-from models.vehicles.handling_car import WHEELS, CarParameters, OperatingPoint, linearise_car, simulate, trim_car
+from models.vehicles.handling_car import N_STATES, WHEELS, CarParameters, OperatingPoint, linearise_car, simulate, trim_car
 
 G = 9.81
 
@@ -308,11 +309,21 @@ def _sine_amplitude(t: np.ndarray, y: np.ndarray, freq: float) -> float:
     return float(math.hypot(coef[0], coef[1]))
 
 
+def sine_steer_samples(i: SineSteerInputs) -> int:
+    """Output samples of a sine-steer run: 100 per period, 201..2001 (shared by the run and its output size)."""
+    return int(min(2001, max(201, 100 * i.duration * i.frequency + 1)))
+
+
+def step_steer_samples(i: StepSteerInputs) -> int:
+    """Output samples of a step-steer run: 50 per second, at most 1001."""
+    return int(min(1001, 50 * i.duration + 1))
+
+
 def run_sine_steer(p: HandlingParameters, i: SineSteerInputs, progress) -> Result:
     op = straight(p, i.speed)
     amp = math.radians(i.amplitude)
     w = 2 * math.pi * i.frequency
-    n = int(min(2001, max(201, 100 * i.duration * i.frequency + 1)))
+    n = sine_steer_samples(i)
     tr = simulate(op, lambda t: amp * math.sin(w * t), i.duration, n_out=n, road_mu=i.road_mu, drive_torque=0.0,
                   progress=progress)
     delta = np.degrees(tr.info["delta"])
@@ -347,7 +358,7 @@ def run_step_steer(p: HandlingParameters, i: StepSteerInputs, progress) -> Resul
             return h
         return h * (t - t0) / tr_
 
-    n = int(min(1001, 50 * i.duration + 1))
+    n = step_steer_samples(i)
     tr = simulate(op, steering, i.duration, n_out=n, progress=progress)
     x = tr.x
     inf = tr.info
@@ -528,6 +539,57 @@ def run_driver_loop(p: HandlingParameters, i: DriverLoopInputs, progress) -> Res
 
 
 # --------------------------------------------------------------------------------------------
+# Output sizes (Experiment.output_points): every count is exact, as Result.n_points counts it, so
+# the service refuses a run over VDLAB_MAX_OUTPUT_POINTS before simulating it. The state counts are
+# the models' own: the car's N_STATES (the linearisation keeps them all), the bicycle's two, and the
+# driver loop's car + heading and lateral position + the driver's lag state when it has a lag.
+# --------------------------------------------------------------------------------------------
+
+SINE_STEER_COLUMNS = 1 + 6  # time + the six series of run_sine_steer
+STEP_STEER_COLUMNS = 1 + 10 + 3 * len(WHEELS)  # time + ten body series + angle, normal and lateral force per wheel
+VEHICLE_OUTPUTS = 2  # yaw rate and lateral acceleration per steering-wheel angle (_vehicle_outputs)
+BODE_COLUMNS = 1 + 2 * VEHICLE_OUTPUTS  # frequency + magnitude and phase of each output
+
+
+def _state_space_points(n_states: int, n_inputs: int, n_outputs: int) -> int:
+    """Entries of A, B, C and D."""
+    return (n_states + n_outputs) * (n_states + n_inputs)
+
+
+def _pole_points(n_states: int) -> int:
+    return 2 * n_states  # real and imaginary part of each eigenvalue
+
+
+def no_output_points(p: HandlingParameters, i) -> int:
+    return 0  # metrics and tables only (not counted): no dataset, no matrix
+
+
+def sine_steer_points(p: HandlingParameters, i: SineSteerInputs) -> int:
+    return sine_steer_samples(i) * SINE_STEER_COLUMNS
+
+
+def step_steer_points(p: HandlingParameters, i: StepSteerInputs) -> int:
+    return step_steer_samples(i) * STEP_STEER_COLUMNS
+
+
+def linearise_points(p: HandlingParameters, i: LineariseInputs) -> int:
+    return (i.points * BODE_COLUMNS + _pole_points(N_STATES)
+            + _state_space_points(N_STATES, 1, VEHICLE_OUTPUTS))
+
+
+def bicycle_points(p: HandlingParameters, i: BicycleInputs) -> int:
+    n_bike = len(BICYCLE_STATES)
+    per_speed = 2 * i.points * BODE_COLUMNS + _pole_points(N_STATES) + _pole_points(n_bike)  # complex and bicycle
+    return len(i.speeds) * per_speed + _state_space_points(n_bike, 1, VEHICLE_OUTPUTS)  # the first speed's bicycle
+
+
+def driver_loop_points(p: HandlingParameters, i: DriverLoopInputs) -> int:
+    n_loop = N_STATES + 2 + (1 if i.driver_lag > 0 else 0)  # car, heading and lateral position, driver lag
+    per_preview = i.points * 3 + _pole_points(n_loop) + _state_space_points(n_loop, 1, 1)  # frequency, magnitude, phase
+    return len(i.preview_times) * per_preview
+
+
+# --------------------------------------------------------------------------------------------
 # Tasks: reference answers by the student's route (same experiments, same formulas)
 # --------------------------------------------------------------------------------------------
 
@@ -664,25 +726,25 @@ LAB = Lab(
         Experiment(id="linearise", title="Linearise",
                    description="Trim straight ahead at a speed, linearise (central differences with step control), "
                                "eigenvalues, Bode diagrams of yaw rate and lateral acceleration, dslin.mat.",
-                   inputs=LineariseInputs, run=run_linearise,
+                   inputs=LineariseInputs, run=run_linearise, output_points=linearise_points,
                    metrics=[MetricSpec("trim_residual", "-"), MetricSpec("yaw_rate_gain", "1/s"),
                             MetricSpec("lateral_acceleration_gain", "m/s^2/rad")],
                    plots=_BODE_YAW + _BODE_AY + [_POLES]),
         Experiment(id="straight-ahead", title="Straight ahead",
                    description="Steady straight running: the four tyre normal forces (wheel scales on the move).",
-                   inputs=StraightInputs, run=run_straight,
+                   inputs=StraightInputs, run=run_straight, output_points=no_output_points,
                    metrics=[MetricSpec(f"normal_force_{w}", "N") for w in WHEELS] + [MetricSpec("trim_residual", "-")]),
         Experiment(id="steady-cornering", title="Steady cornering",
                    description="The steady state at a constant small steering-wheel angle: per-tyre lateral forces, "
                                "body slip angle, yaw rate, lateral acceleration.",
-                   inputs=CorneringInputs, run=run_cornering,
+                   inputs=CorneringInputs, run=run_cornering, output_points=no_output_points,
                    metrics=[MetricSpec(f"lateral_force_{w}", "N") for w in WHEELS]
                    + [MetricSpec("body_slip_angle", "deg"), MetricSpec("yaw_rate", "rad/s"),
                       MetricSpec("lateral_acceleration", "m/s^2")]),
         Experiment(id="sine-steer", title="Sinusoidal steering on ice",
                    description="A sinusoidal steering-wheel angle on a road with almost no friction: road-wheel angles "
                                "against the steering-wheel angle, free of tyre forces.",
-                   inputs=SineSteerInputs, run=run_sine_steer,
+                   inputs=SineSteerInputs, run=run_sine_steer, output_points=sine_steer_points,
                    signals=[SignalSpec("steering_wheel_angle", "deg"), SignalSpec("road_wheel_angle_fl", "deg"),
                             SignalSpec("road_wheel_angle_fr", "deg")],
                    metrics=[MetricSpec("steering_wheel_amplitude", "deg"), MetricSpec("road_wheel_amplitude", "deg")],
@@ -694,7 +756,7 @@ LAB = Lab(
                    duration=lambda i: float(i.duration)),
         Experiment(id="step-steer", title="Step steer",
                    description="The nonlinear time response to a (ramped) step of the steering-wheel angle.",
-                   inputs=StepSteerInputs, run=run_step_steer,
+                   inputs=StepSteerInputs, run=run_step_steer, output_points=step_steer_points,
                    signals=[SignalSpec("yaw_rate", "rad/s"), SignalSpec("lateral_acceleration", "m/s^2"),
                             SignalSpec("roll_angle", "deg"), SignalSpec("body_slip_angle", "deg")],
                    metrics=[MetricSpec("final_yaw_rate", "rad/s"), MetricSpec("yaw_rate_overshoot", "%"),
@@ -720,13 +782,13 @@ LAB = Lab(
         Experiment(id="bicycle", title="Bicycle model against the complex model",
                    description="Your bicycle parameters give its state space; its Bode diagram is overlaid on the "
                                "linearised complex model at the same speeds.",
-                   inputs=BicycleInputs, run=run_bicycle,
+                   inputs=BicycleInputs, run=run_bicycle, output_points=bicycle_points,
                    metrics=[MetricSpec("stability_factor", "s^2/m^2"), MetricSpec("characteristic_speed", "m/s")],
                    plots=_BODE_YAW + _BODE_AY + [_POLES]),
         Experiment(id="driver-loop", title="Driver-vehicle loop with preview",
                    description="A preview driver closes the loop around the linearised car: from the preview point's "
                                "lateral position to the car's, for several preview times.",
-                   inputs=DriverLoopInputs, run=run_driver_loop,
+                   inputs=DriverLoopInputs, run=run_driver_loop, output_points=driver_loop_points,
                    plots=[Plot(id="loop_magnitude", title="Car / preview-point lateral position: magnitude",
                                dataset="bode", y=["magnitude"], log_x=True),
                           Plot(id="loop_phase", title="Car / preview-point lateral position: phase (unwrapped)",

@@ -219,3 +219,26 @@ def test_the_papers_printed_21_element_would_not_match_the_car(identified):
     ref = bode(lin, w, 0, "yaw_rate").magnitude_db
     assert np.max(np.abs(ref - bode(printed, w, 0, 0).magnitude_db)) > 10.0
     assert np.max(np.abs(ref - bode(bike.state_space(SPEED), w, 0, "yaw_rate").magnitude_db)) < 1.0
+
+
+@pytest.mark.parametrize("experiment, inputs", [
+    ("linearise", {}),
+    ("linearise", {"points": 1200, "omega_min": 0.05, "omega_max": 1500.0}),
+    ("bicycle", {}),
+    ("bicycle", {"points": 500, "speeds": [10.0, 20.0, 30.0, 40.0, 50.0]}),
+    ("driver-loop", {}),
+    ("driver-loop", {"points": 800, "preview_times": [0.2, 0.5, 1.0, 1.5, 2.0, 0.3], "driver_lag": 0.0}),
+    ("straight-ahead", {}),
+    ("steady-cornering", {}),
+    ("sine-steer", {"duration": 1.0}),  # 201 samples: the floor of the sample count
+    ("sine-steer", {"duration": 10.0, "frequency": 3.0}),  # 2001: its ceiling
+    ("sine-steer", {"duration": 6.0, "frequency": 1.1}),  # 661: in between
+    ("step-steer", {"duration": 1.0}),
+    ("step-steer", {"duration": 2.5, "ramp_time": 0.0}),
+])
+def test_declared_output_size_is_the_size_of_the_result(experiment, inputs):
+    """The up-front output check (issue 8.3): every experiment of this lab declares its size exactly,
+    counted against the arrays a real run returns (state counts and sample counts included)."""
+    exp = LAB.experiment(experiment)
+    declared = exp.expected_points(LAB.validate_parameters({}), exp.inputs.model_validate(inputs))
+    assert declared == _run(experiment, inputs).n_points()
