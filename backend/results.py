@@ -4,7 +4,7 @@ A finished run is stored as two parts:
 
 - ``summary`` (JSON): metrics, dataset / series names and units, matrix names, tables, messages:
   everything of the result except its arrays. It is the body of the ``Run`` JSON of docs/API.md.
-- ``data`` (bytes): every array of the result in one ``numpy.savez_compressed`` archive, keyed by
+- ``data`` (bytes): every array of the result in one compressed blob (:func:`pack`), keyed by
   position (``d{i}_x``, ``d{i}_s{j}``, ``m{k}``), so :func:`unpack` rebuilds the result from the
   summary and the archive.
 
@@ -22,6 +22,7 @@ import zlib
 from typing import Any, Iterable, Mapping, Sequence
 
 import numpy as np
+import zstandard
 
 from labs.base import Dataset, Lab, Matrix, Metric, Result, Series, Table
 
@@ -112,21 +113,23 @@ def summarize(result: Result) -> dict[str, Any]:
 # --------------------------------------------------------------------------------------------
 
 
-# Packed float arrays: MAGIC, one JSON line {"keys": [...], "shapes": [...]}, then zlib (level 1)
+# Packed float arrays: MAGIC, one JSON line {"keys": [...], "shapes": [...]}, then Zstandard (level 1)
 # over the float64 bytes of every array, concatenated and byte-shuffled (byte 0 of every number,
-# then byte 1, ...: the shuffle filter of HDF5 and Blosc, which are not dependencies here). Why not
-# np.savez_compressed: its deflate at level 6 cost more CPU per run than the clutch model itself
-# (7 ms vs 3 ms for 45 000 numbers), for a larger blob (160 kB vs 85 kB). Older runs stored as npz
-# archives are read as before.
-PACK_MAGIC = b"VDLAB-F8Z1\n"
+# then byte 1, ...: the shuffle filter of HDF5 and Blosc). Packing is on every run's path: for the
+# clutch start's 48 000 numbers zstd costs 0.5 ms (zlib level 1: 2.7 ms; np.savez_compressed: 7 ms,
+# more than the model itself) for a smaller blob (72 kB; zlib 86 kB, npz 160 kB). Blobs of earlier
+# versions (zlib, ``PACK_MAGIC_ZLIB``, and npz archives) are read as before.
+PACK_MAGIC = b"VDLAB-F8S1\n"
+PACK_MAGIC_ZLIB = b"VDLAB-F8Z1\n"
+_ZSTD_LEVEL = 1
 
 
-def _shuffled_zlib(flat: np.ndarray) -> bytes:
-    return zlib.compress(np.ascontiguousarray(flat.view(np.uint8).reshape(-1, 8).T).tobytes(), 1)
+def _shuffled(flat: np.ndarray) -> bytes:
+    return np.ascontiguousarray(flat.view(np.uint8).reshape(-1, 8).T).tobytes()
 
 
-def _unshuffled(data: bytes, count: int) -> np.ndarray:
-    raw = np.frombuffer(zlib.decompress(data), dtype=np.uint8)
+def _unshuffled(raw_bytes: bytes, count: int) -> np.ndarray:
+    raw = np.frombuffer(raw_bytes, dtype=np.uint8)
     return np.ascontiguousarray(raw.reshape(8, count).T).view("<f8").reshape(-1)
 
 
@@ -145,17 +148,22 @@ def pack(result: Result) -> bytes:
         return buf.getvalue()
     header = {"keys": list(arrays), "shapes": [list(a.shape) for a in arrays.values()]}
     flat = np.concatenate([a.astype("<f8").reshape(-1) for a in arrays.values()]) if arrays else np.zeros(0)
-    return PACK_MAGIC + json.dumps(header).encode() + b"\n" + _shuffled_zlib(flat)
+    data = zstandard.ZstdCompressor(level=_ZSTD_LEVEL).compress(_shuffled(flat))
+    return PACK_MAGIC + json.dumps(header).encode() + b"\n" + data
 
 
 def _unpack_arrays(blob: bytes) -> dict[str, np.ndarray]:
-    if not blob.startswith(PACK_MAGIC):
+    if blob.startswith(PACK_MAGIC):
+        decompress = zstandard.ZstdDecompressor().decompress
+    elif blob.startswith(PACK_MAGIC_ZLIB):
+        decompress = zlib.decompress
+    else:
         with np.load(io.BytesIO(blob), allow_pickle=False) as npz:
             return {k: npz[k] for k in npz.files}
-    head, _, data = blob[len(PACK_MAGIC):].partition(b"\n")
+    head, _, data = blob[len(PACK_MAGIC):].partition(b"\n")  # both magics have the same length
     header = json.loads(head)
     sizes = [int(np.prod(shape)) for shape in header["shapes"]]
-    flat = _unshuffled(data, sum(sizes))
+    flat = _unshuffled(decompress(data), sum(sizes))
     arrays, start = {}, 0
     for key, shape, size in zip(header["keys"], header["shapes"], sizes):
         arrays[key] = flat[start:start + size].reshape(shape)

@@ -403,7 +403,9 @@ class EmbeddedExecutor:
             fraction = float(msg[2])
             with self._lock:
                 self._progress[job.run_id] = fraction
-            last = self._progress_written.get(job.run_id, 0.0)
+            # The first write after an interval of running too (not at the first message): a run that
+            # short is written once, when it ends.
+            last = self._progress_written.get(job.run_id, w.job_started or time.monotonic())
             if time.monotonic() - last >= PROGRESS_DB_INTERVAL_S:
                 self._progress_written[job.run_id] = time.monotonic()
                 update_active(self.sessionmaker, job.run_id, progress=fraction)

@@ -8,6 +8,7 @@ applies only while the row is still queued or running (a run finished once stays
 
 from __future__ import annotations
 
+import functools
 import importlib
 import time
 import traceback
@@ -15,7 +16,7 @@ from datetime import datetime, timezone
 from typing import Any, Callable, Mapping
 
 from pydantic import ValidationError
-from sqlalchemy import update
+from sqlalchemy import Update, bindparam, update
 from sqlalchemy.orm import Session, sessionmaker
 
 from backend.db.tables import Run
@@ -113,7 +114,7 @@ def execute(payload: Mapping[str, Any], progress: Callable[[float], None],
     except Exception as exc:  # noqa: BLE001
         return failed(f"could not load the lab: {type(exc).__name__}: {exc}", 0.0)
     started()
-    last = [0.0, -1.0]
+    last = [time.monotonic(), -1.0]  # the first progress after an interval: most runs end before it
 
     def throttled(fraction: float) -> None:
         try:
@@ -166,6 +167,28 @@ def outcome_values(outcome: Mapping[str, Any], started_at: datetime | None) -> d
     return values
 
 
+@functools.lru_cache(maxsize=32)
+def _update_unfinished(columns: tuple[str, ...], count_execution: bool) -> Update:
+    """``UPDATE runs SET <columns> WHERE id = :run_id AND status IN (queued, running)``, built once per
+    set of columns: building the SQL expression anew for every run cost more CPU than executing it,
+    and every run is written through here at least once."""
+    table = Run.__table__
+    values: dict[str, Any] = {c: bindparam(f"set_{c}", type_=table.c[c].type) for c in columns}
+    if count_execution:
+        values["executions"] = table.c.executions + 1
+    return update(table).where(table.c.id == bindparam("run_id"), table.c.status.in_(ACTIVE)).values(**values)
+
+
+def _write_unfinished(sessionmaker_: sessionmaker[Session], run_id: int, values: Mapping[str, Any],
+                      count_execution: bool = False) -> bool:
+    """Apply ``values`` to the Run row while it is unfinished, committed; True when a row was changed."""
+    statement = _update_unfinished(tuple(sorted(values)), count_execution)
+    with sessionmaker_() as db:
+        n = db.connection().execute(statement, {"run_id": run_id, **{f"set_{k}": v for k, v in values.items()}}).rowcount
+        db.commit()
+    return bool(n)
+
+
 def store_outcome(sessionmaker_: sessionmaker[Session], run_id: int, values: Mapping[str, Any], *,
                   count_execution: bool = False) -> bool:
     """One UPDATE, no read first, committed before anyone hears of it (a run reported done is
@@ -174,19 +197,12 @@ def store_outcome(sessionmaker_: sessionmaker[Session], run_id: int, values: Map
     ``count_execution``: add this execution to ``Run.executions`` in the same UPDATE (the embedded
     pool, which never retries, counts a run's one execution when it ends; the queue counts each
     execution as it starts, see :func:`claim`)."""
-    extra = {"executions": Run.executions + 1} if count_execution else {}
-    with sessionmaker_() as db:
-        n = db.connection().execute(update(Run).where(Run.id == run_id, Run.status.in_(ACTIVE)).values(**values, **extra)).rowcount
-        db.commit()
-    return bool(n)
+    return _write_unfinished(sessionmaker_, run_id, values, count_execution)
 
 
 def update_active(sessionmaker_: sessionmaker[Session], run_id: int, **values: Any) -> bool:
     """Progress or status "running" of an unfinished run (a late write never touches a finished one)."""
-    with sessionmaker_() as db:
-        n = db.connection().execute(update(Run).where(Run.id == run_id, Run.status.in_(ACTIVE)).values(**values)).rowcount
-        db.commit()
-    return bool(n)
+    return _write_unfinished(sessionmaker_, run_id, values)
 
 
 def claim(sessionmaker_: sessionmaker[Session], run_id: int) -> bool:
@@ -195,8 +211,4 @@ def claim(sessionmaker_: sessionmaker[Session], run_id: int) -> bool:
 
     Atomic in the database (``executions = executions + 1`` in the UPDATE), so two workers that
     both start the same run are both counted."""
-    with sessionmaker_() as db:
-        n = db.connection().execute(update(Run).where(Run.id == run_id, Run.status.in_(ACTIVE))
-                       .values(executions=Run.executions + 1)).rowcount
-        db.commit()
-    return bool(n)
+    return _write_unfinished(sessionmaker_, run_id, {}, count_execution=True)

@@ -1,12 +1,14 @@
-"""Stored result arrays: the shuffled-zlib blob round-trips bit for bit; old npz blobs still read."""
+"""Stored result arrays: the shuffled-zstd blob round-trips bit for bit; older zlib and npz blobs still read."""
 
 from __future__ import annotations
 
 import io
+import json
+import zlib
 
 import numpy as np
 
-from backend.results import PACK_MAGIC, pack, summarize, unpack
+from backend.results import PACK_MAGIC, PACK_MAGIC_ZLIB, pack, summarize, unpack
 from labs.base import Dataset, Matrix, Result, Series
 
 
@@ -56,3 +58,18 @@ def test_a_non_float_matrix_keeps_its_type():
     r = Result(matrices=[Matrix("counts", np.array([[1, 2], [3, 4]]), ["r1", "r2"], ["c1", "c2"])])
     back = unpack(summarize(r), pack(r)).matrices[0].values
     assert back.dtype.kind == "i" and back.tolist() == [[1, 2], [3, 4]]
+
+
+def test_blobs_stored_before_as_shuffled_zlib_still_unpack():
+    # The format of vdlab before zstd, written here the way it was: header line, then zlib over the
+    # byte-shuffled float64 bytes (byte 0 of every number, then byte 1, ...).
+    result = _result()
+    arrays = [result.datasets[0].x.values, *(s.values for s in result.datasets[0].series),
+              result.datasets[1].x.values, result.matrices[0].values]
+    keys = ["d0_x", "d0_s0", "d0_s1", "d1_x", "m0"]
+    flat = np.concatenate([np.asarray(a, "<f8").reshape(-1) for a in arrays])
+    shuffled = bytes(b for k in range(8) for b in flat.tobytes()[k::8])
+    header = {"keys": keys, "shapes": [list(np.shape(a)) for a in arrays]}
+    blob = PACK_MAGIC_ZLIB + json.dumps(header).encode() + b"\n" + zlib.compress(shuffled, 1)
+    assert PACK_MAGIC_ZLIB != PACK_MAGIC
+    _same(result, unpack(summarize(result), blob))
