@@ -29,6 +29,7 @@ CouplingMode = Literal["off", "on-demand", "locked"]
 CycleName = Literal["urban-1080", "ece15x4", "custom"]
 CYCLE_OUTPUT_STEP = 0.1  # s, output interval over a whole cycle (10 801 samples for 1080 s)
 CORNER_OUTPUT_STEP = 0.02  # s, output interval of the split-friction corner
+COUPLING_MAP_SAMPLES = 401  # slip speeds of the coupling map
 MAX_CUSTOM_POINTS = 4000
 MAX_CYCLE_DURATION = 1200.0  # s, this lab's own limit of simulated time (above the server default)
 RTOL = 1e-4
@@ -283,6 +284,11 @@ def _series(name: str, values, unit: str, label: str = "") -> Series:
     return Series(name, unit, np.asarray(values, dtype=float), label)
 
 
+def _route_step(route: Route) -> int:
+    """Every how many route samples the route dataset keeps one: about one per metre."""
+    return max(1, int(round(1.0 / route.ds)))
+
+
 def _result(car: AwdCar, ref: Reference, route: Route, res: SimulationResult, window: str) -> Result:
     o, t = res.outputs, res.t
     st = res.state
@@ -324,7 +330,7 @@ def _result(car: AwdCar, ref: Reference, route: Route, res: SimulationResult, wi
     series = [s for s in series if s.name in {x.name for x in SIGNALS}]
     datasets = [Dataset("time", Series("time", "s", t, "time"), series)]
     # the route and the patch as their own dataset over arc length (the x-y plot and the animation)
-    step = max(1, int(round(1.0 / route.ds)))
+    step = _route_step(route)
     s_grid = route.s[::step]
     datasets.append(Dataset("route", Series("station", "m", s_grid, "route station"), [
         _series("route_x", route.x[::step], "m", "route x"), _series("route_y", route.y[::step], "m", "route y"),
@@ -396,7 +402,7 @@ def run_corner(p: AwdParameters, i: CornerInputs, progress: ProgressFn = no_prog
 
 def run_coupling_map(p: AwdParameters, i: CouplingMapInputs, progress: ProgressFn = no_progress) -> Result:
     c = build_car(p, i.coupling_mode).driveline.coupling
-    dw = np.linspace(-i.max_slip_speed, i.max_slip_speed, 401)
+    dw = np.linspace(-i.max_slip_speed, i.max_slip_speed, COUPLING_MAP_SAMPLES)
     series = [Series("coupling_torque", "N*m", c.steady_torque(dw), f"coupling torque ({i.coupling_mode}, slipping)")]
     for mode in COUPLING_MODES:
         series.append(Series(f"torque_{mode.replace('-', '_')}", "N*m", replace(c, mode=mode).steady_torque(dw),
@@ -408,6 +414,49 @@ def run_coupling_map(p: AwdParameters, i: CouplingMapInputs, progress: ProgressF
         note="(T_max - T_pre) / k_w" if p.coupling_gain > 0 else "gain 0: the torque stays at the preload")}
     return Result(metrics=metrics, datasets=[Dataset("map", Series("slip_speed", "rad/s", dw, "front - rear propshaft speed"),
                                                      series)])
+
+
+# --------------------------------------------------------------------------------------------
+# Output sizes (Experiment.output_points): exact, as Result.n_points counts _result's datasets, so the
+# service refuses a run over VDLAB_MAX_OUTPUT_POINTS before simulating it. The route and its patch are
+# built as the run builds them (cheap: ~20 ms for urban-1080, no simulation); the time grid is the one
+# AwdSimulation.run returns whole (a failed integration returns no result at all).
+# --------------------------------------------------------------------------------------------
+
+ROUTE_COLUMNS = 4  # station, route_x, route_y, curvature
+PATCH_COLUMNS = 6  # station, patch_x, patch_y, patch_heading, mu_left, mu_right (two rows: the patch's ends)
+
+
+def _time_rows(t0: float, t1: float, dt: float) -> int:
+    """Samples of AwdSimulation.run's output grid: round((t1 - t0)/dt) steps of dt from t0, those past t1
+    dropped (the corner window 443.01..464.04 s is 1051.5 steps: 1052 samples, not 1053)."""
+    t_out = t0 + dt * np.arange(int(round((t1 - t0) / dt)) + 1)
+    return int(np.count_nonzero(t_out <= t1 + 1e-9))
+
+
+def _window_points(p: AwdParameters, cycle: Cycle, window: str) -> int:
+    ref, route, _ = make_route(cycle, p)
+    if window == "cycle":
+        rows = _time_rows(0.0, cycle.duration, CYCLE_OUTPUT_STEP)
+    elif route.patch is None:
+        return 0  # the run refuses this cycle itself (no corner to drive)
+    else:
+        rows = _time_rows(*corner_window(ref, route), CORNER_OUTPUT_STEP)
+    route_rows = -(-route.s.size // _route_step(route))  # len(route.s[::step])
+    patch = 2 * PATCH_COLUMNS if route.patch is not None else 0
+    return rows * (1 + len(SIGNALS)) + route_rows * ROUTE_COLUMNS + patch  # one time series per signal
+
+
+def cycle_points(p: AwdParameters, i: CycleInputs) -> int:
+    return _window_points(p, make_cycle(i), "cycle")
+
+
+def corner_points(p: AwdParameters, i: CornerInputs) -> int:
+    return _window_points(p, builtin_cycle(i.cycle), "corner")
+
+
+def coupling_map_points(p: AwdParameters, i: CouplingMapInputs) -> int:
+    return COUPLING_MAP_SAMPLES * (2 + len(COUPLING_MODES))  # slip speed, the chosen mode, every mode
 
 
 # --------------------------------------------------------------------------------------------
@@ -503,7 +552,7 @@ LAB = Lab(
     parameters=AwdParameters,
     experiments=[
         Experiment("coupling-map", "Coupling map", "Coupling torque against front-rear slip speed for the chosen "
-                   "mode and your settings (cheap: no simulation).", CouplingMapInputs, run_coupling_map,
+                   "mode and your settings (cheap: no simulation).", CouplingMapInputs, run_coupling_map, output_points=coupling_map_points,
                    signals=[SignalSpec("coupling_torque", "N*m")], metrics=[MetricSpec("slip_speed_at_capacity", "rad/s")],
                    plots=[Plot("map", "Coupling torque against slip speed", "map",
                                ["coupling_torque", "torque_off", "torque_on_demand", "torque_locked"])]),
@@ -512,11 +561,12 @@ LAB = Lab(
                    CycleInputs, run_cycle, signals=SIGNALS, metrics=METRICS, plots=PLOTS_CYCLE, animation=ANIMATION,
                    # wall time: a cycle takes about 1 s compiled, plus up to ~15 s of one-off numba compile in a
                    # fresh install on a loaded machine; 120 s keeps a stuck run from holding a worker for long
-                   duration=lambda i: make_cycle(i).duration, max_duration=MAX_CYCLE_DURATION, wall_time_s=120.0),
+                   duration=lambda i: make_cycle(i).duration, max_duration=MAX_CYCLE_DURATION, wall_time_s=120.0,
+                   output_points=cycle_points),
         Experiment("split-mu-corner", "Split-friction corner", "The corner with the split-friction patch alone "
                    "(20-40 s, same car, same entry speed as in the cycle).", CornerInputs, run_corner,
                    signals=SIGNALS, metrics=METRICS, plots=PLOTS_CORNER, animation=ANIMATION,
-                   duration=lambda i: 40.0),
+                   duration=lambda i: 40.0, output_points=corner_points),
     ],
     tasks=TASKS,
     text_file=TEXTS_DIR / "awd-coupling.md",

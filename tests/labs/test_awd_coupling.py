@@ -116,3 +116,28 @@ def test_reference_answers_are_the_students_own_cycle_results(cycles, corners):
     assert answers["extra_energy_locked"] == pytest.approx(100 * (lk - off) / off)
     assert answers["max_prop_speed_difference_off"] == pytest.approx(
         metric(corners["off"], "max_prop_speed_difference_split"))
+
+
+def _declared(experiment, inputs):
+    exp = LAB.experiment(experiment)
+    return exp.expected_points(LAB.validate_parameters(P), exp.inputs.model_validate(inputs))
+
+
+@pytest.mark.parametrize("experiment, inputs", [
+    ("coupling-map", {}),
+    ("coupling-map", {"coupling_mode": "locked", "max_slip_speed": 200.0}),
+    ("urban-cycle", {"cycle": "ece15x4", "coupling_mode": "off"}),  # route with a corner and the patch
+    # a custom cycle: no corner, no patch, and a duration off the 0.1 s output grid
+    ("urban-cycle", {"cycle": "custom", "custom_time": [0, 5, 15, 25, 35, 45, 47.33],
+                     "custom_speed": [0, 0, 8, 8, 3, 0, 0]}),
+    ("split-mu-corner", {}),
+    ("split-mu-corner", {"cycle": "ece15x4", "coupling_mode": "locked"}),
+])
+def test_declared_output_size_is_the_size_of_the_result(experiment, inputs):
+    """The up-front output check (issue 8.3): the declared size is exact (time grid, route, patch)."""
+    assert _declared(experiment, inputs) == LAB.run(experiment, P, inputs).n_points()
+
+
+def test_declared_output_size_of_the_whole_urban_cycle_is_exact(cycles):
+    # the 1080 s cycle with its 10 801 samples, from the module's runs (no extra simulation)
+    assert _declared("urban-cycle", {"coupling_mode": "on-demand"}) == cycles["on-demand"].n_points()
