@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import gc
 from contextlib import asynccontextmanager
 from pathlib import Path
 from typing import Literal
@@ -40,6 +41,12 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         await anyio.to_thread.run_sync(labs.registry)
         await anyio.to_thread.run_sync(grading.ureg)
         app.state.runner = RunService(settings, app.state.sessionmaker)
+        if getattr(app.state, "freeze_gc_after_start", False):
+            # A server process (vdlab serve): what is loaded now lives as long as the process, so the
+            # garbage collector's full collections need not walk it. Not in a process that creates
+            # many apps (the tests): frozen objects are never collected.
+            gc.collect()
+            gc.freeze()
         if getattr(app.state, "lti_send_in_background", True):
             from backend.lti import services as lti_services
 

@@ -50,6 +50,7 @@ def cmd_serve(args: argparse.Namespace) -> int:
 
     settings = _settings(args, workers=args.workers)
     app = create_app(settings)  # applies pending migrations
+    app.state.freeze_gc_after_start = True  # one long-lived app in this process (see backend.app)
     print(f"vdlab: serving http://{args.host}:{args.port} (database {settings.database_url}, "
           f"{settings.workers} simulation workers)", flush=True)
     # h11, not httptools: httptools has no limit on the request head, so a 10 MB header was read

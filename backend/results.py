@@ -18,6 +18,7 @@ import csv
 import io
 import json
 import math
+import threading
 import zlib
 from typing import Any, Iterable, Mapping, Sequence
 
@@ -122,6 +123,13 @@ def summarize(result: Result) -> dict[str, Any]:
 PACK_MAGIC = b"VDLAB-F8S1\n"
 PACK_MAGIC_ZLIB = b"VDLAB-F8Z1\n"
 _ZSTD_LEVEL = 1
+_codec = threading.local()  # one compressor per thread (not safe to share): its first use allocates
+
+
+def _compressor() -> zstandard.ZstdCompressor:
+    if not hasattr(_codec, "compressor"):
+        _codec.compressor = zstandard.ZstdCompressor(level=_ZSTD_LEVEL)
+    return _codec.compressor
 
 
 def _shuffled(flat: np.ndarray) -> bytes:
@@ -148,7 +156,7 @@ def pack(result: Result) -> bytes:
         return buf.getvalue()
     header = {"keys": list(arrays), "shapes": [list(a.shape) for a in arrays.values()]}
     flat = np.concatenate([a.astype("<f8").reshape(-1) for a in arrays.values()]) if arrays else np.zeros(0)
-    data = zstandard.ZstdCompressor(level=_ZSTD_LEVEL).compress(_shuffled(flat))
+    data = _compressor().compress(_shuffled(flat))
     return PACK_MAGIC + json.dumps(header).encode() + b"\n" + data
 
 

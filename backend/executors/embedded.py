@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import asyncio
 import concurrent.futures
+import gc
 import logging
 import multiprocessing
 import os
@@ -56,6 +57,11 @@ WORKER_START_TIMEOUT_S = 120.0  # a worker that has not even imported the labs b
 def _worker_main(conn: Connection) -> None:
     """Loop of one worker process: receive a job, run it, send the outcome. ``None`` ends it."""
     import_labs()
+    # What exists now (numpy, scipy, every lab) lives as long as the worker: out of the garbage
+    # collector's way. Unfrozen, its full collections walked all of it and took a tenth of the
+    # worker's CPU on short runs (py-spy, clutch vehicle-start).
+    gc.collect()
+    gc.freeze()
     conn.send(("ready", os.getpid()))
     while True:
         try:
