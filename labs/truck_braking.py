@@ -13,6 +13,7 @@ from typing import Literal
 
 import numpy as np
 from pydantic import model_validator
+from scipy.signal import lfilter
 
 from labs.base import (TEXTS_DIR, Animation, Dataset, DesignGrade, Experiment, ExperimentInputs, Lab, Metric,
                        MetricSpec, ParameterSet, Plot, Result, Series, SignalSpec, Table, Task, param,
@@ -331,13 +332,16 @@ def planar_truck(p: TruckBrakingParameters, state: str) -> PlanarTruck:
 def simulate_straight(p: TruckBrakingParameters, i: StraightBrakingInputs, progress=None):
     r = load_rules()
     brakes = brake_system(i, p, r.g)
-    man = BrakingManoeuvre(
+    return simulate_braking(planar_truck(p, i.load_state), brakes, manoeuvre(i), progress=progress), r
+
+
+def manoeuvre(i: StraightBrakingInputs) -> BrakingManoeuvre:
+    return BrakingManoeuvre(
         initial_speed=i.initial_speed / 3.6, demand_pressure=min(i.demand_pressure, i.max_pressure),
         demand_kind=i.demand_kind, ramp_time=i.ramp_time, initial_yaw_rate=i.initial_yaw_rate,
         steer_pulse=math.radians(i.steer_pulse), steer_pulse_start=i.steer_pulse_start,
         steer_pulse_duration=i.steer_pulse_duration, steer_step=math.radians(i.steer_step),
         steer_step_time=i.steer_step_time, brake_imbalance=i.brake_imbalance / 100.0, t_end=i.duration)
-    return simulate_braking(planar_truck(p, i.load_state), brakes, man, progress=progress), r
 
 
 def run_straight_braking(p: TruckBrakingParameters, i: StraightBrakingInputs, progress) -> Result:
@@ -374,6 +378,81 @@ def run_straight_braking(p: TruckBrakingParameters, i: StraightBrakingInputs, pr
                           meta={"wheelbase": p.wheelbase, "track": p.track})],
     )
     return res
+
+
+# --------------------------------------------------------------------------------------------
+# Output sizes (Experiment.output_points), so the service refuses a run over VDLAB_MAX_OUTPUT_POINTS
+# before simulating it. Axle scales and the brake-design check are exact (fixed grids); straight
+# braking is a lower bound: its run ends when the truck stops, which only the simulation knows.
+# --------------------------------------------------------------------------------------------
+
+AXLE_SCALES_SAMPLES = 551  # PitchTruck.simulate: 0..5.5 s at 100 Hz
+AXLE_SCALES_COLUMNS = 1 + 5  # time, two axle loads, acceleration, pitch, heave
+ADHESION_SAMPLES = 401  # braking rates z of each adhesion curve
+ADHESION_COLUMNS = 1 + 9  # z and nine series, per load state
+STRAIGHT_COLUMNS = 1 + len(SIGNALS) + 2  # time, the model's signals, speed in km/h and yaw in degrees
+# The shortest stop below is a bound of the model's own discrete steps; the margin covers what it leaves
+# out (the linearly implicit wheel step's error, the rotating frame's discrete update of the speed).
+STOP_TIME_MARGIN = 0.98
+
+
+def axle_scales_points(p: TruckBrakingParameters, i: AxleScalesInputs) -> int:
+    return AXLE_SCALES_SAMPLES * AXLE_SCALES_COLUMNS
+
+
+def brake_design_points(p: TruckBrakingParameters, i: BrakeDesignCheckInputs) -> int:
+    return len(STATES) * ADHESION_SAMPLES * ADHESION_COLUMNS
+
+
+def shortest_stop_steps(p: TruckBrakingParameters, i: StraightBrakingInputs) -> int | None:
+    """A lower bound of the model step at which straight braking can stop, None if it cannot stop
+    within the simulated time.
+
+    Always: the speed falls at most at the friction limit mu_peak (N_front + N_rear)/m (each axle's
+    combined-slip force is at most mu_peak times its load). When the truck runs straight (no yaw rate,
+    no brake imbalance, no steering: it never yaws), also at most by the brakes' impulse so far: the
+    chamber pressures as the model builds them (lag, valve), of which a rolling wheel passes on at most
+    its brake torque (slowing the wheel itself takes the rest). The best split, brakes up to one step and
+    friction after it, is the bound. Why not always: a yawing truck (any yaw rate, imbalance or steer)
+    can spin and slide sideways, and then it stops on friction far sooner than its brakes alone would
+    stop it (weak brakes and 0.5 rad/s initial yaw rate: in less than half the time)."""
+    r = load_rules()
+    truck = planar_truck(p, i.load_state)
+    man = manoeuvre(i)
+    m, l1, h, L = truck.mass, truck.cg_x, truck.cg_height, truck.wheelbase
+    mu = truck.front_tyre.mu_peak
+    if mu * h >= L:
+        return 0  # no friction limit on the deceleration (the rear axle would lift): no bound but the start
+    # the deceleration's limit, with the load on the front axle growing as the truck brakes (the rear
+    # axle's load cannot fall below zero)
+    a_max = mu * r.g * max(1.0, (L - l1) / (L - mu * h))
+    n = int(round(man.t_end / man.dt))
+    k = np.arange(n + 1)
+    lost = a_max * man.dt * k  # the most speed lost by step k: at the friction limit
+    if man.initial_yaw_rate == 0.0 and man.brake_imbalance == 0.0 and man.steer_pulse == 0.0 and man.steer_step == 0.0:
+        brakes = brake_system(i, p, r.g)
+        demand = np.array([man.demand(t) for t in k * man.dt]) if man.demand_kind == "ramp" else np.full(n + 1, man.demand_pressure)
+        a = math.exp(-man.dt / brakes.time_constant)
+        # the model's chamber pressures: p[k+1] = pd[k] + (p[k] - pd[k]) a from 0 (lag_step)
+        front = lfilter([0.0, 1.0 - a], [1.0, -a], demand)
+        rear = lfilter([0.0, 1.0 - a], [1.0, -a], brakes.valve.output(demand, truck.static_rear_load))
+        force = (brakes.front_gain * np.maximum(front - brakes.threshold, 0.0)
+                 + brakes.rear_gain * np.maximum(rear - brakes.threshold, 0.0))
+        impulse = np.concatenate([[0.0], np.cumsum(force[:-1]) * man.dt / m])  # speed lost to the brakes by step k
+        # brakes up to step j, friction from j to k, for the best j <= k
+        lost = np.minimum(lost, np.minimum.accumulate(impulse - a_max * man.dt * k) + a_max * man.dt * k)
+    can_stop = np.flatnonzero((man.initial_speed - lost < man.v_stop) & (k > 0))  # the model's stop test
+    if can_stop.size == 0:
+        return None
+    return int(can_stop[0] * STOP_TIME_MARGIN)
+
+
+def straight_braking_points(p: TruckBrakingParameters, i: StraightBrakingInputs) -> int:
+    """Exact when the truck cannot stop in the simulated time, else a lower bound (see shortest_stop_steps)."""
+    man = manoeuvre(i)
+    stop = shortest_stop_steps(p, i)
+    steps = int(round(man.t_end / man.dt)) if stop is None else stop
+    return (steps // max(1, man.output_every) + 1) * STRAIGHT_COLUMNS  # a row every output_every steps from 0
 
 
 # --------------------------------------------------------------------------------------------
@@ -538,7 +617,7 @@ LAB = TruckBrakingLab(
         Experiment(
             id="axle-scales", title="Axle scales",
             description="Weigh both axles at standstill or while the truck accelerates or brakes at a constant rate.",
-            inputs=AxleScalesInputs, run=run_axle_scales,
+            inputs=AxleScalesInputs, run=run_axle_scales, output_points=axle_scales_points,
             signals=[SignalSpec("axle_load_front", "N"), SignalSpec("axle_load_rear", "N"),
                      SignalSpec("acceleration", "m/s^2"), SignalSpec("pitch", "rad"), SignalSpec("heave", "m")],
             metrics=[MetricSpec("axle_load_front", "N"), MetricSpec("axle_load_rear", "N"),
@@ -553,6 +632,7 @@ LAB = TruckBrakingLab(
             description="Adhesion utilisation f1(z), f2(z) laden and unladen against the regulation's corridor, "
                         "with pass/fail, margins and failing z ranges per condition.",
             inputs=BrakeDesignCheckInputs, run=run_brake_design, estimates=BRAKE_ESTIMATES,
+            output_points=brake_design_points,
             signals=[SignalSpec("f1", "-"), SignalSpec("f2", "-"), SignalSpec("ideal", "-")],
             metrics=[MetricSpec(f"{s}_{c}_pass", "-") for s in STATES for c in ("braking_rate", "lock_sequence", "type0")]
             + [MetricSpec("all_pass", "-")],
@@ -563,7 +643,7 @@ LAB = TruckBrakingLab(
         Experiment(
             id="straight-braking", title="Straight braking",
             description="Brake from speed with your design and a small disturbance; see which axle locks first.",
-            inputs=StraightBrakingInputs, run=run_straight_braking,
+            inputs=StraightBrakingInputs, run=run_straight_braking, output_points=straight_braking_points,
             signals=[SignalSpec(n, u, lab) for n, u, lab in SIGNALS],
             metrics=[MetricSpec("stopping_distance", "m"), MetricSpec("mfdd", "m/s^2"),
                      MetricSpec("first_locked_axle", "-"), MetricSpec("max_yaw_angle", "deg")],

@@ -239,3 +239,78 @@ def test_hidden_parameters_need_estimates_and_bad_estimates_name_the_field():
     swapped = exp.inputs(**_estimates({**TRUE_TRUCK, "mass_laden": 8000.0, "mass_unladen": 17000.0}))
     with pytest.raises(ValidationError, match="mass_laden must be greater than mass_unladen"):
         with_estimates(LAB.validate_parameters(P), swapped, exp.estimates)
+
+
+def _sizes(experiment, inputs, params=None):
+    """(declared, real) output size of one run (issue 8.3's up-front check)."""
+    params = {**P, **(params or {})}
+    exp = LAB.experiment(experiment)
+    declared = exp.expected_points(LAB.validate_parameters(params), exp.inputs.model_validate(inputs))
+    return declared, LAB.run(experiment, params, inputs).n_points()
+
+
+@pytest.mark.parametrize("experiment, inputs", [
+    ("axle-scales", {}),
+    ("axle-scales", {"load_state": "unladen", "acceleration": -1.5}),
+    ("brake-design", {}),
+    ("brake-design", {"valve": "knee", "knee_pressure_unladen": 3.0, "knee_ratio": 0.5}),
+    # running straight without braking force (none demanded, or no more than the threshold): the truck
+    # cannot stop, so it runs the whole duration (exact)
+    ("straight-braking", {"demand_pressure": 0.0, "duration": 3.0, "initial_yaw_rate": 0.0}),
+    ("straight-braking", {"demand_pressure": 0.3, "threshold_pressure": 0.3, "duration": 7.5, "initial_yaw_rate": 0.0}),
+])
+def test_declared_output_size_is_exact_for_fixed_grids(experiment, inputs):
+    declared, real = _sizes(experiment, inputs)
+    assert declared == real
+
+
+@pytest.mark.parametrize("inputs", [
+    {"initial_yaw_rate": 0.0},
+    {"initial_yaw_rate": 0.0, "load_state": "laden", "initial_speed": 120.0, "duration": 20.0},
+    {"initial_yaw_rate": 0.0, "demand_kind": "ramp", "ramp_time": 3.0, "demand_pressure": 5.0},
+    {"initial_yaw_rate": 0.0, "front_brake_gain": 3000.0, "rear_brake_gain": 3000.0, "duration": 20.0},  # brakes limit
+    {"initial_yaw_rate": 0.0, "valve": "proportional", "rear_ratio_unladen": 0.4, "rear_ratio_laden": 0.9},
+])
+def test_straight_braking_declares_a_close_lower_bound_when_the_truck_runs_straight(inputs):
+    """The run ends when the truck stops; running straight, the brakes' pressure build-up and the
+    friction limit bound how soon: never above the real size, and within 25 % of it. Not 15 %: the
+    bound must allow the peak friction (a truck whose wheels keep turning can use it), while a locked
+    axle slides at mu_slide, 0.65/0.8 of it here (1.11-1.18 x measured for these inputs)."""
+    declared, real = _sizes("straight-braking", inputs)
+    assert declared <= real <= 1.25 * declared
+
+
+@pytest.mark.parametrize("inputs", [
+    {},  # the default 0.01 rad/s initial yaw rate
+    {"steer_pulse": 5.0},
+    {"initial_yaw_rate": 0.5, "brake_imbalance": 20.0},
+])
+def test_straight_braking_declares_a_lower_bound_when_the_truck_yaws(inputs):
+    """A yawing truck can spin and stop on friction before its brakes would stop it: only the friction
+    limit bounds the stop, which is looser (about 1.2-1.3 x below the real size here)."""
+    declared, real = _sizes("straight-braking", inputs)
+    assert declared <= real <= 1.4 * declared
+
+
+def test_straight_braking_declared_size_never_exceeds_the_real_one_for_random_trucks_and_inputs():
+    """Never refuse a run that fits: generated trucks with random designs, demands and disturbances
+    (half of them straight, where the tighter brake bound is used), including spins and weak brakes."""
+    rng = np.random.default_rng(7)
+    for n in range(24):
+        params = LAB.generate_parameters(rng)
+        straight = n % 2 == 0
+        inputs = {
+            "load_state": str(rng.choice(["laden", "unladen"])), "initial_speed": float(rng.uniform(6.0, 120.0)),
+            "demand_kind": str(rng.choice(["step", "ramp"])), "demand_pressure": float(rng.uniform(0.5, 10.0)),
+            "ramp_time": float(rng.uniform(0.1, 4.0)), "duration": 20.0,
+            "front_brake_gain": float(rng.uniform(3000.0, 30000.0)), "rear_brake_gain": float(rng.uniform(3000.0, 30000.0)),
+            "threshold_pressure": float(rng.uniform(0.0, 1.0)), "valve": str(rng.choice(["none", "proportional", "knee"])),
+            "rear_ratio_unladen": float(rng.uniform(0.2, 1.0)), "knee_pressure_unladen": float(rng.uniform(0.0, 7.0)),
+            "knee_ratio": float(rng.uniform(0.0, 1.0)),
+            "initial_yaw_rate": 0.0 if straight else float(rng.choice([-0.5, 0.5])),
+            "brake_imbalance": 0.0 if straight else float(rng.uniform(-20.0, 20.0)),
+        }
+        if n % 4 == 1:
+            inputs |= {"steer_pulse": float(rng.uniform(-10.0, 10.0)), "steer_step": float(rng.uniform(-10.0, 10.0))}
+        declared, real = _sizes("straight-braking", inputs, params)
+        assert declared <= real, (n, inputs)
