@@ -568,6 +568,47 @@ def test_a_failing_output_estimate_does_not_refuse_the_run(client, users, monkey
     assert run["status"] == "done"  # the estimate is the lab's bug; the worker's own check still applies
 
 
+
+def _refused_before_running(client, app, who, lab, experiment, inputs, field):
+    """A real lab's run over the output limit: 422 naming ``field``, the size in the message, no Run row."""
+    r = post_run(client, who, lab=lab, experiment=experiment, inputs=inputs)
+    assert r.status_code == 422, r.text
+    assert field_names(r) == [field]
+    assert "VDLAB_MAX_OUTPUT_POINTS" in r.json()["error"]["message"]
+    with app.state.sessionmaker() as db:
+        assert db.scalar(select(func.count()).select_from(Run)) == 0  # nothing stored, nothing simulated
+
+
+def test_truck_braking_over_the_output_limit_is_422_before_running(client, app, settings, users, monkeypatch):
+    # 20 s without braking force, running straight: the truck cannot stop, 2001 samples x 24 columns
+    monkeypatch.setattr(settings, "max_output_points", 20_000)
+    assert app.state.runner.settings is settings
+    alice = users["alice"]
+    coast = {"initial_yaw_rate": 0.0, "demand_pressure": 0.0}
+    _refused_before_running(client, app, alice, "truck-braking", "straight-braking", {**coast, "duration": 20.0},
+                            "inputs.duration")
+    run = post_run(client, alice, lab="truck-braking", experiment="straight-braking", inputs={**coast, "duration": 5.0})
+    assert run.status_code == 201 and run.json()["status"] == "done", run.text  # 501 x 24 numbers fit
+
+
+def test_handling_linear_over_the_output_limit_is_422_before_running(client, app, settings, users, monkeypatch):
+    alice = users["alice"]
+    # five speeds x two models x 2000 frequency points x 5 columns: 100 342 numbers > 50 000
+    _refused_before_running(client, app, alice, "handling-linear", "bicycle",
+                            {"points": 2000, "speeds": [10.0, 20.0, 30.0, 40.0, 50.0]}, "inputs")
+    monkeypatch.setattr(settings, "max_output_points", 10_000)
+    # 10 s of step steer: 501 samples x 23 columns = 11 523 numbers
+    _refused_before_running(client, app, alice, "handling-linear", "step-steer", {"duration": 10.0}, "inputs.duration")
+
+
+def test_awd_coupling_over_the_output_limit_is_422_before_running(client, app, users):
+    # the whole urban cycle: 10 801 samples x 60 columns and its route, far over this server's 50 000
+    _refused_before_running(client, app, users["alice"], "awd-coupling", "urban-cycle", {"coupling_mode": "locked"},
+                            "inputs")
+    _refused_before_running(client, app, users["alice"], "awd-coupling", "urban-cycle",
+                            {"cycle": "custom", "custom_time": [0.0, 100.0], "custom_speed": [0.0, 5.0]}, "inputs")
+
+
 def test_wait_zero_gives_202_then_poll_until_done_with_progress(client, users):
     alice = users["alice"]
     r = post_run(client, alice, wait=0, experiment="sleep", inputs={"seconds": 1.5, "steps": 3})
