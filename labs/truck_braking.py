@@ -431,7 +431,7 @@ def shortest_stop_steps(p: TruckBrakingParameters, i: StraightBrakingInputs) -> 
     lost = a_max * man.dt * k  # the most speed lost by step k: at the friction limit
     if man.initial_yaw_rate == 0.0 and man.brake_imbalance == 0.0 and man.steer_pulse == 0.0 and man.steer_step == 0.0:
         brakes = brake_system(i, p, r.g)
-        demand = np.array([man.demand(t) for t in k * man.dt]) if man.demand_kind == "ramp" else np.full(n + 1, man.demand_pressure)
+        demand = np.array([man.demand(t) for t in k * man.dt])  # the model's demand at each step
         a = math.exp(-man.dt / brakes.time_constant)
         # the model's chamber pressures: p[k+1] = pd[k] + (p[k] - pd[k]) a from 0 (lag_step)
         front = lfilter([0.0, 1.0 - a], [1.0, -a], demand)
