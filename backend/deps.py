@@ -69,7 +69,11 @@ def bearer_token(request: Request) -> str | None:
 oauth2_scheme = OAuth2PasswordBearer(tokenUrl="/api/v1/auth/token", auto_error=False)
 
 
-def current_login(request: Request, db: DB, _openapi: Annotated[str | None, Depends(oauth2_scheme)] = None) -> Token:
+def authenticate(request: Request, db: Session) -> Token:
+    """The login of this request (bearer token or session cookie + CSRF), its user loaded; 401/403.
+
+    The one way a request is authenticated: the ``current_login`` dependency calls it, and so does a
+    route that does all of its database work in one thread hop (``POST /runs``)."""
     token = bearer_token(request)
     via_cookie = False
     if token is None:
@@ -85,13 +89,16 @@ def current_login(request: Request, db: DB, _openapi: Annotated[str | None, Depe
     if via_cookie and request.method not in SAFE_METHODS and not csrf_matches(row, request.headers.get(CSRF_HEADER)):
         raise ApiError(403, f"missing or wrong {CSRF_HEADER} header (copy it from the {CSRF_COOKIE} cookie)",
                        code="csrf")
-    row.user  # noqa: B018 - loads the user here, in this dependency's thread, so current_user needs none
     request.state.login = row
     return row
 
 
+def current_login(request: Request, db: DB, _openapi: Annotated[str | None, Depends(oauth2_scheme)] = None) -> Token:
+    return authenticate(request, db)
+
+
 async def current_user(login: Annotated[Token, Depends(current_login)]) -> User:
-    # async: no I/O here (the user was loaded with the login), and one thread hop less per request
+    # async: no I/O here (lookup_token loads the user with the login), and one thread hop less per request
     return login.user
 
 

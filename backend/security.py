@@ -12,8 +12,8 @@ import secrets
 from datetime import datetime, timedelta, timezone
 
 from pwdlib import PasswordHash
-from sqlalchemy import select
-from sqlalchemy.orm import Session
+from sqlalchemy import bindparam, select
+from sqlalchemy.orm import Session, joinedload
 
 from backend.db.tables import Token, User
 
@@ -60,9 +60,15 @@ def issue_token(db: Session, user: User, kind: str, ttl_hours: float) -> tuple[s
     return token, csrf, row
 
 
+# Built once (every signed-in request runs it), the user in the same query: a lazy load of
+# ``Token.user`` was a second query, and building the statement per request cost more than running it.
+_LOGIN_BY_HASH = select(Token).options(joinedload(Token.user, innerjoin=True)).where(
+    Token.token_hash == bindparam("token_hash"))
+
+
 def lookup_token(db: Session, token: str) -> Token | None:
-    """The live login for this token, or None when unknown, expired or revoked."""
-    row = db.scalar(select(Token).where(Token.token_hash == sha256(token)))
+    """The live login for this token (its ``user`` loaded), or None when unknown, expired or revoked."""
+    row = db.scalar(_LOGIN_BY_HASH, {"token_hash": sha256(token)})
     if row is None or row.revoked_at is not None or row.expires_at <= datetime.now(timezone.utc):
         return None
     return row

@@ -3,9 +3,9 @@
 from __future__ import annotations
 
 from datetime import datetime
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
-from fastapi import APIRouter, Query, Request, Response
+from fastapi import APIRouter, Depends, Query, Request, Response
 from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import JSONResponse, PlainTextResponse
 from pydantic import BaseModel, ConfigDict, Field
@@ -14,7 +14,8 @@ from sqlalchemy.orm import Session, defer
 
 from backend import admission
 from backend.db.tables import Assignment, Run, User
-from backend.deps import DB, MAX_ID, CurrentUser, IdPath, SettingsDep, course_role, is_staff
+from backend.deps import (DB, MAX_ID, CurrentUser, IdPath, SettingsDep, authenticate, course_role, is_staff,
+                          oauth2_scheme)
 from backend.errors import ERRORS, ApiError
 from backend.results import (DataSelectionError, data_csv, data_json, data_mat, matrix_csv, unpack,
                              visible_parameters)
@@ -209,8 +210,9 @@ def readable_run(db: Session, user: User, run_id: int) -> Run:
              responses={201: {"model": RunOut, "description": "Finished within ?wait seconds (or from the cache)"},
                         202: {"model": RunOut, "description": "Accepted: queued or running; poll GET /runs/{id}"},
                         **ERRORS})
-async def create_run(body: RunCreate, request: Request, response: Response, db: DB, user: CurrentUser,
-                     wait: float = Query(0, ge=0, le=60, description="seconds to wait for the result")) -> dict:
+async def create_run(body: RunCreate, request: Request, response: Response,
+                     wait: float = Query(0, ge=0, le=60, description="seconds to wait for the result"),
+                     _openapi: Annotated[str | None, Depends(oauth2_scheme)] = None) -> dict:
     """Validate and start a run. With ``?wait=S`` the answer waits up to S s for the result.
 
     In a student's assignment run, an experiment's estimate inputs (``Experiment.estimates``, e.g.
@@ -218,29 +220,38 @@ async def create_run(body: RunCreate, request: Request, response: Response, db: 
     one is a 422 naming ``inputs.<name>`` and what to measure. Elsewhere an omitted one means the
     parameter's own value."""
     runner = request.app.state.runner
+    sessionmaker = request.app.state.sessionmaker
 
-    def start() -> tuple[Run, dict]:
-        run = runner.submit(db, user, body.lab, body.experiment, body.parameters, body.inputs, body.assignment)
-        out = run_out(db, user, run)
-        db.commit()  # ends the read transaction: no connection is held while the run is waited for
-        return run, out
+    # Every run passes here: its database work (sign-in, validation against the stored parameter set,
+    # the cache, the new row) is done in one thread hop and one session, committed before the answer.
+    # The DB / CurrentUser dependencies would take four hops (session in, login, route, session out),
+    # each about 0.15 ms of CPU: as much as the rest of the request's own work.
+    def start() -> tuple[int, dict]:
+        with sessionmaker() as db:
+            user = authenticate(request, db).user
+            run = runner.submit(db, user, body.lab, body.experiment, body.parameters, body.inputs, body.assignment)
+            out = run_out(db, user, run)
+            db.commit()  # no connection is held while the run is waited for
+        return run.id, out
 
-    run, out = await run_in_threadpool(start)
+    run_id, out = await run_in_threadpool(start)
     if out["status"] not in ("done", "failed") and wait > 0:
         # Waiting needs neither a thread nor a connection: the admission slot goes back meanwhile.
         admission.release_slot(request.state)
-        outcome = await runner.wait_outcome_async(run.id, wait)
+        outcome = await runner.wait_outcome_async(run_id, wait)
         if outcome is not None:
             out = with_outcome(out, outcome)  # what was just stored, without reading it back
         else:  # still running after ?wait (or its outcome could not be stored): the database says
             try:
                 await admission.reacquire_slot(request.state)
             except admission.Overloaded:
-                out["status"] = runner.live_status(run.id) or out["status"]
+                out["status"] = runner.live_status(run_id) or out["status"]
             else:
                 def reload() -> dict:
-                    db.refresh(run)
-                    return run_out(db, user, run, runner.live_progress(run.id), runner.live_status(run.id))
+                    with sessionmaker() as db:
+                        run = db.get(Run, run_id, options=[defer(Run.data)])
+                        return run_out(db, request.state.login.user, run, runner.live_progress(run_id),
+                                       runner.live_status(run_id))
 
                 out = await run_in_threadpool(reload)
     response.status_code = 201 if out["status"] in ("done", "failed") else 202

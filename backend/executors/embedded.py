@@ -417,6 +417,10 @@ class EmbeddedExecutor:
                 update_active(self.sessionmaker, job.run_id, progress=fraction)
         elif kind == "outcome":
             w.job = None
+            # The next queued run goes to the worker first, then this outcome is stored: the worker
+            # computes while the dispatcher writes (storing first left it idle for the write, and
+            # for the GIL the dispatcher waited for under load).
+            self._assign_jobs()
             self._finish(job, msg[2])
 
     def _finish(self, job: _Job, outcome: dict[str, Any]) -> None:
