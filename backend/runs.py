@@ -16,6 +16,7 @@ the service, which asks the executor for what only it knows (live progress, the 
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 import logging
@@ -23,8 +24,8 @@ import math
 from typing import Any, Mapping
 
 from pydantic import ValidationError
-from sqlalchemy import select
-from sqlalchemy.orm import Session, defer, sessionmaker
+from sqlalchemy import Select, bindparam, insert, select
+from sqlalchemy.orm import Session, sessionmaker
 
 from backend.config import Settings, server_secret
 from backend.db.tables import Run, User
@@ -112,6 +113,29 @@ def check_output_size(settings: Settings, lab: Lab, experiment, parameters: Mapp
     raise ApiError(422, f"invalid inputs: {name}: {message}", fields=[{"field": name, "message": message}])
 
 
+@functools.lru_cache(maxsize=2)
+def _cache_source_query(sandbox: bool) -> Select:
+    """The first finished run with the same cache key, model version and lab that has its arrays
+    (``:key``, ``:version``, ``:lab``). Built once: every submission runs it."""
+    same = [Run.cache_key == bindparam("key"), Run.status == STATUS_DONE, Run.model_version == bindparam("version"),
+            Run.lab_id == bindparam("lab"), Run.data.is_not(None)]
+    if sandbox:
+        # a sandbox run never reuses an assignment run: "cached" (or its speed) would tell a student
+        # that the parameters they guessed are exactly someone's hidden values
+        same.append(Run.assignment_id.is_(None))
+    return select(Run.id, Run.cached_from, Run.metrics, Run.summary).where(*same).order_by(Run.id).limit(1)
+
+
+def _insert(db: Session, run: Run) -> None:
+    """INSERT the new run's row and set ``run.id``; ``run`` stays a plain (transient) object.
+
+    Core instead of ``db.add`` + flush: the ORM's unit of work cost about half a millisecond of CPU
+    per run for one row that nothing in this request changes afterwards."""
+    table = Run.__table__
+    values = {c.key: getattr(run, c.key) for c in table.columns if c.key != "id" and getattr(run, c.key) is not None}
+    run.id = db.execute(insert(table).values(values)).inserted_primary_key[0]
+
+
 def _same_value(a: Any, b: Any) -> bool:
     if isinstance(a, str) and isinstance(b, (int, float)) and not isinstance(b, bool):
         try:  # a number sent as text, as pydantic would read it
@@ -190,30 +214,24 @@ class RunService:
         key = cache_key(lab_obj, exp.id, full, inputs_full)
         run = Run(user_id=user.id, assignment_id=assignment_id, lab_id=lab_obj.id, experiment_id=exp.id,
                   parameters=full, inputs=inputs_full, status=STATUS_QUEUED, progress=0.0,
-                  model_version=lab_obj.version, cache_key=key)
-        same = [Run.cache_key == key, Run.status == STATUS_DONE, Run.model_version == lab_obj.version,
-                Run.lab_id == lab_obj.id, Run.data.is_not(None)]
-        if assignment_id is None:
-            # a sandbox run never reuses an assignment run: "cached" (or its speed) would tell a student
-            # that the parameters they guessed are exactly someone's hidden values
-            same.append(Run.assignment_id.is_(None))
+                  model_version=lab_obj.version, cache_key=key, created_at=utcnow(), executions=0)
         # The arrays are neither read nor copied: a cached run keeps data NULL and is served from its
         # source's row (``cached_from``; backend.api.runs reads it there). A copy per cache hit made a
         # class's reruns of one AWD cycle cost 2.7 MB of database each (docs/deadline-cost.md).
-        source = db.scalars(select(Run).options(defer(Run.data)).where(*same).order_by(Run.id).limit(1)).first()
+        source = db.execute(_cache_source_query(sandbox=assignment_id is None),
+                            {"key": key, "version": lab_obj.version, "lab": lab_obj.id}).first()
         if source is not None:
-            now = utcnow()
             run.status, run.progress = STATUS_DONE, 1.0
             run.cached_from = source.cached_from or source.id
             run.metrics, run.summary = source.metrics, source.summary
-            run.started_at = run.finished_at = now
+            run.started_at = run.finished_at = run.created_at
             run.wall_time_s = 0.0
-            db.add(run)
+            _insert(db, run)
             db.commit()
             return run
 
         run.runner = self.executor.owner
-        db.add(run)
+        _insert(db, run)
         db.commit()
         payload = make_payload(run.id, lab_obj, exp.id, full, inputs_full, self.settings.max_output_points)
         try:
