@@ -107,10 +107,12 @@ def check_output_size(settings: Settings, lab: Lab, experiment, parameters: Mapp
         return
     if n is None or n <= settings.max_output_points:
         return
-    name = "inputs.duration" if "duration" in type(inputs_model).model_fields else "inputs"
+    names = experiment.output_inputs or (("duration",) if "duration" in type(inputs_model).model_fields else ())
+    fields = [f"inputs.{name}" for name in names] or ["inputs"]
     message = (f"the result would have {n} numbers, more than the limit of {settings.max_output_points} per run "
                "(VDLAB_MAX_OUTPUT_POINTS); ask for a shorter duration, a coarser output step or fewer sweep values")
-    raise ApiError(422, f"invalid inputs: {name}: {message}", fields=[{"field": name, "message": message}])
+    raise ApiError(422, f"invalid inputs: {', '.join(fields)}: {message}",
+                   fields=[{"field": name, "message": message} for name in fields])
 
 
 @functools.lru_cache(maxsize=2)

@@ -562,7 +562,7 @@ LAB = Lab(
                    # wall time: a cycle takes about 1 s compiled, plus up to ~15 s of one-off numba compile in a
                    # fresh install on a loaded machine; 120 s keeps a stuck run from holding a worker for long
                    duration=lambda i: make_cycle(i).duration, max_duration=MAX_CYCLE_DURATION, wall_time_s=120.0,
-                   output_points=cycle_points),
+                   output_points=cycle_points, output_inputs=("cycle", "custom_time")),
         Experiment("split-mu-corner", "Split-friction corner", "The corner with the split-friction patch alone "
                    "(20-40 s, same car, same entry speed as in the cycle).", CornerInputs, run_corner,
                    signals=SIGNALS, metrics=METRICS, plots=PLOTS_CORNER, animation=ANIMATION,

@@ -297,6 +297,7 @@ class Experiment:
     :meth:`Result.n_points` counts them (every x and series value of every dataset, every matrix
     entry). The service refuses a run over its output limit with a 422 before simulating it;
     without the hook it can only find out after the run. :func:`grid_points` helps.
+    ``output_inputs`` names the inputs that size grows with, for that 422.
     """
 
     id: str
@@ -315,6 +316,9 @@ class Experiment:
     max_duration: float | None = None
     wall_time_s: float | None = None
     output_points: Callable[[Any, Any], int] | None = None
+    # The inputs the output size grows with: a 422 over the output limit names them (default: the
+    # ``duration`` input where there is one, else just "inputs").
+    output_inputs: tuple[str, ...] = ()
     # Estimate inputs: {input name: parameter name}. Each input stands in for a parameter that may be
     # hidden (a mass found on the axle scales): the experiment computes with the student's value, never
     # with the hidden one, which would otherwise come back out of its results. Each such input is an

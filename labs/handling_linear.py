@@ -726,7 +726,7 @@ LAB = Lab(
         Experiment(id="linearise", title="Linearise",
                    description="Trim straight ahead at a speed, linearise (central differences with step control), "
                                "eigenvalues, Bode diagrams of yaw rate and lateral acceleration, dslin.mat.",
-                   inputs=LineariseInputs, run=run_linearise, output_points=linearise_points,
+                   inputs=LineariseInputs, run=run_linearise, output_points=linearise_points, output_inputs=("points",),
                    metrics=[MetricSpec("trim_residual", "-"), MetricSpec("yaw_rate_gain", "1/s"),
                             MetricSpec("lateral_acceleration_gain", "m/s^2/rad")],
                    plots=_BODE_YAW + _BODE_AY + [_POLES]),
@@ -782,13 +782,13 @@ LAB = Lab(
         Experiment(id="bicycle", title="Bicycle model against the complex model",
                    description="Your bicycle parameters give its state space; its Bode diagram is overlaid on the "
                                "linearised complex model at the same speeds.",
-                   inputs=BicycleInputs, run=run_bicycle, output_points=bicycle_points,
+                   inputs=BicycleInputs, run=run_bicycle, output_points=bicycle_points, output_inputs=("points", "speeds"),
                    metrics=[MetricSpec("stability_factor", "s^2/m^2"), MetricSpec("characteristic_speed", "m/s")],
                    plots=_BODE_YAW + _BODE_AY + [_POLES]),
         Experiment(id="driver-loop", title="Driver-vehicle loop with preview",
                    description="A preview driver closes the loop around the linearised car: from the preview point's "
                                "lateral position to the car's, for several preview times.",
-                   inputs=DriverLoopInputs, run=run_driver_loop, output_points=driver_loop_points,
+                   inputs=DriverLoopInputs, run=run_driver_loop, output_points=driver_loop_points, output_inputs=("points", "preview_times"),
                    plots=[Plot(id="loop_magnitude", title="Car / preview-point lateral position: magnitude",
                                dataset="bode", y=["magnitude"], log_x=True),
                           Plot(id="loop_phase", title="Car / preview-point lateral position: phase (unwrapped)",

@@ -569,11 +569,12 @@ def test_a_failing_output_estimate_does_not_refuse_the_run(client, users, monkey
 
 
 
-def _refused_before_running(client, app, who, lab, experiment, inputs, field):
-    """A real lab's run over the output limit: 422 naming ``field``, the size in the message, no Run row."""
+def _refused_before_running(client, app, who, lab, experiment, inputs, *fields):
+    """A real lab's run over the output limit: 422 naming ``fields`` (the inputs its size grows with),
+    the size in the message, no Run row."""
     r = post_run(client, who, lab=lab, experiment=experiment, inputs=inputs)
     assert r.status_code == 422, r.text
-    assert field_names(r) == [field]
+    assert field_names(r) == list(fields)
     assert "VDLAB_MAX_OUTPUT_POINTS" in r.json()["error"]["message"]
     with app.state.sessionmaker() as db:
         assert db.scalar(select(func.count()).select_from(Run)) == 0  # nothing stored, nothing simulated
@@ -595,7 +596,8 @@ def test_handling_linear_over_the_output_limit_is_422_before_running(client, app
     alice = users["alice"]
     # five speeds x two models x 2000 frequency points x 5 columns: 100 342 numbers > 50 000
     _refused_before_running(client, app, alice, "handling-linear", "bicycle",
-                            {"points": 2000, "speeds": [10.0, 20.0, 30.0, 40.0, 50.0]}, "inputs")
+                            {"points": 2000, "speeds": [10.0, 20.0, 30.0, 40.0, 50.0]}, "inputs.points",
+                            "inputs.speeds")
     monkeypatch.setattr(settings, "max_output_points", 10_000)
     # 10 s of step steer: 501 samples x 23 columns = 11 523 numbers
     _refused_before_running(client, app, alice, "handling-linear", "step-steer", {"duration": 10.0}, "inputs.duration")
@@ -604,9 +606,10 @@ def test_handling_linear_over_the_output_limit_is_422_before_running(client, app
 def test_awd_coupling_over_the_output_limit_is_422_before_running(client, app, users):
     # the whole urban cycle: 10 801 samples x 60 columns and its route, far over this server's 50 000
     _refused_before_running(client, app, users["alice"], "awd-coupling", "urban-cycle", {"coupling_mode": "locked"},
-                            "inputs")
+                            "inputs.cycle", "inputs.custom_time")
     _refused_before_running(client, app, users["alice"], "awd-coupling", "urban-cycle",
-                            {"cycle": "custom", "custom_time": [0.0, 100.0], "custom_speed": [0.0, 5.0]}, "inputs")
+                            {"cycle": "custom", "custom_time": [0.0, 100.0], "custom_speed": [0.0, 5.0]},
+                            "inputs.cycle", "inputs.custom_time")
 
 
 def test_wait_zero_gives_202_then_poll_until_done_with_progress(client, users):
