@@ -69,11 +69,8 @@ def bearer_token(request: Request) -> str | None:
 oauth2_scheme = OAuth2PasswordBearer(tokenUrl="/api/v1/auth/token", auto_error=False)
 
 
-def authenticate(request: Request, db: Session) -> Token:
-    """The login of this request (bearer token or session cookie + CSRF), its user loaded; 401/403.
-
-    The one way a request is authenticated: the ``current_login`` dependency calls it, and so does a
-    route that does all of its database work in one thread hop (``POST /runs``)."""
+def presented_token(request: Request) -> tuple[str, bool]:
+    """The token the request presents, and whether it came in the session cookie; 401 when none."""
     token = bearer_token(request)
     via_cookie = False
     if token is None:
@@ -82,6 +79,21 @@ def authenticate(request: Request, db: Session) -> Token:
     if not token:
         raise ApiError(401, "sign in first: send 'Authorization: Bearer <token>' from POST /api/v1/auth/token",
                        headers={"WWW-Authenticate": "Bearer"})
+    return token, via_cookie
+
+
+async def require_token(request: Request, _openapi: Annotated[str | None, Depends(oauth2_scheme)] = None) -> None:
+    """For a route that authenticates inside its own thread hop (``authenticate``): a request without
+    any token is a 401 before its body is validated, as with ``CurrentUser``. No I/O."""
+    presented_token(request)
+
+
+def authenticate(request: Request, db: Session) -> Token:
+    """The login of this request (bearer token or session cookie + CSRF), its user loaded; 401/403.
+
+    The one way a request is authenticated: the ``current_login`` dependency calls it, and so does a
+    route that does all of its database work in one thread hop (``POST /runs``)."""
+    token, via_cookie = presented_token(request)
     row = lookup_token(db, token)
     if row is None:
         raise ApiError(401, "your session has expired or was signed out; sign in again",

@@ -15,7 +15,7 @@ from sqlalchemy.orm import Session, defer
 from backend import admission
 from backend.db.tables import Assignment, Run, User
 from backend.deps import (DB, MAX_ID, CurrentUser, IdPath, SettingsDep, authenticate, course_role, is_staff,
-                          oauth2_scheme)
+                          require_token)
 from backend.errors import ERRORS, ApiError
 from backend.results import (DataSelectionError, data_csv, data_json, data_mat, matrix_csv, unpack,
                              visible_parameters)
@@ -212,7 +212,7 @@ def readable_run(db: Session, user: User, run_id: int) -> Run:
                         **ERRORS})
 async def create_run(body: RunCreate, request: Request, response: Response,
                      wait: float = Query(0, ge=0, le=60, description="seconds to wait for the result"),
-                     _openapi: Annotated[str | None, Depends(oauth2_scheme)] = None) -> dict:
+                     _signed_in: Annotated[None, Depends(require_token)] = None) -> dict:
     """Validate and start a run. With ``?wait=S`` the answer waits up to S s for the result.
 
     In a student's assignment run, an experiment's estimate inputs (``Experiment.estimates``, e.g.

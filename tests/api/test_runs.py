@@ -815,3 +815,18 @@ def test_clutch_start_vehicle_start_through_the_api(client, users):
     assert declared <= set(run["metrics"]) or not declared
     data = client.get(f"{API}/runs/{run['id']}/data", headers=alice.headers)
     assert data.status_code == 200 and data.json()["datasets"]
+
+
+def test_submitting_without_sign_in_is_401_before_the_body_is_looked_at(client, app, users):
+    # POST /runs signs the request in inside its own thread hop; a request with no token at all must
+    # still be refused as unauthenticated (not told what is wrong with its body), and store nothing.
+    bad_body = {"lab": "clutch-start", "experiment": "vehicle-start", "inputs": {"duration": "long"}, "extra": 1}
+    for headers in ({}, {"Authorization": "Bearer "}):
+        r = client.post(f"{API}/runs", json=bad_body, headers=headers)
+        assert r.status_code == 401, r.text
+        assert r.headers["WWW-Authenticate"] == "Bearer"
+    r = client.post(f"{API}/runs", json={"lab": "clutch-start", "experiment": "vehicle-start"},
+                    headers={"Authorization": "Bearer not-a-token"})
+    assert r.status_code == 401 and "expired or was signed out" in r.json()["error"]["message"]
+    with app.state.sessionmaker() as db:
+        assert db.scalar(select(func.count()).select_from(Run)) == 0
