@@ -27,7 +27,6 @@ import json
 import os
 import signal
 import socket
-import statistics
 import subprocess
 import sys
 import tempfile
@@ -52,40 +51,52 @@ class Seeded:
     run_ids: list[int]  # one finished run per student, for polling
 
 
+def create_class(db, lab_id: str, students: int, max_attempts: int | None, code: str):
+    """A teacher, a course ``code``, an assignment of ``lab_id`` and ``students`` students with
+    bearer tokens (flushed, not committed): ``(assignment, [(student, token), ...])``. Shared by the
+    load scripts and the scale-out tests, which add what their scenario needs on top."""
+    from backend.db.tables import Assignment, Course, Membership, User
+    from backend.security import issue_token
+
+    teacher = User(username="teacher", name="T", email="", role="teacher", password_hash="!")
+    db.add(teacher)
+    db.flush()
+    course = Course(code=code, title=code.lower(), created_by=teacher.id)
+    db.add(course)
+    db.flush()
+    db.add(Membership(course_id=course.id, user_id=teacher.id, role="teacher"))
+    a = Assignment(course_id=course.id, lab_id=lab_id, title="deadline", max_attempts=max_attempts)
+    db.add(a)
+    db.flush()
+    people = []
+    for k in range(students):
+        # "!" is no Argon2 hash: nobody can sign in with a password, the tokens are the way in
+        u = User(username=f"s{k:04d}", name=f"S {k}", email="", role="student", password_hash="!")
+        db.add(u)
+        db.flush()
+        db.add(Membership(course_id=course.id, user_id=u.id, role="student"))
+        people.append((u, issue_token(db, u, "bearer", 4.0)[0]))
+    return a, people
+
+
 def seed(database_url: str, students: int, max_attempts: int) -> Seeded:
     """A course with ``students`` students, their tokens, an assignment and one finished run each."""
     from backend.db.session import init_database
-    from backend.db.tables import Assignment, Course, Membership, ParameterSetRow, Run, User
-    from backend.security import issue_token
+    from backend.db.tables import ParameterSetRow, Run
     from labs import get_lab
 
     sessionmaker = init_database(database_url)
     with sessionmaker() as db:
-        teacher = User(username="teacher", name="T", email="", role="teacher", password_hash="!")
-        db.add(teacher)
-        db.flush()
-        course = Course(code="LOAD", title="load", created_by=teacher.id)
-        db.add(course)
-        db.flush()
-        db.add(Membership(course_id=course.id, user_id=teacher.id, role="teacher"))
-        a = Assignment(course_id=course.id, lab_id=LAB, title="deadline", max_attempts=max_attempts)
-        db.add(a)
-        db.flush()
+        a, people = create_class(db, LAB, students, max_attempts, "LOAD")
         # At a deadline every student has opened the assignment before: their parameter sets exist.
         # One draw (with its reference answers, ~0.1 s of model time) serves every student here.
         lab = get_lab(LAB)
         values = lab.validate_parameters({}).model_dump(mode="json")
         answers = reference_answers_that_work(lab, values)
         tokens, ids, runs = [], [], []
-        for k in range(students):
-            # "!" is no Argon2 hash: nobody can sign in with a password, the tokens are the way in
-            u = User(username=f"s{k:04d}", name=f"S {k}", email="", role="student", password_hash="!")
-            db.add(u)
-            db.flush()
-            db.add(Membership(course_id=course.id, user_id=u.id, role="student"))
+        for k, (u, token) in enumerate(people):
             db.add(ParameterSetRow(assignment_id=a.id, student_id=u.id, roll=0, seed="load", source="manual",
                                    values=values, reference_answers=answers, model_version=lab.version))
-            token, _, _ = issue_token(db, u, "bearer", 4.0)
             run = Run(user_id=u.id, lab_id=LAB, experiment_id="vehicle-start", parameters={}, inputs={},
                       status="done", progress=1.0, model_version="load", cache_key=f"load-{k}",
                       summary={"metrics": {}, "datasets": [], "matrices": [], "tables": [], "messages": []})

@@ -24,11 +24,11 @@ import pytest
 from sqlalchemy import select
 
 from backend.db.session import dispose_engines, init_database
-from backend.db.tables import Assignment, Course, Membership, ParameterSetRow, ServerValue, Submission, User
+from backend.db.tables import Assignment, ParameterSetRow, ServerValue, Submission
 from backend.params import draw, lab_of
 from backend.secrets_store import SECRET_NAME
-from backend.security import derive_seed, issue_token
-from benchmarks.load_class import RawHTTP
+from backend.security import derive_seed
+from benchmarks.load_class import RawHTTP, create_class
 
 pytestmark = pytest.mark.timeout(180)
 
@@ -67,25 +67,9 @@ def seed_class(url: str, students: int, max_attempts: int | None) -> Seeded:
     sets yet (the processes draw them, racing each other)."""
     make_session = init_database(url)
     with make_session() as db:
-        teacher = User(username="teacher", name="T", email="", role="teacher", password_hash="!")
-        db.add(teacher)
-        db.flush()
-        course = Course(code="TWO", title="two web processes", created_by=teacher.id)
-        db.add(course)
-        db.flush()
-        db.add(Membership(course_id=course.id, user_id=teacher.id, role="teacher"))
-        a = Assignment(course_id=course.id, lab_id=LAB, title="deadline", max_attempts=max_attempts)
-        db.add(a)
-        db.flush()
-        ids, tokens = [], []
-        for k in range(students):
-            u = User(username=f"s{k:03d}", name=f"S {k}", email="", role="student", password_hash="!")
-            db.add(u)
-            db.flush()
-            db.add(Membership(course_id=course.id, user_id=u.id, role="student"))
-            tokens.append(issue_token(db, u, "bearer", 4.0)[0])
-            ids.append(u.id)
+        a, people = create_class(db, LAB, students, max_attempts, "TWO")
         db.commit()
+        ids, tokens = [u.id for u, _ in people], [t for _, t in people]
         return Seeded(a.id, ids, tokens)
 
 
