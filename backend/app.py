@@ -20,6 +20,7 @@ from backend.api import analytics, assignments, auth, courses, labs, lti, runs, 
 from backend.api.nul_guard import refuse_nul_characters
 from backend.config import Settings, get_settings, server_secret
 from backend.db.session import init_database
+from backend.reference_pool import pool_for
 
 FRONTEND_DIR = Path(__file__).resolve().parent.parent / "frontend"
 
@@ -66,6 +67,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.state.settings = settings
     app.state.sessionmaker = init_database(settings.database_url, settings.max_concurrent_requests)
     app.state.secret = server_secret(settings, app.state.sessionmaker)  # in the database: one for every process
+    app.state.reference_pool = pool_for(settings.workers)  # its processes start at the first draw
     errors.install(app)
 
     app.add_middleware(BodySizeLimit, max_bytes=settings.max_body_bytes)

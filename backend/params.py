@@ -63,9 +63,15 @@ def rng_from_seed(seed: str) -> np.random.Generator:
 
 def draw(lab: Lab, secret: str, assignment: Assignment, student_id: int, roll: int) -> tuple[str, dict, dict]:
     """(seed, values, reference answers) for one student and roll: deterministic given the secret."""
-    seed = derive_seed(secret, assignment.id, student_id, roll)
+    return draw_for(lab, secret, assignment.id, assignment.parameter_overrides or {}, student_id, roll)
+
+
+def draw_for(lab: Lab, secret: str, assignment_id: int, overrides: Mapping[str, Any], student_id: int,
+             roll: int) -> tuple[str, dict, dict]:
+    """:func:`draw` from plain values (what a process of ``backend.reference_pool`` is given)."""
+    seed = derive_seed(secret, assignment_id, student_id, roll)
     try:
-        values = lab.generate_parameters(rng_from_seed(seed), assignment.parameter_overrides or {})
+        values = lab.generate_parameters(rng_from_seed(seed), overrides)
     except (ValidationError, LabError) as exc:
         # e.g. overrides that are valid one by one but not together (a lab's cross-field rule)
         raise ApiError(409, f"this assignment's parameter overrides do not give a valid parameter set "
@@ -108,19 +114,23 @@ def current_parameter_set(db: Session, assignment_id: int, student_id: int) -> P
     )
 
 
-def get_or_create_parameter_set(db: Session, secret: str, assignment: Assignment, student: User | int) -> ParameterSetRow:
+def get_or_create_parameter_set(db: Session, secret: str, assignment: Assignment, student: User | int,
+                                drawn: tuple[str, dict, dict] | None = None) -> ParameterSetRow:
     """The student's parameter set for this assignment, created on first access.
 
     Race-safe: the INSERT runs in a SAVEPOINT under the unique (assignment, student) key; the
     loser of a race rolls back to the savepoint and returns the row the winner stored. The caller
     commits (the HTTP session does so at the end of the request).
+
+    ``drawn``: the roll-0 :func:`draw` of this student, computed beforehand (the HTTP routes draw in
+    ``backend.reference_pool``, outside the web process); drawn here when None.
     """
     student_id = _student_id(student)
     row = current_parameter_set(db, assignment.id, student_id)
     if row is not None:
         return row
     lab = lab_of(assignment)
-    seed, values, answers = draw(lab, secret, assignment, student_id, 0)
+    seed, values, answers = drawn or draw(lab, secret, assignment, student_id, 0)
     row = ParameterSetRow(
         assignment_id=assignment.id, student_id=student_id, roll=0, seed=seed, source="generated",
         values=values, reference_answers=answers, model_version=lab.version,
@@ -474,5 +484,5 @@ def is_hidden(lab: Lab, name: str) -> bool:
 
 __all__: Iterable[str] = [
     "get_or_create_parameter_set", "current_parameter_set", "generate_all", "validate_overrides", "set_manually",
-    "import_csv", "reroll", "visible_values", "visible_specs_with_values", "draw", "rng_from_seed",
+    "import_csv", "reroll", "visible_values", "visible_specs_with_values", "draw", "draw_for", "rng_from_seed",
 ]

@@ -15,15 +15,15 @@ best single attempt; credit earned before a re-roll is kept).
 from __future__ import annotations
 
 from datetime import datetime, timezone
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
-from fastapi import APIRouter, Query, Request, Response
+from fastapi import APIRouter, Depends, Query, Request, Response
 from pydantic import BaseModel, ConfigDict, Field, field_validator
 from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
 import labs
-from backend import accounts, exports, grading, params
+from backend import accounts, exports, grading, params, reference_pool
 from backend.db.tables import Assignment, AuditEntry, Membership, ParameterSetRow, Submission, User
 from backend.deps import DB, MAX_ID, CurrentUser, IdPath, get_assignment_for, get_course_for, is_staff
 from backend.api.labs import TaskOut, task_out
@@ -483,8 +483,18 @@ def patch_assignment(assignment_id: IdPath, body: AssignmentPatch, user: Current
 # --------------------------------------------------------------------------------------------
 
 
+async def my_parameter_set(assignment_id: IdPath, request: Request, user: CurrentUser, db: DB) -> None:
+    """Dependency: the caller's parameter set exists before the route runs, drawn outside the web
+    process with the admission slot given back (its reference answers may simulate for seconds)."""
+    await reference_pool.ensure_parameter_set(request, db, user, assignment_id)
+
+
+MyParameterSet = Annotated[None, Depends(my_parameter_set)]
+
+
 @router.get("/assignments/{assignment_id}/me", response_model=MyAssignment, responses={**ERRORS})
-def my_assignment(assignment_id: IdPath, request: Request, user: CurrentUser, db: DB) -> MyAssignment:
+def my_assignment(assignment_id: IdPath, request: Request, user: CurrentUser, db: DB,
+                  _drawn: MyParameterSet) -> MyAssignment:
     """My parameters (visible ones only), the tasks, my attempts and scores. Creates my parameter set
     on first access; a reload or a second tab gets the same set. Staff get a preview set of their own."""
     a, role = get_assignment_for(db, user, assignment_id)
@@ -505,7 +515,8 @@ def my_assignment(assignment_id: IdPath, request: Request, user: CurrentUser, db
 
 @router.post("/assignments/{assignment_id}/submissions", response_model=SubmissionOut, status_code=201,
              responses={**ERRORS})
-def submit(assignment_id: IdPath, body: SubmissionCreate, request: Request, user: CurrentUser, db: DB) -> SubmissionOut:
+def submit(assignment_id: IdPath, body: SubmissionCreate, request: Request, user: CurrentUser, db: DB,
+           _drawn: MyParameterSet) -> SubmissionOut:
     """Submit answers: graded at once against my stored parameter set.
 
     A malformed answer or an unknown task is a 422 naming ``answers.<task>`` and uses no attempt.

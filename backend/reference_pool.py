@@ -1,0 +1,126 @@
+"""A student's parameter draw (values and reference answers) computed outside the web process.
+
+Why: the reference answers of a lab may simulate (awd-coupling: three urban cycles and two corners,
+~2.4 s of CPU per student). Computed in a request thread they held the web process's GIL: 30 students
+opening an AWD assignment at once took 96 s, and every other request of the class (``/auth/me``,
+polls) got 503s meanwhile. Here the draw runs in a small process pool of its own, and the request
+gives its admission slot back while it waits (``ensure_parameter_set``), as ``POST /runs?wait=`` does.
+
+Why not the run executor: its jobs are runs with a Run row and a stored result; a draw is neither,
+and it must work the same whether runs go to the embedded pool or to RQ workers elsewhere.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import threading
+from concurrent.futures import ProcessPoolExecutor
+from typing import Any
+
+from fastapi.concurrency import run_in_threadpool
+from starlette.requests import Request
+
+from backend import admission
+from backend.errors import ApiError
+from backend.executors.job import lab_module_of, resolve_lab
+from backend.params import draw_for
+from labs.base import Lab, LabError
+
+class ReferencePool:
+    """``workers`` processes for parameter draws, started on first use (see :func:`pool_for`)."""
+
+    def __init__(self, workers: int):
+        self.workers = workers
+        self._pool: ProcessPoolExecutor | None = None
+        self._lock = threading.Lock()
+
+    def _executor(self) -> ProcessPoolExecutor:
+        with self._lock:
+            if self._pool is None:
+                from backend.executors.embedded import worker_context
+
+                # The run workers' context: forked from the same fork server, with numpy, scipy and
+                # control already imported.
+                self._pool = ProcessPoolExecutor(self.workers, mp_context=worker_context())
+            return self._pool
+
+    async def draw(self, lab: Lab, secret: str, assignment_id: int, overrides: dict[str, Any], student_id: int,
+                   roll: int) -> tuple[str, dict, dict]:
+        """``backend.params.draw_for`` for these arguments, in a pool process; its ApiError re-raised here."""
+        loop = asyncio.get_running_loop()
+        kind, *rest = await loop.run_in_executor(self._executor(), _draw_in_process, lab.id, lab_module_of(lab),
+                                                 secret, assignment_id, overrides, student_id, roll)
+        if kind == "unresolvable":
+            # A lab a fresh process cannot find by its id and module (one built inside a test, say):
+            # drawn in a thread of this process, as before the pool.
+            return await run_in_threadpool(draw_for, lab, secret, assignment_id, overrides, student_id, roll)
+        if kind == "error":  # an ApiError does not pickle (its __init__ takes more than the message)
+            status, message, fields = rest
+            raise ApiError(status, message, fields=fields)
+        seed, values, answers = rest
+        return seed, values, answers
+
+
+_pools: dict[int, ReferencePool] = {}
+_pools_lock = threading.Lock()
+
+
+def pool_for(workers: int) -> ReferencePool:
+    """One pool per process (and size): its processes outlive an app, and a process that builds many
+    apps (the tests) does not start new ones for each. Python stops them at exit."""
+    with _pools_lock:
+        return _pools.setdefault(workers, ReferencePool(workers))
+
+
+def _draw_in_process(lab_id: str, lab_module: str | None, secret: str, assignment_id: int,
+                     overrides: dict[str, Any], student_id: int, roll: int) -> tuple:
+    try:
+        lab = resolve_lab(lab_id, lab_module)
+    except LabError:
+        return ("unresolvable",)
+    if lab_module and lab_module_of(lab) != lab_module:
+        return ("unresolvable",)  # the registry's lab of that id is not the one the request meant
+    try:
+        return ("ok", *draw_for(lab, secret, assignment_id, overrides, student_id, roll))
+    except ApiError as exc:
+        return ("error", exc.status_code, exc.detail, exc.fields)
+
+
+async def ensure_parameter_set(request: Request, db, user, assignment_id: int) -> None:
+    """Create the caller's parameter set of this assignment if it does not exist yet, drawing it in the
+    reference pool with the admission slot given back; afterwards ``get_or_create_parameter_set`` finds it.
+
+    ``db`` is the request's session: committed first, so no pooled connection is held while the draw
+    runs (a waiting request holding one was the deadlock of issue 8)."""
+    from backend import params
+    from backend.deps import get_assignment_for
+
+    def missing() -> tuple | None:
+        assignment, _ = get_assignment_for(db, user, assignment_id)
+        exists = params.current_parameter_set(db, assignment.id, user.id) is not None
+        db.commit()
+        if exists:
+            return None
+        return params.lab_of(assignment), assignment.id, dict(assignment.parameter_overrides or {})
+
+    need = await run_in_threadpool(missing)
+    if need is None:
+        return
+    lab, a_id, overrides = need
+    admission.release_slot(request.state)
+    try:
+        drawn = await request.app.state.reference_pool.draw(lab, request.app.state.secret, a_id, overrides,
+                                                            user.id, 0)
+    finally:
+        try:
+            await admission.reacquire_slot(request.state)
+        except admission.Overloaded as exc:
+            raise ApiError(503, f"{exc.message}; send the request again in {exc.retry_after} s (nothing was "
+                                "stored)", code="overloaded", headers={"Retry-After": str(exc.retry_after)}) from None
+
+    def store() -> None:
+        params.get_or_create_parameter_set(db, request.app.state.secret, get_assignment_for(db, user, a_id)[0],
+                                           user, drawn=drawn)
+        db.commit()
+
+    await run_in_threadpool(store)
