@@ -20,7 +20,7 @@ from backend.api import analytics, assignments, auth, courses, labs, lti, runs, 
 from backend.api.nul_guard import refuse_nul_characters
 from backend.config import Settings, get_settings, server_secret
 from backend.db.session import init_database
-from backend.reference_pool import pool_for
+from backend.reference_pool import pool_for, serve_from
 
 FRONTEND_DIR = Path(__file__).resolve().parent.parent / "frontend"
 
@@ -68,6 +68,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.state.sessionmaker = init_database(settings.database_url, settings.max_concurrent_requests)
     app.state.secret = server_secret(settings, app.state.sessionmaker)  # in the database: one for every process
     app.state.reference_pool = pool_for(settings.workers)  # its processes start at the first draw
+    serve_from(app.state.reference_pool)
     errors.install(app)
 
     app.add_middleware(BodySizeLimit, max_bytes=settings.max_body_bytes)

@@ -34,6 +34,7 @@ from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
 import labs
+from backend import reference_pool
 from backend.csvfiles import read_rows, unescape_formula
 from backend.db.tables import Assignment, AuditEntry, Membership, ParameterSetRow, User
 from backend.errors import ApiError, validation_fields
@@ -87,7 +88,7 @@ ARITHMETIC_ERRORS = (ArithmeticError, ValueError)  # ZeroDivision, Overflow, Flo
 def reference_answers(lab: Lab, values: Mapping[str, Any], status: int = 422, field: str = "values") -> dict[str, Any]:
     """``lab.reference_answers(values)``; an arithmetic failure is an ApiError (422, or 409 for a draw)."""
     try:
-        return lab.reference_answers(values)
+        return reference_pool.reference_answers(lab, dict(values))
     except ARITHMETIC_ERRORS as exc:
         message = (f"the reference answers cannot be computed from these parameter values "
                    f"({type(exc).__name__}: {exc}); choose values less extreme")
@@ -172,13 +173,23 @@ def course_students(db: Session, course_id: int) -> list[User]:
 
 def generate_all(db: Session, secret: str, assignment: Assignment) -> dict[str, int]:
     """Create the missing set of every student of the course -> {"created": n, "existing": m}."""
-    created = existing = 0
-    for student in course_students(db, assignment.course_id):
-        had = current_parameter_set(db, assignment.id, student.id) is not None
-        get_or_create_parameter_set(db, secret, assignment, student)
-        existing += had
-        created += not had
-    return {"created": created, "existing": existing}
+    students = course_students(db, assignment.course_id)
+    missing = [s for s in students if current_parameter_set(db, assignment.id, s.id) is None]
+    # Every draw first (in parallel over the reference pool's processes when the app has one), then the
+    # rows: on SQLite the first INSERT takes the database's write lock until the commit, and holding it
+    # through a class's draws (seconds each for a simulating lab) blocked every other writer.
+    drawn = _draws(lab_of(assignment), secret, assignment, [s.id for s in missing])
+    for student, student_draw in zip(missing, drawn):
+        get_or_create_parameter_set(db, secret, assignment, student, drawn=student_draw)
+    return {"created": len(missing), "existing": len(students) - len(missing)}
+
+
+def _draws(lab: Lab, secret: str, assignment: Assignment, student_ids: list[int]) -> list[tuple[str, dict, dict]]:
+    """The roll-0 draws of these students: in the app's reference pool when there is one, else here."""
+    pool = reference_pool.serving()
+    if pool is None:
+        return [draw(lab, secret, assignment, sid, 0) for sid in student_ids]
+    return pool.draw_many(lab, secret, assignment.id, dict(assignment.parameter_overrides or {}), student_ids, 0)
 
 
 # --------------------------------------------------------------------------------------------
@@ -315,10 +326,13 @@ def _validated_values(lab: Lab, base: Mapping[str, Any], values: Mapping[str, An
                        fields=fields) from None
 
 
-def _apply(row: ParameterSetRow, lab: Lab, values: dict[str, Any], source: str) -> dict[str, Any]:
+def _apply(row: ParameterSetRow, lab: Lab, values: dict[str, Any], source: str,
+           answers: dict[str, Any] | None = None) -> dict[str, Any]:
+    """Set the row's values and reference answers (computed here unless given: a draw has them)."""
     before = {"values": dict(row.values), "reference_answers": dict(row.reference_answers), "source": row.source,
               "roll": row.roll, "seed": row.seed}
-    answers = reference_answers(lab, values)  # before any change: a failure leaves the row as it was
+    if answers is None:
+        answers = reference_answers(lab, values)  # before any change: a failure leaves the row as it was
     row.values = values
     row.reference_answers = answers
     row.model_version = lab.version
@@ -444,8 +458,8 @@ def reroll(db: Session, secret: str, assignment: Assignment, student_id: int | N
             out.append(get_or_create_parameter_set(db, secret, assignment, student))
             continue
         roll = row.roll + 1
-        seed, values, _answers = draw(lab, secret, assignment, student.id, roll)
-        before = _apply(row, lab, values, "generated")
+        seed, values, answers = draw(lab, secret, assignment, student.id, roll)
+        before = _apply(row, lab, values, "generated", answers)
         row.roll, row.seed = roll, seed
         audit(db, actor, "parameters.reroll", assignment, student.id,
               {"from_roll": before["roll"], "to_roll": roll, "before": before, "scope": "all" if student_id is None else "one"})

@@ -23,7 +23,6 @@ from starlette.requests import Request
 from backend import admission
 from backend.errors import ApiError
 from backend.executors.job import lab_module_of, resolve_lab
-from backend.params import draw_for
 from labs.base import Lab, LabError
 
 class ReferencePool:
@@ -53,6 +52,8 @@ class ReferencePool:
         if kind == "unresolvable":
             # A lab a fresh process cannot find by its id and module (one built inside a test, say):
             # drawn in a thread of this process, as before the pool.
+            from backend.params import draw_for
+
             return await run_in_threadpool(draw_for, lab, secret, assignment_id, overrides, student_id, roll)
         if kind == "error":  # an ApiError does not pickle (its __init__ takes more than the message)
             status, message, fields = rest
@@ -61,8 +62,58 @@ class ReferencePool:
         return seed, values, answers
 
 
+    def draw_many(self, lab: Lab, secret: str, assignment_id: int, overrides: dict[str, Any],
+                  student_ids: list[int], roll: int) -> list[tuple[str, dict, dict]]:
+        """Blocking (from a request thread, which then leaves the GIL to the others): the draws of many
+        students, in parallel over the pool's processes. An ApiError of one is raised here."""
+        from backend.params import draw_for
+
+        module = lab_module_of(lab)
+        jobs = [self._executor().submit(_draw_in_process, lab.id, module, secret, assignment_id, overrides, sid, roll)
+                for sid in student_ids]
+        out = []
+        for sid, job in zip(student_ids, jobs):
+            kind, *rest = job.result()
+            if kind == "unresolvable":
+                out.append(draw_for(lab, secret, assignment_id, overrides, sid, roll))
+            elif kind == "error":
+                status, message, fields = rest
+                raise ApiError(status, message, fields=fields)
+            else:
+                out.append(tuple(rest))
+        return out
+
+    def answers(self, lab: Lab, values: dict[str, Any]) -> dict[str, Any]:
+        """Blocking: ``lab.reference_answers(values)`` in a pool process (see :func:`reference_answers`)."""
+        kind, *rest = self._executor().submit(_answers_in_process, lab.id, lab_module_of(lab), values).result()
+        if kind == "unresolvable":
+            return lab.reference_answers(values)
+        if kind == "raised":
+            raise rest[0]
+        return rest[0]
+
+
 _pools: dict[int, ReferencePool] = {}
 _pools_lock = threading.Lock()
+_serving: ReferencePool | None = None  # the pool of this process's app, if it has one
+
+
+def serving() -> ReferencePool | None:
+    return _serving
+
+
+def serve_from(pool: ReferencePool) -> None:
+    """Make ``pool`` the one :func:`reference_answers` uses in this process (``backend.app`` does)."""
+    global _serving
+    _serving = pool
+
+
+def reference_answers(lab: Lab, values: dict[str, Any]) -> dict[str, Any]:
+    """``lab.reference_answers(values)``: in the app's pool when this process has one (a request thread
+    waits without holding the GIL: a teacher's re-roll, CSV import or "generate all" of a simulating lab
+    no longer stalls the web process), else here (the CLI, the pool's own processes)."""
+    pool = _serving
+    return lab.reference_answers(values) if pool is None else pool.answers(lab, values)
 
 
 def pool_for(workers: int) -> ReferencePool:
@@ -70,6 +121,21 @@ def pool_for(workers: int) -> ReferencePool:
     apps (the tests) does not start new ones for each. Python stops them at exit."""
     with _pools_lock:
         return _pools.setdefault(workers, ReferencePool(workers))
+
+
+def _answers_in_process(lab_id: str, lab_module: str | None, values: dict[str, Any]) -> tuple:
+    try:
+        lab = resolve_lab(lab_id, lab_module)
+    except LabError:
+        return ("unresolvable",)
+    if lab_module and lab_module_of(lab) != lab_module:
+        return ("unresolvable",)
+    try:
+        return ("ok", lab.reference_answers(values))
+    except Exception as exc:  # noqa: BLE001 - given back to the caller as it was raised
+        # A built-in exception (ZeroDivisionError, a math domain ValueError...) pickles as it is; any
+        # other is raised again by computing in the caller's process.
+        return ("raised", exc) if type(exc).__module__ == "builtins" else ("unresolvable",)
 
 
 def _draw_in_process(lab_id: str, lab_module: str | None, secret: str, assignment_id: int,
@@ -80,6 +146,8 @@ def _draw_in_process(lab_id: str, lab_module: str | None, secret: str, assignmen
         return ("unresolvable",)
     if lab_module and lab_module_of(lab) != lab_module:
         return ("unresolvable",)  # the registry's lab of that id is not the one the request meant
+    from backend.params import draw_for
+
     try:
         return ("ok", *draw_for(lab, secret, assignment_id, overrides, student_id, roll))
     except ApiError as exc:
