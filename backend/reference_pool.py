@@ -13,7 +13,9 @@ and it must work the same whether runs go to the embedded pool or to RQ workers 
 from __future__ import annotations
 
 import asyncio
+import os
 import threading
+import time
 from concurrent.futures import ProcessPoolExecutor
 from typing import Any
 
@@ -40,7 +42,8 @@ class ReferencePool:
 
                 # The run workers' context: forked from the same fork server, with numpy, scipy and
                 # control already imported.
-                self._pool = ProcessPoolExecutor(self.workers, mp_context=worker_context())
+                self._pool = ProcessPoolExecutor(self.workers, mp_context=worker_context(),
+                                                 initializer=_exit_with, initargs=(os.getpid(),))
             return self._pool
 
     async def draw(self, lab: Lab, secret: str, assignment_id: int, overrides: dict[str, Any], student_id: int,
@@ -121,6 +124,23 @@ def pool_for(workers: int) -> ReferencePool:
     apps (the tests) does not start new ones for each. Python stops them at exit."""
     with _pools_lock:
         return _pools.setdefault(workers, ReferencePool(workers))
+
+
+def _exit_with(server_pid: int) -> None:
+    """In each pool process: end when the process that owns the pool is gone. A pool process waits on a
+    queue whose writing end it holds itself, so it never sees its owner die (after a kill -9 of
+    ``vdlab serve`` its pool processes, the fork server and the resource tracker stayed behind)."""
+    def watch() -> None:
+        while True:
+            time.sleep(1.0)
+            try:
+                os.kill(server_pid, 0)
+            except ProcessLookupError:
+                os._exit(0)
+            except PermissionError:  # the pid now belongs to another user's process: ours is gone
+                os._exit(0)
+
+    threading.Thread(target=watch, name="vdlab-reference-watch", daemon=True).start()
 
 
 def _answers_in_process(lab_id: str, lab_module: str | None, values: dict[str, Any]) -> tuple:

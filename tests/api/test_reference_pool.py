@@ -8,6 +8,10 @@ from __future__ import annotations
 
 import asyncio
 import json
+import os
+import signal
+import time
+from pathlib import Path
 
 import pytest
 from sqlalchemy import select
@@ -64,3 +68,48 @@ def test_a_slow_first_draw_leaves_the_one_admission_slot_to_other_requests(tmp_p
     assert answers  # truck-braking grades against simulated references
     shown = {p["name"]: p["value"] for p in me["parameters"]}
     assert shown and all(values[name] == value for name, value in shown.items())
+
+
+def _descendants(pid: int) -> list[int]:
+    children: dict[int, list[int]] = {}
+    for entry in os.listdir("/proc"):
+        if entry.isdigit():
+            try:
+                parent = int(Path(f"/proc/{entry}/stat").read_text().rsplit(")", 1)[1].split()[1])
+            except OSError:
+                continue
+            children.setdefault(parent, []).append(int(entry))
+    out, todo = [], list(children.get(pid, []))
+    while todo:
+        p = todo.pop()
+        out.append(p)
+        todo += children.get(p, [])
+    return out
+
+
+def _running(pid: int) -> bool:
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
+    except OSError:
+        return False
+
+
+def test_the_pool_processes_end_when_the_server_is_killed(tmp_path):
+    url = f"sqlite:///{tmp_path / 'kill.db'}"
+    with init_database(url)() as db:
+        assignment, people = create_class(db, "clutch-start", 1, None, "KILL")
+        db.commit()
+        aid, token = assignment.id, people[0][1]
+    server = Server(url, workers=1)
+    with server:
+        status, _ = asyncio.run(_get(server.url, f"/api/v1/assignments/{aid}/me", token))
+        assert status == 200
+        left = _descendants(server.proc.pid)  # the fork server, its resource tracker, the pool's process
+        assert left
+        os.kill(server.proc.pid, signal.SIGKILL)
+        server.proc.wait(5)
+        deadline = time.monotonic() + 10.0
+        while any(_running(p) for p in left) and time.monotonic() < deadline:
+            time.sleep(0.2)
+    dispose_engines(url)
+    assert not [p for p in left if _running(p)], "processes of the killed server are still running"
