@@ -27,6 +27,7 @@ from backend.errors import ApiError
 from backend.executors.job import lab_module_of, resolve_lab
 from labs.base import Lab, LabError
 
+
 class ReferencePool:
     """``workers`` processes for parameter draws, started on first use (see :func:`pool_for`)."""
 
@@ -49,21 +50,14 @@ class ReferencePool:
     async def draw(self, lab: Lab, secret: str, assignment_id: int, overrides: dict[str, Any], student_id: int,
                    roll: int) -> tuple[str, dict, dict]:
         """``backend.params.draw_for`` for these arguments, in a pool process; its ApiError re-raised here."""
+        from backend.params import draw_for
+
         loop = asyncio.get_running_loop()
-        kind, *rest = await loop.run_in_executor(self._executor(), _draw_in_process, lab.id, lab_module_of(lab),
-                                                 secret, assignment_id, overrides, student_id, roll)
-        if kind == "unresolvable":
-            # A lab a fresh process cannot find by its id and module (one built inside a test, say):
-            # drawn in a thread of this process, as before the pool.
-            from backend.params import draw_for
-
+        outcome = await loop.run_in_executor(self._executor(), _draw_in_process, lab.id, lab_module_of(lab),
+                                             secret, assignment_id, overrides, student_id, roll)
+        if outcome[0] == "unresolvable":
             return await run_in_threadpool(draw_for, lab, secret, assignment_id, overrides, student_id, roll)
-        if kind == "error":  # an ApiError does not pickle (its __init__ takes more than the message)
-            status, message, fields = rest
-            raise ApiError(status, message, fields=fields)
-        seed, values, answers = rest
-        return seed, values, answers
-
+        return _drawn(outcome)
 
     def draw_many(self, lab: Lab, secret: str, assignment_id: int, overrides: dict[str, Any],
                   student_ids: list[int], roll: int) -> list[tuple[str, dict, dict]]:
@@ -76,14 +70,9 @@ class ReferencePool:
                 for sid in student_ids]
         out = []
         for sid, job in zip(student_ids, jobs):
-            kind, *rest = job.result()
-            if kind == "unresolvable":
-                out.append(draw_for(lab, secret, assignment_id, overrides, sid, roll))
-            elif kind == "error":
-                status, message, fields = rest
-                raise ApiError(status, message, fields=fields)
-            else:
-                out.append(tuple(rest))
+            outcome = job.result()
+            out.append(draw_for(lab, secret, assignment_id, overrides, sid, roll) if outcome[0] == "unresolvable"
+                       else _drawn(outcome))
         return out
 
     def answers(self, lab: Lab, values: dict[str, Any]) -> dict[str, Any]:
@@ -126,6 +115,19 @@ def pool_for(workers: int) -> ReferencePool:
         return _pools.setdefault(workers, ReferencePool(workers))
 
 
+def _drawn(outcome: tuple) -> tuple[str, dict, dict]:
+    """A pool process's answer to a draw: (seed, values, answers), or its ApiError raised here (an
+    ApiError does not pickle: its __init__ takes more than the message). "unresolvable" (a lab that
+    process cannot find by its id and module, such as one built inside a test) is the caller's to
+    draw in this process, as before the pool."""
+    kind, *rest = outcome
+    if kind == "error":
+        status, message, fields = rest
+        raise ApiError(status, message, fields=fields)
+    seed, values, answers = rest
+    return seed, values, answers
+
+
 def _exit_with(server_pid: int) -> None:
     """In each pool process: end when the process that owns the pool is gone. A pool process waits on a
     queue whose writing end it holds itself, so it never sees its owner die (after a kill -9 of
@@ -143,12 +145,20 @@ def _exit_with(server_pid: int) -> None:
     threading.Thread(target=watch, name="vdlab-reference-watch", daemon=True).start()
 
 
-def _answers_in_process(lab_id: str, lab_module: str | None, values: dict[str, Any]) -> tuple:
+def _lab_here(lab_id: str, lab_module: str | None) -> Lab | None:
+    """In a pool process: the lab the request meant (found by id in its module or the registry), or
+    None when this process cannot find that very lab."""
     try:
         lab = resolve_lab(lab_id, lab_module)
     except LabError:
-        return ("unresolvable",)
-    if lab_module and lab_module_of(lab) != lab_module:
+        return None
+    # the registry's lab of that id is not the one the request meant
+    return None if lab_module and lab_module_of(lab) != lab_module else lab
+
+
+def _answers_in_process(lab_id: str, lab_module: str | None, values: dict[str, Any]) -> tuple:
+    lab = _lab_here(lab_id, lab_module)
+    if lab is None:
         return ("unresolvable",)
     try:
         return ("ok", lab.reference_answers(values))
@@ -160,14 +170,11 @@ def _answers_in_process(lab_id: str, lab_module: str | None, values: dict[str, A
 
 def _draw_in_process(lab_id: str, lab_module: str | None, secret: str, assignment_id: int,
                      overrides: dict[str, Any], student_id: int, roll: int) -> tuple:
-    try:
-        lab = resolve_lab(lab_id, lab_module)
-    except LabError:
-        return ("unresolvable",)
-    if lab_module and lab_module_of(lab) != lab_module:
-        return ("unresolvable",)  # the registry's lab of that id is not the one the request meant
     from backend.params import draw_for
 
+    lab = _lab_here(lab_id, lab_module)
+    if lab is None:
+        return ("unresolvable",)
     try:
         return ("ok", *draw_for(lab, secret, assignment_id, overrides, student_id, roll))
     except ApiError as exc:

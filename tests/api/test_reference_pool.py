@@ -113,3 +113,23 @@ def test_the_pool_processes_end_when_the_server_is_killed(tmp_path):
             time.sleep(0.2)
     dispose_engines(url)
     assert not [p for p in left if _running(p)], "processes of the killed server are still running"
+
+
+def test_a_draw_that_fails_in_the_pool_is_the_same_409_and_stores_nothing(tmp_path):
+    # Overrides valid one by one but not together (laden lighter than unladen), as a database edited by
+    # hand could hold: the draw fails in the pool's process, and its ApiError must come back as it was.
+    url = f"sqlite:///{tmp_path / 'bad.db'}"
+    with init_database(url)() as db:
+        assignment, people = create_class(db, LAB, 1, None, "BAD")
+        assignment.parameter_overrides = {"mass_unladen": 15000.0, "mass_laden": 12000.0}
+        db.commit()
+        aid, token = assignment.id, people[0][1]
+    with Server(url, workers=1) as server:
+        status, body = asyncio.run(_get(server.url, f"/api/v1/assignments/{aid}/me", token))
+    with init_database(url)() as db:
+        stored = db.scalar(select(ParameterSetRow).where(ParameterSetRow.assignment_id == aid))
+    dispose_engines(url)
+    assert status == 409, body
+    assert "parameter overrides do not give a valid parameter set" in body["error"]["message"]
+    assert "mass_laden must be greater than mass_unladen" in body["error"]["message"]
+    assert stored is None
