@@ -30,12 +30,12 @@ from typing import Any, Iterable, Mapping
 import numpy as np
 from pydantic import ValidationError
 from sqlalchemy import select
-from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
 import labs
 from backend import reference_pool
 from backend.csvfiles import read_rows, unescape_formula
+from backend.db.races import create_or_winner
 from backend.db.tables import Assignment, AuditEntry, Membership, ParameterSetRow, User
 from backend.errors import ApiError, validation_fields
 from backend.security import derive_seed
@@ -119,7 +119,7 @@ def get_or_create_parameter_set(db: Session, secret: str, assignment: Assignment
                                 drawn: tuple[str, dict, dict] | None = None) -> ParameterSetRow:
     """The student's parameter set for this assignment, created on first access.
 
-    Race-safe: the INSERT runs in a SAVEPOINT under the unique (assignment, student) key; the
+    Race-safe (``backend.db.races``): the INSERT runs in a SAVEPOINT under the unique (assignment, student) key; the
     loser of a race rolls back to the savepoint and returns the row the winner stored. The caller
     commits (the HTTP session does so at the end of the request).
 
@@ -136,16 +136,12 @@ def get_or_create_parameter_set(db: Session, secret: str, assignment: Assignment
         assignment_id=assignment.id, student_id=student_id, roll=0, seed=seed, source="generated",
         values=values, reference_answers=answers, model_version=lab.version,
     )
-    try:
-        with db.begin_nested():
-            db.add(row)
-            db.flush()
-    except IntegrityError:
-        existing = current_parameter_set(db, assignment.id, student_id)
-        if existing is None:  # not a race on our key: a real integrity problem (e.g. unknown student)
-            raise
-        return existing
-    return row
+    def create() -> ParameterSetRow:
+        db.add(row)
+        db.flush()
+        return row
+
+    return create_or_winner(db, create, lambda: current_parameter_set(db, assignment.id, student_id))[0]
 
 
 def lock_parameter_set(db: Session, row: ParameterSetRow) -> ParameterSetRow:

@@ -15,34 +15,17 @@ from __future__ import annotations
 import hashlib
 import re
 import secrets
-from typing import Any, Callable, Iterable, TypeVar
+from typing import Any, Iterable
 
 from sqlalchemy import select
-from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
 from backend import accounts
+from backend.db.races import create_or_winner
 from backend.db.tables import Course, LtiContext, LtiPlatform, LtiUser, Membership, User
 from backend.security import hash_password
 
 STAFF_ROLES = ("Instructor", "Administrator", "ContentDeveloper", "TeachingAssistant")
-T = TypeVar("T")
-
-
-def _first_of_race(db: Session, create: Callable[[], T], find: Callable[[], T | None]) -> T:
-    """``create()`` in a SAVEPOINT; when a concurrent first launch (a double click on the LMS link, two
-    tabs) stored the same row first, the unique key refuses ours: roll back to the savepoint and return
-    what the winner stored (``find()``), as ``backend.params.get_or_create_parameter_set`` does."""
-    try:
-        with db.begin_nested():
-            return create()
-    except IntegrityError:
-        existing = find()
-        if existing is None:  # not a race on this key: a real integrity problem
-            raise
-        return existing
-
-
 def course_role(roles: Iterable[str]) -> str:
     """'teacher' or 'student' from LTI role URIs (membership#Instructor...) or short names (NRPS)."""
     for role in roles or ():
@@ -86,7 +69,7 @@ def person(db: Session, platform: LtiPlatform, sub: str, name: Any, email: Any, 
         db.flush()
         return user
 
-    user = linked() or _first_of_race(db, create, linked)
+    user = linked() or create_or_winner(db, create, linked)[0]
     if _clean_name(name):
         user.name = _clean_name(name)
     if _clean_email(email):
@@ -115,23 +98,20 @@ def context_course(db: Session, platform: LtiPlatform, deployment_id: str, conte
         db.flush()
         return row
 
-    return mapped() or _first_of_race(db, create, mapped)
+    return mapped() or create_or_winner(db, create, mapped)[0]
 
 
 def enrol(db: Session, course_id: int, user: User, role: str) -> bool:
     """Give the user this course role (the LMS decides); True when the membership is new."""
     row = accounts.membership(db, course_id, user.id)
     if row is None:
-        created: list[Membership] = []
-
         def create() -> Membership:
             new = Membership(course_id=course_id, user_id=user.id, role=role)
             db.add(new)
             db.flush()
-            created.append(new)
             return new
 
-        row = _first_of_race(db, create, lambda: accounts.membership(db, course_id, user.id))
+        row, created = create_or_winner(db, create, lambda: accounts.membership(db, course_id, user.id))
         if created:
             return True
     row.role = role  # the LMS decides, also over what a concurrent launch stored
