@@ -31,11 +31,13 @@ import collections
 import math
 import time
 from contextlib import asynccontextmanager
-from typing import AsyncIterator
+from typing import AsyncIterator, Awaitable, TypeVar
 
 from starlette.types import ASGIApp, Receive, Scope, Send
 
 from backend import errors
+
+T = TypeVar("T")
 
 
 class Overloaded(Exception):
@@ -146,9 +148,7 @@ class AdmissionGate:
         try:
             await self.gate.acquire()
         except Overloaded as exc:
-            response = errors.body(503, "overloaded", f"{exc.message}; send the request again in "
-                                   f"{exc.retry_after} s (nothing was stored)",
-                                   headers={"Retry-After": str(exc.retry_after)})
+            response = errors.body(503, "overloaded", refusal(exc), headers={"Retry-After": str(exc.retry_after)})
             await response(scope, receive, send)
             return
         scope.setdefault("state", {})["admission"] = _Held(self.gate)
@@ -184,3 +184,22 @@ async def reacquire_slot(state) -> None:
     if held is not None and not held.holding:
         await held.gate.acquire()
         held.holding = True
+
+
+def refusal(exc: Overloaded) -> str:
+    """What a refused request is told (with ``Retry-After: exc.retry_after``)."""
+    return f"{exc.message}; send the request again in {exc.retry_after} s (nothing was stored)"
+
+
+async def without_slot(state, awaitable: Awaitable[T]) -> T:
+    """Await ``awaitable`` (work done elsewhere: another process, another request) with the request's slot
+    given back meanwhile, then take a slot again; a 503 ``ApiError`` (nothing stored) when none comes."""
+    release_slot(state)
+    try:
+        return await awaitable
+    finally:
+        try:
+            await reacquire_slot(state)
+        except Overloaded as exc:
+            raise errors.ApiError(503, refusal(exc), code="overloaded",
+                                  headers={"Retry-After": str(exc.retry_after)}) from None

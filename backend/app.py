@@ -67,8 +67,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     app.state.settings = settings
     app.state.sessionmaker = init_database(settings.database_url, settings.max_concurrent_requests)
     app.state.secret = server_secret(settings, app.state.sessionmaker)  # in the database: one for every process
-    app.state.reference_pool = pool_for(settings.workers)  # its processes start at the first draw
-    serve_from(app.state.reference_pool)
+    serve_from(pool_for(settings.workers))  # parameter draws and reference answers; processes start at the first
     errors.install(app)
 
     app.add_middleware(BodySizeLimit, max_bytes=settings.max_body_bytes)

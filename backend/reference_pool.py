@@ -1,10 +1,12 @@
 """A student's parameter draw (values and reference answers) computed outside the web process.
 
-Why: the reference answers of a lab may simulate (awd-coupling: three urban cycles and two corners,
-~2.4 s of CPU per student). Computed in a request thread they held the web process's GIL: 30 students
-opening an AWD assignment at once took 96 s, and every other request of the class (``/auth/me``,
-polls) got 503s meanwhile. Here the draw runs in a small process pool of its own, and the request
-gives its admission slot back while it waits (``ensure_parameter_set``), as ``POST /runs?wait=`` does.
+Why: the reference answers of a lab may simulate (truck-braking, awd-coupling: ~3 s of CPU per
+student). Computed in the request of a student's first open, each held an admission slot (and the
+GIL) for that long: 30 students opening an AWD assignment at once took 96 s, and every other request
+of the class (``/auth/me``, polls) got 503s meanwhile. Here the draw runs in a small process pool of
+its own, and that request gives its slot back while it waits (``backend.api.assignments``
+``my_parameter_set``), as ``POST /runs?wait=`` does. Every other reference computation of the app
+(re-roll, manual values, CSV import) runs here too, through :func:`reference_answers`.
 
 Why not the run executor: its jobs are runs with a Run row and a stored result; a draw is neither,
 and it must work the same whether runs go to the embedded pool or to RQ workers elsewhere.
@@ -20,9 +22,7 @@ from concurrent.futures import ProcessPoolExecutor
 from typing import Any
 
 from fastapi.concurrency import run_in_threadpool
-from starlette.requests import Request
 
-from backend import admission
 from backend.errors import ApiError
 from backend.executors.job import lab_module_of, resolve_lab
 from labs.base import Lab, LabError
@@ -179,43 +179,3 @@ def _draw_in_process(lab_id: str, lab_module: str | None, secret: str, assignmen
         return ("ok", *draw_for(lab, secret, assignment_id, overrides, student_id, roll))
     except ApiError as exc:
         return ("error", exc.status_code, exc.detail, exc.fields)
-
-
-async def ensure_parameter_set(request: Request, db, user, assignment_id: int) -> None:
-    """Create the caller's parameter set of this assignment if it does not exist yet, drawing it in the
-    reference pool with the admission slot given back; afterwards ``get_or_create_parameter_set`` finds it.
-
-    ``db`` is the request's session: committed first, so no pooled connection is held while the draw
-    runs (a waiting request holding one was the deadlock of issue 8)."""
-    from backend import params
-    from backend.deps import get_assignment_for
-
-    def missing() -> tuple | None:
-        assignment, _ = get_assignment_for(db, user, assignment_id)
-        exists = params.current_parameter_set(db, assignment.id, user.id) is not None
-        db.commit()
-        if exists:
-            return None
-        return params.lab_of(assignment), assignment.id, dict(assignment.parameter_overrides or {})
-
-    need = await run_in_threadpool(missing)
-    if need is None:
-        return
-    lab, a_id, overrides = need
-    admission.release_slot(request.state)
-    try:
-        drawn = await request.app.state.reference_pool.draw(lab, request.app.state.secret, a_id, overrides,
-                                                            user.id, 0)
-    finally:
-        try:
-            await admission.reacquire_slot(request.state)
-        except admission.Overloaded as exc:
-            raise ApiError(503, f"{exc.message}; send the request again in {exc.retry_after} s (nothing was "
-                                "stored)", code="overloaded", headers={"Retry-After": str(exc.retry_after)}) from None
-
-    def store() -> None:
-        params.get_or_create_parameter_set(db, request.app.state.secret, get_assignment_for(db, user, a_id)[0],
-                                           user, drawn=drawn)
-        db.commit()
-
-    await run_in_threadpool(store)

@@ -14,16 +14,18 @@ best single attempt; credit earned before a re-roll is kept).
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from datetime import datetime, timezone
 from typing import Annotated, Any, Literal
 
 from fastapi import APIRouter, Depends, Query, Request, Response
+from fastapi.concurrency import run_in_threadpool
 from pydantic import BaseModel, ConfigDict, Field, field_validator
 from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
 import labs
-from backend import accounts, exports, grading, params, reference_pool
+from backend import accounts, admission, exports, grading, params, reference_pool
 from backend.db.tables import Assignment, AuditEntry, Membership, ParameterSetRow, Submission, User
 from backend.deps import DB, MAX_ID, CurrentUser, IdPath, get_assignment_for, get_course_for, is_staff
 from backend.api.labs import TaskOut, task_out
@@ -483,24 +485,52 @@ def patch_assignment(assignment_id: IdPath, body: AssignmentPatch, user: Current
 # --------------------------------------------------------------------------------------------
 
 
-async def my_parameter_set(assignment_id: IdPath, request: Request, user: CurrentUser, db: DB) -> None:
-    """Dependency: the caller's parameter set exists before the route runs, drawn outside the web
-    process with the admission slot given back (its reference answers may simulate for seconds)."""
-    await reference_pool.ensure_parameter_set(request, db, user, assignment_id)
+@dataclass
+class MySet:
+    """What the routes of a student's own assignment need: the assignment, the caller's role in its
+    course, and the caller's parameter set (made on first access)."""
+    assignment: Assignment
+    role: str
+    row: ParameterSetRow
 
 
-MyParameterSet = Annotated[None, Depends(my_parameter_set)]
+async def my_parameter_set(assignment_id: IdPath, request: Request, user: CurrentUser, db: DB) -> MySet:
+    """Dependency: the assignment and the caller's parameter set, drawn on first access in the reference
+    pool (its reference answers may simulate for seconds) with the admission slot given back meanwhile.
+    The request's session is committed before that wait: no pooled connection is held through it (a
+    waiting request holding one was the deadlock of issue 8)."""
+    def find() -> tuple[Assignment, str, Lab, ParameterSetRow | None]:
+        a, role = get_assignment_for(db, user, assignment_id)
+        lab = _lab_of(a)
+        row = params.current_parameter_set(db, a.id, user.id)
+        db.commit()
+        return a, role, lab, row
+
+    a, role, lab, row = await run_in_threadpool(find)
+    if row is None:
+        pool = reference_pool.serving()
+        drawn = await admission.without_slot(request.state, pool.draw(
+            lab, _secret(request), a.id, dict(a.parameter_overrides or {}), user.id, 0))
+
+        def store() -> ParameterSetRow:
+            stored = params.get_or_create_parameter_set(db, _secret(request), a, user, drawn=drawn)
+            db.commit()  # the set is stored now, whatever happens later in this request
+            return stored
+
+        row = await run_in_threadpool(store)
+    return MySet(a, role, row)
+
+
+MyParameterSet = Annotated[MySet, Depends(my_parameter_set)]
 
 
 @router.get("/assignments/{assignment_id}/me", response_model=MyAssignment, responses={**ERRORS})
 def my_assignment(assignment_id: IdPath, request: Request, user: CurrentUser, db: DB,
-                  _drawn: MyParameterSet) -> MyAssignment:
+                  mine: MyParameterSet) -> MyAssignment:
     """My parameters (visible ones only), the tasks, my attempts and scores. Creates my parameter set
     on first access; a reload or a second tab gets the same set. Staff get a preview set of their own."""
-    a, role = get_assignment_for(db, user, assignment_id)
+    a, role, row = mine.assignment, mine.role, mine.row
     lab = _lab_of(a)
-    row = params.get_or_create_parameter_set(db, _secret(request), a, user)
-    db.commit()  # the set is stored now, whatever happens later in this request
     subs = _my_submissions(db, a.id, user.id)
     used, left, best = _progress(a, subs, row.roll)
     return MyAssignment(
@@ -516,13 +546,13 @@ def my_assignment(assignment_id: IdPath, request: Request, user: CurrentUser, db
 @router.post("/assignments/{assignment_id}/submissions", response_model=SubmissionOut, status_code=201,
              responses={**ERRORS})
 def submit(assignment_id: IdPath, body: SubmissionCreate, request: Request, user: CurrentUser, db: DB,
-           _drawn: MyParameterSet) -> SubmissionOut:
+           mine: MyParameterSet) -> SubmissionOut:
     """Submit answers: graded at once against my stored parameter set.
 
     A malformed answer or an unknown task is a 422 naming ``answers.<task>`` and uses no attempt.
     After the due date (students) or with no attempts left: 409.
     """
-    a, role = get_assignment_for(db, user, assignment_id)
+    a, role = mine.assignment, mine.role
     staff = is_staff(role)
     lab = _lab_of(a)
     if not staff and a.due_at is not None and _now() > a.due_at:
@@ -530,11 +560,10 @@ def submit(assignment_id: IdPath, body: SubmissionCreate, request: Request, user
     if not body.answers:
         raise ApiError(422, "no answers given; send {\"answers\": {\"task_id\": value}}",
                        fields=[{"field": "answers", "message": "give at least one answer"}])
-    row = params.get_or_create_parameter_set(db, _secret(request), a, user)
     # One submission of a student at a time on PostgreSQL: the set's row lock is held until this request
     # commits, so a second tab counts after this one's submission is visible (READ COMMITTED would let
     # both count the same number and both pass the limit).
-    row = params.lock_parameter_set(db, row)
+    row = params.lock_parameter_set(db, mine.row)
     subs = _my_submissions(db, a.id, user.id)
     used, left, best = _progress(a, subs, row.roll)
     if left is not None and left <= 0:
@@ -543,7 +572,7 @@ def submit(assignment_id: IdPath, body: SubmissionCreate, request: Request, user
         graded = grading.grade_submission(lab, row.values, row.reference_answers, body.answers, a.tolerances,
                                           a.feedback or grading.DEFAULT_FEEDBACK)
     except grading.AnswersInvalid as exc:
-        db.commit()  # keep the parameter set if this request created it; no submission is stored
+        db.commit()  # ends the set's row lock; no submission is stored
         raise ApiError(422, f"some answers cannot be read (no attempt used): {exc}", fields=exc.fields) from None
     s = Submission(
         assignment_id=a.id, student_id=user.id, parameter_set_id=row.id, attempt=used + 1, roll=row.roll,
