@@ -18,7 +18,8 @@ from scipy.signal import lfilter
 from labs.base import (TEXTS_DIR, Animation, Dataset, DesignGrade, Experiment, ExperimentInputs, Lab, Metric,
                        MetricSpec, ParameterSet, Plot, Result, Series, SignalSpec, Table, Task, param,
                        with_estimates)
-from models.brakes import CHAMBER_FORCE_6_1BAR, BrakeSystem, KneePointValve, NoValve, ProportionalValve, kth_brake_gain
+from models.brakes import (CHAMBER_FORCE_6_1BAR, BrakeSystem, KneePointValve, NoValve, ProportionalValve,
+                           kth_brake_gain, lag_step)
 from models.regulations import adhesion_curves, check_compliance, load_rules, mfdd
 from models.tyres import CombinedSlipTyre
 from models.vehicles.truck_pitch import PitchTruck
@@ -432,8 +433,8 @@ def shortest_stop_steps(p: TruckBrakingParameters, i: StraightBrakingInputs) -> 
     if man.initial_yaw_rate == 0.0 and man.brake_imbalance == 0.0 and man.steer_pulse == 0.0 and man.steer_step == 0.0:
         brakes = brake_system(i, p, r.g)
         demand = np.array([man.demand(t) for t in k * man.dt])  # the model's demand at each step
-        a = math.exp(-man.dt / brakes.time_constant)
-        # the model's chamber pressures: p[k+1] = pd[k] + (p[k] - pd[k]) a from 0 (lag_step)
+        a = lag_step(1.0, 0.0, man.dt, brakes.time_constant)  # the model's own step: p -> pd + (p - pd) a
+        # the model's chamber pressures from 0, a step per sample: p[k+1] = pd[k] + (p[k] - pd[k]) a
         front = lfilter([0.0, 1.0 - a], [1.0, -a], demand)
         rear = lfilter([0.0, 1.0 - a], [1.0, -a], brakes.valve.output(demand, truck.static_rear_load))
         force = (brakes.front_gain * np.maximum(front - brakes.threshold, 0.0)
