@@ -8,6 +8,7 @@ parameters, experiments and tasks and turns model output into a Result.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import replace
 from collections import OrderedDict
@@ -435,6 +436,15 @@ def _time_rows(t0: float, t1: float, dt: float) -> int:
 
 
 def _window_points(p: AwdParameters, cycle: Cycle, window: str) -> int:
+    # Remembered per car and cycle: building the route costs ~18 ms of the web process's CPU, on every
+    # submission of an AWD run (cached reruns of a class included), for the same few answers.
+    return _window_points_of(_key(p), cycle.name, cycle.time.tobytes(), cycle.speed.tobytes(), window)
+
+
+@functools.lru_cache(maxsize=256)
+def _window_points_of(p_json: str, name: str, time: bytes, speed: bytes, window: str) -> int:
+    p = AwdParameters.model_validate_json(p_json)
+    cycle = Cycle(name, np.frombuffer(time), np.frombuffer(speed))
     ref, route, _ = make_route(cycle, p)
     if window == "cycle":
         rows = _time_rows(0.0, cycle.duration, CYCLE_OUTPUT_STEP)

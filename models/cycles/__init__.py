@@ -15,6 +15,7 @@ Built-in cycles (:func:`builtin_cycle`):
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -86,7 +87,18 @@ def validate_cycle(time, speed, *, max_points: int = 20000, max_speed: float = 6
     return t - t[0], v
 
 
+@functools.lru_cache(maxsize=None)
 def builtin_cycle(name: str) -> Cycle:
+    """A built-in cycle, read from its data file once per process (every AWD submission asks for its
+    cycle, for the limits and the output size, and each read parsed the CSV: ~2 ms). Its arrays are
+    read-only, since every caller shares them."""
+    cycle = _parse_builtin_cycle(name)
+    cycle.time.setflags(write=False)
+    cycle.speed.setflags(write=False)
+    return cycle
+
+
+def _parse_builtin_cycle(name: str) -> Cycle:
     if name == "urban-1080":
         path = DATA_DIR / "udds.csv"
         _, d = read_table(path)
