@@ -18,11 +18,12 @@ from pydantic import Field, model_validator
 
 from labs.base import (TEXTS_DIR, Animation, Dataset, Experiment, ExperimentInputs, Lab, Matrix, Metric, MetricSpec,
                        ParameterSet, Plot, Result, Series, SignalSpec, Table, Task, param)
-from models.linear import bode, dc_gain, eigen, subsystem
+from models.linear import bode, dc_gain, eigen, low_frequency_delay, subsystem
 from models.preview_driver import PreviewDriver, closed_loop, loop_poles
 from models.vehicles.bicycle import STATES as BICYCLE_STATES
 from models.vehicles.bicycle import Bicycle
-from models.vehicles.handling_car import N_STATES, WHEELS, CarParameters, OperatingPoint, linearise_car, simulate, trim_car
+from models.vehicles.handling_car import (N_STATES, VARIANT_EFFECTS, WHEELS, CarParameters, OperatingPoint, linearise_car,
+                                          simulate, trim_car, variant)
 
 G = 9.81
 
@@ -70,12 +71,13 @@ class HandlingParameters(ParameterSet):
         return self
 
 
-def car_parameters(p: HandlingParameters, road_mu: float = 1.0) -> CarParameters:
-    return CarParameters(wheelbase=p.wheelbase, sprung_mass=p.sprung_mass, sprung_yaw_inertia=p.sprung_yaw_inertia,
+def car_parameters(p: HandlingParameters, road_mu: float = 1.0, off: tuple[str, ...] = ()) -> CarParameters:
+    """The model's car for a parameter set, with the effects named in ``off`` switched off (a model variant)."""
+    return variant(CarParameters(wheelbase=p.wheelbase, sprung_mass=p.sprung_mass, sprung_yaw_inertia=p.sprung_yaw_inertia,
                          unsprung_mass_front=p.unsprung_mass_front, unsprung_mass_rear=p.unsprung_mass_rear,
                          track_front=p.track_front, track_rear=p.track_rear, sprung_cg_to_front=p.sprung_cg_to_front,
                          steering_ratio=p.steering_ratio, cornering_scale_front=p.cornering_scale_front,
-                         cornering_scale_rear=p.cornering_scale_rear, road_mu=road_mu)
+                         cornering_scale_rear=p.cornering_scale_rear, road_mu=road_mu), off)
 
 
 def _key(p: HandlingParameters) -> str:
@@ -83,21 +85,21 @@ def _key(p: HandlingParameters) -> str:
 
 
 @lru_cache(maxsize=64)
-def _straight(key: str, speed: float) -> OperatingPoint:
-    return trim_car(car_parameters(HandlingParameters.model_validate_json(key)), speed)
+def _straight(key: str, speed: float, off: tuple[str, ...]) -> OperatingPoint:
+    return trim_car(car_parameters(HandlingParameters.model_validate_json(key), off=off), speed)
 
 
-def straight(p: HandlingParameters, speed: float) -> OperatingPoint:
-    return _straight(_key(p), float(speed))
+def straight(p: HandlingParameters, speed: float, off: tuple[str, ...] = ()) -> OperatingPoint:
+    return _straight(_key(p), float(speed), tuple(sorted(off)))
 
 
 @lru_cache(maxsize=64)
-def _linear(key: str, speed: float):
-    return linearise_car(_straight(key, speed))
+def _linear(key: str, speed: float, off: tuple[str, ...]):
+    return linearise_car(_straight(key, speed, off))
 
 
-def linear_car(p: HandlingParameters, speed: float):
-    return _linear(_key(p), float(speed))
+def linear_car(p: HandlingParameters, speed: float, off: tuple[str, ...] = ()):
+    return _linear(_key(p), float(speed), tuple(sorted(off)))
 
 
 def cornering(p: HandlingParameters, speed: float, steering_deg: float) -> OperatingPoint:
@@ -118,6 +120,26 @@ Speed = Annotated[float, Field(ge=5.0, le=50.0)]
 PreviewTime = Annotated[float, Field(ge=0.1, le=2.0)]
 
 
+class ModelVariantInputs(ExperimentInputs):
+    """Which effects the complex model keeps (a model variant, models.vehicles.handling_car.variant): switch
+    one off to see by experiment what it adds, e.g. to the phase lag against the bicycle model."""
+
+    tyre_relaxation: bool = Field(True, description="tyre relaxation: the tyres build their forces over a "
+                                  "relaxation length (off: the forces follow the slip at once)")
+    steering_compliance: bool = Field(True, description="steering compliance: the road wheels sit behind a steering "
+                                      "stiffness and damping (off: a rigid steering)")
+    roll_steer: bool = Field(True, description="roll steer: toe changes with wheel travel (off: no toe change)")
+    roll_camber: bool = Field(True, description="roll camber: the wheels camber with the body's roll and the wheel "
+                              "travel (off: the static camber only)")
+
+    def effects_off(self) -> tuple[str, ...]:
+        return tuple(e for e in VARIANT_EFFECTS if not getattr(self, e))
+
+    def variant_label(self) -> str:
+        off = self.effects_off()
+        return "" if not off else " without " + ", ".join(e.replace("_", " ") for e in off)
+
+
 class StraightInputs(ExperimentInputs):
     speed: float = param(20.0, unit="m/s", description="forward speed", ge=1.0, le=50.0)
 
@@ -136,12 +158,16 @@ class SineSteerInputs(ExperimentInputs):
     duration: float = param(4.0, unit="s", description="simulated time", gt=0.5, le=10.0)
 
 
-class StepSteerInputs(ExperimentInputs):
+class _StepSteerFields(ExperimentInputs):
     speed: float = param(30.0, unit="m/s", description="initial forward speed", ge=5.0, le=45.0)
     steering_wheel_angle: float = param(20.0, unit="deg", description="step height (+ = left)", ge=-120.0, le=120.0)
     step_time: float = param(0.5, unit="s", description="time of the step", ge=0.0, le=5.0)
     ramp_time: float = param(0.1, unit="s", description="time the steering wheel takes to turn", ge=0.0, le=1.0)
     duration: float = param(5.0, unit="s", description="simulated time", gt=0.5, le=10.0)
+
+
+class StepSteerInputs(ModelVariantInputs, _StepSteerFields):
+    """The variant's fields come last (pydantic orders the fields of the later base first)."""
 
 
 class FrequencyInputs(ExperimentInputs):
@@ -159,11 +185,15 @@ class FrequencyInputs(ExperimentInputs):
         return np.logspace(math.log10(self.omega_min), math.log10(self.omega_max), self.points)
 
 
-class LineariseInputs(FrequencyInputs):
+class _LineariseFields(FrequencyInputs):
     speed: float = param(30.0, unit="m/s", description="speed of the straight-ahead operating point", ge=5.0, le=50.0)
 
 
-class BicycleInputs(FrequencyInputs):
+class LineariseInputs(ModelVariantInputs, _LineariseFields):
+    """The variant's fields come last (pydantic orders the fields of the later base first)."""
+
+
+class _BicycleFields(FrequencyInputs):
     mass: float = param(1250.0, unit="kg", description="m: total mass", gt=100.0, le=5000.0, symbol="m")
     yaw_inertia: float = param(2000.0, unit="kg m^2", description="J_z: yaw inertia (sprung body plus unsprung parts)",
                                gt=100.0, le=20000.0, symbol="J_z")
@@ -178,6 +208,10 @@ class BicycleInputs(FrequencyInputs):
     steering_ratio: float = param(16.0, unit="-", description="i_s: steering ratio", gt=1.0, le=50.0, symbol="i_s")
     speeds: list[Speed] = Field(default_factory=lambda: [20.0, 30.0], min_length=1, max_length=5,
                                 description="speeds to compare at (m/s, 5..50, at most 5)")
+
+
+class BicycleInputs(ModelVariantInputs, _BicycleFields):
+    """The variant's fields come last (pydantic orders the fields of the later base first)."""
 
 
 class DriverLoopInputs(FrequencyInputs):
@@ -347,7 +381,7 @@ def run_sine_steer(p: HandlingParameters, i: SineSteerInputs, progress) -> Resul
 
 
 def run_step_steer(p: HandlingParameters, i: StepSteerInputs, progress) -> Result:
-    op = straight(p, i.speed)
+    op = straight(p, i.speed, i.effects_off())
     h = math.radians(i.steering_wheel_angle)
     t0, tr_ = i.step_time, i.ramp_time
 
@@ -401,8 +435,8 @@ def run_step_steer(p: HandlingParameters, i: StepSteerInputs, progress) -> Resul
 
 
 def run_linearise(p: HandlingParameters, i: LineariseInputs, progress) -> Result:
-    op = straight(p, i.speed)
-    lin = linear_car(p, i.speed)
+    op = straight(p, i.speed, i.effects_off())
+    lin = linear_car(p, i.speed, i.effects_off())
     sys = _vehicle_outputs(lin.sys)
     progress(0.5)
     w = i.omega()
@@ -417,13 +451,15 @@ def run_linearise(p: HandlingParameters, i: LineariseInputs, progress) -> Result
             "yaw_rate_gain": Metric(float(gain[0, 0]), "1/s", "steady-state yaw rate / steering-wheel angle (D - C A^-1 B)"),
             "lateral_acceleration_gain": Metric(float(gain[1, 0]), "m/s^2/rad",
                                                 "steady-state lateral acceleration / steering-wheel angle"),
+            "yaw_rate_delay": Metric(1e3 * float(low_frequency_delay(sys)[0, 0]), "ms",
+                                     "yaw rate's low-frequency group delay -dφ/dω at ω → 0 (phase ≈ -delay ω)"),
             "linearisation_error": Metric(lin.error, "-", "largest Richardson error estimate / largest entry of [A B; C D]"),
             "least_damping": Metric(float(np.min(e.damping)), "-", "smallest damping ratio of any eigenvalue"),
         },
         datasets=[Dataset("bode", Series("frequency", "rad/s", w, "angular frequency"),
                           _bode_series("yaw_rate", br, "r/δ_H") + _bode_series("lateral_acceleration", ba, "a_y/δ_H"),
-                          label=f"complex {i.speed:g} m/s"),
-                  _pole_dataset("poles", e.values, f"complex {i.speed:g} m/s")],
+                          label=f"complex {i.speed:g} m/s{i.variant_label()}"),
+                  _pole_dataset("poles", e.values, f"complex {i.speed:g} m/s{i.variant_label()}")],
         matrices=_state_space_matrices(sys),
         tables=[Table("eigenvalues", ["real", "imag", "damping", "natural_frequency"], ["1/s", "rad/s", "-", "rad/s"],
                       [[float(v.real), float(v.imag), float(z), float(n)]
@@ -445,24 +481,28 @@ def run_bicycle(p: HandlingParameters, i: BicycleInputs, progress) -> Result:
     res = Result()
     rows = []
     for n, v in enumerate(i.speeds):
-        lin = _vehicle_outputs(linear_car(p, v).sys)
+        lin = _vehicle_outputs(linear_car(p, v, i.effects_off()).sys)
         bs = bike.state_space(v)
         bc = [bode(lin, w, 0, out) for out in ("yaw_rate", "lateral_acceleration")]
         bb = [bode(bs, w, 0, out) for out in ("yaw_rate", "lateral_acceleration")]
         for model, (br, ba) in (("complex", bc), ("bicycle", bb)):
             res.datasets.append(Dataset("bode", Series("frequency", "rad/s", w, "angular frequency"),
                                         _bode_series("yaw_rate", br, "r/δ_H") + _bode_series("lateral_acceleration", ba, "a_y/δ_H"),
-                                        label=f"{model} {v:g} m/s",
+                                        label=f"{model} {v:g} m/s" + (i.variant_label() if model == "complex" else ""),
                                         meta={"model": model, "speed": v,
                                               "overlay": {"group": f"{v:g} m/s",
                                                           "dash": "solid" if model == "complex" else "dash"}}))
-        res.datasets.append(_pole_dataset("poles", eigen(lin.A).values, f"complex {v:g} m/s"))
+        res.datasets.append(_pole_dataset("poles", eigen(lin.A).values, f"complex {v:g} m/s{i.variant_label()}"))
         res.datasets.append(_pole_dataset("poles", eigen(bs.A).values, f"bicycle {v:g} m/s"))
         low = w < 1.0
         dmag = float(np.max(np.abs(bc[0].magnitude_db[low] - bb[0].magnitude_db[low]))) if low.any() else None
         part = phase_parting_frequency(w, bc[0].phase_deg, bb[0].phase_deg)
         g_b, g_c = bike.yaw_rate_gain(v), float(dc_gain(lin)[0, 0])
         tag = f"{v:g}".replace(".", "_")
+        res.metrics[f"extra_yaw_rate_delay_{tag}"] = Metric(
+            1e3 * float(low_frequency_delay(lin)[0, 0] - low_frequency_delay(bs)[0, 0]), "ms",
+            f"the complex model's low-frequency yaw-rate group delay minus the bicycle's at {v:g} m/s "
+            "(the extra phase lag per rad/s, at low frequency)")
         res.metrics[f"bicycle_yaw_rate_gain_{tag}"] = Metric(g_b, "1/s", f"bicycle steady-state yaw-rate gain at {v:g} m/s")
         res.metrics[f"complex_yaw_rate_gain_{tag}"] = Metric(g_c, "1/s", f"complex model's yaw-rate gain at {v:g} m/s")
         res.metrics[f"max_magnitude_difference_below_1_{tag}"] = Metric(

@@ -216,6 +216,17 @@ def dc_gain(sys: control.StateSpace) -> np.ndarray:
     return sys.D - sys.C @ np.linalg.solve(sys.A, sys.B)
 
 
+def low_frequency_delay(sys: control.StateSpace) -> np.ndarray:
+    """Group delay -d(phase)/d(omega) at omega -> 0 of each input-output pair, in s: with
+    H(s) = D + C (sI - A)^-1 B, H(0) = D - C A^-1 B and H'(0) = -C A^-2 B, so tau = -H'(0) / H(0).
+    A property of the system (no frequency grid): the low-frequency phase is -tau omega."""
+    a_inv_b = np.linalg.solve(sys.A, sys.B)
+    h0 = sys.D - sys.C @ a_inv_b
+    h1 = -sys.C @ np.linalg.solve(sys.A, a_inv_b)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(h0 != 0, -h1 / h0, np.nan)
+
+
 def subsystem(sys: control.StateSpace, inputs: Sequence[str], outputs: Sequence[str]) -> control.StateSpace:
     """The named inputs and outputs of ``sys`` (the state vector is kept)."""
     iu = [sys.input_labels.index(n) for n in inputs]

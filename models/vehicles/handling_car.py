@@ -40,6 +40,13 @@ roll axis at the roll-centre height and pitch about the ground):
 - road-wheel angles: delta_i = delta_s +- Ackermann (t/(2L)) delta_s |delta_s| - s_i (toe_0 + toe gain d_i),
   camber (ISO, about x) gamma_i = phi - s_i (camber_0 + camber gain d_i), s = +1 left, -1 right.
 
+Model variants (:func:`variant`) switch one effect off without changing an equation, so a student can
+find by experiment what each adds (the phase lag against the bicycle model, say): tyre relaxation
+(both relaxation lengths scaled by 1/1000: the lag sigma/v falls below 0.1 ms), steering compliance
+(stiffness x 1000 and damping x sqrt(1000): the same damping ratio, the mode at ~350 Hz, compliance
+steer 1/1000), roll steer (toe gains 0) and roll camber (camber stays at its static value:
+gamma_i = -s_i camber_0).
+
 The right-hand tyres are mirror images of the left ones (F_y(alpha, gamma) -> -F_y(-alpha, -gamma)),
 as a car carries them, so the car is symmetric and drives straight with the wheel centred.
 Simplifications, said once: drag acts at ground level (no pitch moment); anti-dive/-squat and the
@@ -123,6 +130,9 @@ class CarParameters:
     cornering_scale_front: float = 1.0  # multiplies the tyre's PKY1 on the front axle
     cornering_scale_rear: float = 1.0
     road_mu: float = 1.0  # friction scale (lambda_mu)
+    # model variants (see :func:`variant`): the same equations with one effect scaled away
+    relaxation_scale: float = 1.0  # multiplies both relaxation lengths (sigma_alpha, sigma_kappa)
+    roll_camber: float = 1.0  # 1: the wheels camber with the body's roll and the wheel travel; 0: static camber
     tyre: MagicFormulaTyre = field(default_factory=MagicFormulaTyre.pacejka_205_60r15)
 
     # -- derived ------------------------------------------------------------------------------
@@ -163,6 +173,30 @@ class CarParameters:
 # 0.3-1 m Pacejka gives for passenger-car tyres.
 PTY1, PTY2 = 2.1439, 1.9829
 SIGMA_ALPHA_MIN = 0.05  # m: a floor for an unloaded (lifted) wheel, where the formula gives 0
+
+
+# An effect switched "off" by a variant is scaled by this (stiffness up, lag down): far enough that it
+# leaves no trace below the lab's 2000 rad/s, near enough to keep the linearisation well conditioned.
+VARIANT_FACTOR = 1000.0
+VARIANT_EFFECTS = ("tyre_relaxation", "steering_compliance", "roll_steer", "roll_camber")
+
+
+def variant(p: CarParameters, off: tuple[str, ...] | frozenset[str] = ()) -> CarParameters:
+    """The car with the named effects (of :data:`VARIANT_EFFECTS`) switched off; see the module docstring."""
+    unknown = set(off) - set(VARIANT_EFFECTS)
+    if unknown:
+        raise ValueError(f"unknown model effects {sorted(unknown)}; known: {list(VARIANT_EFFECTS)}")
+    changes: dict = {}
+    if "tyre_relaxation" in off:
+        changes["relaxation_scale"] = p.relaxation_scale / VARIANT_FACTOR
+    if "steering_compliance" in off:
+        changes["steering_stiffness"] = p.steering_stiffness * VARIANT_FACTOR
+        changes["steering_damping"] = p.steering_damping * math.sqrt(VARIANT_FACTOR)
+    if "roll_steer" in off:
+        changes["toe_gain_front"] = changes["toe_gain_rear"] = 0.0
+    if "roll_camber" in off:
+        changes["roll_camber"] = 0.0
+    return replace(p, **changes)
 
 
 def lateral_relaxation_length(Fz, R0: float, Fz0: float):
@@ -210,8 +244,8 @@ class HandlingCar:
         # longitudinal relaxation at the static loads (MF 6.1 |Kx/C_Fx|): in a steady state the
         # slip-rate numerators vanish, so load dependence would not enter the linearisation
         sig_k, _ = self.tyres.relaxation_lengths(self.F_z0)
-        self.sigma_kappa = np.maximum(sig_k, 0.02)
-        self.sigma_alpha = lateral_relaxation_length(self.F_z0, tyre.R0, tyre.Fz0)  # static; the RHS uses Fz
+        self.sigma_kappa = np.maximum(sig_k, 0.02) * p.relaxation_scale
+        self.sigma_alpha = self.relaxation_length(self.F_z0)  # static; the RHS uses Fz
         self.m = p.mass
         self.Jz = p.yaw_inertia
         self.mu = p.road_mu
@@ -226,7 +260,10 @@ class HandlingCar:
         return delta - SIDE * (self.toe0 + self.toe_gain * d)
 
     def cambers(self, roll: float, d: np.ndarray) -> np.ndarray:
-        return roll - SIDE * (self.camber0 + self.camber_gain * d)
+        return self.p.roll_camber * (roll - SIDE * self.camber_gain * d) - SIDE * self.camber0
+
+    def relaxation_length(self, Fz) -> np.ndarray:
+        return lateral_relaxation_length(Fz, self.p.tyre.R0, self.p.tyre.Fz0) * self.p.relaxation_scale
 
     # -- the right-hand side ------------------------------------------------------------------
 
@@ -276,7 +313,7 @@ class HandlingCar:
         dkap = (-(Vx - omega * Re) - aVx * kap) / self.sigma_kappa
         # the lateral relaxation length grows with the tyre's load (at the instantaneous load: a
         # lightly loaded inner tyre builds its force over a shorter distance than the outer one)
-        dalp = (Vy - aVx * alp) / lateral_relaxation_length(Fz, p.tyre.R0, p.tyre.Fz0)
+        dalp = (Vy - aVx * alp) / self.relaxation_length(Fz)
 
         # wheels: front-wheel drive, torque split equally
         T = self.drive_split * self.drive_torque

@@ -23,8 +23,8 @@ from models.magic_formula import PACKED_FIELDS, forces_packed
 N = 31  # states, the order of handling_car.STATES
 G = 9.81
 (ARB_F, ARB_R, TRACK_F, TRACK_R, K_T, C_T, ACK, RE, MU, F_R, I_W, T_DRIVE, DRAG_K, MS, HS, HA, JY, JX, MASS, JZ,
- K_STEER, I_STEER, C_STEER, J_STEER, R0, FZ0, PTY1, PTY2, SIG_MIN) = range(29)
-N_SCALARS = 29
+ K_STEER, I_STEER, C_STEER, J_STEER, R0, FZ0, PTY1, PTY2, SIG_MIN, RELAX, ROLL_CAMBER) = range(31)
+N_SCALARS = 31
 # per-wheel columns (4 values each), after the scalars
 (W_X, W_Y, W_XS, W_TRACK, W_MU, W_KS, W_CS, W_HRC, W_TRAIL, W_XF, W_TOE0, W_TOEG, W_CAM0, W_CAMG, W_SPLIT, W_FS0,
  W_FZ0, W_SIGK, W_SIDE) = range(19)
@@ -41,13 +41,14 @@ def pack(car) -> np.ndarray:
     p = car.p
     head = np.zeros(N_SCALARS)
     head[[ARB_F, ARB_R, TRACK_F, TRACK_R, K_T, C_T, ACK, RE, MU, F_R, I_W, T_DRIVE, DRAG_K, MS, HS, HA, JY, JX, MASS,
-          JZ, K_STEER, I_STEER, C_STEER, J_STEER, R0, FZ0, PTY1, PTY2, SIG_MIN]] = [
+          JZ, K_STEER, I_STEER, C_STEER, J_STEER, R0, FZ0, PTY1, PTY2, SIG_MIN, RELAX, ROLL_CAMBER]] = [
         p.anti_roll_front, p.anti_roll_rear, p.track_front, p.track_rear, p.tyre_vertical_stiffness,
         p.tyre_vertical_damping, p.ackermann * p.track_front / (2 * p.wheelbase), p.rolling_radius, car.mu,
         p.tyre.qsy1, p.wheel_spin_inertia, car.drive_torque, 0.5 * p.air_density * p.drag_area, p.sprung_mass,
         p.sprung_cg_height, car.h_arm, p.sprung_pitch_inertia + p.sprung_mass * p.sprung_cg_height**2,
         p.sprung_roll_inertia + p.sprung_mass * car.h_arm**2, car.m, car.Jz, p.steering_stiffness, p.steering_ratio,
-        p.steering_damping, p.steering_inertia, p.tyre.R0, p.tyre.Fz0, hc.PTY1, hc.PTY2, hc.SIGMA_ALPHA_MIN]
+        p.steering_damping, p.steering_inertia, p.tyre.R0, p.tyre.Fz0, hc.PTY1, hc.PTY2, hc.SIGMA_ALPHA_MIN,
+        p.relaxation_scale, p.roll_camber]
     cols = [car.x_pos, car.y_pos, car.x_sprung, car.track, car.m_u, car.k_s, car.c_s, car.h_rc, car.trail,
             car.x_force, car.toe0, car.toe_gain, car.camber0, car.camber_gain, car.drive_split, car.F_s0, car.F_z0,
             car.sigma_kappa, hc.SIDE]
@@ -100,7 +101,7 @@ def rhs_into(x, delta_H, D, dx):
         else:
             delta = 0.0
         delta -= side * (D[wc + 4 * W_TOE0] + D[wc + 4 * W_TOEG] * d[i])
-        gamma = phi - side * (D[wc + 4 * W_CAM0] + D[wc + 4 * W_CAMG] * d[i])
+        gamma = D[ROLL_CAMBER] * (phi - side * D[wc + 4 * W_CAMG] * d[i]) - side * D[wc + 4 * W_CAM0]
         vxw = vx - r * y
         vyw = vy + r * xw
         c, s = math.cos(delta), math.sin(delta)
@@ -122,7 +123,7 @@ def rhs_into(x, delta_H, D, dx):
         aVx = abs(Vx)
         omega = x[17 + i]
         dx[21 + i] = (-(Vx - omega * Re) - aVx * kap) / D[wc + 4 * W_SIGK]
-        sig_a = max(D[PTY1] * D[R0] * math.sin(2.0 * math.atan(Fz[i] / (D[PTY2] * D[FZ0]))), D[SIG_MIN])
+        sig_a = max(D[PTY1] * D[R0] * math.sin(2.0 * math.atan(Fz[i] / (D[PTY2] * D[FZ0]))), D[SIG_MIN]) * D[RELAX]
         dx[25 + i] = (Vy - aVx * alp) / sig_a
         T = D[wc + 4 * W_SPLIT] * D[T_DRIVE]
         dx[17 + i] = (T - Re * Fx_t - D[F_R] * Fz[i] * Re * math.tanh(omega / 0.5)) / D[I_W]

@@ -242,3 +242,28 @@ def test_declared_output_size_is_the_size_of_the_result(experiment, inputs):
     exp = LAB.experiment(experiment)
     declared = exp.expected_points(LAB.validate_parameters({}), exp.inputs.model_validate(inputs))
     assert declared == _run(experiment, inputs).n_points()
+
+
+def test_model_variants_answer_what_adds_the_phase_lag(identified):
+    """The lab's question "what adds the extra phase lag?" answered by experiment (model variants), with the
+    figures the lab text gives: against the identified bicycle the complex model lags by ~12 ms at low
+    frequency at 30 m/s; without tyre relaxation ~8 ms less, at exactly the same steady-state gain."""
+    bike = {k: v for k, v in identified.items() if not k.startswith("_")}
+    full = _run("bicycle", {**bike, "speeds": [SPEED]})
+    no_relax = _run("bicycle", {**bike, "speeds": [SPEED], "tyre_relaxation": False})
+    assert 10.0 < full.metric("extra_yaw_rate_delay_30") < 15.0
+    drop = full.metric("extra_yaw_rate_delay_30") - no_relax.metric("extra_yaw_rate_delay_30")
+    assert 6.0 < drop < 10.0
+    assert no_relax.metric("complex_yaw_rate_gain_30") == pytest.approx(full.metric("complex_yaw_rate_gain_30"), rel=1e-8)
+    assert any("without tyre relaxation" in (d.label or "") for d in no_relax.datasets)
+    lin = _run("linearise", {"speed": SPEED, "points": 20})
+    lin_off = _run("linearise", {"speed": SPEED, "points": 20, "tyre_relaxation": False})
+    assert lin.metric("yaw_rate_delay") - lin_off.metric("yaw_rate_delay") == pytest.approx(drop, rel=1e-6)
+    steer = _run("step-steer", {"duration": 1.0, "steering_compliance": False})
+    assert steer.metric("final_yaw_rate") > _run("step-steer", {"duration": 1.0}).metric("final_yaw_rate")
+
+
+def test_model_variant_inputs_are_booleans():
+    with pytest.raises(ValidationError) as err:
+        _run("linearise", {"tyre_relaxation": "maybe"})
+    assert "tyre_relaxation" in str(err.value)
