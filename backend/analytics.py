@@ -198,11 +198,11 @@ def answer_rows(lab: Lab, students: list[User], sets: dict[int, ParameterSetRow]
         reference_answers = row_set.reference_answers if row_set else {}
         for task in lab.tasks:
             answered = [s for s in mine if _answered(s, task.id)]
-            reference = reference_answers.get(task.id) if task.kind == "numeric" else None
+            reference = _finite_or_none(reference_answers.get(task.id)) if task.kind == "numeric" else None
             answers = []
             for s in answered:
                 r = s.results[task.id]
-                value = r.get("value") if task.kind == "numeric" else None
+                value = _finite_or_none(r.get("value")) if task.kind == "numeric" else None
                 on_current = row_set is not None and s.roll == row_set.roll
                 rel = slip = None
                 if on_current and _number(value) and _number(reference):
@@ -226,6 +226,12 @@ def answer_rows(lab: Lab, students: list[User], sets: dict[int, ParameterSetRow]
 
 def _number(v: Any) -> bool:
     return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+
+def _finite_or_none(v: Any) -> Any:
+    """A stored number as the class view shows it: inf and NaN (stored by an older grader that let an
+    overflowing unit conversion through) become None, so no JSON or CSV cell is ever non-finite."""
+    return None if _number(v) and not math.isfinite(v) else v
 
 
 def analytics_csv(db: Session, assignment: Assignment, lab: Lab) -> str:

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import csv
 import io
+import math
 from typing import Any, Iterable, Mapping, Sequence
 
 from sqlalchemy import func, select
@@ -33,7 +34,7 @@ def _cell(value: Any) -> Any:
     if isinstance(value, bool):
         return "true" if value else "false"
     if isinstance(value, float):
-        return repr(value)
+        return repr(value) if math.isfinite(value) else ""  # no inf/nan cell: a spreadsheet reads neither
     if isinstance(value, str):
         return escape_formula(value)
     return value

@@ -23,7 +23,9 @@ Parsing (:func:`parse_answer`)
 Grading (:func:`grade_numeric`)
     correct iff ``|s - t| <= max(atol, rtol*|t|)`` (tolerance relative to the true value, as
     PrairieLearn and MATLAB Grader do; exactly at the edge is correct -- a few ulps of float
-    rounding are forgiven so that ``0.303`` vs ``0.3`` at 1 % is on the edge, not outside it).
+    rounding are forgiven so that ``0.303`` vs ``0.3`` at 1 % is on the edge, not outside it). The
+    allowed distance comes from the reference alone (:func:`tolerance`); an answer that is not finite
+    in the task's unit (``1e308 km`` for metres overflows) is a ParseError, never graded.
     Feedback, as the assignment's policy says (:data:`FEEDBACK_POLICIES`): ``correct`` or
     ``incorrect``; with "direction" (the default) ``incorrect (too high)``; with "distance" ``off by
     12 % (too high)`` (for t = 0: ``off by 0.5 N``). In every mode, hints
@@ -233,7 +235,15 @@ def convert(value: float, from_unit: str, to_unit: str, original: str = "") -> f
         out = ureg().Quantity(value, source).to(target).magnitude
     except Exception as exc:  # noqa: BLE001  # pragma: no cover - guarded by the dimension check above
         raise ParseError(f"{original!r} cannot be converted to {to_unit}") from exc
-    return float(out)
+    return _finite(float(out), original, to_unit)
+
+
+def _finite(value: float, original: str, to_unit: str) -> float:
+    """``value`` when it is a finite number; a conversion that overflowed ("1e308 km" in m) is refused,
+    never graded: infinity would be "within tolerance" of anything whose slack grows with it."""
+    if not math.isfinite(value):
+        raise ParseError(f"{original!r} is too large: it is not a finite number in {to_unit}")
+    return value
 
 
 # pint counts the radian as 1, so it would convert 1 rad/s to 1 Hz and 1500 rpm to 157 Hz. An angular
@@ -263,8 +273,10 @@ def _convert_angular(value: float, source, target, original: str, to_unit: str) 
         raise ParseError(f"{original!r} is ambiguous for an angular speed: write rpm or rad/s "
                          f"(or Hz for revolutions per second); this task wants {to_unit}")
     if _is_angular(source):  # rad/s, rpm -> Hz
-        return float(q(q(value, source).to("rad/s").magnitude / (2 * math.pi), "Hz").to(target).magnitude)
-    return float(q(q(value, source).to("Hz").magnitude * 2 * math.pi, "rad/s").to(target).magnitude)
+        out = q(q(value, source).to("rad/s").magnitude / (2 * math.pi), "Hz").to(target).magnitude
+    else:
+        out = q(q(value, source).to("Hz").magnitude * 2 * math.pi, "rad/s").to(target).magnitude
+    return _finite(float(out), original, to_unit)
 
 
 def _example_units(unit: str) -> str:
@@ -287,7 +299,10 @@ def parse_answer(raw: Any, unit: str) -> float | None:
     if isinstance(raw, bool) or raw is None:
         raise ParseError("expected a number (optionally with a unit), e.g. 12.5 or '12,5 kN'")
     if isinstance(raw, (int, float)):
-        value = float(raw)
+        try:
+            value = float(raw)
+        except OverflowError:  # a JSON integer of 400 digits
+            value = math.inf
         if not math.isfinite(value):
             raise ParseError("the number must be finite")
         return value
@@ -320,11 +335,20 @@ def _fmt(x: float) -> str:
     return f"{x:.4g}"
 
 
-def within(value: float, reference: float, rtol: float, atol: float) -> bool:
-    """|s - t| <= max(atol, rtol*|t|), forgiving a few ulps of float rounding at the edge."""
+def tolerance(reference: float, rtol: float, atol: float) -> float:
+    """The allowed |s - t|: max(atol, rtol*|t|), plus a few ulps of float rounding at the edge.
+
+    From the reference and the tolerance settings alone, never from the answer: a slack that grew with
+    the answer let an infinite (or merely huge) answer be "within" it."""
     tol = max(atol, rtol * abs(reference))
-    slack = 8 * 2.220446049250313e-16 * max(abs(value), abs(reference), tol)
-    return abs(value - reference) <= tol + slack
+    return tol + 8 * 2.220446049250313e-16 * max(abs(reference), tol)
+
+
+def within(value: float, reference: float, rtol: float, atol: float) -> bool:
+    """|s - t| <= :func:`tolerance` (t); a non-finite value or reference is never within."""
+    if not all(math.isfinite(x) for x in (value, reference, rtol, atol)):
+        return False
+    return abs(value - reference) <= tolerance(reference, rtol, atol)
 
 
 def slip_hints(value: float, reference: float, rtol: float, atol: float, unit: str = "") -> list[str]:
@@ -497,9 +521,15 @@ def parse_submission(lab: Lab, answers: Mapping[str, Any]) -> dict[str, Any]:
                                + (f" with the fields {', '.join(task.design_inputs.model_fields)}" if task.design_inputs else "")})
                 continue
             try:
-                parsed[task_id] = task.design_inputs.model_validate(dict(raw)).model_dump(mode="json")
+                design = task.design_inputs.model_validate(dict(raw))
             except ValidationError as exc:
                 fields.extend(_design_fields(task, exc))
+                continue
+            infinite = _non_finite_fields(design.model_dump(), f"answers.{task_id}")
+            if infinite:
+                fields.extend({"field": f, "message": "must be a finite number"} for f in infinite)
+                continue
+            parsed[task_id] = design.model_dump(mode="json")
             continue
         try:
             parsed[task_id] = parse_answer(raw, task.unit)
@@ -508,6 +538,18 @@ def parse_submission(lab: Lab, answers: Mapping[str, Any]) -> dict[str, Any]:
     if fields:
         raise AnswersInvalid(fields)
     return parsed
+
+
+def _non_finite_fields(value: Any, where: str) -> list[str]:
+    """The fields of a validated design answer that hold inf or NaN (a design model that did not
+    forbid them itself): refused like an unreadable number, never handed to the design grader."""
+    if isinstance(value, float):
+        return [] if math.isfinite(value) else [where]
+    if isinstance(value, Mapping):
+        return [f for k, v in value.items() for f in _non_finite_fields(v, f"{where}.{k}")]
+    if isinstance(value, (list, tuple)):
+        return [f for k, v in enumerate(value) for f in _non_finite_fields(v, f"{where}.{k}")]
+    return []
 
 
 def _submitted_text(raw: Any) -> Any:
@@ -545,7 +587,8 @@ def grade_submission(lab: Lab, params: Mapping[str, Any], reference_answers: Map
                     param_model = lab.validate_parameters(params)
                 design = task.design_inputs.model_validate(parsed[task.id])
                 grade: DesignGrade = task.grade_design(param_model, design)
-                score = min(1.0, max(0.0, float(grade.score)))
+                score = float(grade.score)
+                score = min(1.0, max(0.0, score)) if math.isfinite(score) else 0.0  # a broken grader never gives credit
                 passed = sum(1 for c in grade.checks if c.get("passed"))
                 result = {**base, "value": parsed[task.id], "correct": score >= 1.0 - 1e-9, "score": score,
                           "feedback": "correct" if score >= 1.0 - 1e-9 else

@@ -378,3 +378,77 @@ def test_design_answer_must_be_an_object():
     # a JSON text of an object is fine
     out = grade_submission(FAKE_LAB, PARAMS, REFS, {"design": '{"gain": 15, "margin": 1}'})
     assert out["results"]["design"]["correct"]
+
+
+# --------------------------------------------------------------------------------------------
+# non-finite answers (issue 19, finding 1)
+# --------------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("raw, unit", [("1e308 km", "m"), ("1e308 km/m", "-"), ("1e308 MJ", "kJ"), ("1.7e308 kN", "N"),
+                                       ("1e308 MN", "N"), ("1e308 km/h", "mm/s"), (10**400, "N")])
+def test_an_answer_that_overflows_in_the_task_unit_is_a_parse_error(raw, unit):
+    with pytest.raises(ParseError, match="finite"):
+        parse_answer(raw, unit)
+
+
+def test_infinity_is_never_within_any_tolerance():
+    # the slack once grew with the answer: inf <= inf made "1e308 km" correct for every task
+    for reference in (0.0, 1.0, -3.5, 1e300):
+        for rtol, atol in ((0.01, 0.0), (1.0, 0.0), (0.0, 1e300)):
+            assert not within(math.inf, reference, rtol, atol)
+            assert not within(-math.inf, reference, rtol, atol)
+            assert not within(math.nan, reference, rtol, atol)
+            assert not grade_numeric(math.inf, reference, rtol, atol)["correct"]
+
+
+def test_the_tolerance_comes_from_the_reference_alone():
+    from backend.grading import tolerance
+
+    assert tolerance(100.0, 0.01, 0.0) == pytest.approx(1.0, rel=1e-12)
+    # the same reference and settings give the same allowed distance whatever the answer
+    assert within(101.0, 100.0, 0.01, 0.0) and not within(101.0 + 1e-9, 100.0, 0.01, 0.0)
+    assert not within(1e300, 1.0, 0.01, 0.0) and not within(-1e308, 1e308, 1.0, 0.0)
+
+
+@pytest.mark.parametrize("lab_id, answers", [
+    ("handling-linear", {"front_distance": "1e308 km", "steering_ratio": "1e308 km/m",
+                         "front_cornering_stiffness": "1e308 MN/rad"}),
+    ("awd-coupling", {"coupling_loss_cycle": "1e308 MJ"}),
+    ("clutch-start", {"clutch_energy_analytic": "1e308 MJ", "lockup_speed": "1e308 rad/ms"}),
+    ("truck-braking", {"mass_laden": "1e308 Mt", "cg_x_laden": "1e308 km"}),
+])
+def test_every_real_lab_refuses_overflowing_answers_naming_each_task(lab_id, answers):
+    from backend.grading import parse_submission
+    from labs import get_lab
+
+    with pytest.raises(AnswersInvalid) as e:
+        parse_submission(get_lab(lab_id), answers)
+    assert {f["field"] for f in e.value.fields} == {f"answers.{t}" for t in answers}
+    assert all("finite" in f["message"] for f in e.value.fields)
+
+
+def test_a_design_answer_with_an_infinite_field_is_refused_whatever_its_model_allows():
+    class Loose(BaseModel):
+        gain: float
+        margin: float
+
+    import dataclasses
+
+    task = dataclasses.replace(FAKE_LAB.task("design"), design_inputs=Loose, grade_design=lambda p, d: DesignGrade(
+        score=1.0, checks=[]))
+    lab = dataclasses.replace(FAKE_LAB, tasks=[task])
+    from backend.grading import parse_submission
+
+    with pytest.raises(AnswersInvalid) as e:
+        parse_submission(lab, {"design": {"gain": math.inf, "margin": 1.0}})
+    assert e.value.fields == [{"field": "answers.design.gain", "message": "must be a finite number"}]
+
+
+def test_a_design_grader_that_returns_nan_gives_no_credit():
+    import dataclasses
+
+    task = dataclasses.replace(FAKE_LAB.task("design"), grade_design=lambda p, d: DesignGrade(score=math.nan, checks=[]))
+    lab = dataclasses.replace(FAKE_LAB, tasks=[task])
+    out = grade_submission(lab, PARAMS, REFS, {"design": {"gain": 15.0, "margin": 1.0}})
+    assert out["results"]["design"]["score"] == 0.0 and out["score"] == 0.0
