@@ -118,13 +118,19 @@ def check_output_size(settings: Settings, lab: Lab, experiment, parameters: Mapp
 @functools.lru_cache(maxsize=2)
 def _cache_source_query(sandbox: bool) -> Select:
     """The first finished run with the same cache key, model version and lab that has its arrays
-    (``:key``, ``:version``, ``:lab``). Built once: every submission runs it."""
+    (``:key``, ``:version``, ``:lab``), in the run's own scope. Built once: every submission runs it.
+
+    The scopes never mix, because a hit is observable (``cached``, ``wall_time_s`` 0, its speed) and
+    would confirm a guess of hidden values: a sandbox run reuses sandbox runs only (never an assignment
+    run), and an assignment run only the same user's runs in the same assignment (``:assignment``,
+    ``:user``), i.e. of their own parameter set -- never a sandbox run with the guessed values, nor a
+    classmate's run."""
     same = [Run.cache_key == bindparam("key"), Run.status == STATUS_DONE, Run.model_version == bindparam("version"),
             Run.lab_id == bindparam("lab"), Run.data.is_not(None)]
     if sandbox:
-        # a sandbox run never reuses an assignment run: "cached" (or its speed) would tell a student
-        # that the parameters they guessed are exactly someone's hidden values
         same.append(Run.assignment_id.is_(None))
+    else:
+        same += [Run.assignment_id == bindparam("assignment"), Run.user_id == bindparam("user")]
     return select(Run.id, Run.cached_from, Run.metrics, Run.summary).where(*same).order_by(Run.id).limit(1)
 
 
@@ -220,8 +226,9 @@ class RunService:
         # The arrays are neither read nor copied: a cached run keeps data NULL and is served from its
         # source's row (``cached_from``; backend.api.runs reads it there). A copy per cache hit made a
         # class's reruns of one AWD cycle cost 2.7 MB of database each (docs/deadline-cost.md).
+        scope = {} if assignment_id is None else {"assignment": assignment_id, "user": user.id}
         source = db.execute(_cache_source_query(sandbox=assignment_id is None),
-                            {"key": key, "version": lab_obj.version, "lab": lab_obj.id}).first()
+                            {"key": key, "version": lab_obj.version, "lab": lab_obj.id, **scope}).first()
         if source is not None:
             run.status, run.progress = STATUS_DONE, 1.0
             run.cached_from = source.cached_from or source.id
