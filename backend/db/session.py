@@ -67,6 +67,12 @@ def make_engine(database_url: str, concurrent_requests: int | None = None) -> En
 
     @event.listens_for(engine, "connect")
     def _sqlite_pragmas(dbapi_connection, _record) -> None:  # noqa: ANN001
+        # The driver's own transaction control off (it began a transaction only before an INSERT/UPDATE/
+        # DELETE, so a SAVEPOINT opened before the first write was the outermost one: releasing it
+        # committed, and a rollback afterwards kept the row). SQLAlchemy begins every transaction itself
+        # (below), as the SQLite dialect docs recommend ("Serializable isolation / Savepoints /
+        # Transactional DDL"): SAVEPOINTs nest inside a real transaction, DDL is transactional.
+        dbapi_connection.isolation_level = None
         cur = dbapi_connection.cursor()
         if url.database and url.database != ":memory:":
             cur.execute("PRAGMA journal_mode=WAL")
@@ -74,6 +80,16 @@ def make_engine(database_url: str, concurrent_requests: int | None = None) -> En
         cur.execute("PRAGMA busy_timeout=30000")
         cur.execute("PRAGMA synchronous=NORMAL")
         cur.close()
+
+    @event.listens_for(engine, "begin")
+    def _sqlite_begin(conn) -> None:  # noqa: ANN001
+        # IMMEDIATE: the write lock is taken at BEGIN (waiting up to the busy timeout), not at the first
+        # write. A deferred transaction that read first could not take it later once another connection
+        # had committed in between (the heartbeat, a classmate's submission): SQLite answers that at once
+        # with "database is locked", without waiting. Transactions are short here (nothing slow runs in one:
+        # password hashes, reference draws and run waits happen before or after), so serialising them costs
+        # little; the admission gate guarantees the holder a thread to finish on (backend.admission).
+        conn.exec_driver_sql("BEGIN IMMEDIATE")
 
     return engine
 

@@ -54,15 +54,22 @@ def _clean_email(value: Any) -> str:
     return "" if accounts.email_problem(text) else text
 
 
-def person(db: Session, platform: LtiPlatform, sub: str, name: Any, email: Any, role: str) -> User:
-    """The vdlab account of this LMS user (made now on first sight)."""
+def new_password_hash() -> str:
+    """The password hash of an LTI account: of a random password nobody knows (the LMS signs them in).
+    Slow (Argon2): compute it before a write transaction opens (``password_hash`` of :func:`person`)."""
+    return hash_password(secrets.token_urlsafe(32))
+
+
+def person(db: Session, platform: LtiPlatform, sub: str, name: Any, email: Any, role: str,
+           password_hash: str | None = None) -> User:
+    """The vdlab account of this LMS user (made now on first sight, with ``password_hash`` when given)."""
     def linked() -> User | None:
         link = db.scalar(select(LtiUser).where(LtiUser.platform_id == platform.id, LtiUser.sub == sub))
         return None if link is None else db.get(User, link.user_id)
 
     def create() -> User:
         user = User(username=_username(db, platform, sub), name=_clean_name(name), email=_clean_email(email),
-                    role=role, password_hash=hash_password(secrets.token_urlsafe(32)), must_change_password=False)
+                    role=role, password_hash=password_hash or new_password_hash(), must_change_password=False)
         db.add(user)
         db.flush()
         db.add(LtiUser(platform_id=platform.id, sub=sub, user_id=user.id))
