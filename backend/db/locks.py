@@ -4,8 +4,9 @@ For a check-then-write that has no row to lock (a count of rows that do not exis
 has used): the transactions that take the same name run one after another.
 
 - PostgreSQL: ``pg_advisory_xact_lock`` on a 64-bit key from the name; released at COMMIT or ROLLBACK.
-- SQLite: one writer at a time is the database's own guarantee, and every transaction takes the write
-  lock at its BEGIN (IMMEDIATE, ``backend.db.session``); the lock here is a no-op.
+- SQLite: one writer at a time is the database's own guarantee, but a deferred transaction only takes the
+  write lock at its first write, so the caller must write before it reads (see
+  ``backend.accounts.begin_login_attempt``); the lock here is then a no-op.
 """
 
 from __future__ import annotations

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 import threading
 from collections import OrderedDict
 from pathlib import Path
@@ -13,6 +14,7 @@ from sqlalchemy.engine import URL, make_url
 from sqlalchemy.orm import Session, sessionmaker
 
 MIGRATIONS_DIR = Path(__file__).with_name("migrations")
+_SQLITE_WRITE = re.compile(r"\s*(INSERT|UPDATE|DELETE|REPLACE|SAVEPOINT|CREATE|DROP|ALTER)\b", re.IGNORECASE)
 
 
 # Connections beyond the admitted requests (backend.admission): the run dispatcher thread, start-up
@@ -67,11 +69,11 @@ def make_engine(database_url: str, concurrent_requests: int | None = None) -> En
 
     @event.listens_for(engine, "connect")
     def _sqlite_pragmas(dbapi_connection, _record) -> None:  # noqa: ANN001
-        # The driver's own transaction control off (it began a transaction only before an INSERT/UPDATE/
-        # DELETE, so a SAVEPOINT opened before the first write was the outermost one: releasing it
-        # committed, and a rollback afterwards kept the row). SQLAlchemy begins every transaction itself
-        # (below), as the SQLite dialect docs recommend ("Serializable isolation / Savepoints /
-        # Transactional DDL"): SAVEPOINTs nest inside a real transaction, DDL is transactional.
+        # The driver's own transaction control off: it began a transaction only before INSERT/UPDATE/
+        # DELETE, so a SAVEPOINT opened before the first write was the outermost statement -- releasing
+        # it committed, and a later rollback kept the row. SQLAlchemy's SQLite dialect docs
+        # ("Serializable isolation / Savepoints / Transactional DDL") have SQLAlchemy emit the BEGIN
+        # itself instead; see _sqlite_begin_before_writing for when.
         dbapi_connection.isolation_level = None
         cur = dbapi_connection.cursor()
         if url.database and url.database != ":memory:":
@@ -81,15 +83,18 @@ def make_engine(database_url: str, concurrent_requests: int | None = None) -> En
         cur.execute("PRAGMA synchronous=NORMAL")
         cur.close()
 
-    @event.listens_for(engine, "begin")
-    def _sqlite_begin(conn) -> None:  # noqa: ANN001
-        # IMMEDIATE: the write lock is taken at BEGIN (waiting up to the busy timeout), not at the first
-        # write. A deferred transaction that read first could not take it later once another connection
-        # had committed in between (the heartbeat, a classmate's submission): SQLite answers that at once
-        # with "database is locked", without waiting. Transactions are short here (nothing slow runs in one:
-        # password hashes, reference draws and run waits happen before or after), so serialising them costs
-        # little; the admission gate guarantees the holder a thread to finish on (backend.admission).
-        conn.exec_driver_sql("BEGIN IMMEDIATE")
+    @event.listens_for(engine, "before_cursor_execute")
+    def _sqlite_begin_before_writing(conn, cursor, statement, _parameters, _context, _executemany) -> None:  # noqa: ANN001
+        # SQLAlchemy's transaction begins on SQLite with its first write -- INSERT/UPDATE/DELETE, a
+        # SAVEPOINT or DDL -- as BEGIN IMMEDIATE (the write lock, waiting up to the busy timeout), so a
+        # SAVEPOINT always nests in a real transaction and COMMIT/ROLLBACK cover everything written.
+        # Not at the transaction's first SELECT (the dialect docs' "begin" event): a transaction that
+        # had read could not take the write lock later once another connection (the heartbeat, a
+        # classmate's submission) had committed in between -- "database is locked" at once, without
+        # waiting -- and an IMMEDIATE BEGIN there would hold the lock through a request's reads and the
+        # LTI score sender's network calls (the LMS's own request for the tool's keys then waits on it).
+        if conn.in_transaction() and not cursor.connection.in_transaction and _SQLITE_WRITE.match(statement):
+            cursor.execute("BEGIN IMMEDIATE")
 
     return engine
 

@@ -25,10 +25,12 @@ def run_migrations() -> None:
             # own lock first and holds it to the end of the migration's transaction (DDL is
             # transactional on both); the later one then reads the version the first one committed
             # and has nothing to do.
-            # On SQLite the engine's transactions begin IMMEDIATE (backend.db.session): the write lock
-            # is held from the start, waiting up to the busy timeout for another writer.
             if connection.dialect.name == "postgresql":
                 connection.execute(text("SELECT pg_advisory_xact_lock(:key)"), {"key": MIGRATION_LOCK_KEY})
+            elif connection.dialect.name == "sqlite":
+                # pysqlite starts no transaction before DDL by itself (each CREATE TABLE would commit
+                # alone): take the write lock now, waiting up to the busy timeout for another writer.
+                connection.exec_driver_sql("BEGIN IMMEDIATE")
             context.run_migrations()
     engine.dispose()
 
