@@ -37,13 +37,14 @@ SLIP_CATEGORIES: list[tuple[str, str]] = [
     ("km/h vs m/s", "kmh_vs_ms"),
     ("degrees vs radians", "deg_vs_rad"),
     ("g vs m/s", "g_vs_ms2"),
+    ("% vs fraction", "percent_vs_fraction"),
     ("your answer is a factor of 10^", "power_of_ten"),
     ("check the sign", "sign"),
 ]
 SLIP_LABELS = {
     "sign": "wrong sign", "power_of_ten": "a power of ten", "rpm_vs_rad_s": "rpm vs rad/s",
     "hz_vs_rad_s": "Hz vs rad/s", "kmh_vs_ms": "km/h vs m/s", "deg_vs_rad": "degrees vs radians",
-    "g_vs_ms2": "g vs m/s²", "other": "no typical slip",
+    "g_vs_ms2": "g vs m/s²", "percent_vs_fraction": "% vs fraction", "other": "no typical slip",
 }
 
 # Relative error (s - t)/|t| bins: finer near zero where the tolerance lives, then decades; the outer

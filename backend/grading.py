@@ -29,8 +29,9 @@ Grading (:func:`grade_numeric`)
     Feedback, as the assignment's policy says (:data:`FEEDBACK_POLICIES`): ``correct`` or
     ``incorrect``; with "direction" (the default) ``incorrect (too high)``; with "distance" ``off by
     12 % (too high)`` (for t = 0: ``off by 0.5 N``). In every mode, hints
-    for typical slips: wrong sign, a factor 10^n (n = ±1..±6; "N vs kN" for forces), rpm vs rad/s
-    (60/2π), Hz vs rad/s (2π), km/h vs m/s (3.6), degrees vs radians (180/π), g vs m/s² (9.81).
+    for typical slips (:func:`slip_hints`): wrong sign, a factor 10^n (n = ±1..±6; "N vs kN" for
+    forces) for any unit, and where the task's unit allows it rpm vs rad/s (60/2π), Hz vs rad/s (2π),
+    km/h vs m/s (3.6), degrees vs radians (180/π), g vs m/s² (9.81), % vs fraction (100).
     Angular speed vs frequency is converted with 2π rad per cycle (pint alone would take
     1 rad/s = 1 Hz); a plain 1/s or 1/min for an angular speed is refused as ambiguous.
 
@@ -351,54 +352,108 @@ def within(value: float, reference: float, rtol: float, atol: float) -> bool:
     return abs(value - reference) <= tolerance(reference, rtol, atol)
 
 
+# Typical unit slips: (the kinds of task unit where the slip can happen, factor, hint when the answer
+# is factor times the expected value, hint when it is 1/factor of it). A factor is offered only where
+# the task's unit makes the slip possible (:func:`_unit_kind`): 2π for a percentage was a wrong hint.
+_NAMED_SLIPS = [
+    ({"angular_speed"}, 60 / (2 * math.pi),
+     "rpm vs rad/s: your answer is 60/2π ≈ 9.55 times the expected value (1 rad/s = 9.55 rpm)",
+     "rpm vs rad/s: your answer is 2π/60 ≈ 0.105 times the expected value (1 rpm = 0.105 rad/s)"),
+    ({"angular_speed", "frequency"}, 2 * math.pi,
+     "Hz vs rad/s: your answer is 2π ≈ 6.28 times the expected value (ω = 2π f)",
+     "Hz vs rad/s: your answer is 1/(2π) ≈ 0.159 of the expected value (ω = 2π f)"),
+    ({"speed"}, 3.6,
+     "km/h vs m/s: your answer is 3.6 times the expected value (1 m/s = 3.6 km/h)",
+     "km/h vs m/s: your answer is 1/3.6 of the expected value (1 km/h = 1/3.6 m/s)"),
+    ({"angle"}, 180 / math.pi,
+     "degrees vs radians: your answer is 180/π ≈ 57.3 times the expected value",
+     "degrees vs radians: your answer is π/180 ≈ 0.0175 times the expected value"),
+    ({"acceleration"}, 9.81,
+     "g vs m/s²: your answer is 9.81 times the expected value (1 g = 9.81 m/s²)",
+     "g vs m/s²: your answer is 1/9.81 of the expected value (1 g = 9.81 m/s²)"),
+    ({"ratio"}, 100.0,
+     "% vs fraction: your answer is 100 times the expected value (5 % is 0.05 as a fraction)",
+     "% vs fraction: your answer is 1/100 of the expected value (0.05 as a fraction is 5 %)"),
+]
+_POWERS_OF_TEN = (1, 2, 3, 4, 5, 6, -1, -2, -3, -4, -5, -6)
+
+
+def _unit_kind(unit: str) -> str | None:
+    """What the task's unit measures, for the slips it allows: angular_speed (rad/s, rpm), frequency
+    (Hz), speed, angle (rad, deg), acceleration, ratio (-, %), force (N, kN, Nm); None otherwise."""
+    if unit.strip() in ("", "-", "1"):
+        return "ratio"
+    try:
+        units = _parse_units(unit, False)
+    except Exception:  # noqa: BLE001 - a lab's own unit text pint does not know: powers of ten only
+        return None
+    reg, dim = ureg(), units.dimensionality
+    if dim == _PER_TIME():
+        return "angular_speed" if _is_angular(units) else "frequency" if _is_hertz(units) else None
+    if not dim:
+        return "angle" if _is_angular(units) else "ratio"
+    for kind, example in (("speed", "m/s"), ("acceleration", "m/s^2"), ("force", "N"), ("force", "N*m")):
+        if dim == reg.parse_units(example).dimensionality:
+            return kind
+    return None
+
+
+_SLIP_RANK = {"none": 0, "named": 1, "10^n": 2, "combined": 3}
+
+
+def _slip_candidates(kind: str | None) -> list[tuple[float, str | None, str | None]]:
+    """(factor, hint text or None for a power of ten) of every slip to compare an answer with: 1 (no
+    unit slip), the named factors the unit allows, powers of ten, and a named factor times a power of
+    ten -- which, when it explains the answer best, is no single slip and gets no hint."""
+    out: list[tuple[float, str | None, str | None]] = [(1.0, None, "none")]
+    for n in _POWERS_OF_TEN:
+        out.append((10.0**n, None, "10^n"))
+    for kinds, factor, too_big, too_small in _NAMED_SLIPS:
+        if kind not in kinds:
+            continue
+        out += [(factor, too_big, "named"), (1 / factor, too_small, "named")]
+        for n in _POWERS_OF_TEN:
+            out += [(factor * 10.0**n, None, "combined"), (10.0**n / factor, None, "combined")]
+    return out
+
+
 def slip_hints(value: float, reference: float, rtol: float, atol: float, unit: str = "") -> list[str]:
-    """Hints for a wrong answer that a typical slip explains (sign, unit factors, 10^n)."""
+    """Hints for a wrong answer that one typical slip explains (sign, a unit factor, 10^n).
+
+    None for an answer within the tolerance. Of the slips the task's unit allows (and the powers of
+    ten, always), the one whose factor explains the answer best is named; a combination of two (10 ×
+    9.55) is not named as either."""
     if value == 0 or reference == 0 or not (math.isfinite(value) and math.isfinite(reference)):
         return []
+    if within(value, reference, rtol, atol):
+        return []
     r_tol = max(rtol, 0.01)  # hints are about the factor, not about the last digit
-    hints: list[str] = []
     wrong_sign = value * reference < 0
     s, t = abs(value), abs(reference)
-
-    def matches(factor: float) -> bool:
-        return within(s / factor, t, r_tol, atol)
-
-    if wrong_sign and matches(1.0):
-        hints.append("check the sign: your answer has the right size but the opposite sign")
-    named = [
-        (60 / (2 * math.pi), "rpm vs rad/s: your answer is 60/2π ≈ 9.55 times the expected value "
-                             "(1 rad/s = 9.55 rpm)", "rpm vs rad/s: your answer is 2π/60 ≈ 0.105 times the "
-                             "expected value (1 rpm = 0.105 rad/s)"),
-        (2 * math.pi, "Hz vs rad/s: your answer is 2π ≈ 6.28 times the expected value (ω = 2π f)",
-                      "Hz vs rad/s: your answer is 1/(2π) ≈ 0.159 of the expected value (ω = 2π f)"),
-        (3.6, "km/h vs m/s: your answer is 3.6 times the expected value (1 m/s = 3.6 km/h)",
-              "km/h vs m/s: your answer is 1/3.6 of the expected value (1 km/h = 1/3.6 m/s)"),
-        (180 / math.pi, "degrees vs radians: your answer is 180/π ≈ 57.3 times the expected value",
-                        "degrees vs radians: your answer is π/180 ≈ 0.0175 times the expected value"),
-        (9.81, "g vs m/s²: your answer is 9.81 times the expected value (1 g = 9.81 m/s²)",
-               "g vs m/s²: your answer is 1/9.81 of the expected value (1 g = 9.81 m/s²)"),
-    ]
+    best = None
+    for factor, text, what in _slip_candidates(_unit_kind(unit)):
+        if within(s / factor, t, r_tol, atol):
+            # the closest factor; of equal ones (100 is a power of ten and "% vs fraction") the more telling
+            key = (round(abs(s / (factor * t) - 1.0), 9), _SLIP_RANK[what])
+            if best is None or key < best[0]:
+                best = (key, factor, text, what)
+    if best is None:
+        return []
+    _key, factor, text, what = best
     sign_note = " (and the sign is opposite)" if wrong_sign else ""
-    factor_found = False
-    for factor, too_big, too_small in named:
-        if matches(factor):
-            hints.append(too_big + sign_note)
-            factor_found = True
-        elif matches(1 / factor):
-            hints.append(too_small + sign_note)
-            factor_found = True
-    if not factor_found:
-        for n in (1, 2, 3, 4, 5, 6, -1, -2, -3, -4, -5, -6):
-            if matches(10.0**n):
-                what = f"a factor of 10^{n}"
-                tip = "check the unit prefix"
-                if abs(n) == 3 and _FORCE_LIKE.match(unit.strip() or "x"):
-                    tip = "N vs kN? the answer is wanted in " + unit.strip()
-                elif abs(n) == 3:
-                    tip = "check the unit prefix (k, m: a factor of 1000)"
-                hints.append(f"your answer is {what} off the expected value{sign_note}: {tip}")
-                break
-    return hints
+    if what == "none":
+        return ["check the sign: your answer has the right size but the opposite sign"] if wrong_sign else []
+    if what == "named":
+        return [text + sign_note]
+    if what == "combined":
+        return []
+    n = round(math.log10(factor))
+    tip = "check the unit prefix"
+    if abs(n) == 3 and _FORCE_LIKE.match(unit.strip() or "x"):
+        tip = "N vs kN? the answer is wanted in " + unit.strip()
+    elif abs(n) == 3:
+        tip = "check the unit prefix (k, m: a factor of 1000)"
+    return [f"your answer is a factor of 10^{n} off the expected value{sign_note}: {tip}"]
 
 
 # What a wrong numeric answer's feedback says, chosen by the teacher per assignment. "How far off"

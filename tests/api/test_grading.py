@@ -188,7 +188,10 @@ def test_hint_degrees_vs_radians():
 
 def test_hint_g_vs_ms2():
     assert "g vs m/s²" in _hints(0.8, 0.8 * 9.81, unit="m/s^2")
-    assert "g vs m/s²" in _hints(0.8 * 9.81, 0.8, unit="-")
+    assert "g vs m/s²" in _hints(0.8 * 9.81, 0.8, unit="m/s²")
+    # only where the unit is an acceleration (issue 19): a plain number, a speed or a force has no g slip
+    for unit in ("-", "m/s", "N"):
+        assert "g vs m/s²" not in _hints(0.8 * 9.81, 0.8, unit=unit)
 
 
 def test_hint_sign_and_factor_together():
@@ -452,3 +455,78 @@ def test_a_design_grader_that_returns_nan_gives_no_credit():
     lab = dataclasses.replace(FAKE_LAB, tasks=[task])
     out = grade_submission(lab, PARAMS, REFS, {"design": {"gain": 15.0, "margin": 1.0}})
     assert out["results"]["design"]["score"] == 0.0 and out["score"] == 0.0
+
+
+# --------------------------------------------------------------------------------------------
+# slip hints name the right slip (issue 19, finding 4)
+# --------------------------------------------------------------------------------------------
+
+# the named slips: (hint prefix, factor, the task units where it can happen)
+NAMED_SLIPS = [
+    ("rpm vs rad/s", 60 / (2 * math.pi), {"rad/s", "rpm"}),
+    ("Hz vs rad/s", 2 * math.pi, {"rad/s", "rpm", "Hz"}),
+    ("km/h vs m/s", 3.6, {"m/s", "km/h"}),
+    ("degrees vs radians", 180 / math.pi, {"rad", "deg"}),
+    ("g vs m/s²", 9.81, {"m/s^2"}),
+    ("% vs fraction", 100.0, {"-", "%"}),
+]
+SLIP_UNITS = ["rad/s", "rpm", "Hz", "m/s", "km/h", "rad", "deg", "m/s^2", "-", "%", "N", "kg", "1/s", "J"]
+
+
+@pytest.mark.parametrize("prefix, factor, units", NAMED_SLIPS)
+def test_a_factor_is_offered_only_where_the_task_unit_makes_the_slip_possible(prefix, factor, units):
+    for unit in SLIP_UNITS:
+        for f in (factor, 1 / factor):
+            hints = grading_hints(123.4 * f, 123.4, unit, rtol=0.01)
+            assert (any(h.startswith(prefix) for h in hints)) is (unit in units), (unit, f, hints)
+
+
+def grading_hints(s, t, unit, rtol=0.01, atol=0.0):
+    from backend.grading import slip_hints
+
+    return slip_hints(s, t, rtol, atol, unit)
+
+
+def test_a_wrong_percentage_is_not_an_hz_slip():
+    assert not any("Hz" in h for h in grading_hints(12.0 * 2 * math.pi, 12.0, "%", rtol=0.02))
+    assert grading_hints(0.05, 5.0, "%")[0].startswith("% vs fraction")
+    assert grading_hints(5.0, 0.05, "-")[0].startswith("% vs fraction")
+
+
+def test_ten_times_too_large_in_rad_s_is_a_power_of_ten_and_nothing_else():
+    # before: "rpm vs rad/s (9.55x)" and "g vs m/s² (9.81x)", never the power of ten (at 5 %)
+    hints = grading_hints(38.6 * 10, 38.6, "rad/s", rtol=0.05)
+    assert len(hints) == 1 and hints[0].startswith("your answer is a factor of 10^1 off")
+    from backend import analytics
+
+    assert analytics.slip_of(38.6 * 10, 38.6, {"rtol": 0.05, "atol": 0.0}, "rad/s") == "power_of_ten"
+
+
+@pytest.mark.parametrize("rtol", [0.01, 0.05])
+def test_a_combined_slip_is_not_named_as_one(rtol):
+    # rad/s given as rpm and a factor 10 off too: neither "rpm vs rad/s" nor 10^2 alone explains it
+    for factor in (10 * 60 / (2 * math.pi), 0.1 * 2 * math.pi / 60, 100 * 3.6):
+        hints = grading_hints(38.6 * factor, 38.6, "rad/s" if factor != 360 else "m/s", rtol=rtol)
+        assert hints == [], (factor, hints)
+
+
+def test_no_hint_when_the_answer_is_within_tolerance():
+    assert grading_hints(100.5, 100.0, "N") == []
+    # within the absolute tolerance but with the opposite sign: before, "check the sign"
+    assert grading_hints(-0.001, 0.001, "m", rtol=0.0, atol=0.01) == []
+    # a generous tolerance: twice the value is within 100 %, no "factor" hint
+    assert grading_hints(2.0, 1.0, "rad/s", rtol=1.0) == []
+
+
+def test_every_hint_is_counted_by_analytics_in_its_own_category():
+    from backend import analytics
+
+    expected = {"rpm vs rad/s": "rpm_vs_rad_s", "Hz vs rad/s": "hz_vs_rad_s", "km/h vs m/s": "kmh_vs_ms",
+                "degrees vs radians": "deg_vs_rad", "g vs m/s²": "g_vs_ms2", "% vs fraction": "percent_vs_fraction"}
+    for prefix, factor, units in NAMED_SLIPS:
+        unit = sorted(units)[0]
+        assert analytics.slip_of(123.4 * factor, 123.4, {"rtol": 0.01}, unit) == expected[prefix]
+        assert expected[prefix] in analytics.SLIP_LABELS
+    assert analytics.slip_of(-123.4, 123.4, {"rtol": 0.01}, "N") == "sign"
+    assert analytics.slip_of(123.4e3, 123.4, {"rtol": 0.01}, "N") == "power_of_ten"
+    assert analytics.slip_of(200.0, 123.4, {"rtol": 0.01}, "N") is None
