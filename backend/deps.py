@@ -12,6 +12,9 @@ from __future__ import annotations
 from typing import Annotated, Iterator
 
 from fastapi import Depends, Path, Request
+from fastapi.concurrency import run_in_threadpool
+from fastapi.dependencies.models import Dependant
+from fastapi.routing import APIRoute
 from fastapi.security import OAuth2PasswordBearer
 from sqlalchemy import select
 from sqlalchemy.orm import Session
@@ -115,6 +118,43 @@ async def current_user(login: Annotated[Token, Depends(current_login)]) -> User:
 
 
 CurrentUser = Annotated[User, Depends(current_user)]
+
+
+# Sign-in comes before validation on every signed-in route. FastAPI reads and validates a request's
+# body (and query) before, or while, it resolves the dependencies that authenticate, so a request
+# with an invalid or expired token and a bad body was a 422 listing the body's fields -- telling a
+# caller who is not signed in what the route expects (POST /runs, which authenticates inside its one
+# thread hop, even for a well-formed body). The validation error handler (backend.errors) asks here
+# first: a route that needs a sign-in answers 401 (or 403 for a cookie without its CSRF header) when
+# the request is not signed in, whatever its body. Only refused requests pay for the extra lookup.
+
+
+def _needs_sign_in(dependant: Dependant) -> bool:
+    return any(d.call in (current_login, require_token) or _needs_sign_in(d) for d in dependant.dependencies)
+
+
+def route_needs_sign_in(route: APIRoute) -> bool:
+    """Whether the route authenticates (``CurrentUser``, ``current_login`` or ``require_token``).
+    A walk over a few dependencies, done only for refused requests."""
+    return _needs_sign_in(route.dependant)
+
+
+async def sign_in_refusal(request: Request) -> ApiError | None:
+    """For a request that failed validation: the 401/403 it gets instead when its route needs a
+    sign-in and it has none that is valid; None when it is signed in (or the route is public)."""
+    route = request.scope.get("route")
+    if not isinstance(route, APIRoute) or not route_needs_sign_in(route):
+        return None
+
+    def check() -> None:
+        with request.app.state.sessionmaker() as db:
+            authenticate(request, db)
+
+    try:
+        await run_in_threadpool(check)
+    except ApiError as exc:
+        return exc
+    return None
 
 
 def require_global_role(user: User, *roles: str) -> None:

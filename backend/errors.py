@@ -103,7 +103,12 @@ def install(app: FastAPI) -> None:
         return body(exc.status_code, _default_code(exc.status_code), message, headers=getattr(exc, "headers", None))
 
     @app.exception_handler(RequestValidationError)
-    async def _validation(_req: Request, exc: RequestValidationError):
+    async def _validation(request: Request, exc: RequestValidationError):
+        from backend.deps import sign_in_refusal  # deps imports this module
+
+        refusal = await sign_in_refusal(request)  # sign-in comes before validation
+        if refusal is not None:
+            return await _api_error(request, refusal)
         fields = validation_fields(list(exc.errors()))
         summary = "; ".join(f"{f['field']}: {f['message']}" for f in fields[:5])
         return body(422, "invalid", f"invalid request: {summary}", fields)
