@@ -10,7 +10,9 @@ Parsing (:func:`parse_answer`)
     and an optional unit after the number, converted with pint to the task's unit:
     ``45 km/h`` for a m/s task, ``1500 rpm`` for rad/s, ``12 kN`` for N, ``30 deg`` for rad,
     ``2,5 t`` for kg, ``0.8 g`` for m/s² (``g`` means standard gravity when the task wants an
-    acceleration, else gram). A comma is a decimal comma, except with a dot in the same number
+    acceleration, else gram); ``kg m2``, ``kgm^2``, ``Nm``, ``N/rad``, ``m/s2`` as people write them,
+    ``17.18 -`` or ``17.18 1`` for a plain number. A unit of another dimension is a ParseError saying
+    the task's unit; the radian counts as a dimension there (``63458 N`` for an N/rad task). A comma is a decimal comma, except with a dot in the same number
     (``1,234.5`` and ``1.234,5`` both read as 1234.5) or in several places (``1,234,567``).
     JSON numbers are taken as they are (in the task's unit).
 
@@ -181,13 +183,18 @@ def _dimension_name(dimensionality) -> str:
     return f"a quantity of dimension {dimensionality}"
 
 
+NO_UNIT = ("", "-", "1")  # an explicit "plain number": "17.18 -", "17.18 1"
+
+
 def _unit_text(unit: str) -> str:
-    """Unit text -> something pint reads: Nm -> N*m, ², ³, ·, '-' for none."""
+    """Unit text -> something pint reads: Nm -> N*m, kgm^2 and kg m2 -> kg*m^2, ², ³, ·, '-' for none."""
     u = unit.strip()
-    if u in ("", "-", "1"):
+    if u in NO_UNIT:
         return ""
     u = u.replace("²", "^2").replace("³", "^3").replace("·", "*").replace("⋅", "*").replace("µ", "u").replace("μ", "u")
-    u = re.sub(r"(?<![A-Za-z])(k|M)?Nm(?![A-Za-z])", lambda m: f"{m.group(1) or ''}N*m", u)
+    u = re.sub(r"(?<![A-Za-z])(k|M)?Nm(s?)(?![A-Za-z])", lambda m: f"{m.group(1) or ''}N*m" + ("*s" if m.group(2) else ""), u)
+    u = re.sub(r"(?<![A-Za-z])kgm(?![A-Za-z])", "kg*m", u)  # kgm^2, kgm2: kilogram metre, never a unit of its own
+    u = re.sub(r"(?<=[A-Za-z])(-?\d+)(?![\d.])", r"^\1", u)  # m2, s-2: an exponent written without ^
     u = re.sub(r"(?<![A-Za-z])°(?![A-Za-z])", "deg", u)
     u = u.replace("%", "percent")
     return u
@@ -195,15 +202,15 @@ def _unit_text(unit: str) -> str:
 
 def _parse_units(text: str, want_acceleration: bool):
     reg = ureg()
+    if want_acceleration and text.strip() in ("g", "G", "g0", "gn"):
+        return reg.parse_units("standard_gravity")
     text = _unit_text(text)
-    if want_acceleration and text in ("g", "G", "g0", "gn"):
-        text = "standard_gravity"
     return reg.parse_units(text) if text else reg.dimensionless
 
 
 def describe_unit(unit: str) -> str:
     """'N (a force)' -- the task's unit with what it measures."""
-    if unit.strip() in ("", "-", "1"):
+    if unit.strip() in NO_UNIT:
         return "a plain number"
     try:
         dim = _parse_units(unit, False).dimensionality
@@ -232,6 +239,10 @@ def convert(value: float, from_unit: str, to_unit: str, original: str = "") -> f
                          f"this task wants {describe_unit(to_unit)}")
     if source.dimensionality == _PER_TIME() and _is_angular(source) != _is_angular(target):
         return _convert_angular(value, source, target, original, to_unit)
+    if _angle_power(source) != _angle_power(target):
+        wanted = "a plain number" if to_unit.strip() in NO_UNIT else to_unit.strip()
+        raise ParseError(f"{original!r}: this task wants {wanted} "
+                         f"({_ANGLE_TEXT.get(_angle_power(target), 'with an angle')}), not {from_unit.strip()}")
     try:
         out = ureg().Quantity(value, source).to(target).magnitude
     except Exception as exc:  # noqa: BLE001  # pragma: no cover - guarded by the dimension check above
@@ -261,6 +272,15 @@ def _PER_TIME():  # noqa: N802 - a constant, built lazily with the registry
 
 def _is_angular(units) -> bool:
     return any(name in _ANGLE_NAMES for name in getattr(units, "_units", {}))
+
+
+def _angle_power(units) -> int:
+    """The power of the angle in a unit: 1 for rad or deg, -1 for N/rad, 0 for N. The radian counts as
+    a dimension here (pint counts it as 1, and would take 63458 N for an N/rad task)."""
+    return round(sum(power for name, power in getattr(units, "_units", {}).items() if name in _ANGLE_NAMES))
+
+
+_ANGLE_TEXT = {0: "without an angle", 1: "an angle", -1: "per radian or degree"}
 
 
 def _is_hertz(units) -> bool:
@@ -319,6 +339,8 @@ def parse_answer(raw: Any, unit: str) -> float | None:
     value, rest = split_number(raw)
     if not rest:
         return value
+    if rest in NO_UNIT:  # "17.18 -": said to be a plain number, so it must be one
+        return convert(value, "", unit, raw.strip())
     if (rest[0].isdigit() and not re.match(r"1\s*/", rest)) or rest[0] in "+-.,":
         raise ParseError(f"cannot read {raw.strip()!r}: unexpected {rest!r} after the number "
                          "(group thousands in threes: 12 500)")

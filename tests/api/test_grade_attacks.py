@@ -128,3 +128,19 @@ def test_non_finite_numbers_elsewhere_are_a_422_naming_the_field(app, people):
                             content=body)
             assert r.status_code == 422, (body, r.text)
             assert r.json()["error"]["fields"][0]["field"] == field
+
+
+def test_a_unit_of_another_dimension_is_a_422_saying_the_unit_and_costs_no_attempt(client, people, assignment):
+    alice = people["alice"]
+    for answer, wanted in (("10300 N/rad", "this task wants N"), ("10300 -", "this task wants N"),
+                           ("10300 kg", "this task wants N")):
+        r = client.post(f"{API}/assignments/{assignment}/submissions", headers=alice.headers,
+                        json={"answers": {"brake_force": answer}})
+        assert r.status_code == 422, (answer, r.text)
+        (field,) = r.json()["error"]["fields"]
+        assert field["field"] == "answers.brake_force" and wanted in field["message"], field
+    assert _attempts_used(client, assignment, alice) == 0
+    # the same task with a unit of its own dimension is graded
+    r = client.post(f"{API}/assignments/{assignment}/submissions", headers=alice.headers,
+                    json={"answers": {"stop_time": "2,91 s", "brake_force": f"{1500 * 0.7 * G:.1f} N"}})
+    assert r.status_code == 201 and r.json()["results"]["brake_force"]["correct"], r.text

@@ -8,6 +8,7 @@ tasks (one whose answer may not exist) and a design task with partial credit.
 from __future__ import annotations
 
 import math
+import re
 
 import pytest
 from pydantic import BaseModel, ConfigDict, Field
@@ -530,3 +531,46 @@ def test_every_hint_is_counted_by_analytics_in_its_own_category():
     assert analytics.slip_of(-123.4, 123.4, {"rtol": 0.01}, "N") == "sign"
     assert analytics.slip_of(123.4e3, 123.4, {"rtol": 0.01}, "N") == "power_of_ten"
     assert analytics.slip_of(200.0, 123.4, {"rtol": 0.01}, "N") is None
+
+
+# --------------------------------------------------------------------------------------------
+# units as people write them (issue 19, finding 6)
+# --------------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("raw, unit, value", [
+    ("17.18 -", "-", 17.18), ("17.18 1", "-", 17.18), ("17,18 -", "", 17.18),
+    ("0.86 kg m2", "kg m^2", 0.86), ("0.86 kgm^2", "kg m^2", 0.86), ("0.86 kg*m^2", "kg*m^2", 0.86),
+    ("0.86 kgm2", "kg*m^2", 0.86), ("0.86 kg·m²", "kg m^2", 0.86), ("860 kg dm2", "kg*m^2", 8.6),
+    ("12 Nm", "N*m", 12.0), ("1.2 kNm", "N*m", 1200.0), ("12 N m", "N*m", 12.0),
+    ("63458 N/rad", "N/rad", 63458.0), ("63.458 kN/rad", "N/rad", 63458.0),
+    ("1.1 kN/deg", "N/rad", 1100 * 180 / math.pi), ("5 m/s2", "m/s^2", 5.0), ("5 m s-2", "m/s^2", 5.0),
+    ("2 Nms/rad", "N*m*s/rad", 2.0),
+])
+def test_common_ways_of_writing_units(raw, unit, value):
+    assert parse_answer(raw, unit) == pytest.approx(value, rel=1e-9)
+
+
+@pytest.mark.parametrize("raw, unit, expected", [
+    ("63458 N", "N/rad", "this task wants N/rad"),       # radians count as a dimension here
+    ("12 N/rad", "N", "this task wants N"),
+    ("30 deg", "-", "this task wants a plain number"),
+    ("0.5 rad", "", "this task wants a plain number"),
+    ("17.18 -", "N", "this task wants N"),
+    ("3 1/s^2", "rad/s^2", "this task wants rad/s^2"),
+])
+def test_a_unit_of_another_dimension_or_angle_says_which_unit_is_wanted(raw, unit, expected):
+    with pytest.raises(ParseError, match=re.escape(expected)):
+        parse_answer(raw, unit)
+
+
+def test_every_real_task_unit_accepts_its_own_unit_text_and_refuses_another_angle():
+    from labs import registry
+
+    for lab in registry().values():
+        for task in lab.tasks:
+            if task.kind != "numeric":
+                continue
+            assert parse_answer(f"2.5 {task.unit}", task.unit) == pytest.approx(2.5), (lab.id, task.id)
+    with pytest.raises(ParseError):
+        parse_answer("63458 N", registry()["handling-linear"].task("front_cornering_stiffness").unit)
