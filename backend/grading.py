@@ -99,7 +99,8 @@ def _normalise(text: str) -> str:
     return text.strip()
 
 
-def _mantissa(mant: str, original: str) -> float:
+def _mantissa(mant: str, original: str) -> str:
+    """The digits with one '.' as the decimal mark (grouping and decimal comma resolved)."""
     mant = mant.replace(" ", "").replace("'", "")
     n_comma, n_dot = mant.count(","), mant.count(".")
     if n_comma and n_dot:
@@ -117,7 +118,7 @@ def _mantissa(mant: str, original: str) -> float:
         mant = "".join(groups)
     else:
         mant = mant.replace(",", ".")
-    return float(mant)
+    return mant
 
 
 def split_number(raw: str) -> tuple[float, str]:
@@ -126,13 +127,10 @@ def split_number(raw: str) -> tuple[float, str]:
     m = _NUMBER.match(text)
     if not m or not any(c.isdigit() for c in m.group("mant")):
         raise ParseError(f"cannot read {raw.strip()!r} as a number; type e.g. 12.5, 12,5 or 1.2e3, optionally with a unit")
-    value = _mantissa(m.group("mant"), raw.strip())
     exp = m.group("exp") or m.group("exp10")
-    if exp is not None:
-        try:
-            value = value * 10.0 ** int(exp)
-        except OverflowError:
-            raise ParseError(f"{raw.strip()!r} is too large") from None
+    # one float() of the whole number: correctly rounded (a mantissa times 10.0**exp was off by ulps,
+    # so repr(x) did not read back as x), and an overflow is inf, refused below
+    value = float(_mantissa(m.group("mant"), raw.strip()) + (f"e{exp}" if exp is not None else ""))
     if m.group("sign") == "-":
         value = -value
     if not math.isfinite(value):
