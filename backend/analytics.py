@@ -37,13 +37,14 @@ SLIP_CATEGORIES: list[tuple[str, str]] = [
     ("km/h vs m/s", "kmh_vs_ms"),
     ("degrees vs radians", "deg_vs_rad"),
     ("g vs m/s", "g_vs_ms2"),
+    ("% vs fraction", "percent_vs_fraction"),
     ("your answer is a factor of 10^", "power_of_ten"),
     ("check the sign", "sign"),
 ]
 SLIP_LABELS = {
     "sign": "wrong sign", "power_of_ten": "a power of ten", "rpm_vs_rad_s": "rpm vs rad/s",
     "hz_vs_rad_s": "Hz vs rad/s", "kmh_vs_ms": "km/h vs m/s", "deg_vs_rad": "degrees vs radians",
-    "g_vs_ms2": "g vs m/s²", "other": "no typical slip",
+    "g_vs_ms2": "g vs m/s²", "percent_vs_fraction": "% vs fraction", "other": "no typical slip",
 }
 
 # Relative error (s - t)/|t| bins: finer near zero where the tolerance lives, then decades; the outer
@@ -198,11 +199,11 @@ def answer_rows(lab: Lab, students: list[User], sets: dict[int, ParameterSetRow]
         reference_answers = row_set.reference_answers if row_set else {}
         for task in lab.tasks:
             answered = [s for s in mine if _answered(s, task.id)]
-            reference = reference_answers.get(task.id) if task.kind == "numeric" else None
+            reference = _finite_or_none(reference_answers.get(task.id)) if task.kind == "numeric" else None
             answers = []
             for s in answered:
                 r = s.results[task.id]
-                value = r.get("value") if task.kind == "numeric" else None
+                value = _finite_or_none(r.get("value")) if task.kind == "numeric" else None
                 on_current = row_set is not None and s.roll == row_set.roll
                 rel = slip = None
                 if on_current and _number(value) and _number(reference):
@@ -226,6 +227,12 @@ def answer_rows(lab: Lab, students: list[User], sets: dict[int, ParameterSetRow]
 
 def _number(v: Any) -> bool:
     return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+
+def _finite_or_none(v: Any) -> Any:
+    """A stored number as the class view shows it: inf and NaN (stored by an older grader that let an
+    overflowing unit conversion through) become None, so no JSON or CSV cell is ever non-finite."""
+    return None if _number(v) and not math.isfinite(v) else v
 
 
 def analytics_csv(db: Session, assignment: Assignment, lab: Lab) -> str:

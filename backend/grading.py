@@ -10,7 +10,9 @@ Parsing (:func:`parse_answer`)
     and an optional unit after the number, converted with pint to the task's unit:
     ``45 km/h`` for a m/s task, ``1500 rpm`` for rad/s, ``12 kN`` for N, ``30 deg`` for rad,
     ``2,5 t`` for kg, ``0.8 g`` for m/s² (``g`` means standard gravity when the task wants an
-    acceleration, else gram). A comma is a decimal comma, except with a dot in the same number
+    acceleration, else gram); ``kg m2``, ``kgm^2``, ``Nm``, ``N/rad``, ``m/s2`` as people write them,
+    ``17.18 -`` or ``17.18 1`` for a plain number. A unit of another dimension is a ParseError saying
+    the task's unit; the radian counts as a dimension there (``63458 N`` for an N/rad task). A comma is a decimal comma, except with a dot in the same number
     (``1,234.5`` and ``1.234,5`` both read as 1234.5) or in several places (``1,234,567``).
     JSON numbers are taken as they are (in the task's unit).
 
@@ -23,12 +25,15 @@ Parsing (:func:`parse_answer`)
 Grading (:func:`grade_numeric`)
     correct iff ``|s - t| <= max(atol, rtol*|t|)`` (tolerance relative to the true value, as
     PrairieLearn and MATLAB Grader do; exactly at the edge is correct -- a few ulps of float
-    rounding are forgiven so that ``0.303`` vs ``0.3`` at 1 % is on the edge, not outside it).
+    rounding are forgiven so that ``0.303`` vs ``0.3`` at 1 % is on the edge, not outside it). The
+    allowed distance comes from the reference alone (:func:`tolerance`); an answer that is not finite
+    in the task's unit (``1e308 km`` for metres overflows) is a ParseError, never graded.
     Feedback, as the assignment's policy says (:data:`FEEDBACK_POLICIES`): ``correct`` or
     ``incorrect``; with "direction" (the default) ``incorrect (too high)``; with "distance" ``off by
     12 % (too high)`` (for t = 0: ``off by 0.5 N``). In every mode, hints
-    for typical slips: wrong sign, a factor 10^n (n = ±1..±6; "N vs kN" for forces), rpm vs rad/s
-    (60/2π), Hz vs rad/s (2π), km/h vs m/s (3.6), degrees vs radians (180/π), g vs m/s² (9.81).
+    for typical slips (:func:`slip_hints`): wrong sign, a factor 10^n (n = ±1..±6; "N vs kN" for
+    forces) for any unit, and where the task's unit allows it rpm vs rad/s (60/2π), Hz vs rad/s (2π),
+    km/h vs m/s (3.6), degrees vs radians (180/π), g vs m/s² (9.81), % vs fraction (100).
     Angular speed vs frequency is converted with 2π rad per cycle (pint alone would take
     1 rad/s = 1 Hz); a plain 1/s or 1/min for an angular speed is refused as ambiguous.
 
@@ -94,7 +99,8 @@ def _normalise(text: str) -> str:
     return text.strip()
 
 
-def _mantissa(mant: str, original: str) -> float:
+def _mantissa(mant: str, original: str) -> str:
+    """The digits with one '.' as the decimal mark (grouping and decimal comma resolved)."""
     mant = mant.replace(" ", "").replace("'", "")
     n_comma, n_dot = mant.count(","), mant.count(".")
     if n_comma and n_dot:
@@ -112,7 +118,7 @@ def _mantissa(mant: str, original: str) -> float:
         mant = "".join(groups)
     else:
         mant = mant.replace(",", ".")
-    return float(mant)
+    return mant
 
 
 def split_number(raw: str) -> tuple[float, str]:
@@ -121,13 +127,10 @@ def split_number(raw: str) -> tuple[float, str]:
     m = _NUMBER.match(text)
     if not m or not any(c.isdigit() for c in m.group("mant")):
         raise ParseError(f"cannot read {raw.strip()!r} as a number; type e.g. 12.5, 12,5 or 1.2e3, optionally with a unit")
-    value = _mantissa(m.group("mant"), raw.strip())
     exp = m.group("exp") or m.group("exp10")
-    if exp is not None:
-        try:
-            value = value * 10.0 ** int(exp)
-        except OverflowError:
-            raise ParseError(f"{raw.strip()!r} is too large") from None
+    # one float() of the whole number: correctly rounded (a mantissa times 10.0**exp was off by ulps,
+    # so repr(x) did not read back as x), and an overflow is inf, refused below
+    value = float(_mantissa(m.group("mant"), raw.strip()) + (f"e{exp}" if exp is not None else ""))
     if m.group("sign") == "-":
         value = -value
     if not math.isfinite(value):
@@ -178,13 +181,18 @@ def _dimension_name(dimensionality) -> str:
     return f"a quantity of dimension {dimensionality}"
 
 
+NO_UNIT = ("", "-", "1")  # an explicit "plain number": "17.18 -", "17.18 1"
+
+
 def _unit_text(unit: str) -> str:
-    """Unit text -> something pint reads: Nm -> N*m, ², ³, ·, '-' for none."""
+    """Unit text -> something pint reads: Nm -> N*m, kgm^2 and kg m2 -> kg*m^2, ², ³, ·, '-' for none."""
     u = unit.strip()
-    if u in ("", "-", "1"):
+    if u in NO_UNIT:
         return ""
     u = u.replace("²", "^2").replace("³", "^3").replace("·", "*").replace("⋅", "*").replace("µ", "u").replace("μ", "u")
-    u = re.sub(r"(?<![A-Za-z])(k|M)?Nm(?![A-Za-z])", lambda m: f"{m.group(1) or ''}N*m", u)
+    u = re.sub(r"(?<![A-Za-z])(k|M)?Nm(s?)(?![A-Za-z])", lambda m: f"{m.group(1) or ''}N*m" + ("*s" if m.group(2) else ""), u)
+    u = re.sub(r"(?<![A-Za-z])kgm(?![A-Za-z])", "kg*m", u)  # kgm^2, kgm2: kilogram metre, never a unit of its own
+    u = re.sub(r"(?<=[A-Za-z])(-?\d+)(?![\d.])", r"^\1", u)  # m2, s-2: an exponent written without ^
     u = re.sub(r"(?<![A-Za-z])°(?![A-Za-z])", "deg", u)
     u = u.replace("%", "percent")
     return u
@@ -192,15 +200,15 @@ def _unit_text(unit: str) -> str:
 
 def _parse_units(text: str, want_acceleration: bool):
     reg = ureg()
+    if want_acceleration and text.strip() in ("g", "G", "g0", "gn"):
+        return reg.parse_units("standard_gravity")
     text = _unit_text(text)
-    if want_acceleration and text in ("g", "G", "g0", "gn"):
-        text = "standard_gravity"
     return reg.parse_units(text) if text else reg.dimensionless
 
 
 def describe_unit(unit: str) -> str:
     """'N (a force)' -- the task's unit with what it measures."""
-    if unit.strip() in ("", "-", "1"):
+    if unit.strip() in NO_UNIT:
         return "a plain number"
     try:
         dim = _parse_units(unit, False).dimensionality
@@ -229,11 +237,23 @@ def convert(value: float, from_unit: str, to_unit: str, original: str = "") -> f
                          f"this task wants {describe_unit(to_unit)}")
     if source.dimensionality == _PER_TIME() and _is_angular(source) != _is_angular(target):
         return _convert_angular(value, source, target, original, to_unit)
+    if _angle_power(source) != _angle_power(target):
+        wanted = "a plain number" if to_unit.strip() in NO_UNIT else to_unit.strip()
+        raise ParseError(f"{original!r}: this task wants {wanted} "
+                         f"({_ANGLE_TEXT.get(_angle_power(target), 'with an angle')}), not {from_unit.strip()}")
     try:
         out = ureg().Quantity(value, source).to(target).magnitude
     except Exception as exc:  # noqa: BLE001  # pragma: no cover - guarded by the dimension check above
         raise ParseError(f"{original!r} cannot be converted to {to_unit}") from exc
-    return float(out)
+    return _finite(float(out), original, to_unit)
+
+
+def _finite(value: float, original: str, to_unit: str) -> float:
+    """``value`` when it is a finite number; a conversion that overflowed ("1e308 km" in m) is refused,
+    never graded: infinity would be "within tolerance" of anything whose slack grows with it."""
+    if not math.isfinite(value):
+        raise ParseError(f"{original!r} is too large: it is not a finite number in {to_unit}")
+    return value
 
 
 # pint counts the radian as 1, so it would convert 1 rad/s to 1 Hz and 1500 rpm to 157 Hz. An angular
@@ -252,6 +272,15 @@ def _is_angular(units) -> bool:
     return any(name in _ANGLE_NAMES for name in getattr(units, "_units", {}))
 
 
+def _angle_power(units) -> int:
+    """The power of the angle in a unit: 1 for rad or deg, -1 for N/rad, 0 for N. The radian counts as
+    a dimension here (pint counts it as 1, and would take 63458 N for an N/rad task)."""
+    return round(sum(power for name, power in getattr(units, "_units", {}).items() if name in _ANGLE_NAMES))
+
+
+_ANGLE_TEXT = {0: "without an angle", 1: "an angle", -1: "per radian or degree"}
+
+
 def _is_hertz(units) -> bool:
     return any("hertz" in name for name in getattr(units, "_units", {}))
 
@@ -263,8 +292,10 @@ def _convert_angular(value: float, source, target, original: str, to_unit: str) 
         raise ParseError(f"{original!r} is ambiguous for an angular speed: write rpm or rad/s "
                          f"(or Hz for revolutions per second); this task wants {to_unit}")
     if _is_angular(source):  # rad/s, rpm -> Hz
-        return float(q(q(value, source).to("rad/s").magnitude / (2 * math.pi), "Hz").to(target).magnitude)
-    return float(q(q(value, source).to("Hz").magnitude * 2 * math.pi, "rad/s").to(target).magnitude)
+        out = q(q(value, source).to("rad/s").magnitude / (2 * math.pi), "Hz").to(target).magnitude
+    else:
+        out = q(q(value, source).to("Hz").magnitude * 2 * math.pi, "rad/s").to(target).magnitude
+    return _finite(float(out), original, to_unit)
 
 
 def _example_units(unit: str) -> str:
@@ -287,7 +318,10 @@ def parse_answer(raw: Any, unit: str) -> float | None:
     if isinstance(raw, bool) or raw is None:
         raise ParseError("expected a number (optionally with a unit), e.g. 12.5 or '12,5 kN'")
     if isinstance(raw, (int, float)):
-        value = float(raw)
+        try:
+            value = float(raw)
+        except OverflowError:  # a JSON integer of 400 digits
+            value = math.inf
         if not math.isfinite(value):
             raise ParseError("the number must be finite")
         return value
@@ -303,6 +337,8 @@ def parse_answer(raw: Any, unit: str) -> float | None:
     value, rest = split_number(raw)
     if not rest:
         return value
+    if rest in NO_UNIT:  # "17.18 -": said to be a plain number, so it must be one
+        return convert(value, "", unit, raw.strip())
     if (rest[0].isdigit() and not re.match(r"1\s*/", rest)) or rest[0] in "+-.,":
         raise ParseError(f"cannot read {raw.strip()!r}: unexpected {rest!r} after the number "
                          "(group thousands in threes: 12 500)")
@@ -320,61 +356,124 @@ def _fmt(x: float) -> str:
     return f"{x:.4g}"
 
 
-def within(value: float, reference: float, rtol: float, atol: float) -> bool:
-    """|s - t| <= max(atol, rtol*|t|), forgiving a few ulps of float rounding at the edge."""
+def tolerance(reference: float, rtol: float, atol: float) -> float:
+    """The allowed |s - t|: max(atol, rtol*|t|), plus a few ulps of float rounding at the edge.
+
+    From the reference and the tolerance settings alone, never from the answer: a slack that grew with
+    the answer let an infinite (or merely huge) answer be "within" it."""
     tol = max(atol, rtol * abs(reference))
-    slack = 8 * 2.220446049250313e-16 * max(abs(value), abs(reference), tol)
-    return abs(value - reference) <= tol + slack
+    return tol + 8 * 2.220446049250313e-16 * max(abs(reference), tol)
+
+
+def within(value: float, reference: float, rtol: float, atol: float) -> bool:
+    """|s - t| <= :func:`tolerance` (t); a non-finite value or reference is never within."""
+    if not all(math.isfinite(x) for x in (value, reference, rtol, atol)):
+        return False
+    return abs(value - reference) <= tolerance(reference, rtol, atol)
+
+
+# Typical unit slips: (the kinds of task unit where the slip can happen, factor, hint when the answer
+# is factor times the expected value, hint when it is 1/factor of it). A factor is offered only where
+# the task's unit makes the slip possible (:func:`_unit_kind`): 2π for a percentage was a wrong hint.
+_NAMED_SLIPS = [
+    ({"angular_speed"}, 60 / (2 * math.pi),
+     "rpm vs rad/s: your answer is 60/2π ≈ 9.55 times the expected value (1 rad/s = 9.55 rpm)",
+     "rpm vs rad/s: your answer is 2π/60 ≈ 0.105 times the expected value (1 rpm = 0.105 rad/s)"),
+    ({"angular_speed", "frequency"}, 2 * math.pi,
+     "Hz vs rad/s: your answer is 2π ≈ 6.28 times the expected value (ω = 2π f)",
+     "Hz vs rad/s: your answer is 1/(2π) ≈ 0.159 of the expected value (ω = 2π f)"),
+    ({"speed"}, 3.6,
+     "km/h vs m/s: your answer is 3.6 times the expected value (1 m/s = 3.6 km/h)",
+     "km/h vs m/s: your answer is 1/3.6 of the expected value (1 km/h = 1/3.6 m/s)"),
+    ({"angle"}, 180 / math.pi,
+     "degrees vs radians: your answer is 180/π ≈ 57.3 times the expected value",
+     "degrees vs radians: your answer is π/180 ≈ 0.0175 times the expected value"),
+    ({"acceleration"}, 9.81,
+     "g vs m/s²: your answer is 9.81 times the expected value (1 g = 9.81 m/s²)",
+     "g vs m/s²: your answer is 1/9.81 of the expected value (1 g = 9.81 m/s²)"),
+    ({"ratio"}, 100.0,
+     "% vs fraction: your answer is 100 times the expected value (5 % is 0.05 as a fraction)",
+     "% vs fraction: your answer is 1/100 of the expected value (0.05 as a fraction is 5 %)"),
+]
+_POWERS_OF_TEN = (1, 2, 3, 4, 5, 6, -1, -2, -3, -4, -5, -6)
+
+
+def _unit_kind(unit: str) -> str | None:
+    """What the task's unit measures, for the slips it allows: angular_speed (rad/s, rpm), frequency
+    (Hz), speed, angle (rad, deg), acceleration, ratio (-, %), force (N, kN, Nm); None otherwise."""
+    if unit.strip() in ("", "-", "1"):
+        return "ratio"
+    try:
+        units = _parse_units(unit, False)
+    except Exception:  # noqa: BLE001 - a lab's own unit text pint does not know: powers of ten only
+        return None
+    reg, dim = ureg(), units.dimensionality
+    if dim == _PER_TIME():
+        return "angular_speed" if _is_angular(units) else "frequency" if _is_hertz(units) else None
+    if not dim:
+        return "angle" if _is_angular(units) else "ratio"
+    for kind, example in (("speed", "m/s"), ("acceleration", "m/s^2"), ("force", "N"), ("force", "N*m")):
+        if dim == reg.parse_units(example).dimensionality:
+            return kind
+    return None
+
+
+_SLIP_RANK = {"none": 0, "named": 1, "10^n": 2, "combined": 3}
+
+
+def _slip_candidates(kind: str | None) -> list[tuple[float, str | None, str | None]]:
+    """(factor, hint text or None for a power of ten) of every slip to compare an answer with: 1 (no
+    unit slip), the named factors the unit allows, powers of ten, and a named factor times a power of
+    ten -- which, when it explains the answer best, is no single slip and gets no hint."""
+    out: list[tuple[float, str | None, str | None]] = [(1.0, None, "none")]
+    for n in _POWERS_OF_TEN:
+        out.append((10.0**n, None, "10^n"))
+    for kinds, factor, too_big, too_small in _NAMED_SLIPS:
+        if kind not in kinds:
+            continue
+        out += [(factor, too_big, "named"), (1 / factor, too_small, "named")]
+        for n in _POWERS_OF_TEN:
+            out += [(factor * 10.0**n, None, "combined"), (10.0**n / factor, None, "combined")]
+    return out
 
 
 def slip_hints(value: float, reference: float, rtol: float, atol: float, unit: str = "") -> list[str]:
-    """Hints for a wrong answer that a typical slip explains (sign, unit factors, 10^n)."""
+    """Hints for a wrong answer that one typical slip explains (sign, a unit factor, 10^n).
+
+    None for an answer within the tolerance. Of the slips the task's unit allows (and the powers of
+    ten, always), the one whose factor explains the answer best is named; a combination of two (10 ×
+    9.55) is not named as either."""
     if value == 0 or reference == 0 or not (math.isfinite(value) and math.isfinite(reference)):
         return []
+    if within(value, reference, rtol, atol):
+        return []
     r_tol = max(rtol, 0.01)  # hints are about the factor, not about the last digit
-    hints: list[str] = []
     wrong_sign = value * reference < 0
     s, t = abs(value), abs(reference)
-
-    def matches(factor: float) -> bool:
-        return within(s / factor, t, r_tol, atol)
-
-    if wrong_sign and matches(1.0):
-        hints.append("check the sign: your answer has the right size but the opposite sign")
-    named = [
-        (60 / (2 * math.pi), "rpm vs rad/s: your answer is 60/2π ≈ 9.55 times the expected value "
-                             "(1 rad/s = 9.55 rpm)", "rpm vs rad/s: your answer is 2π/60 ≈ 0.105 times the "
-                             "expected value (1 rpm = 0.105 rad/s)"),
-        (2 * math.pi, "Hz vs rad/s: your answer is 2π ≈ 6.28 times the expected value (ω = 2π f)",
-                      "Hz vs rad/s: your answer is 1/(2π) ≈ 0.159 of the expected value (ω = 2π f)"),
-        (3.6, "km/h vs m/s: your answer is 3.6 times the expected value (1 m/s = 3.6 km/h)",
-              "km/h vs m/s: your answer is 1/3.6 of the expected value (1 km/h = 1/3.6 m/s)"),
-        (180 / math.pi, "degrees vs radians: your answer is 180/π ≈ 57.3 times the expected value",
-                        "degrees vs radians: your answer is π/180 ≈ 0.0175 times the expected value"),
-        (9.81, "g vs m/s²: your answer is 9.81 times the expected value (1 g = 9.81 m/s²)",
-               "g vs m/s²: your answer is 1/9.81 of the expected value (1 g = 9.81 m/s²)"),
-    ]
+    best = None
+    for factor, text, what in _slip_candidates(_unit_kind(unit)):
+        if within(s / factor, t, r_tol, atol):
+            # the closest factor; of equal ones (100 is a power of ten and "% vs fraction") the more telling
+            key = (round(abs(s / (factor * t) - 1.0), 9), _SLIP_RANK[what])
+            if best is None or key < best[0]:
+                best = (key, factor, text, what)
+    if best is None:
+        return []
+    _key, factor, text, what = best
     sign_note = " (and the sign is opposite)" if wrong_sign else ""
-    factor_found = False
-    for factor, too_big, too_small in named:
-        if matches(factor):
-            hints.append(too_big + sign_note)
-            factor_found = True
-        elif matches(1 / factor):
-            hints.append(too_small + sign_note)
-            factor_found = True
-    if not factor_found:
-        for n in (1, 2, 3, 4, 5, 6, -1, -2, -3, -4, -5, -6):
-            if matches(10.0**n):
-                what = f"a factor of 10^{n}"
-                tip = "check the unit prefix"
-                if abs(n) == 3 and _FORCE_LIKE.match(unit.strip() or "x"):
-                    tip = "N vs kN? the answer is wanted in " + unit.strip()
-                elif abs(n) == 3:
-                    tip = "check the unit prefix (k, m: a factor of 1000)"
-                hints.append(f"your answer is {what} off the expected value{sign_note}: {tip}")
-                break
-    return hints
+    if what == "none":
+        return ["check the sign: your answer has the right size but the opposite sign"] if wrong_sign else []
+    if what == "named":
+        return [text + sign_note]
+    if what == "combined":
+        return []
+    n = round(math.log10(factor))
+    tip = "check the unit prefix"
+    if abs(n) == 3 and _FORCE_LIKE.match(unit.strip() or "x"):
+        tip = "N vs kN? the answer is wanted in " + unit.strip()
+    elif abs(n) == 3:
+        tip = "check the unit prefix (k, m: a factor of 1000)"
+    return [f"your answer is a factor of 10^{n} off the expected value{sign_note}: {tip}"]
 
 
 # What a wrong numeric answer's feedback says, chosen by the teacher per assignment. "How far off"
@@ -497,9 +596,15 @@ def parse_submission(lab: Lab, answers: Mapping[str, Any]) -> dict[str, Any]:
                                + (f" with the fields {', '.join(task.design_inputs.model_fields)}" if task.design_inputs else "")})
                 continue
             try:
-                parsed[task_id] = task.design_inputs.model_validate(dict(raw)).model_dump(mode="json")
+                design = task.design_inputs.model_validate(dict(raw))
             except ValidationError as exc:
                 fields.extend(_design_fields(task, exc))
+                continue
+            infinite = _non_finite_fields(design.model_dump(), f"answers.{task_id}")
+            if infinite:
+                fields.extend({"field": f, "message": "must be a finite number"} for f in infinite)
+                continue
+            parsed[task_id] = design.model_dump(mode="json")
             continue
         try:
             parsed[task_id] = parse_answer(raw, task.unit)
@@ -508,6 +613,18 @@ def parse_submission(lab: Lab, answers: Mapping[str, Any]) -> dict[str, Any]:
     if fields:
         raise AnswersInvalid(fields)
     return parsed
+
+
+def _non_finite_fields(value: Any, where: str) -> list[str]:
+    """The fields of a validated design answer that hold inf or NaN (a design model that did not
+    forbid them itself): refused like an unreadable number, never handed to the design grader."""
+    if isinstance(value, float):
+        return [] if math.isfinite(value) else [where]
+    if isinstance(value, Mapping):
+        return [f for k, v in value.items() for f in _non_finite_fields(v, f"{where}.{k}")]
+    if isinstance(value, (list, tuple)):
+        return [f for k, v in enumerate(value) for f in _non_finite_fields(v, f"{where}.{k}")]
+    return []
 
 
 def _submitted_text(raw: Any) -> Any:
@@ -545,7 +662,8 @@ def grade_submission(lab: Lab, params: Mapping[str, Any], reference_answers: Map
                     param_model = lab.validate_parameters(params)
                 design = task.design_inputs.model_validate(parsed[task.id])
                 grade: DesignGrade = task.grade_design(param_model, design)
-                score = min(1.0, max(0.0, float(grade.score)))
+                score = float(grade.score)
+                score = min(1.0, max(0.0, score)) if math.isfinite(score) else 0.0  # a broken grader never gives credit
                 passed = sum(1 for c in grade.checks if c.get("passed"))
                 result = {**base, "value": parsed[task.id], "correct": score >= 1.0 - 1e-9, "score": score,
                           "feedback": "correct" if score >= 1.0 - 1e-9 else

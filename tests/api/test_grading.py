@@ -8,6 +8,7 @@ tasks (one whose answer may not exist) and a design task with partial credit.
 from __future__ import annotations
 
 import math
+import re
 
 import pytest
 from pydantic import BaseModel, ConfigDict, Field
@@ -188,7 +189,10 @@ def test_hint_degrees_vs_radians():
 
 def test_hint_g_vs_ms2():
     assert "g vs m/s²" in _hints(0.8, 0.8 * 9.81, unit="m/s^2")
-    assert "g vs m/s²" in _hints(0.8 * 9.81, 0.8, unit="-")
+    assert "g vs m/s²" in _hints(0.8 * 9.81, 0.8, unit="m/s²")
+    # only where the unit is an acceleration (issue 19): a plain number, a speed or a force has no g slip
+    for unit in ("-", "m/s", "N"):
+        assert "g vs m/s²" not in _hints(0.8 * 9.81, 0.8, unit=unit)
 
 
 def test_hint_sign_and_factor_together():
@@ -378,3 +382,195 @@ def test_design_answer_must_be_an_object():
     # a JSON text of an object is fine
     out = grade_submission(FAKE_LAB, PARAMS, REFS, {"design": '{"gain": 15, "margin": 1}'})
     assert out["results"]["design"]["correct"]
+
+
+# --------------------------------------------------------------------------------------------
+# non-finite answers (issue 19, finding 1)
+# --------------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("raw, unit", [("1e308 km", "m"), ("1e308 km/m", "-"), ("1e308 MJ", "kJ"), ("1.7e308 kN", "N"),
+                                       ("1e308 MN", "N"), ("1e308 km/h", "mm/s"), (10**400, "N")])
+def test_an_answer_that_overflows_in_the_task_unit_is_a_parse_error(raw, unit):
+    with pytest.raises(ParseError, match="finite"):
+        parse_answer(raw, unit)
+
+
+def test_infinity_is_never_within_any_tolerance():
+    # the slack once grew with the answer: inf <= inf made "1e308 km" correct for every task
+    for reference in (0.0, 1.0, -3.5, 1e300):
+        for rtol, atol in ((0.01, 0.0), (1.0, 0.0), (0.0, 1e300)):
+            assert not within(math.inf, reference, rtol, atol)
+            assert not within(-math.inf, reference, rtol, atol)
+            assert not within(math.nan, reference, rtol, atol)
+            assert not grade_numeric(math.inf, reference, rtol, atol)["correct"]
+
+
+def test_the_tolerance_comes_from_the_reference_alone():
+    from backend.grading import tolerance
+
+    assert tolerance(100.0, 0.01, 0.0) == pytest.approx(1.0, rel=1e-12)
+    # the same reference and settings give the same allowed distance whatever the answer
+    assert within(101.0, 100.0, 0.01, 0.0) and not within(101.0 + 1e-9, 100.0, 0.01, 0.0)
+    assert not within(1e300, 1.0, 0.01, 0.0) and not within(-1e308, 1e308, 1.0, 0.0)
+
+
+@pytest.mark.parametrize("lab_id, answers", [
+    ("handling-linear", {"front_distance": "1e308 km", "steering_ratio": "1e308 km/m",
+                         "front_cornering_stiffness": "1e308 MN/rad"}),
+    ("awd-coupling", {"coupling_loss_cycle": "1e308 MJ"}),
+    ("clutch-start", {"clutch_energy_analytic": "1e308 MJ", "lockup_speed": "1e308 rad/ms"}),
+    ("truck-braking", {"mass_laden": "1e308 Mt", "cg_x_laden": "1e308 km"}),
+])
+def test_every_real_lab_refuses_overflowing_answers_naming_each_task(lab_id, answers):
+    from backend.grading import parse_submission
+    from labs import get_lab
+
+    with pytest.raises(AnswersInvalid) as e:
+        parse_submission(get_lab(lab_id), answers)
+    assert {f["field"] for f in e.value.fields} == {f"answers.{t}" for t in answers}
+    assert all("finite" in f["message"] for f in e.value.fields)
+
+
+def test_a_design_answer_with_an_infinite_field_is_refused_whatever_its_model_allows():
+    class Loose(BaseModel):
+        gain: float
+        margin: float
+
+    import dataclasses
+
+    task = dataclasses.replace(FAKE_LAB.task("design"), design_inputs=Loose, grade_design=lambda p, d: DesignGrade(
+        score=1.0, checks=[]))
+    lab = dataclasses.replace(FAKE_LAB, tasks=[task])
+    from backend.grading import parse_submission
+
+    with pytest.raises(AnswersInvalid) as e:
+        parse_submission(lab, {"design": {"gain": math.inf, "margin": 1.0}})
+    assert e.value.fields == [{"field": "answers.design.gain", "message": "must be a finite number"}]
+
+
+def test_a_design_grader_that_returns_nan_gives_no_credit():
+    import dataclasses
+
+    task = dataclasses.replace(FAKE_LAB.task("design"), grade_design=lambda p, d: DesignGrade(score=math.nan, checks=[]))
+    lab = dataclasses.replace(FAKE_LAB, tasks=[task])
+    out = grade_submission(lab, PARAMS, REFS, {"design": {"gain": 15.0, "margin": 1.0}})
+    assert out["results"]["design"]["score"] == 0.0 and out["score"] == 0.0
+
+
+# --------------------------------------------------------------------------------------------
+# slip hints name the right slip (issue 19, finding 4)
+# --------------------------------------------------------------------------------------------
+
+# the named slips: (hint prefix, factor, the task units where it can happen)
+NAMED_SLIPS = [
+    ("rpm vs rad/s", 60 / (2 * math.pi), {"rad/s", "rpm"}),
+    ("Hz vs rad/s", 2 * math.pi, {"rad/s", "rpm", "Hz"}),
+    ("km/h vs m/s", 3.6, {"m/s", "km/h"}),
+    ("degrees vs radians", 180 / math.pi, {"rad", "deg"}),
+    ("g vs m/s²", 9.81, {"m/s^2"}),
+    ("% vs fraction", 100.0, {"-", "%"}),
+]
+SLIP_UNITS = ["rad/s", "rpm", "Hz", "m/s", "km/h", "rad", "deg", "m/s^2", "-", "%", "N", "kg", "1/s", "J"]
+
+
+@pytest.mark.parametrize("prefix, factor, units", NAMED_SLIPS)
+def test_a_factor_is_offered_only_where_the_task_unit_makes_the_slip_possible(prefix, factor, units):
+    for unit in SLIP_UNITS:
+        for f in (factor, 1 / factor):
+            hints = grading_hints(123.4 * f, 123.4, unit, rtol=0.01)
+            assert (any(h.startswith(prefix) for h in hints)) is (unit in units), (unit, f, hints)
+
+
+def grading_hints(s, t, unit, rtol=0.01, atol=0.0):
+    from backend.grading import slip_hints
+
+    return slip_hints(s, t, rtol, atol, unit)
+
+
+def test_a_wrong_percentage_is_not_an_hz_slip():
+    assert not any("Hz" in h for h in grading_hints(12.0 * 2 * math.pi, 12.0, "%", rtol=0.02))
+    assert grading_hints(0.05, 5.0, "%")[0].startswith("% vs fraction")
+    assert grading_hints(5.0, 0.05, "-")[0].startswith("% vs fraction")
+
+
+def test_ten_times_too_large_in_rad_s_is_a_power_of_ten_and_nothing_else():
+    # before: "rpm vs rad/s (9.55x)" and "g vs m/s² (9.81x)", never the power of ten (at 5 %)
+    hints = grading_hints(38.6 * 10, 38.6, "rad/s", rtol=0.05)
+    assert len(hints) == 1 and hints[0].startswith("your answer is a factor of 10^1 off")
+    from backend import analytics
+
+    assert analytics.slip_of(38.6 * 10, 38.6, {"rtol": 0.05, "atol": 0.0}, "rad/s") == "power_of_ten"
+
+
+@pytest.mark.parametrize("rtol", [0.01, 0.05])
+def test_a_combined_slip_is_not_named_as_one(rtol):
+    # rad/s given as rpm and a factor 10 off too: neither "rpm vs rad/s" nor 10^2 alone explains it
+    for factor in (10 * 60 / (2 * math.pi), 0.1 * 2 * math.pi / 60, 100 * 3.6):
+        hints = grading_hints(38.6 * factor, 38.6, "rad/s" if factor != 360 else "m/s", rtol=rtol)
+        assert hints == [], (factor, hints)
+
+
+def test_no_hint_when_the_answer_is_within_tolerance():
+    assert grading_hints(100.5, 100.0, "N") == []
+    # within the absolute tolerance but with the opposite sign: before, "check the sign"
+    assert grading_hints(-0.001, 0.001, "m", rtol=0.0, atol=0.01) == []
+    # a generous tolerance: twice the value is within 100 %, no "factor" hint
+    assert grading_hints(2.0, 1.0, "rad/s", rtol=1.0) == []
+
+
+def test_every_hint_is_counted_by_analytics_in_its_own_category():
+    from backend import analytics
+
+    expected = {"rpm vs rad/s": "rpm_vs_rad_s", "Hz vs rad/s": "hz_vs_rad_s", "km/h vs m/s": "kmh_vs_ms",
+                "degrees vs radians": "deg_vs_rad", "g vs m/s²": "g_vs_ms2", "% vs fraction": "percent_vs_fraction"}
+    for prefix, factor, units in NAMED_SLIPS:
+        unit = sorted(units)[0]
+        assert analytics.slip_of(123.4 * factor, 123.4, {"rtol": 0.01}, unit) == expected[prefix]
+        assert expected[prefix] in analytics.SLIP_LABELS
+    assert analytics.slip_of(-123.4, 123.4, {"rtol": 0.01}, "N") == "sign"
+    assert analytics.slip_of(123.4e3, 123.4, {"rtol": 0.01}, "N") == "power_of_ten"
+    assert analytics.slip_of(200.0, 123.4, {"rtol": 0.01}, "N") is None
+
+
+# --------------------------------------------------------------------------------------------
+# units as people write them (issue 19, finding 6)
+# --------------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("raw, unit, value", [
+    ("17.18 -", "-", 17.18), ("17.18 1", "-", 17.18), ("17,18 -", "", 17.18),
+    ("0.86 kg m2", "kg m^2", 0.86), ("0.86 kgm^2", "kg m^2", 0.86), ("0.86 kg*m^2", "kg*m^2", 0.86),
+    ("0.86 kgm2", "kg*m^2", 0.86), ("0.86 kg·m²", "kg m^2", 0.86), ("860 kg dm2", "kg*m^2", 8.6),
+    ("12 Nm", "N*m", 12.0), ("1.2 kNm", "N*m", 1200.0), ("12 N m", "N*m", 12.0),
+    ("63458 N/rad", "N/rad", 63458.0), ("63.458 kN/rad", "N/rad", 63458.0),
+    ("1.1 kN/deg", "N/rad", 1100 * 180 / math.pi), ("5 m/s2", "m/s^2", 5.0), ("5 m s-2", "m/s^2", 5.0),
+    ("2 Nms/rad", "N*m*s/rad", 2.0),
+])
+def test_common_ways_of_writing_units(raw, unit, value):
+    assert parse_answer(raw, unit) == pytest.approx(value, rel=1e-9)
+
+
+@pytest.mark.parametrize("raw, unit, expected", [
+    ("63458 N", "N/rad", "this task wants N/rad"),       # radians count as a dimension here
+    ("12 N/rad", "N", "this task wants N"),
+    ("30 deg", "-", "this task wants a plain number"),
+    ("0.5 rad", "", "this task wants a plain number"),
+    ("17.18 -", "N", "this task wants N"),
+    ("3 1/s^2", "rad/s^2", "this task wants rad/s^2"),
+])
+def test_a_unit_of_another_dimension_or_angle_says_which_unit_is_wanted(raw, unit, expected):
+    with pytest.raises(ParseError, match=re.escape(expected)):
+        parse_answer(raw, unit)
+
+
+def test_every_real_task_unit_accepts_its_own_unit_text_and_refuses_another_angle():
+    from labs import registry
+
+    for lab in registry().values():
+        for task in lab.tasks:
+            if task.kind != "numeric":
+                continue
+            assert parse_answer(f"2.5 {task.unit}", task.unit) == pytest.approx(2.5), (lab.id, task.id)
+    with pytest.raises(ParseError):
+        parse_answer("63458 N", registry()["handling-linear"].task("front_cornering_stiffness").unit)
