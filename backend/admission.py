@@ -16,9 +16,13 @@ admitted request always finds a thread and a connection, and the only wait left 
 write lock, whose holder can always make progress.
 
 A request that waits longer than ``request_queue_timeout_s`` for a slot, that would (the queue
-ahead of it is longer than the recent service rate drains in that time), or that arrives while
-``max_queued_requests`` already wait, is answered ``503`` with ``Retry-After`` before the app reads
-its body: it stores nothing, and a client can simply send it again.
+ahead of it is longer than the slots drain in that time, judged from how long slots are held now:
+checked on arrival and every ``SHED_CHECK_S`` while it waits, so a cold burst beyond capacity is
+refused at once instead of after the whole timeout), or that arrives while ``max_queued_requests``
+(or ``max_queued_per_client`` of its client address) already wait, is answered ``503`` with a
+``Retry-After`` of the gate's estimate of when a slot frees for it: it stores nothing, and a client
+can simply send it again. Its body was read before it came here (``backend.request_body``): a client
+that sends slowly holds no slot.
 
 Per process, in memory: that is all it has to be. It protects this process's threads and
 connections; N web processes each have their own.
@@ -28,9 +32,11 @@ from __future__ import annotations
 
 import asyncio
 import collections
+import itertools
 import math
 import time
 from contextlib import asynccontextmanager
+from dataclasses import dataclass
 from typing import AsyncIterator, Awaitable, TypeVar
 
 from starlette.types import ASGIApp, Receive, Scope, Send
@@ -38,6 +44,8 @@ from starlette.types import ASGIApp, Receive, Scope, Send
 from backend import errors
 
 T = TypeVar("T")
+
+SHED_CHECK_S = 0.5  # a waiting request checks this often whether it can still be served within its timeout
 
 
 class Overloaded(Exception):
@@ -48,86 +56,143 @@ class Overloaded(Exception):
         self.retry_after, self.message = retry_after, message
 
 
-class Gate:
-    """A FIFO counting semaphore with a bounded wait, on the event loop (no threads)."""
+@dataclass(eq=False)
+class _Waiter:
+    future: asyncio.Future  # its result: the slot's holder token
+    client: str | None
+    ticket: int  # its place in arrival order (the queue's position estimate)
 
-    def __init__(self, slots: int, queue_timeout_s: float, max_queued: int):
+
+class Gate:
+    """A FIFO counting semaphore with a bounded wait, on the event loop (no threads).
+
+    Each slot held has a token (``acquire`` returns it, ``release`` takes it back) and the time it was
+    taken, so the gate knows how long its holders have held: the estimate of when a slot frees is the
+    larger of the recent holding time and the median age of the current holders (16 slots held by
+    clients that never finish say so, where the average of finished requests still said 10 ms).
+    """
+
+    def __init__(self, slots: int, queue_timeout_s: float, max_queued: int, max_queued_per_client: int | None = None):
         self.slots, self.queue_timeout_s, self.max_queued = slots, queue_timeout_s, max_queued
+        self.max_queued_per_client = max_queued_per_client
         self.busy = 0
-        self._waiting: collections.deque[asyncio.Future] = collections.deque()
+        self._waiting: collections.deque[_Waiter] = collections.deque()
+        self._queued_of: collections.Counter[str | None] = collections.Counter()
+        self._tickets = itertools.count()
+        self._left = 0  # waiters that left the queue (admitted, refused, cancelled)
+        self._holders: dict[int, float] = {}  # token -> when it took its slot (monotonic)
+        self._tokens = itertools.count(1)
         # Exponential average of how long a request holds a slot: the Retry-After estimate.
         self._hold_s = 0.01
-        self.stats = {"admitted": 0, "refused": 0, "max_waiting": 0}
+        self.stats = {"admitted": 0, "refused": 0, "shed": 0, "max_waiting": 0}
 
     @property
     def waiting(self) -> int:
         return len(self._waiting)
 
-    def expected_wait_s(self) -> float:
-        """How long a request joining the queue now should wait, from the recent holding times."""
-        return (self.waiting + 1) * self._hold_s / max(1, self.slots)
+    def hold_estimate_s(self) -> float:
+        """How long a slot is held now: the recent average, or the current holders' median age when longer."""
+        if not self._holders:
+            return self._hold_s
+        now = time.monotonic()
+        ages = sorted(now - t0 for t0 in self._holders.values())
+        return max(self._hold_s, ages[len(ages) // 2])
 
-    def retry_after(self) -> int:
-        """Seconds until the queue ahead of a new request should have drained (1 at least)."""
-        return max(1, min(60, math.ceil(self.expected_wait_s())))
+    def expected_wait_s(self, ahead: int | None = None) -> float:
+        """How long a request with ``ahead`` requests before it (default: joining the queue now) waits."""
+        ahead = self.waiting if ahead is None else ahead
+        return (ahead + 1) * self.hold_estimate_s() / max(1, self.slots)
 
-    async def acquire(self) -> None:
+    def retry_after(self, ahead: int | None = None) -> int:
+        """Whole seconds until a slot should be free for a request with ``ahead`` before it (1..60)."""
+        return max(1, min(60, math.ceil(self.expected_wait_s(ahead))))
+
+    def _take(self) -> int:
+        token = next(self._tokens)
+        self._holders[token] = time.monotonic()
+        self.stats["admitted"] += 1
+        return token
+
+    def _refuse(self, message: str, ahead: int | None = None, stat: str = "refused") -> Overloaded:
+        self.stats[stat] += 1
+        return Overloaded(self.retry_after(ahead), message)
+
+    async def acquire(self, client: str | None = None) -> int:
+        """Wait for a slot; its holder token (give it to :meth:`release`). Raises :class:`Overloaded`."""
         if self.busy < self.slots and not self._waiting:
             self.busy += 1
-            self.stats["admitted"] += 1
-            return
+            return self._take()
         if self.waiting >= self.max_queued:
-            self.stats["refused"] += 1
-            raise Overloaded(self.retry_after(), f"the server is busy ({self.waiting} requests waiting)")
+            raise self._refuse(f"the server is busy ({self.waiting} requests waiting)")
+        if self.max_queued_per_client is not None and self._queued_of[client] >= self.max_queued_per_client:
+            raise self._refuse(f"too many requests of this client address are waiting ({self._queued_of[client]})")
         if self.expected_wait_s() > self.queue_timeout_s:  # it would time out in the queue: say so now
-            self.stats["refused"] += 1
-            raise Overloaded(self.retry_after(), f"the server is busy: {self.waiting} requests are ahead, "
-                                                 f"more than it serves in {self.queue_timeout_s:g} s")
-        fut: asyncio.Future = asyncio.get_running_loop().create_future()
-        self._waiting.append(fut)
+            raise self._refuse(f"the server is busy: {self.waiting} requests are ahead, "
+                               f"more than it serves in {self.queue_timeout_s:g} s")
+        waiter = _Waiter(asyncio.get_running_loop().create_future(), client, next(self._tickets))
+        self._waiting.append(waiter)
+        self._queued_of[client] += 1
         self.stats["max_waiting"] = max(self.stats["max_waiting"], self.waiting)
+        deadline = time.monotonic() + self.queue_timeout_s
         try:
-            await asyncio.wait_for(asyncio.shield(fut), self.queue_timeout_s)
-        except BaseException as exc:  # the timeout, or the request's task was cancelled
-            self._give_up(fut)
-            if not isinstance(exc, asyncio.TimeoutError):
-                raise
-            self.stats["refused"] += 1
-            raise Overloaded(self.retry_after(),
-                             f"the server is busy: no capacity within {self.queue_timeout_s:g} s") from None
-        self.stats["admitted"] += 1  # the releaser counted us in busy already
+            while True:
+                left = deadline - time.monotonic()
+                try:
+                    return await asyncio.wait_for(asyncio.shield(waiter.future), min(left, SHED_CHECK_S))
+                except asyncio.TimeoutError:
+                    pass
+                ahead = max(0, waiter.ticket - self._left)
+                if time.monotonic() >= deadline:
+                    raise self._refuse(f"the server is busy: no capacity within {self.queue_timeout_s:g} s",
+                                       ahead) from None
+                if time.monotonic() + self.expected_wait_s(ahead) > deadline:
+                    # Shed now rather than at the deadline: the slots are held longer than the wait left
+                    # (a cold burst beyond capacity, clients that hold their slots) and the client can
+                    # come back when Retry-After says.
+                    raise self._refuse(f"the server is busy: {ahead} requests ahead of this one will not be "
+                                       f"served within {self.queue_timeout_s:g} s", ahead, "shed") from None
+        except BaseException:  # refused, or the request's task was cancelled
+            self._give_up(waiter)
+            raise
+        finally:
+            self._queued_of[client] -= 1
+            if not self._queued_of[client]:
+                del self._queued_of[client]
 
-    def _give_up(self, fut: asyncio.Future) -> None:
+    def _give_up(self, waiter: _Waiter) -> None:
+        fut = waiter.future
         if fut.done() and not fut.cancelled():
-            self._release_slot()  # handed a slot just as the wait ended: pass it on
+            self.release(fut.result())  # handed a slot just as the wait ended: pass it on
             return
         fut.cancel()
         try:
-            self._waiting.remove(fut)
+            self._waiting.remove(waiter)
+            self._left += 1
         except ValueError:
             pass
 
-    def _release_slot(self) -> None:
+    def release(self, token: int | None = None) -> None:
+        """Give a slot back (``token`` from :meth:`acquire`; None: the latest holder's)."""
+        if token is None and self._holders:
+            token = max(self._holders)
+        t0 = self._holders.pop(token, None)
+        if t0 is not None:
+            self._hold_s += 0.1 * (time.monotonic() - t0 - self._hold_s)
         while self._waiting:
-            fut = self._waiting.popleft()
-            if not fut.done():
-                fut.set_result(None)  # the slot passes on: busy stays the same
+            waiter = self._waiting.popleft()
+            self._left += 1
+            if not waiter.future.done():
+                waiter.future.set_result(self._take())  # the slot passes on: busy stays the same
                 return
         self.busy -= 1
 
-    def release(self, held_s: float | None = None) -> None:
-        if held_s is not None:
-            self._hold_s += 0.1 * (held_s - self._hold_s)
-        self._release_slot()
-
     @asynccontextmanager
     async def slot(self) -> AsyncIterator[None]:
-        await self.acquire()
-        t0 = time.perf_counter()
+        token = await self.acquire()
         try:
             yield
         finally:
-            self.release(time.perf_counter() - t0)
+            self.release(token)
 
 
 class AdmissionGate:
@@ -145,27 +210,26 @@ class AdmissionGate:
         if scope["type"] != "http":
             await self.app(scope, receive, send)
             return
+        client = (scope.get("client") or (None,))[0]
         try:
-            await self.gate.acquire()
+            token = await self.gate.acquire(client)
         except Overloaded as exc:
             response = errors.body(503, "overloaded", refusal(exc), headers={"Retry-After": str(exc.retry_after)})
             await response(scope, receive, send)
             return
-        scope.setdefault("state", {})["admission"] = _Held(self.gate)
-        t0 = time.perf_counter()
+        held = scope.setdefault("state", {})["admission"] = _Held(self.gate, token, client)
         try:
             await self.app(scope, receive, send)
         finally:
-            held = scope["state"]["admission"]
-            if held.holding:
-                self.gate.release(time.perf_counter() - t0)
+            if held.token is not None:
+                self.gate.release(held.token)
 
 
 class _Held:
-    """Whether this request holds its slot right now."""
+    """The slot this request holds right now (``token``; None while it has given it back)."""
 
-    def __init__(self, gate: Gate):
-        self.gate, self.holding = gate, True
+    def __init__(self, gate: Gate, token: int, client: str | None):
+        self.gate, self.token, self.client = gate, token, client
 
 
 def release_slot(state) -> None:
@@ -173,17 +237,16 @@ def release_slot(state) -> None:
     run's result). Nothing of the gate's may be used until :func:`reacquire_slot`; a request that
     ends without it is fine (the middleware releases only a slot that is held)."""
     held: _Held | None = getattr(state, "admission", None)
-    if held is not None and held.holding:
-        held.holding = False
-        held.gate.release()
+    if held is not None and held.token is not None:
+        token, held.token = held.token, None
+        held.gate.release(token)
 
 
 async def reacquire_slot(state) -> None:
     """Wait for a slot again (raises :class:`Overloaded` as a new request would)."""
     held: _Held | None = getattr(state, "admission", None)
-    if held is not None and not held.holding:
-        await held.gate.acquire()
-        held.holding = True
+    if held is not None and held.token is None:
+        held.token = await held.gate.acquire(held.client)
 
 
 def refusal(exc: Overloaded) -> str:

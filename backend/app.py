@@ -12,7 +12,6 @@ from fastapi import Depends, FastAPI
 from fastapi.responses import FileResponse
 from fastapi.staticfiles import StaticFiles
 from pydantic import BaseModel
-from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
 from backend import errors
 from backend.admission import AdmissionGate, Gate
@@ -21,6 +20,7 @@ from backend.api.nul_guard import refuse_nul_characters
 from backend.config import Settings, get_settings, server_secret
 from backend.db.session import init_database
 from backend.reference_pool import pool_for, serve_from
+from backend.request_body import ReadBodyFirst
 
 FRONTEND_DIR = Path(__file__).resolve().parent.parent / "frontend"
 
@@ -70,10 +70,11 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     serve_from(pool_for(settings.workers))  # parameter draws and reference answers; processes start at the first
     errors.install(app)
 
-    app.add_middleware(BodySizeLimit, max_bytes=settings.max_body_bytes)
     app.state.admission = Gate(settings.max_concurrent_requests, settings.request_queue_timeout_s,
-                               settings.max_queued_requests)
-    app.add_middleware(AdmissionGate, gate=app.state.admission)  # outermost: before the body is read
+                               settings.max_queued_requests, settings.max_queued_per_client)
+    app.add_middleware(AdmissionGate, gate=app.state.admission)
+    # Outermost: the body is received (size-limited, within its own timeout) before a slot is taken.
+    app.add_middleware(ReadBodyFirst, max_bytes=settings.max_body_bytes, timeout_s=settings.request_body_timeout_s)
 
     for module in (auth, users, labs, runs, courses, assignments, analytics, lti):
         # NUL in any text is a 422 naming the field (PostgreSQL cannot store it: backend/api/nul_guard.py)
@@ -100,43 +101,6 @@ def size_thread_pool(concurrent_requests: int) -> None:
 
 class HealthOut(BaseModel):
     status: Literal["ok"]
-
-
-class BodySizeLimit:
-    """413 for a request body over ``max_bytes``.
-
-    A Content-Length over the limit is refused before the app runs. A chunked request has no
-    Content-Length (and a client may lie in it), so the bytes are also counted as the app reads
-    them; past the limit, reading raises a 413 ``ApiError``, rendered by the error handlers like
-    any other error, and the rest of the body is never read.
-    """
-
-    def __init__(self, app: ASGIApp, max_bytes: int):
-        self.app, self.max_bytes = app, max_bytes
-
-    def _message(self) -> str:
-        return f"request body over {self.max_bytes} bytes"
-
-    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
-        if scope["type"] != "http":
-            await self.app(scope, receive, send)
-            return
-        length = dict(scope.get("headers") or ()).get(b"content-length", b"")
-        if length.isdigit() and int(length) > self.max_bytes:
-            await errors.body(413, "too_large", self._message())(scope, receive, send)
-            return
-        received = 0
-
-        async def counting_receive() -> Message:
-            nonlocal received
-            message = await receive()
-            if message["type"] == "http.request":
-                received += len(message.get("body", b""))
-                if received > self.max_bytes:
-                    raise errors.ApiError(413, self._message(), code="too_large")
-            return message
-
-        await self.app(scope, counting_receive, send)
 
 
 def mount_frontend(app: FastAPI) -> None:

@@ -47,6 +47,7 @@ def cmd_serve(args: argparse.Namespace) -> int:
     import uvicorn
 
     from backend.app import create_app
+    from backend.http_protocol import guarded_protocol
 
     settings = _settings(args, workers=args.workers)
     app = create_app(settings)  # applies pending migrations
@@ -55,10 +56,16 @@ def cmd_serve(args: argparse.Namespace) -> int:
           f"{settings.workers} simulation workers)", flush=True)
     # h11, not httptools: httptools has no limit on the request head, so a 10 MB header was read
     # into memory and answered 200 (the body limit does not cover headers). h11 refuses a head
-    # larger than --max-header-bytes with 400 and closes the connection.
+    # larger than --max-header-bytes with 400 and closes the connection. The protocol adds a time limit
+    # on the head and a cap on one address's connections (backend/http_protocol.py; the body's time limit
+    # is the app's). Behind a reverse proxy every connection is the proxy's: no per-address cap there.
+    protocol = guarded_protocol(settings.http_header_timeout_s,
+                                0 if args.proxy_headers else settings.max_connections_per_client)
     uvicorn.run(app, host=args.host, port=args.port, proxy_headers=args.proxy_headers,
-                forwarded_allow_ips=args.forwarded_allow_ips, http="h11",
-                h11_max_incomplete_event_size=args.max_header_bytes)
+                forwarded_allow_ips=args.forwarded_allow_ips, http=protocol,
+                h11_max_incomplete_event_size=args.max_header_bytes,
+                timeout_keep_alive=settings.http_keep_alive_s,  # idle keep-alive connections closed after
+                limit_concurrency=settings.max_connections)  # more open connections (or requests): 503
     return 0
 
 

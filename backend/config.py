@@ -41,6 +41,23 @@ class Settings(BaseSettings):
     request_queue_timeout_s: float = Field(default=10.0, gt=0,
                                            description="longest wait in that queue before a 503 with Retry-After")
     max_queued_requests: int = Field(default=2000, ge=0, description="longer queue: an immediate 503")
+    # Clients that hold what they get (issue 20). A body is read before its request takes a slot, under
+    # its own time limit (a slow body is a 408 that held no slot); a request head must arrive within
+    # http_header_timeout_s of the connection opening or of the previous answer (else the connection is
+    # closed), an idle keep-alive connection is closed after http_keep_alive_s. Per client address (a
+    # classroom behind one NAT address is one client: the defaults leave room for a class at a deadline).
+    request_body_timeout_s: float = Field(default=20.0, gt=0, description="longest time to receive one request body: 408")
+    http_header_timeout_s: float = Field(default=10.0, gt=0, description="longest time to receive a request head")
+    http_keep_alive_s: float = Field(default=5.0, gt=0, description="idle keep-alive connections are closed after")
+    max_connections: int = Field(default=4000, ge=1, description="open connections of the server; more: 503")
+    max_connections_per_client: int = Field(default=1000, ge=0,
+                                            description="open connections of one client address; more are refused "
+                                                        "(429, closed); 0: no limit (behind a reverse proxy)")
+    max_queued_per_client: int = Field(default=1000, ge=1,
+                                       description="requests of one client address waiting for a slot; more: 503")
+    # Fair share of the run workers (backend/executors/embedded.py takes runs from users in turn): one
+    # user's unfinished (queued or running) runs; the next is a 429 with Retry-After, nothing stored.
+    max_queued_runs_per_user: int = Field(default=20, ge=1, description="one user's queued or running runs")
     # Run execution (backend/executors): the embedded pool by default, RQ on Redis when queue_url is set.
     queue_url: str | None = Field(default=None, description="redis://host:port/db: runs go to RQ workers (vdlab worker)")
     queue_name: str = Field(default="vdlab-runs", pattern=r"^[A-Za-z0-9_-]{1,64}$",

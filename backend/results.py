@@ -228,15 +228,20 @@ def signal_names(result: Result) -> list[str]:
     return names
 
 
+SIGNALS_NAMED = 5  # unknown signal names quoted in a 422
+
+
 def _check_signals(signals: Iterable[str] | None, valid: Sequence[str]) -> list[str] | None:
     if signals is None:
         return None
     picked = [s.strip() for s in signals if s and s.strip()]
-    unknown = [s for s in picked if s not in valid]
+    known = set(valid)
+    unknown = [s for s in picked if s not in known]
     if unknown:
-        raise DataSelectionError(
-            "signals", f"unknown signal(s) {', '.join(map(repr, unknown))}; valid: {', '.join(valid) or '(none)'}"
-        )
+        # The first few, each cut short: a 422 stays small however many names came (15,000 made 180 KB)
+        named = ", ".join(repr(s[:64]) for s in unknown[:SIGNALS_NAMED])
+        more = f" and {len(unknown) - SIGNALS_NAMED} more" if len(unknown) > SIGNALS_NAMED else ""
+        raise DataSelectionError("signals", f"unknown signal(s) {named}{more}; valid: {', '.join(valid) or '(none)'}")
     return picked
 
 
