@@ -24,7 +24,7 @@ import math
 from typing import Any, Mapping
 
 from pydantic import ValidationError
-from sqlalchemy import Select, bindparam, insert, select
+from sqlalchemy import Select, bindparam, func, insert, select
 from sqlalchemy.orm import Session, sessionmaker
 
 from backend.config import Settings, server_secret
@@ -113,6 +113,27 @@ def check_output_size(settings: Settings, lab: Lab, experiment, parameters: Mapp
                "(VDLAB_MAX_OUTPUT_POINTS); ask for a shorter duration, a coarser output step or fewer sweep values")
     raise ApiError(422, f"invalid inputs: {', '.join(fields)}: {message}",
                    fields=[{"field": name, "message": message} for name in fields])
+
+
+def check_queued_runs(db: Session, settings: Settings, user_id: int) -> None:
+    """429 when the user already has ``max_queued_runs_per_user`` unfinished runs (nothing is stored).
+
+    Both executors take runs from users in turn, so one student's hundred runs cannot delay a
+    classmate's; this cap keeps one student from filling the queue at all. ``Retry-After``: the time
+    until enough of their own runs should have finished, from how long their recent runs took.
+    """
+    cap = settings.max_queued_runs_per_user
+    active = db.scalar(select(func.count(Run.id)).where(Run.user_id == user_id, Run.status.in_(ACTIVE))) or 0
+    if active < cap:
+        return
+    recent = (select(Run.wall_time_s).where(Run.user_id == user_id, Run.status == STATUS_DONE,
+                                            Run.wall_time_s.is_not(None), Run.cached_from.is_(None))
+              .order_by(Run.id.desc()).limit(20).subquery())
+    per_run = db.scalar(select(func.avg(recent.c.wall_time_s))) or 1.0
+    retry_after = max(1, min(3600, math.ceil((active - cap + 1) * float(per_run))))
+    raise ApiError(429, f"you have {active} runs queued or running, the most one user may have; send this one "
+                        f"again when some have finished (in about {retry_after} s; nothing was stored)",
+                   code="too_many_runs", headers={"Retry-After": str(retry_after)})
 
 
 @functools.lru_cache(maxsize=2)
@@ -232,10 +253,12 @@ class RunService:
             db.commit()
             return run
 
+        check_queued_runs(db, self.settings, user.id)  # only runs that will queue count (not cache hits)
         run.runner = self.executor.owner
         _insert(db, run)
         db.commit()
-        payload = make_payload(run.id, lab_obj, exp.id, full, inputs_full, self.settings.max_output_points)
+        payload = make_payload(run.id, lab_obj, exp.id, full, inputs_full, self.settings.max_output_points,
+                               user_id=user.id)
         try:
             self.executor.start(run.id, payload, getattr(exp, "wall_time_s", None))
         except ExecutorUnavailable as exc:

@@ -6,7 +6,7 @@ process starting up does not fail them while this one is alive.
 
 Flow of one run::
 
-    start()  -> job on the in-memory queue
+    start()  -> job on the in-memory queue (one per user, served in turn: FairQueue)
     dispatcher thread -> an idle worker process gets the job over its own pipe
     worker    -> ("started") -> job.execute(...) with a throttled progress callback ("progress")
               -> ("done") | ("failed") with the outcome (summarized and packed in the worker)
@@ -29,12 +29,13 @@ from __future__ import annotations
 import asyncio
 import concurrent.futures
 import gc
+import heapq
+import itertools
 import logging
 import multiprocessing
 import os
 import threading
 import time
-from collections import deque
 from dataclasses import dataclass, field
 from datetime import datetime
 from multiprocessing.connection import Connection, wait as wait_connections
@@ -108,6 +109,42 @@ class _Job:
     running_stored: bool = False  # status "running" written to the Run row
 
 
+class FairQueue:
+    """Queued jobs taken from their users in turn (``payload["user_id"]``): start-time fair queueing.
+
+    Each job gets a tag when queued: its user's previous tag + 1, or the tag of the job being served
+    now when the user had none waiting; the job with the smallest tag goes next (ties: the older job).
+    A user's hundred queued runs get tags 1..100; a classmate's run queued meanwhile gets the current
+    tag and goes before the next of the hundred: it waits at most one run per worker, not the hundred
+    (issue 20), and two users with many queued runs alternate."""
+
+    def __init__(self) -> None:
+        self._heap: list[tuple[int, int, _Job]] = []
+        self._last_tag: dict[Any, int] = {}  # per user: the tag of their latest queued job
+        self._now = 0  # the tag of the job served last
+        self._seq = itertools.count()
+
+    def __len__(self) -> int:
+        return len(self._heap)
+
+    def append(self, job: _Job) -> None:
+        user = job.payload.get("user_id")
+        tag = max(self._last_tag.get(user, self._now - 1) + 1, self._now)
+        self._last_tag[user] = tag
+        heapq.heappush(self._heap, (tag, next(self._seq), job))
+
+    def popleft(self) -> _Job:
+        tag, _, job = heapq.heappop(self._heap)
+        self._now = tag
+        if len(self._last_tag) > 4 * len(self._heap) + 64:  # forget users with nothing queued
+            self._last_tag = {u: t for u, t in self._last_tag.items() if t > tag}
+        return job
+
+    def clear(self) -> None:
+        self._heap.clear()
+        self._last_tag.clear()
+
+
 @dataclass
 class _Worker:
     process: multiprocessing.process.BaseProcess
@@ -133,7 +170,7 @@ class EmbeddedExecutor:
 
             forkserver.ensure_running()
         self._lock = threading.Lock()
-        self._queue: deque[_Job] = deque()
+        self._queue = FairQueue()
         self._jobs: dict[int, _Job] = {}
         self._progress: dict[int, float] = {}
         self._progress_written: dict[int, float] = {}

@@ -44,10 +44,12 @@ def lab_module_of(lab: Lab) -> str | None:
 
 
 def make_payload(run_id: int, lab: Lab, experiment_id: str, parameters: Mapping[str, Any],
-                 inputs: Mapping[str, Any], max_points: int) -> dict[str, Any]:
-    """Everything a worker needs, as plain JSON-able data (it crosses a pipe or the queue)."""
+                 inputs: Mapping[str, Any], max_points: int, user_id: int | None = None) -> dict[str, Any]:
+    """Everything a worker needs, as plain JSON-able data (it crosses a pipe or the queue); ``user_id``
+    is whose run it is (executors take runs from users in turn)."""
     return {"run_id": run_id, "lab": lab.id, "module": lab_module_of(lab), "experiment": experiment_id,
-            "parameters": dict(parameters), "inputs": dict(inputs), "max_points": int(max_points)}
+            "parameters": dict(parameters), "inputs": dict(inputs), "max_points": int(max_points),
+            "user_id": user_id}
 
 
 def wall_time_message(limit_s: float) -> str:
