@@ -57,7 +57,7 @@ class Settings(BaseSettings):
                                        description="requests of one client address waiting for a slot; more: 503")
     # Fair share of the run workers (backend/executors/embedded.py takes runs from users in turn): one
     # user's unfinished (queued or running) runs; the next is a 429 with Retry-After, nothing stored.
-    max_queued_runs_per_user: int = Field(default=20, ge=1, description="one user's queued or running runs")
+    max_queued_runs_per_user: int = Field(default=50, ge=1, description="one user's queued or running runs")
     # Run execution (backend/executors): the embedded pool by default, RQ on Redis when queue_url is set.
     queue_url: str | None = Field(default=None, description="redis://host:port/db: runs go to RQ workers (vdlab worker)")
     queue_name: str = Field(default="vdlab-runs", pattern=r"^[A-Za-z0-9_-]{1,64}$",
