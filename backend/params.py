@@ -23,6 +23,8 @@ holds the database lock until it commits.
 
 from __future__ import annotations
 
+import asyncio
+import json
 import math
 from datetime import datetime, timezone
 from typing import Any, Iterable, Mapping
@@ -142,6 +144,52 @@ def get_or_create_parameter_set(db: Session, secret: str, assignment: Assignment
         return row
 
     return create_or_winner(db, create, lambda: current_parameter_set(db, assignment.id, student_id))[0]
+
+
+# --------------------------------------------------------------------------------------------
+# single-flight first draws
+# --------------------------------------------------------------------------------------------
+
+
+class ParameterSetMissing(Exception):
+    """A student's first access needs their set drawn: await :func:`draw_once` (without an admission
+    slot), store it with :func:`get_or_create_parameter_set` and ask again. Plain values only: the
+    session that raised it is gone when it is caught."""
+
+    def __init__(self, assignment_id: int, student_id: int):
+        super().__init__(f"no parameter set of student {student_id} for assignment {assignment_id} yet")
+        self.assignment_id, self.student_id = assignment_id, student_id
+
+
+# A draw shared by every request of the same student and assignment that asks while it runs, and for
+# DRAW_SHARED_S after (until the first of them has stored it): 16 POST /runs and 12 first opens of one
+# student made 28 draws, each simulating its reference answers (issue 20). A roll-0 draw is deterministic
+# (seed from the secret, assignment and student; the overrides are in the key), so sharing it changes no
+# value. Per process and event loop: other web processes draw on their own, and the unique key of the
+# stored row still decides (get_or_create_parameter_set).
+DRAW_SHARED_S = 10.0
+_draws_in_flight: dict[tuple, asyncio.Future] = {}
+
+
+async def draw_once(lab: Lab, secret: str, assignment: Assignment, student_id: int) -> tuple[str, dict, dict]:
+    """The roll-0 draw of this student (``backend.reference_pool``), shared with concurrent askers."""
+    loop = asyncio.get_running_loop()
+    overrides = dict(assignment.parameter_overrides or {})
+    key = (id(loop), assignment.id, student_id, json.dumps(overrides, sort_keys=True, default=str))
+    shared = _draws_in_flight.get(key)
+    if shared is None:
+        shared = asyncio.ensure_future(reference_pool.serving().draw(lab, secret, assignment.id, overrides,
+                                                                     student_id, 0))
+        _draws_in_flight[key] = shared
+
+        def forget(done: asyncio.Future) -> None:
+            if done.cancelled() or done.exception() is not None:
+                _draws_in_flight.pop(key, None)  # a failed draw is not shared with later askers
+            else:
+                loop.call_later(DRAW_SHARED_S, _draws_in_flight.pop, key, None)
+
+        shared.add_done_callback(forget)
+    return await asyncio.shield(shared)  # one asker giving up does not cancel the others' draw
 
 
 def lock_parameter_set(db: Session, row: ParameterSetRow) -> ParameterSetRow:

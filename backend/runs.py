@@ -201,7 +201,8 @@ class RunService:
         """Validate a run request and store it: served from the cache (done) or queued.
 
         Raises ApiError / LabError (404 unknown lab or experiment, 422 invalid values or limits,
-        403 a locked parameter changed, 404 an assignment not of the caller's courses).
+        403 a locked parameter changed, 404 an assignment not of the caller's courses), and
+        ``params.ParameterSetMissing`` for a student's first access to an assignment (nothing stored).
         """
         from backend.deps import get_assignment_for, is_staff
 
@@ -315,16 +316,16 @@ class RunService:
         any validation, so no bound or cross-field rule ("mass_laden must be greater than
         mass_unladen") is ever evaluated with a sent value next to a hidden one.
         """
-        try:
-            from backend.params import get_or_create_parameter_set
-        except ImportError:  # pragma: no cover - params.py is built alongside
-            raise ApiError(409, "per-student parameter sets are not available on this server yet") from None
+        from backend.params import ParameterSetMissing, current_parameter_set
+
         unknown = [name[:64] for name in sent if name not in lab.parameters.model_fields]
         if unknown:  # depends on the lab only; the first few named (a 422 stays small however many came)
             valid = ", ".join(lab.parameters.model_fields)
             raise ApiError(422, f"unknown parameter(s) {', '.join(map(repr, unknown[:5]))}; valid: {valid}",
                            fields=[{"field": f"parameters.{n}", "message": "unknown parameter"} for n in unknown[:10]])
-        row = get_or_create_parameter_set(db, self.secret, assignment, student)
+        row = current_parameter_set(db, assignment.id, student.id)
+        if row is None:  # drawn by the caller, without a slot, once for concurrent requests (params.draw_once)
+            raise ParameterSetMissing(assignment.id, student.id)
         stored_full = self._validate_parameters(lab, dict(row.values))
         hidden = lab.hidden_parameters()
         locked = [name for name in sent if name in hidden or not _same_value(sent[name], stored_full.get(name))]

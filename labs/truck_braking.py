@@ -6,6 +6,7 @@ only declares parameters, inputs, experiments and tasks, and turns model output 
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 import math
@@ -463,7 +464,16 @@ def straight_braking_points(p: TruckBrakingParameters, i: StraightBrakingInputs)
 
 def reference_design(p: TruckBrakingParameters) -> BrakeDesignInputs:
     """An example passing design: type-24 chambers (KTH gain), a proportional valve whose unladen
-    ratio is chosen for the largest smallest margin; other chamber pairs are tried if needed."""
+    ratio is chosen for the largest smallest margin; other chamber pairs are tried if needed.
+
+    Searched once per parameter set: the brake-design and the stopping-distance references both need it
+    (each of a set's reference answers searched it again: half of a first open's seconds)."""
+    return _reference_design_of(p.model_dump_json()).model_copy()
+
+
+@functools.lru_cache(maxsize=16)
+def _reference_design_of(parameters_json: str) -> BrakeDesignInputs:
+    p = TruckBrakingParameters.model_validate_json(parameters_json)
     best, best_key = None, None
     for front, rear in ((24, 24), (24, 20), (27, 24), (27, 20), (20, 20), (24, 16), (27, 27)):
         g1 = round(kth_brake_gain(CHAMBER_FORCE_6_1BAR[front], p.tyre_radius), 0)

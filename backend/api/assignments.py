@@ -25,7 +25,7 @@ from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
 import labs
-from backend import accounts, admission, exports, grading, params, reference_pool
+from backend import accounts, admission, exports, grading, params
 from backend.db.tables import Assignment, AuditEntry, Membership, ParameterSetRow, Submission, User
 from backend.deps import DB, MAX_ID, CurrentUser, IdPath, get_assignment_for, get_course_for, is_staff
 from backend.api.labs import TaskOut, task_out
@@ -507,10 +507,8 @@ async def my_parameter_set(assignment_id: IdPath, request: Request, user: Curren
         return a, role, lab, row
 
     a, role, lab, row = await run_in_threadpool(find)
-    if row is None:
-        pool = reference_pool.serving()
-        drawn = await admission.without_slot(request.state, pool.draw(
-            lab, _secret(request), a.id, dict(a.parameter_overrides or {}), user.id, 0))
+    if row is None:  # one draw per student and assignment at a time, shared by concurrent first accesses
+        drawn = await admission.without_slot(request.state, params.draw_once(lab, _secret(request), a, user.id))
 
         def store() -> ParameterSetRow:
             stored = params.get_or_create_parameter_set(db, _secret(request), a, user, drawn=drawn)

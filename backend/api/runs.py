@@ -12,7 +12,7 @@ from pydantic import BaseModel, ConfigDict, Field
 from sqlalchemy import func, select
 from sqlalchemy.orm import Session, defer
 
-from backend import admission
+from backend import admission, params
 from backend.db.tables import Assignment, Run, User
 from backend.deps import (DB, MAX_ID, CurrentUser, IdPath, SettingsDep, authenticate, course_role, is_staff,
                           require_token)
@@ -234,7 +234,11 @@ async def create_run(body: RunCreate, request: Request, response: Response,
             db.commit()  # no connection is held while the run is waited for
         return run.id, out
 
-    run_id, out = await run_in_threadpool(start)
+    try:
+        run_id, out = await run_in_threadpool(start)
+    except params.ParameterSetMissing as missing:
+        await first_parameter_set(request, missing)
+        run_id, out = await run_in_threadpool(start)
     if out["status"] not in ("done", "failed") and wait > 0:
         # Waiting needs neither a thread nor a connection: the admission slot goes back meanwhile.
         admission.release_slot(request.state)
@@ -256,6 +260,29 @@ async def create_run(body: RunCreate, request: Request, response: Response,
                 out = await run_in_threadpool(reload)
     response.status_code = 201 if out["status"] in ("done", "failed") else 202
     return out
+
+
+async def first_parameter_set(request: Request, missing: params.ParameterSetMissing) -> None:
+    """Draw and store a student's set on their first run of an assignment: the draw shared with their other
+    requests (params.draw_once) and waited for without an admission slot, as the assignment routes do."""
+    runner, sessionmaker = request.app.state.runner, request.app.state.sessionmaker
+
+    def read() -> Assignment:
+        with sessionmaker() as db:
+            return db.get(Assignment, missing.assignment_id)
+
+    assignment = await run_in_threadpool(read)
+    lab = registry()[assignment.lab_id]
+    drawn = await admission.without_slot(request.state, params.draw_once(lab, runner.secret, assignment,
+                                                                         missing.student_id))
+
+    def store() -> None:
+        with sessionmaker() as db:
+            params.get_or_create_parameter_set(db, runner.secret, assignment,
+                                               missing.student_id, drawn=drawn)
+            db.commit()
+
+    await run_in_threadpool(store)
 
 
 def with_outcome(out: dict[str, Any], outcome: dict[str, Any]) -> dict[str, Any]:
