@@ -70,21 +70,23 @@ def simulated_duration(experiment, inputs_model) -> float | None:
 
 
 def check_limits(settings: Settings, experiment, inputs_model, inputs: Mapping[str, Any]) -> None:
-    """422 when a run asks for more simulated time or more sweep values than the settings allow."""
+    """422 when a run asks for more simulated time or more sweep values than the settings allow (the
+    experiment's ``data_inputs`` are not sweeps: their own declaration bounds them)."""
+    sweeps = {name: value for name, value in inputs.items()
+              if isinstance(value, (list, tuple)) and name not in experiment.data_inputs}  # data lists are not sweeps
     duration = simulated_duration(experiment, inputs_model)
     max_duration = max(settings.max_sim_duration_s, getattr(experiment, "max_duration", None) or 0.0)
     if duration is not None and (not math.isfinite(duration) or duration > max_duration):
         name = "inputs.duration" if "duration" in type(inputs_model).model_fields else "inputs"
         # Said as the student sees it (a sweep's total is its values times the duration), never by
         # the server setting's name, which a student cannot change.
-        total = " in total (number of values × duration)" if any(
-            isinstance(v, (list, tuple)) for v in inputs.values()) else ""
+        total = " in total (number of values × duration)" if sweeps else ""
         message = (f"asks for {duration:g} s of simulated time{total}; one run may simulate at most "
                    f"{max_duration:g} s")
         raise ApiError(422, f"invalid inputs: {name}: {message}", fields=[{"field": name, "message": message}])
     fields = []
-    for name, value in inputs.items():
-        if isinstance(value, (list, tuple)) and len(value) > settings.max_sweep_values:
+    for name, value in sweeps.items():
+        if len(value) > settings.max_sweep_values:
             fields.append({"field": f"inputs.{name}",
                            "message": f"{len(value)} values; at most {settings.max_sweep_values} in one run"})
     if fields:

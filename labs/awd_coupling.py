@@ -32,6 +32,9 @@ CYCLE_OUTPUT_STEP = 0.1  # s, output interval over a whole cycle (10 801 samples
 CORNER_OUTPUT_STEP = 0.02  # s, output interval of the split-friction corner
 COUPLING_MAP_SAMPLES = 401  # slip speeds of the coupling map
 MAX_CUSTOM_POINTS = 4000
+# A custom cycle's time steps [s]: finer than 1 ms is no driving cycle (and 1e-300 s steps broke the
+# route's interpolation in the worker); coarser than 100 s is more likely ms read as s than a cycle.
+MIN_CUSTOM_STEP, MAX_CUSTOM_STEP = 1e-3, 100.0
 MAX_CYCLE_DURATION = 1200.0  # s, this lab's own limit of simulated time (above the server default)
 RTOL = 1e-4
 
@@ -134,9 +137,16 @@ class CycleInputs(ExperimentInputs):
             return t
         if len(t) < 2:
             raise ValueError("a cycle needs at least 2 points")
+        k = next((k for k, x in enumerate(t) if not math.isfinite(x)), None)
+        if k is not None:
+            raise ValueError(f"times must be finite numbers (custom_time[{k}] = {t[k]})")
         k = next((k for k in range(1, len(t)) if not t[k] > t[k - 1]), None)
         if k is not None:
             raise ValueError(f"time must increase strictly (custom_time[{k}] = {t[k]:g} <= custom_time[{k - 1}] = {t[k - 1]:g})")
+        k = next((k for k in range(1, len(t)) if not MIN_CUSTOM_STEP <= t[k] - t[k - 1] <= MAX_CUSTOM_STEP), None)
+        if k is not None:
+            raise ValueError(f"time steps must be {MIN_CUSTOM_STEP:g} s to {MAX_CUSTOM_STEP:g} s (custom_time[{k}] - "
+                             f"custom_time[{k - 1}] = {t[k] - t[k - 1]:g} s)")
         if t[-1] - t[0] > MAX_CYCLE_DURATION:
             raise ValueError(f"a custom cycle may last at most {MAX_CYCLE_DURATION:g} s (got {t[-1] - t[0]:g} s)")
         return t
@@ -572,7 +582,8 @@ LAB = Lab(
                    # wall time: a cycle takes about 1 s compiled, plus up to ~15 s of one-off numba compile in a
                    # fresh install on a loaded machine; 120 s keeps a stuck run from holding a worker for long
                    duration=lambda i: make_cycle(i).duration, max_duration=MAX_CYCLE_DURATION, wall_time_s=120.0,
-                   output_points=cycle_points, output_inputs=("cycle", "custom_time")),
+                   output_points=cycle_points, output_inputs=("cycle", "custom_time"),
+                   data_inputs=("custom_time", "custom_speed")),  # a cycle's points, not sweep values
         Experiment("split-mu-corner", "Split-friction corner", "The corner with the split-friction patch alone "
                    "(20-40 s, same car, same entry speed as in the cycle).", CornerInputs, run_corner,
                    signals=SIGNALS, metrics=METRICS, plots=PLOTS_CORNER, animation=ANIMATION,

@@ -319,6 +319,10 @@ class Experiment:
     # The inputs the output size grows with: a 422 over the output limit names them (default: the
     # ``duration`` input where there is one, else just "inputs").
     output_inputs: tuple[str, ...] = ()
+    # List inputs that are data (a custom cycle's times and speeds), bounded by their own declaration
+    # (``max_length``): the server's sweep limit (VDLAB_MAX_SWEEP_VALUES) is for the other list inputs,
+    # the values of a parameter study, each of which is one more simulation.
+    data_inputs: tuple[str, ...] = ()
     # Estimate inputs: {input name: parameter name}. Each input stands in for a parameter that may be
     # hidden (a mass found on the axle scales): the experiment computes with the student's value, never
     # with the hidden one, which would otherwise come back out of its results. Each such input is an
