@@ -31,7 +31,7 @@ from backend.config import Settings, server_secret
 from backend.db.tables import Run, User
 from backend.errors import ApiError, pydantic_422
 from backend.executors import Executor, ExecutorUnavailable, executor_for
-from backend.executors.instances import fail_orphaned_runs
+from backend.executors.instances import take_over_orphaned_runs
 from backend.executors.job import (ACTIVE, STATUS_DONE, STATUS_FAILED, STATUS_QUEUED, STATUS_RUNNING,  # noqa: F401
                                    lab_module_of, make_payload, store_outcome, utcnow)
 from labs import get_lab
@@ -182,11 +182,11 @@ class RunService:
         self.settings = settings
         self.sessionmaker = sessionmaker_
         self.secret = secret if secret is not None else server_secret(settings)
-        # Before this process owns any run: fail the runs of processes that stopped beating (never those
-        # of a live one; queue runs are the queue's to recover).
-        fail_orphaned_runs(sessionmaker_, settings.instance_stale_s)
         options = {"start_method": start_method} if start_method else {}
         self.executor: Executor = executor or executor_for(settings, sessionmaker_, **options)
+        # The runs of processes that stopped beating are this one's now (never those of a live one; queue
+        # runs are the queue's to recover): queued ones run, running ones run again once.
+        take_over_orphaned_runs(sessionmaker_, settings, self.executor)
 
     @property
     def stats(self) -> dict[str, int]:

@@ -45,7 +45,7 @@ from sqlalchemy.orm import Session, sessionmaker
 
 from backend.config import Settings
 from backend.executors import ExecutorUnavailable
-from backend.executors.instances import InstanceHeartbeat
+from backend.executors.instances import InstanceHeartbeat, take_over_orphaned_runs
 from backend.executors.job import (PROGRESS_DB_INTERVAL_S, RUNNING_WRITE_DELAY_S, STATUS_DONE, STATUS_FAILED,
                                    STATUS_RUNNING, execute, failed, import_labs, outcome_values, store_outcome,
                                    update_active, utcnow, wall_time_message)
@@ -179,7 +179,8 @@ class EmbeddedExecutor:
         self._stopping = threading.Event()
         self._thread: threading.Thread | None = None
         self.stats = {"started_workers": 0, "killed_workers": 0}
-        self._heartbeat = InstanceHeartbeat(sessionmaker_, settings.instance_heartbeat_s, settings.instance_stale_s)
+        self._heartbeat = InstanceHeartbeat(sessionmaker_, settings.instance_heartbeat_s, settings.instance_stale_s,
+                                            sweep=lambda: take_over_orphaned_runs(sessionmaker_, settings, self))
         self.owner = self._heartbeat.id  # Run.runner of the runs this process executes
 
     # -- the executor interface ----------------------------------------------------------------

@@ -18,7 +18,7 @@ from backend.db.session import init_database
 from backend.db.tables import Run, ServiceInstance, User
 from backend.executors import executor_for
 from backend.executors.embedded import EmbeddedExecutor
-from backend.executors.instances import LEFTOVER_MESSAGE, fail_orphaned_runs
+from backend.executors.instances import retried_out_message, take_over_orphaned_runs
 from backend.executors.job import utcnow
 from backend.security import issue_token
 from tests.conftest import make_user
@@ -44,14 +44,26 @@ def test_the_embedded_pool_is_the_default_and_a_queue_url_chooses_rq(database_ur
     queue.shutdown()
 
 
-def _run(db, user_id: int, runner: str | None, status: str = "running") -> Run:
+def _run(db, user_id: int, runner: str | None, status: str = "running", executions: int = 0) -> Run:
     run = Run(user_id=user_id, lab_id="clutch-start", experiment_id="vehicle-start", parameters={}, inputs={},
-              status=status, model_version="2", cache_key="x" * 64, runner=runner)
+              status=status, model_version="2", cache_key="x" * 64, runner=runner, executions=executions)
     db.add(run)
     return run
 
 
-def test_start_up_fails_only_the_runs_of_owners_that_stopped_beating(database_url):
+class _Recorder:
+    """An executor that only records what it is handed."""
+    owner = "me"
+
+    def __init__(self):
+        self.started: list[tuple[int, dict]] = []
+
+    def start(self, run_id, payload, wall_limit_s):
+        self.started.append((run_id, payload))
+
+
+def test_start_up_takes_over_only_the_runs_of_owners_that_stopped_beating(database_url):
+    # issue 20: a stopped server's runs are run (queued) or run again once (running), failed only after that
     sm = init_database(database_url)
     now = utcnow()
     with sm() as db:
@@ -59,19 +71,27 @@ def test_start_up_fails_only_the_runs_of_owners_that_stopped_beating(database_ur
         db.add(user)
         db.flush()
         db.add_all([ServiceInstance(id="live", host="a", pid=1, heartbeat_at=now),
-                    ServiceInstance(id="stale", host="b", pid=2, heartbeat_at=now - timedelta(seconds=120))])
+                    ServiceInstance(id="me", host="c", pid=3, heartbeat_at=now),  # the process taking over
+                    ServiceInstance(id="stale", host="b", pid=2, heartbeat_at=now - timedelta(seconds=1200))])
         runs = [_run(db, user.id, "live"), _run(db, user.id, "live", "queued"), _run(db, user.id, "stale"),
-                _run(db, user.id, "gone"), _run(db, user.id, None), _run(db, user.id, "queue"),
+                _run(db, user.id, "gone", executions=1), _run(db, user.id, None, "queued"), _run(db, user.id, "queue"),
                 _run(db, user.id, "stale", "done")]
         db.commit()
         ids = [r.id for r in runs]
-    assert fail_orphaned_runs(sm, stale_after_s=30) == 3
+    executor = _Recorder()
+    settings = Settings(database_url=database_url, secret_key="k", instance_stale_s=600, queue_retries=1)
+    assert take_over_orphaned_runs(sm, settings, executor) == {"requeued": 2, "failed": 1}
+    assert take_over_orphaned_runs(sm, settings, _Recorder()) == {"requeued": 0, "failed": 0}  # taken once only
     with sm() as db:
         rows = {r.id: r for r in db.scalars(select(Run))}
-        assert [rows[i].status for i in ids] == ["running", "queued", "failed", "failed", "failed", "running", "done"]
-        assert all(rows[i].error == LEFTOVER_MESSAGE and rows[i].finished_at for i in ids[2:5])
+        assert [rows[i].status for i in ids] == ["running", "queued", "queued", "failed", "queued", "running", "done"]
+        assert [rows[i].executions for i in ids[2:5]] == [1, 2, 0]  # the lost execution counted
+        assert rows[ids[2]].runner == rows[ids[4]].runner == "me" and rows[ids[1]].runner == "live"
+        assert rows[ids[3]].error == retried_out_message(2) and rows[ids[3]].finished_at
         # the stale instance is forgotten, the live one kept
-        assert {i.id for i in db.scalars(select(ServiceInstance))} == {"live"}
+        assert {i.id for i in db.scalars(select(ServiceInstance))} == {"live", "me"}
+    assert [(run_id, p["lab"], p["user_id"]) for run_id, p in executor.started] == \
+        [(ids[2], "clutch-start", user.id), (ids[4], "clutch-start", user.id)]
 
 
 def test_a_second_app_on_the_same_database_leaves_the_first_ones_live_runs_alone(database_url):
