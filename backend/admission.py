@@ -46,6 +46,7 @@ from backend import errors
 T = TypeVar("T")
 
 SHED_CHECK_S = 0.5  # a waiting request checks this often whether it can still be served within its timeout
+POSITIONS_S = 0.1  # how old the table of places in the queue may be for those checks
 
 
 class Overloaded(Exception):
@@ -60,7 +61,6 @@ class Overloaded(Exception):
 class _Waiter:
     future: asyncio.Future  # its result: the slot's holder token
     client: str | None
-    ticket: int  # its place in arrival order (the queue's position estimate)
 
 
 class Gate:
@@ -78,8 +78,8 @@ class Gate:
         self.busy = 0
         self._waiting: collections.deque[_Waiter] = collections.deque()
         self._queued_of: collections.Counter[str | None] = collections.Counter()
-        self._tickets = itertools.count()
-        self._left = 0  # waiters that left the queue (admitted, refused, cancelled)
+        self._positions: dict[_Waiter, int] = {}  # each waiter's place in the queue, as of _positions_at
+        self._positions_at = -math.inf
         self._holders: dict[int, float] = {}  # token -> when it took its slot (monotonic)
         self._tokens = itertools.count(1)
         # Exponential average of how long a request holds a slot: the Retry-After estimate.
@@ -129,7 +129,7 @@ class Gate:
         if self.expected_wait_s() > self.queue_timeout_s:  # it would time out in the queue: say so now
             raise self._refuse(f"the server is busy: {self.waiting} requests are ahead, "
                                f"more than it serves in {self.queue_timeout_s:g} s")
-        waiter = _Waiter(asyncio.get_running_loop().create_future(), client, next(self._tickets))
+        waiter = _Waiter(asyncio.get_running_loop().create_future(), client)
         self._waiting.append(waiter)
         self._queued_of[client] += 1
         self.stats["max_waiting"] = max(self.stats["max_waiting"], self.waiting)
@@ -141,7 +141,7 @@ class Gate:
                     return await asyncio.wait_for(asyncio.shield(waiter.future), min(left, SHED_CHECK_S))
                 except asyncio.TimeoutError:
                     pass
-                ahead = max(0, waiter.ticket - self._left)
+                ahead = self._ahead(waiter)
                 if time.monotonic() >= deadline:
                     raise self._refuse(f"the server is busy: no capacity within {self.queue_timeout_s:g} s",
                                        ahead) from None
@@ -159,6 +159,15 @@ class Gate:
             if not self._queued_of[client]:
                 del self._queued_of[client]
 
+    def _ahead(self, waiter: _Waiter) -> int:
+        """How many wait before ``waiter``: from a table of places rebuilt at most every POSITIONS_S (one
+        pass over the queue shared by every waiter's check, not one per waiter)."""
+        now = time.monotonic()
+        if now - self._positions_at > POSITIONS_S or waiter not in self._positions:
+            self._positions = {w: k for k, w in enumerate(self._waiting)}
+            self._positions_at = now
+        return self._positions.get(waiter, 0)
+
     def _give_up(self, waiter: _Waiter) -> None:
         fut = waiter.future
         if fut.done() and not fut.cancelled():
@@ -167,7 +176,6 @@ class Gate:
         fut.cancel()
         try:
             self._waiting.remove(waiter)
-            self._left += 1
         except ValueError:
             pass
 
@@ -180,7 +188,6 @@ class Gate:
             self._hold_s += 0.1 * (time.monotonic() - t0 - self._hold_s)
         while self._waiting:
             waiter = self._waiting.popleft()
-            self._left += 1
             if not waiter.future.done():
                 waiter.future.set_result(self._take())  # the slot passes on: busy stays the same
                 return
