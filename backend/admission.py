@@ -16,9 +16,10 @@ admitted request always finds a thread and a connection, and the only wait left 
 write lock, whose holder can always make progress.
 
 A request that waits longer than ``request_queue_timeout_s`` for a slot, that would (the queue
-ahead of it is longer than the slots drain in that time, judged from how long slots are held now:
-checked on arrival and every ``SHED_CHECK_S`` while it waits, so a cold burst beyond capacity is
-refused at once instead of after the whole timeout), or that arrives while ``max_queued_requests``
+ahead of it is longer than the slots drain in that time: checked on arrival and every ``SHED_CHECK_S``
+while it waits, from the recent holding time and, once no slot was released for half the timeout (the
+slots are stuck), from the holders' age, so a burst beyond capacity is refused as soon as that is clear
+instead of after the whole timeout), or that arrives while ``max_queued_requests``
 (or ``max_queued_per_client`` of its client address) already wait, is answered ``503`` with a
 ``Retry-After`` of the gate's estimate of when a slot frees for it: it stores nothing, and a client
 can simply send it again. Its body was read before it came here (``backend.request_body``): a client
@@ -46,6 +47,7 @@ from backend import errors
 T = TypeVar("T")
 
 SHED_CHECK_S = 0.5  # a waiting request checks this often whether it can still be served within its timeout
+SHED_MARGIN = 3.0  # by the holders' age, a waiter is hopeless when a third of its expected wait exceeds its time left
 POSITIONS_S = 0.1  # how old the table of places in the queue may be for those checks
 
 
@@ -80,6 +82,7 @@ class Gate:
         self._queued_of: collections.Counter[str | None] = collections.Counter()
         self._positions: dict[_Waiter, int] = {}  # each waiter's place in the queue, as of _positions_at
         self._positions_at = -math.inf
+        self._released_at = time.monotonic()  # when a slot was last given back
         self._holders: dict[int, float] = {}  # token -> when it took its slot (monotonic)
         self._tokens = itertools.count(1)
         # Exponential average of how long a request holds a slot: the Retry-After estimate.
@@ -90,11 +93,13 @@ class Gate:
     def waiting(self) -> int:
         return len(self._waiting)
 
-    def hold_estimate_s(self) -> float:
-        """How long a slot is held now: the recent average, or the current holders' median age when longer."""
-        if not self._holders:
-            return self._hold_s
+    def hold_estimate_s(self, only_when_stalled: bool = False) -> float:
+        """How long a slot is held now: the recent average, or the current holders' median age when longer
+        (``only_when_stalled``: their age only once no slot was released for half the queue timeout, i.e.
+        the slots are stuck, not a cold start whose first requests are slow)."""
         now = time.monotonic()
+        if not self._holders or (only_when_stalled and now - self._released_at < self.queue_timeout_s / 2):
+            return self._hold_s
         ages = sorted(now - t0 for t0 in self._holders.values())
         return max(self._hold_s, ages[len(ages) // 2])
 
@@ -126,7 +131,7 @@ class Gate:
             raise self._refuse(f"the server is busy ({self.waiting} requests waiting)")
         if self.max_queued_per_client is not None and self._queued_of[client] >= self.max_queued_per_client:
             raise self._refuse(f"too many requests of this client address are waiting ({self._queued_of[client]})")
-        if self.expected_wait_s() > self.queue_timeout_s:  # it would time out in the queue: say so now
+        if self._hopeless(self.waiting, self.queue_timeout_s):  # it would time out in the queue: say so now
             raise self._refuse(f"the server is busy: {self.waiting} requests are ahead, "
                                f"more than it serves in {self.queue_timeout_s:g} s")
         waiter = _Waiter(asyncio.get_running_loop().create_future(), client)
@@ -145,10 +150,9 @@ class Gate:
                 if time.monotonic() >= deadline:
                     raise self._refuse(f"the server is busy: no capacity within {self.queue_timeout_s:g} s",
                                        ahead) from None
-                if time.monotonic() + self.expected_wait_s(ahead) > deadline:
-                    # Shed now rather than at the deadline: the slots are held longer than the wait left
-                    # (a cold burst beyond capacity, clients that hold their slots) and the client can
-                    # come back when Retry-After says.
+                if self._hopeless(ahead, deadline - time.monotonic(), SHED_MARGIN):
+                    # Shed now rather than at the deadline (a burst beyond capacity, clients that hold
+                    # their slots): the client can come back when Retry-After says.
                     raise self._refuse(f"the server is busy: {ahead} requests ahead of this one will not be "
                                        f"served within {self.queue_timeout_s:g} s", ahead, "shed") from None
         except BaseException:  # refused, or the request's task was cancelled
@@ -158,6 +162,15 @@ class Gate:
             self._queued_of[client] -= 1
             if not self._queued_of[client]:
                 del self._queued_of[client]
+
+    def _hopeless(self, ahead: int, time_left_s: float, recent_margin: float = 1.0) -> bool:
+        """Whether a request with ``ahead`` before it cannot be served within ``time_left_s``: by the recent
+        holding time (over ``recent_margin``), or by the current holders' age once the slots are stuck, with
+        SHED_MARGIN: a refusal that was not needed is worse than a late one, and the first requests of a
+        cold start hold longer than the ones after them."""
+        per_slot = (ahead + 1) / max(1, self.slots)
+        return (per_slot * self._hold_s / recent_margin > time_left_s
+                or per_slot * self.hold_estimate_s(only_when_stalled=True) / SHED_MARGIN > time_left_s)
 
     def _ahead(self, waiter: _Waiter) -> int:
         """How many wait before ``waiter``: from a table of places rebuilt at most every POSITIONS_S (one
@@ -184,6 +197,7 @@ class Gate:
         if token is None and self._holders:
             token = max(self._holders)
         t0 = self._holders.pop(token, None)
+        self._released_at = time.monotonic()
         if t0 is not None:
             self._hold_s += 0.1 * (time.monotonic() - t0 - self._hold_s)
         while self._waiting:

@@ -54,8 +54,9 @@ def test_a_cold_burst_beyond_capacity_is_refused_long_before_the_queue_timeout()
         outcomes = await asyncio.gather(*(one() for _ in range(60)))
         refused = [o for o in outcomes if o is not None]
         assert len(refused) == 60 and gate.waiting == 0
-        early = [s for s, _ in refused if s < 3.0]
-        assert len(early) >= 50, sorted(s for s, _ in refused)  # shed, not held for the whole 6 s
+        # the slots are stuck from half the timeout on (3 s): shed then, not held for the whole 6 s
+        early = [s for s, _ in refused if s < 4.5]
+        assert len(early) >= 50, sorted(s for s, _ in refused)
         assert gate.stats["shed"] >= 50 and max(r for _, r in refused) >= 2
 
     asyncio.run(main())
