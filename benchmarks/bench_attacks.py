@@ -13,8 +13,8 @@ parameter set exists), one request at a time, each on its own connection. The at
   ``?wait=60``); a classmate's one run is timed (queued -> done) beside the class's latency;
 - ``first-draws``: one student without a parameter set sends 16 ``POST /runs`` of a truck-braking
   assignment at once, another 12 first opens ``GET /assignments/{id}/me`` at once; a third student's
-  first open is timed;
-- ``unknown-signals``: ``GET /runs/{id}/data?signals=`` with 15,000 unknown names, in a loop.
+  first open is timed, beside a fourth's first open alone just before;
+- ``unknown-signals``: ``GET /runs/{id}/data?signals=`` with 3,000 unknown names, in a loop.
 
 It prints, per phase, the class's request count, status codes, p50 / p95 / max latency, the p95's
 ratio to the baseline, and the phase's own figure. Bounded: a few hundred connections at most, each
@@ -173,31 +173,35 @@ async def greedy_runs(room: Classroom, runs: int = 100) -> str:
         return (await request(room.url, "POST", "/api/v1/runs?wait=60", greedy, body, timeout=70))[0]
 
     flood = [asyncio.create_task(one(k)) for k in range(runs)]
-    await asyncio.sleep(1.0)
+    await asyncio.sleep(2.0)  # all of them queued
     body = {"lab": "clutch-start", "experiment": "vehicle-start", "inputs": {"clutch_ramp_time": 0.123}}
     status, _, data, s = await request(room.url, "POST", "/api/v1/runs?wait=60", classmate, body, timeout=70)
     done = json.loads(data).get("status") if status in (201, 202) else status
-    codes = collections.Counter(await asyncio.gather(*flood))
-    return f"classmate's run {done} in {s:.2f} s; the {runs} runs: {dict(codes)}"
+    finished = sum(t.done() for t in flood)
+    for t in flood:  # the rest end with the server (the last phase)
+        t.cancel()
+    await asyncio.gather(*flood, return_exceptions=True)
+    return f"classmate's run {done} in {s:.2f} s, while {runs - finished} of the {runs} were still waiting"
 
 
 async def first_draws(room: Classroom) -> str:
     """16 POST /runs of a student without a set, 12 first opens of another; a third's first open timed."""
-    a, b, c = room.spare_tokens[:3]
+    a, b, c, alone = room.spare_tokens[:4]
     run = {"lab": "truck-braking", "experiment": "axle-scales", "assignment": room.truck_assignment_id,
            "inputs": {"acceleration": 0.0}}
     me = f"/api/v1/assignments/{room.truck_assignment_id}/me"
+    _, _, _, alone_s = await request(room.url, "GET", me, alone, timeout=120)
     burst = [asyncio.create_task(request(room.url, "POST", "/api/v1/runs", a, run)) for _ in range(16)]
     burst += [asyncio.create_task(request(room.url, "GET", me, b)) for _ in range(12)]
     await asyncio.sleep(0.2)
     status, _, _, s = await request(room.url, "GET", me, c)
     got = await asyncio.gather(*burst)
-    return (f"classmate's first open {status} in {s:.2f} s; burst {dict(collections.Counter(g[0] for g in got))}, "
-            f"slowest {max(g[3] for g in got):.2f} s")
+    return (f"classmate's first open {status} in {s:.2f} s (alone {alone_s:.2f} s); burst "
+            f"{dict(collections.Counter(g[0] for g in got))}, slowest {max(g[3] for g in got):.2f} s")
 
 
 async def unknown_signals(room: Classroom, seconds: float) -> str:
-    names = ",".join(f"nosuch{k}" for k in range(15000))
+    names = ",".join(f"nosuch{k}" for k in range(3000))  # ~30 KB: within the request-line limit (64 KB)
     path = f"/api/v1/runs/{room.run_id}/data?signals={names}"
     end, sizes, codes = time.monotonic() + seconds, [], collections.Counter()
     while time.monotonic() < end:
@@ -207,7 +211,7 @@ async def unknown_signals(room: Classroom, seconds: float) -> str:
     return f"{dict(codes)}, answer {max(sizes, default=0)} bytes"
 
 
-def seed_classroom(database_url: str, students: int, spare: int = 3) -> tuple[list[str], int, list[str], int, int]:
+def seed_classroom(database_url: str, students: int, spare: int = 4) -> tuple[list[str], int, list[str], int, int]:
     """The load class (clutch-start, sets drawn) plus ``spare`` students without sets and a truck-braking
     assignment of the same course."""
     from backend.db.session import init_database
@@ -262,9 +266,9 @@ def main() -> None:
             phases = [("no attacker", None),
                       ("slow-bodies", lambda: trickle_bodies(server.url, 16, args.seconds)),
                       ("slow-heads", lambda: trickle_heads(server.url, 16, args.seconds)),
-                      ("greedy-runs", lambda: greedy_runs(room)),
+                      ("unknown-signals", lambda: unknown_signals(working, args.seconds)),
                       ("first-draws", lambda: first_draws(room)),
-                      ("unknown-signals", lambda: unknown_signals(working, args.seconds))]
+                      ("greedy-runs", lambda: greedy_runs(room))]  # last: its leftover runs end with the server
             rows = []
             for name, attack in phases:
                 lat, note = asyncio.run(phase(attack() if attack else None))
