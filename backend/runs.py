@@ -24,14 +24,14 @@ import math
 from typing import Any, Mapping
 
 from pydantic import ValidationError
-from sqlalchemy import Select, bindparam, insert, select
+from sqlalchemy import Select, bindparam, func, insert, select
 from sqlalchemy.orm import Session, sessionmaker
 
 from backend.config import Settings, server_secret
 from backend.db.tables import Run, User
 from backend.errors import ApiError, pydantic_422
 from backend.executors import Executor, ExecutorUnavailable, executor_for
-from backend.executors.instances import fail_orphaned_runs
+from backend.executors.instances import take_over_orphaned_runs
 from backend.executors.job import (ACTIVE, STATUS_DONE, STATUS_FAILED, STATUS_QUEUED, STATUS_RUNNING,  # noqa: F401
                                    lab_module_of, make_payload, store_outcome, utcnow)
 from labs import get_lab
@@ -70,21 +70,23 @@ def simulated_duration(experiment, inputs_model) -> float | None:
 
 
 def check_limits(settings: Settings, experiment, inputs_model, inputs: Mapping[str, Any]) -> None:
-    """422 when a run asks for more simulated time or more sweep values than the settings allow."""
+    """422 when a run asks for more simulated time or more sweep values than the settings allow (the
+    experiment's ``data_inputs`` are not sweeps: their own declaration bounds them)."""
+    sweeps = {name: value for name, value in inputs.items()
+              if isinstance(value, (list, tuple)) and name not in experiment.data_inputs}  # data lists are not sweeps
     duration = simulated_duration(experiment, inputs_model)
     max_duration = max(settings.max_sim_duration_s, getattr(experiment, "max_duration", None) or 0.0)
     if duration is not None and (not math.isfinite(duration) or duration > max_duration):
         name = "inputs.duration" if "duration" in type(inputs_model).model_fields else "inputs"
         # Said as the student sees it (a sweep's total is its values times the duration), never by
         # the server setting's name, which a student cannot change.
-        total = " in total (number of values × duration)" if any(
-            isinstance(v, (list, tuple)) for v in inputs.values()) else ""
+        total = " in total (number of values × duration)" if sweeps else ""
         message = (f"asks for {duration:g} s of simulated time{total}; one run may simulate at most "
                    f"{max_duration:g} s")
         raise ApiError(422, f"invalid inputs: {name}: {message}", fields=[{"field": name, "message": message}])
     fields = []
-    for name, value in inputs.items():
-        if isinstance(value, (list, tuple)) and len(value) > settings.max_sweep_values:
+    for name, value in sweeps.items():
+        if len(value) > settings.max_sweep_values:
             fields.append({"field": f"inputs.{name}",
                            "message": f"{len(value)} values; at most {settings.max_sweep_values} in one run"})
     if fields:
@@ -113,6 +115,27 @@ def check_output_size(settings: Settings, lab: Lab, experiment, parameters: Mapp
                "(VDLAB_MAX_OUTPUT_POINTS); ask for a shorter duration, a coarser output step or fewer sweep values")
     raise ApiError(422, f"invalid inputs: {', '.join(fields)}: {message}",
                    fields=[{"field": name, "message": message} for name in fields])
+
+
+def check_queued_runs(db: Session, settings: Settings, user_id: int) -> None:
+    """429 when the user already has ``max_queued_runs_per_user`` unfinished runs (nothing is stored).
+
+    Both executors take runs from users in turn, so one student's hundred runs cannot delay a
+    classmate's; this cap keeps one student from filling the queue at all. ``Retry-After``: the time
+    until enough of their own runs should have finished, from how long their recent runs took.
+    """
+    cap = settings.max_queued_runs_per_user
+    active = db.scalar(select(func.count(Run.id)).where(Run.user_id == user_id, Run.status.in_(ACTIVE))) or 0
+    if active < cap:
+        return
+    recent = (select(Run.wall_time_s).where(Run.user_id == user_id, Run.status == STATUS_DONE,
+                                            Run.wall_time_s.is_not(None), Run.cached_from.is_(None))
+              .order_by(Run.id.desc()).limit(20).subquery())
+    per_run = db.scalar(select(func.avg(recent.c.wall_time_s))) or 1.0
+    retry_after = max(1, min(3600, math.ceil((active - cap + 1) * float(per_run))))
+    raise ApiError(429, f"you have {active} runs queued or running, the most one user may have; send this one "
+                        f"again when some have finished (in about {retry_after} s; nothing was stored)",
+                   code="too_many_runs", headers={"Retry-After": str(retry_after)})
 
 
 @functools.lru_cache(maxsize=2)
@@ -165,11 +188,11 @@ class RunService:
         self.settings = settings
         self.sessionmaker = sessionmaker_
         self.secret = secret if secret is not None else server_secret(settings)
-        # Before this process owns any run: fail the runs of processes that stopped beating (never those
-        # of a live one; queue runs are the queue's to recover).
-        fail_orphaned_runs(sessionmaker_, settings.instance_stale_s)
         options = {"start_method": start_method} if start_method else {}
         self.executor: Executor = executor or executor_for(settings, sessionmaker_, **options)
+        # The runs of processes that stopped beating are this one's now (never those of a live one; queue
+        # runs are the queue's to recover): queued ones run, running ones run again once.
+        take_over_orphaned_runs(sessionmaker_, settings, self.executor)
 
     @property
     def stats(self) -> dict[str, int]:
@@ -186,7 +209,8 @@ class RunService:
         """Validate a run request and store it: served from the cache (done) or queued.
 
         Raises ApiError / LabError (404 unknown lab or experiment, 422 invalid values or limits,
-        403 a locked parameter changed, 404 an assignment not of the caller's courses).
+        403 a locked parameter changed, 404 an assignment not of the caller's courses), and
+        ``params.ParameterSetMissing`` for a student's first access to an assignment (nothing stored).
         """
         from backend.deps import get_assignment_for, is_staff
 
@@ -239,10 +263,12 @@ class RunService:
             db.commit()
             return run
 
+        check_queued_runs(db, self.settings, user.id)  # only runs that will queue count (not cache hits)
         run.runner = self.executor.owner
         _insert(db, run)
         db.commit()
-        payload = make_payload(run.id, lab_obj, exp.id, full, inputs_full, self.settings.max_output_points)
+        payload = make_payload(run.id, lab_obj, exp.id, full, inputs_full, self.settings.max_output_points,
+                               user_id=user.id)
         try:
             self.executor.start(run.id, payload, getattr(exp, "wall_time_s", None))
         except ExecutorUnavailable as exc:
@@ -299,16 +325,16 @@ class RunService:
         any validation, so no bound or cross-field rule ("mass_laden must be greater than
         mass_unladen") is ever evaluated with a sent value next to a hidden one.
         """
-        try:
-            from backend.params import get_or_create_parameter_set
-        except ImportError:  # pragma: no cover - params.py is built alongside
-            raise ApiError(409, "per-student parameter sets are not available on this server yet") from None
+        from backend.params import ParameterSetMissing, current_parameter_set
+
         unknown = [name[:64] for name in sent if name not in lab.parameters.model_fields]
         if unknown:  # depends on the lab only; the first few named (a 422 stays small however many came)
             valid = ", ".join(lab.parameters.model_fields)
             raise ApiError(422, f"unknown parameter(s) {', '.join(map(repr, unknown[:5]))}; valid: {valid}",
                            fields=[{"field": f"parameters.{n}", "message": "unknown parameter"} for n in unknown[:10]])
-        row = get_or_create_parameter_set(db, self.secret, assignment, student)
+        row = current_parameter_set(db, assignment.id, student.id)
+        if row is None:  # drawn by the caller, without a slot, once for concurrent requests (params.draw_once)
+            raise ParameterSetMissing(assignment.id, student.id)
         stored_full = self._validate_parameters(lab, dict(row.values))
         hidden = lab.hidden_parameters()
         locked = [name for name in sent if name in hidden or not _same_value(sent[name], stored_full.get(name))]
