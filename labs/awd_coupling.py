@@ -23,7 +23,8 @@ from labs.base import (TEXTS_DIR, Animation, Dataset, Experiment, ExperimentInpu
 from models.cycles import (BUILTIN_CYCLES, Cycle, Reference, Route, builtin_cycle, corners_for_cycle,
                            split_mu_patch, validate_cycle)
 from models.driveline import COUPLING_MODES, Coupling, Driveline, Engine, Gearbox, OpenDifferential
-from models.vehicles.awd_car import (ENERGY_NAMES, LOSS_NAMES, WHEELS, AwdCar, AwdSimulation,
+from models.driveline import coupling_capacity, coupling_element
+from models.vehicles.awd_car import (ENERGY_NAMES, I_CAP, I_E, I_S, I_TW, I_W, LOSS_NAMES, WHEELS, AwdCar, AwdSimulation,
                                      SimulationResult, energy_balance)
 
 CouplingMode = Literal["off", "on-demand", "locked"]
@@ -71,10 +72,15 @@ class AwdParameters(ParameterSet):
                                         description="rear drive efficiency (power take-off and rear differential)")
     coupling_capacity: float = param(1200.0, unit="N*m", symbol="T_{max}", gt=100, le=3000, gen=(1000, 1500, 50),
                                      description="coupling torque capacity (plates fully clamped)")
-    coupling_preload: float = param(40.0, unit="N*m", symbol="T_{pre}", ge=0, le=300, gen=(20, 80, 5),
+    # the on-demand defaults (lab text, "The coupling"): no preload (gen 1-3 couplings transmit no torque
+    # without slip; gen 4 pre-pressurises only on demand), a pump-and-throttle law T = k |dw|^2, 80 ms build-up
+    coupling_preload: float = param(0.0, unit="N*m", symbol="T_{pre}", ge=0, le=300, gen=(0, 10, 1),
                                     description="coupling preload (plate spring)")
-    coupling_gain: float = param(60.0, unit="N*m*s/rad", symbol="k_\\omega", ge=0, le=1000, gen=(40, 100, 5),
-                                 description="coupling gain: torque per slip speed (speed-sensing pump)")
+    coupling_gain: float = param(12.0, unit="N*m*(s/rad)^n", symbol="k_\\omega", ge=0, le=1000, gen=(8, 16, 0.5),
+                                 description="coupling gain: torque per (slip speed)^n (speed-sensing pump and throttle)")
+    coupling_exponent: float = param(2.0, unit="-", symbol="n", ge=1.0, le=3.0,
+                                     description="coupling law exponent n: T = T_pre + k_w |dw|^n (2: the throttle's "
+                                                 "pressure ~ flow^2)")
     coupling_lag: float = param(0.08, unit="s", symbol="\\tau_p", gt=0.005, le=1.0, gen=(0.05, 0.15, 0.01),
                                 description="coupling pressure build-up time constant")
     split_mu_low: float = param(0.15, unit="-", symbol="\\mu_{low}", gt=0.05, le=1.0, gen=(0.10, 0.20, 0.01),
@@ -100,7 +106,8 @@ def build_car(p: AwdParameters, mode: str) -> AwdCar:
         gearbox=Gearbox(efficiency=p.gearbox_efficiency),
         front=OpenDifferential(p.final_drive_ratio, p.front_diff_efficiency),
         rear=OpenDifferential(p.rear_diff_ratio, p.rear_diff_efficiency),
-        coupling=Coupling(mode, p.coupling_capacity, p.coupling_preload, p.coupling_gain, p.coupling_lag),
+        coupling=Coupling(mode, capacity=p.coupling_capacity, preload=p.coupling_preload, gain=p.coupling_gain,
+                          lag=p.coupling_lag, exponent=p.coupling_exponent),
     )
     return AwdCar(mass=p.mass, yaw_inertia=p.yaw_inertia, cg_to_front=p.cg_to_front,
                   cg_to_rear=p.wheelbase - p.cg_to_front, track_front=p.track, track_rear=p.track,
@@ -197,28 +204,46 @@ _CACHE: OrderedDict[tuple, tuple] = OrderedDict()
 _CACHE_SIZE = 6  # a student's three cycle runs and three corners (the tasks reuse the runs' results)
 
 
-def _simulate(p: AwdParameters, mode: str, cycle: Cycle, window: str, progress: ProgressFn):
+def _simulate(p: AwdParameters, mode: str, cycle: Cycle, window: str, progress: ProgressFn,
+              start: np.ndarray | None = None):
+    """One run: the whole cycle, or the split-friction corner from the cycle's own state at the
+    window's start (``start``, or integrated here from t = 0 without outputs). Both take the states
+    every PEAK_STEP over the corner window as well, for the graded extrema."""
     ref, route, corner = make_route(cycle, p)
     car = build_car(p, mode)
     sim = AwdSimulation(car, ref, route)
-    if window == "cycle":
-        t0, t1, dt = 0.0, cycle.duration, CYCLE_OUTPUT_STEP
-    else:
-        if route.patch is None:
-            raise LabError("this cycle has no corner for the split-friction patch")
-        t0, t1 = corner_window(ref, route)
-        dt = CORNER_OUTPUT_STEP
+    window_t = None if route.patch is None else corner_window(ref, route, sim.shift_times())
+    fine = None if window_t is None else peak_times(*window_t)
     try:
-        res = sim.run(t0, t1, dt, rtol=RTOL, progress=progress)
+        if window == "cycle":
+            res = sim.run(0.0, cycle.duration, CYCLE_OUTPUT_STEP, rtol=RTOL, extra_times=fine, progress=progress)
+        else:
+            if window_t is None:
+                raise LabError("this cycle has no corner for the split-friction patch")
+            t0, t1 = window_t
+            if start is None:  # the cycle up to the window (no outputs): its state there, exactly
+                start = sim.run(0.0, t0, None, rtol=RTOL, progress=lambda f: progress(0.9 * f)).segment_state(t0)
+            res = sim.run(t0, t1, CORNER_OUTPUT_STEP, rtol=RTOL, x0=start, extra_times=fine, progress=progress)
     except RuntimeError as err:
         raise LabError(f"the car could not be simulated: {err}") from err
     return car, ref, route, res
 
 
-def corner_window(ref: Reference, route: Route) -> tuple[float, float]:
-    """The split-friction corner alone: from 8 s before the corner (or, when the cycle stops on the
-    patch, 4 s before it pulls away: the car stands still there, a consistent start) to 12 s after
-    the patch ends, 20..40 s in all."""
+PEAK_STEP = 0.002  # s: the solver's dense output is read this often over the corner window for the extrema
+CORNER_MAX_DURATION = 60.0  # s
+
+
+def peak_times(t0: float, t1: float) -> np.ndarray:
+    """The times (multiples of PEAK_STEP, the same in every run) at which the graded extrema are read."""
+    k0, k1 = math.ceil(t0 / PEAK_STEP - 1e-6), math.floor(t1 / PEAK_STEP + 1e-6)
+    return np.round(np.arange(k0, k1 + 1) * PEAK_STEP, 9)
+
+
+def corner_window(ref: Reference, route: Route, shifts: np.ndarray) -> tuple[float, float]:
+    """The split-friction corner alone: it starts at the last gear shift before 8 s ahead of the
+    corner (or, when the cycle stops on the patch, before 4 s ahead of pulling away). The solver
+    restarts at every shift, so a run that starts there from the cycle's state integrates exactly as
+    the cycle run does. It ends 12 s after the patch (20..60 s in all)."""
     patch = route.patch
     corner = next(c for c in route.corners if c.s_start <= patch.s_start <= c.s_end)
     t_in = ref.time_at_distance(corner.s_start)
@@ -228,14 +253,23 @@ def corner_window(ref: Reference, route: Route) -> tuple[float, float]:
     if standing.any():
         k = int(np.flatnonzero(standing)[-1])  # the last standstill sample on the patch: it pulls away next
         t0 = max(t0, float(ref.t[k]) - 4.0)
+    before = shifts[shifts <= t0 + 1e-9]
+    t0 = float(before[-1]) if before.size else 0.0
     t_out = float(ref.t[min(int(np.searchsorted(ref.s, patch.s_end)), ref.t.size - 1)])
-    t1 = min(float(ref.t[-1]), max(t0 + 20.0, min(t0 + 40.0, t_out + 12.0)))
-    return round(t0, 2), round(t1, 2)
+    t1 = min(float(ref.t[-1]), max(t0 + 20.0, min(t0 + CORNER_MAX_DURATION, t_out + 12.0)))
+    return t0, round(t1, 2)
+
+
+def shift_times(p: AwdParameters, ref: Reference) -> np.ndarray:
+    """The car's gear-shift times on this reference (without building a simulation)."""
+    g = build_car(p, "off").driveline.gearbox.schedule(ref.v)
+    return ref.t[np.flatnonzero(np.diff(g)) + 1]
 
 
 def simulate(p: AwdParameters, mode: str, cycle: Cycle, window: str, progress: ProgressFn = no_progress):
     """One simulation; built-in cycles are kept (a few, in this process) so the reference answers of
-    the tasks reuse the runs a student just made instead of simulating the cycle again."""
+    the tasks reuse the runs a student just made instead of simulating the cycle again, and a corner
+    starts from a kept cycle run's state instead of integrating the cycle up to it."""
     if cycle.name not in BUILTIN_CYCLES:
         return _simulate(p, mode, cycle, window, progress)
     key = (_key(p), mode, cycle.name, window)
@@ -243,7 +277,12 @@ def simulate(p: AwdParameters, mode: str, cycle: Cycle, window: str, progress: P
         _CACHE.move_to_end(key)
         progress(1.0)
         return _CACHE[key]
-    out = _simulate(p, mode, cycle, window, progress)
+    start = None
+    whole = _CACHE.get((_key(p), mode, cycle.name, "cycle"))
+    if window == "corner" and whole is not None and whole[2].patch is not None:
+        t0 = corner_window(whole[1], whole[2], shift_times(p, whole[1]))[0]
+        start = whole[3].segment_state(t0)
+    out = _simulate(p, mode, cycle, window, progress, start)
     _CACHE[key] = out
     while len(_CACHE) > _CACHE_SIZE:
         _CACHE.popitem(last=False)
@@ -367,20 +406,17 @@ def _metrics(car: AwdCar, ref: Reference, route: Route, res: SimulationResult, w
     v_err = (res.state("vx") - o["v_ref"]) * KMH
     m["speed_rms_error"] = Metric(float(np.sqrt(np.mean(v_err**2))), "km/h", "speed tracking error (RMS)")
     m["max_lateral_deviation"] = Metric(float(np.abs(o["lateral_error"]).max()), "m", "largest lateral deviation from the route")
+    if window == "cycle":
+        m["stops"] = Metric(float(ref.stops()), "-", "stops of the cycle (standstills after moving)")
     patch = route.patch
     if patch is None:
-        for name, unit, label in (("max_prop_speed_difference_split", "rad/s", "largest propshaft speed difference on the patch"),
-                                  ("patch_arrival_error", "m", "distance error when the cycle reaches the patch")):
+        for name, unit, label in SPLIT_METRICS:
             m[name] = Metric(None, unit, label, note="no split-friction patch on this cycle")
         return m
+    m.update(_split_metrics(car, ref, patch, res))
+    if window == "cycle":
+        m.update(_outside_split_metrics(ref, res))
     s = res.state("station")
-    on = (s + car.cg_to_front >= patch.s_start) & (s - car.cg_to_rear <= patch.s_end)
-    if on.any():
-        m["max_prop_speed_difference_split"] = Metric(float(np.abs(o["prop_speed_difference"][on]).max()), "rad/s",
-                                                      "largest propshaft speed difference on the patch")
-    else:
-        m["max_prop_speed_difference_split"] = Metric(None, "rad/s", "largest propshaft speed difference on the patch",
-                                                      note="the car did not reach the patch in this window")
     t_patch = ref.time_at_distance(patch.s_start)
     if t[0] <= t_patch <= t[-1]:
         m["patch_arrival_error"] = Metric(float(abs(np.interp(t_patch, t, s) - patch.s_start)), "m",
@@ -389,6 +425,70 @@ def _metrics(car: AwdCar, ref: Reference, route: Route, res: SimulationResult, w
         m["patch_arrival_error"] = Metric(None, "m", "distance error when the cycle reaches the patch",
                                           note="the patch is outside this window")
     return m
+
+
+SPLIT_METRICS = (
+    ("max_prop_speed_difference_split", "rad/s", "largest propshaft speed difference on the patch"),
+    ("coupling_response_time", "s", "coupling torque at half its peak on the patch, after the slip speed passed 1 rad/s"),
+    ("max_speed_deficit_split", "km/h", "largest speed deficit against the cycle in the corner window"),
+    ("patch_arrival_error", "m", "distance error when the cycle reaches the patch"),
+)
+
+
+def _split_metrics(car: AwdCar, ref: Reference, patch, res: SimulationResult) -> dict[str, Metric]:
+    """The extrema in the corner window, from the solver's dense output every PEAK_STEP (``res.extra``,
+    the same times in the cycle run and in the corner run): the same value on any output grid."""
+    labels = {name: (unit, label) for name, unit, label in SPLIT_METRICS}
+
+    def metric(name, value, note=""):
+        return Metric(None if value is None else float(value), *labels[name], note=note)
+
+    X, tf = res.extra, res.extra_t
+    if tf.size == 0:
+        return {n: metric(n, None, "the corner window is outside this run") for n in labels if n != "patch_arrival_error"}
+    cp, rd = car.driveline.coupling, car.driveline.rear
+    w = X[I_W:I_W + 4]
+    dw = rd.ratio * 0.5 * (w[0] + w[1] - w[2] - w[3])
+    capacity, _ = coupling_capacity(cp.code, X[I_CAP], dw, cp.capacity, cp.preload, cp.gain, cp.exponent, cp.lag)
+    torque = np.abs(coupling_element(X[I_TW], dw, capacity, cp.stiffness, cp.damping)[0])
+    s = X[I_S]
+    on = (s + car.cg_to_front >= patch.s_start) & (s - car.cg_to_rear <= patch.s_end)
+    deficit = float(np.max(np.interp(tf, ref.t, ref.v) - X[3])) * KMH
+    out = {"max_speed_deficit_split": metric("max_speed_deficit_split", max(deficit, 0.0))}
+    if not on.any():
+        note = "the car did not reach the patch in this window"
+        return {**out, **{n: metric(n, None, note) for n in ("max_prop_speed_difference_split", "coupling_response_time")}}
+    out["max_prop_speed_difference_split"] = metric("max_prop_speed_difference_split", np.abs(dw[on]).max())
+    slipping = on & (np.abs(dw) >= 1.0)
+    peak = torque[on].max() if on.any() else 0.0
+    if not slipping.any() or peak <= 1.0:
+        out["coupling_response_time"] = metric("coupling_response_time", None,
+                                               "the slip speed stays below 1 rad/s" if not slipping.any()
+                                               else "the coupling carries no torque")
+    else:
+        k = int(np.argmax(slipping))
+        half = np.flatnonzero(on & (torque >= 0.5 * peak) & (tf >= tf[k]))
+        out["coupling_response_time"] = metric("coupling_response_time",
+                                               tf[half[0]] - tf[k] if half.size else None,
+                                               "" if half.size else "not after the slip speed passed 1 rad/s")
+    return out
+
+
+def _outside_split_metrics(ref: Reference, res: SimulationResult) -> dict[str, Metric]:
+    """Engine work and speed tracking outside the corner window: there every mode follows the cycle
+    alike, so the engine work compares the drivelines at equal tracking (on the patch a front-wheel
+    drive falls behind and catches up afterwards, which costs brake energy of its own)."""
+    if res.extra_t.size == 0:
+        return {}
+    ta, tb = res.extra_t[0], res.extra_t[-1]
+    e = ENERGY_NAMES.index("engine")
+    inside = res.extra[I_E + e, -1] - res.extra[I_E + e, 0]
+    work = res.energy("engine")[-1] - res.energy("engine")[0] - inside
+    out = (res.t < ta) | (res.t > tb)
+    v_err = (res.state("vx")[out] - res.outputs["v_ref"][out]) * KMH
+    return {"engine_work_outside_split": Metric(float(work) / 1e3, "kJ", "engine work outside the corner window"),
+            "speed_rms_error_outside_split": Metric(float(np.sqrt(np.mean(v_err**2))), "km/h",
+                                                    "speed tracking error (RMS) outside the corner window")}
 
 
 def run_cycle(p: AwdParameters, i: CycleInputs, progress: ProgressFn = no_progress) -> Result:
@@ -410,9 +510,9 @@ def run_coupling_map(p: AwdParameters, i: CouplingMapInputs, progress: ProgressF
                              f"coupling torque, {mode}"))
     progress(1.0)
     metrics = {"slip_speed_at_capacity": Metric(
-        (p.coupling_capacity - p.coupling_preload) / p.coupling_gain if p.coupling_gain > 0 else None, "rad/s",
-        "on-demand: slip speed where the torque reaches the capacity",
-        note="(T_max - T_pre) / k_w" if p.coupling_gain > 0 else "gain 0: the torque stays at the preload")}
+        ((p.coupling_capacity - p.coupling_preload) / p.coupling_gain) ** (1.0 / p.coupling_exponent)
+        if p.coupling_gain > 0 else None, "rad/s", "on-demand: slip speed where the torque reaches the capacity",
+        note="((T_max - T_pre) / k_w)^(1/n)" if p.coupling_gain > 0 else "gain 0: the torque stays at the preload")}
     return Result(metrics=metrics, datasets=[Dataset("map", Series("slip_speed", "rad/s", dw, "front - rear propshaft speed"),
                                                      series)])
 
@@ -451,7 +551,7 @@ def _window_points_of(p_json: str, name: str, time: bytes, speed: bytes, window:
     elif route.patch is None:
         return 0  # the run refuses this cycle itself (no corner to drive)
     else:
-        rows = _time_rows(*corner_window(ref, route), CORNER_OUTPUT_STEP)
+        rows = _time_rows(*corner_window(ref, route, shift_times(p, ref)), CORNER_OUTPUT_STEP)
     route_rows = -(-route.s.size // _route_step(route))  # len(route.s[::step])
     patch = 2 * PATCH_COLUMNS if route.patch is not None else 0
     return rows * (1 + len(SIGNALS)) + route_rows * ROUTE_COLUMNS + patch  # one time series per signal
@@ -515,7 +615,8 @@ METRICS = [MetricSpec("engine_work", "kJ", "engine work")] + [
     MetricSpec("driveline_loss", "kJ"), MetricSpec("driveline_loss_share", "-"),
     MetricSpec("kinetic_energy_change", "kJ"), MetricSpec("energy_balance_error", "-"),
     MetricSpec("speed_rms_error", "km/h"), MetricSpec("max_lateral_deviation", "m"),
-    MetricSpec("max_prop_speed_difference_split", "rad/s"), MetricSpec("patch_arrival_error", "m")]
+    MetricSpec("stops", "-"), MetricSpec("engine_work_outside_split", "kJ"),
+    MetricSpec("speed_rms_error_outside_split", "km/h")] + [MetricSpec(n, u) for n, u, _ in SPLIT_METRICS]
 
 LOSS_POWERS = [f"P_{n}" for n in LOSS_NAMES]
 PLOTS_CYCLE = [
@@ -576,7 +677,7 @@ LAB = Lab(
         Experiment("split-mu-corner", "Split-friction corner", "The corner with the split-friction patch alone "
                    "(20-40 s, same car, same entry speed as in the cycle).", CornerInputs, run_corner,
                    signals=SIGNALS, metrics=METRICS, plots=PLOTS_CORNER, animation=ANIMATION,
-                   duration=lambda i: 40.0, output_points=corner_points),
+                   duration=lambda i: CORNER_MAX_DURATION, output_points=corner_points),
     ],
     tasks=TASKS,
     text_file=TEXTS_DIR / "awd-coupling.md",

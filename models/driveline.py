@@ -143,50 +143,94 @@ class OpenDifferential:
         return half, half, w_in, loss
 
 
+MODE_CODES = {OFF: 0.0, ON_DEMAND: 1.0, LOCKED: 2.0}  # the modes as floats for the compiled kernel
+OFF_CODE, ON_DEMAND_CODE, LOCKED_CODE = MODE_CODES[OFF], MODE_CODES[ON_DEMAND], MODE_CODES[LOCKED]
+
+
 @dataclass(frozen=True)
 class Coupling:
-    """The controllable coupling (a wet multi-plate clutch) between the two propshafts.
+    """The torque-on-demand coupling (a wet multi-plate clutch) between the two propshafts.
 
-    It is a friction element: with the speed difference dw = w_front - w_rear it carries
-        stuck (|T_needed| <= C):  T = T_needed   (exactly what keeps both shafts together)
-        slipping:                  T = C sgn(dw)
-    where C is its torque capacity:
-        off:        C = 0                                          (front-wheel drive)
-        locked:     C = capacity                                   (the plates fully clamped)
-        on demand:  C follows C_law = min(capacity, preload + gain |dw|) with the first-order
-                    pressure lag  tau dC/dt = C_law - C  (speed-sensing pump, section 6.2)
-    so a locked or sticking coupling never rings like a stiff spring. Its loss is T dw >= 0.
+    The plates are a friction element in series with the torsional compliance of the shafts to them
+    (stiffness k_t, damping d_t; twist theta): with the slip speed dw = w_front - w_rear,
+        trial torque   T* = k_t theta + d_t dw
+        stuck (|T*| <= C): T = T*, the plates do not slip, d theta/dt = dw
+        slipping:          T = C sgn(T*), the plates slip at v_s = (T* - T)/d_t (same sign as T),
+                           d theta/dt = dw - v_s
+    (:func:`coupling_element`). Its loss is the plates' friction T v_s plus the damper's
+    d_t (d theta/dt)^2, both >= 0 at every instant, stuck or slipping; the spring's energy
+    k_t theta^2 / 2 is stored, not lost. The capacity C:
+        off:        C = 0                                         (front-wheel drive)
+        locked:     C = capacity                                  (the plates fully clamped)
+        on demand:  tau dC/dt = C_law - C,  C_law = min(capacity, preload + gain |dw|^exponent)
+                    (speed-sensing pump, :func:`coupling_capacity`): the slip drives a pump whose
+                    flow (~ |dw|) pushes oil through a throttle (pressure ~ flow^2: exponent 2) onto
+                    the clutch piston; the pressure needs the time tau to build up.
     """
 
     mode: str = ON_DEMAND
     capacity: float = 1200.0  # N*m at the coupling (max clamp pressure)
-    preload: float = 40.0  # N*m (plate spring)
-    gain: float = 60.0  # N*m per rad/s of slip speed
+    preload: float = 0.0  # N*m (plate spring); 0: no torque without slip (torque on demand)
+    gain: float = 12.0  # N*m per (rad/s)^exponent of slip speed (speed-sensing pump and throttle)
     lag: float = 0.08  # s, pressure build-up time constant
+    exponent: float = 2.0  # throttle (orifice) flow: pressure ~ flow^2 ~ dw^2
+    stiffness: float = 3000.0  # N*m/rad, torsional stiffness at the coupling (rear half shafts, propshaft)
+    damping: float = 20.0  # N*m*s/rad, in parallel with the stiffness
 
     def __post_init__(self) -> None:
         if self.mode not in COUPLING_MODES:
             raise ValueError(f"coupling mode must be one of {COUPLING_MODES}, got {self.mode!r}")
         if self.lag <= 0:
             raise ValueError("coupling lag must be > 0")
+        if self.stiffness <= 0 or self.damping <= 0:
+            raise ValueError("coupling stiffness and damping must be > 0")
+
+    @property
+    def code(self) -> float:
+        return MODE_CODES[self.mode]
 
     def law(self, dw):
-        """The steady capacity the speed-sensing law asks for at slip speed dw [rad/s]."""
+        """The steady capacity at slip speed dw [rad/s]: 0 off, the capacity locked, C_law on demand."""
         dw = np.asarray(dw, dtype=float)
-        if self.mode == OFF:
-            return np.zeros_like(dw)
-        if self.mode == LOCKED:
-            return np.full_like(dw, self.capacity)
-        return np.minimum(self.capacity, self.preload + self.gain * np.abs(dw))
+        if self.mode == ON_DEMAND:
+            return coupling_law(dw, self.capacity, self.preload, self.gain, self.exponent)
+        return np.full_like(dw, self.capacity if self.mode == LOCKED else 0.0)
 
     def steady_torque(self, dw):
         """Torque against slip speed when slipping steadily (the coupling map): sgn(dw) C_law(dw)."""
         return np.sign(dw) * self.law(dw)
 
-    @staticmethod
-    def torque(needed, capacity):
-        """The friction element: the torque needed to stay stuck, limited to +-capacity."""
-        return np.clip(needed, -capacity, capacity)
+
+# The coupling's equations, written once: the vehicle model calls them on arrays (outputs, tests),
+# its compiled right-hand side on floats (the solver).
+
+@njit_cached
+def coupling_law(dw, capacity, preload, gain, exponent):
+    """C_law = min(capacity, preload + gain |dw|^exponent), |dw| smoothed over 1e-3 rad/s (a kink
+    at dw = 0 would be a corner of the right-hand side at every sign change of the slip)."""
+    return np.minimum(capacity, preload + gain * (dw * dw + 1e-6) ** (0.5 * exponent))
+
+
+@njit_cached
+def coupling_capacity(mode, state, dw, capacity, preload, gain, exponent, lag):
+    """(C, dC/dt) for the mode's code, the lagged capacity state and the slip speed dw."""
+    zero = 0.0 * dw
+    if mode == OFF_CODE:
+        return zero, zero
+    if mode == LOCKED_CODE:
+        return zero + capacity, zero
+    return np.maximum(state, 0.0) + zero, (coupling_law(dw, capacity, preload, gain, exponent) - state) / lag
+
+
+@njit_cached
+def coupling_element(theta, dw, capacity, stiffness, damping):
+    """(T, d theta/dt, loss) of the friction element in series with the shafts' compliance (class
+    text): the loss T v_s + d_t (d theta/dt)^2 is >= 0 term by term."""
+    trial = stiffness * theta + damping * dw
+    torque = np.minimum(np.maximum(trial, -capacity), capacity)
+    slip = (trial - torque) / damping
+    twist_rate = dw - slip
+    return torque, twist_rate, torque * slip + damping * twist_rate * twist_rate
 
 
 @dataclass(frozen=True)

@@ -2,17 +2,22 @@
 route. Plain functions on numpy arrays (so a vehicle model evaluates them inside its right-hand
 side, for one state or many at once).
 
-Speed: the demanded wheel force is feed-forward (mass x reference acceleration + the road load at
-the reference speed) plus feedback on the speed error and on the distance error (the car's route
+Speed: the demanded wheel force is feed-forward (mass x the reference's acceleration, averaged over
+the next and the last half second, + the road load at the reference speed) plus feedback on the speed error and on the distance error (the car's route
 station against the cycle's distance). The distance term is what keeps the car at its place on the
 route, so it reaches the split-friction patch when the cycle does, in every coupling mode. When a
 wheel spins (slip above 0.15) the drive force is eased off, as a driver or a traction control does.
 
 Steering (reference vehicle-models.md section 4.2, preview follower): feed-forward from the route's
 curvature ahead (Ackermann angle plus the understeer term eta a_y) plus a correction from the
-lateral error of a preview point a distance L_p = max(L_min, v T_p) ahead of the car:
+lateral error e_p of a preview point L_p = max(L_min, v T_p) ahead of the car:
     delta = atan(L kappa) + eta v^2 kappa - 2 L e_p / L_p^2
-(2 e / L_p^2 is the curvature that brings the car back onto the route at the preview point).
+(2 e / L_p^2 is the curvature that brings the car back onto the route at the preview point). The
+preview point is where the car gets to if it follows the route's own turn: along the chord of the
+route's heading change over L_p (direction psi + (h(s + L_p) - h(s))/2), not straight ahead. A
+point straight ahead lies L_p^2 kappa / 2 outside a curve even for a car on the line, so the
+correction would double the feed-forward and the car would cut every corner by ~L_p^2 kappa / 2
+(a pure-pursuit driver: 1.2 m in an 18 m corner at 30 km/h).
 """
 
 from __future__ import annotations
@@ -20,6 +25,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+
+from models.jit import njit_cached
 
 
 @dataclass(frozen=True)
@@ -31,6 +38,21 @@ class SpeedController:
     distance_limit: float = 0.5  # m
     slip_threshold: float = 0.15  # longitudinal slip above which the driver eases off the throttle
     slip_band: float = 0.05
+    # m/s of wheel slip the driver lets a wheel spin before easing off at low speed (where a slip
+    # ratio of 0.15 is a fraction of a wheel turn: a traction control's threshold is a slip speed of
+    # a few km/h there); it also lets a spinning front wheel show the coupling a slip speed
+    slip_speed_allowance: float = 1.0
+
+    feed_forward_window: float = 1.0  # s: the reference's slope is averaged over this window (centred)
+
+    def feed_forward_acceleration(self, t, v):
+        """The acceleration the driver feeds forward on the reference grid (t, v): the speed change
+        over the next and the last half window, (v(t + W/2) - v(t - W/2)) / W. The cycle's own slope
+        steps at every breakpoint (each second of the UDDS); a step in the feed-forward would be a
+        discontinuity of the right-hand side that a stiff solver must creep over. Held at the ends."""
+        t, v = np.asarray(t, float), np.asarray(v, float)
+        half = 0.5 * self.feed_forward_window
+        return (np.interp(t + half, t, v) - np.interp(t - half, t, v)) / self.feed_forward_window
 
     def wheel_force(self, mass, v_ref, a_ref, s_ref, v, s, road_load_ref):
         """Demanded total wheel force [N] (> 0 drive, < 0 brake)."""
@@ -44,12 +66,11 @@ class SpeedController:
         racing and braking behind the cycle."""
         return self.distance_limit * np.tanh(np.asarray(error) / self.distance_limit)
 
-    def traction_factor(self, max_slip):
+    def traction_factor(self, max_slip, v):
         """Share of the demanded drive force the driver (or a traction control) lets through when a
-        wheel spins: 1 up to ``slip_threshold``, falling smoothly (1/(1 + x^2)) above it. Without it
-        a front wheel on ice would spin at many times the road speed under the distance feedback."""
-        excess = np.maximum(np.asarray(max_slip) - self.slip_threshold, 0.0) / self.slip_band
-        return 1.0 / (1.0 + excess * excess)
+        wheel spins: :func:`traction_law`. Without it a front wheel on ice would spin at many times
+        the road speed under the distance feedback."""
+        return traction_law(max_slip, v, self.slip_threshold, self.slip_speed_allowance, self.slip_band)
 
     def hold_weight(self, v_ref):
         """1 while the cycle stands still (brake held), 0 once it moves faster than 0.2 m/s."""
@@ -65,8 +86,35 @@ class PreviewSteering:
     def preview_distance(self, v):
         return np.maximum(self.min_preview, self.preview_time * np.abs(v))
 
-    def road_wheel_angle(self, wheelbase, v, curvature_ahead, preview_error, preview_distance):
-        """Road-wheel angle [rad] (positive left) from the curvature ahead and the preview error
-        (positive when the preview point is left of the route)."""
-        ff = np.arctan(wheelbase * curvature_ahead) + self.understeer_gradient * v * v * curvature_ahead
-        return ff - 2.0 * wheelbase * preview_error / preview_distance**2
+    def road_wheel_angle(self, wheelbase, v, x, y, heading, route_heading, preview_distance, preview_route,
+                         curvature_ahead):
+        """Road-wheel angle [rad] (positive left): :func:`steering_law` with this driver's gain."""
+        return steering_law(wheelbase, self.understeer_gradient, v, x, y, heading, route_heading, preview_distance,
+                            preview_route[0], preview_route[1], preview_route[2], curvature_ahead)
+
+
+@njit_cached
+def traction_law(max_slip, v, threshold, allowance, band):
+    """1 up to the slip threshold, falling smoothly (1/(1 + x^2)) above it; the threshold is the slip
+    ratio ``threshold`` plus ``allowance`` m/s of slip speed at the car's speed v (below 1 m/s taken
+    at 1 m/s). Written once: the model calls it on arrays, the compiled right-hand side on floats."""
+    limit = threshold + allowance / np.maximum(np.abs(v), 1.0)
+    excess = np.maximum(max_slip - limit, 0.0) / band
+    return 1.0 / (1.0 + excess * excess)
+
+
+@njit_cached
+def steering_law(wheelbase, understeer_gradient, v, x, y, heading, route_heading, preview_distance,
+                 x_p, y_p, heading_p, curvature_ahead):
+    """The preview steering law (module text), written once: the vehicle model calls it on arrays and
+    its compiled right-hand side on floats. (x, y, heading) the car, route_heading the route's at the
+    car's station, (x_p, y_p, heading_p) the route at the preview station, curvature_ahead the
+    route's at the front axle."""
+    turn = heading_p - route_heading
+    half = 0.5 * turn
+    chord = preview_distance * np.sinc(half / np.pi)  # the arc's chord: L_p sin(x)/x
+    direction = heading + half
+    preview_error = (-(x + chord * np.cos(direction) - x_p) * np.sin(heading_p)
+                     + (y + chord * np.sin(direction) - y_p) * np.cos(heading_p))
+    ff = np.arctan(wheelbase * curvature_ahead) + understeer_gradient * v * v * curvature_ahead
+    return ff - 2.0 * wheelbase * preview_error / (preview_distance * preview_distance)

@@ -10,7 +10,9 @@ Built-in cycles (:func:`builtin_cycle`):
   1080 s. UDDS is the urban schedule of the US type approval, 1 Hz measured-style transients with
   17 stops; 1080 s of it is the 18 minutes the exercise asks for without looping a shorter cycle.
 - ``ece15x4``: the NEDC urban part, 4 x ECE-15 = 780 s, the European regulatory urban cycle (modal:
-  constant accelerations and steady speeds, max 50 km/h).
+  constant accelerations and steady speeds, max 50 km/h), R83's table as breakpoints.
+
+Every cycle is linear between its breakpoints (:class:`Reference`), as the regulations define them.
 """
 
 from __future__ import annotations
@@ -126,9 +128,12 @@ BUILTIN_CYCLES = ("urban-1080", "ece15x4")
 
 @dataclass
 class Reference:
-    """The cycle resampled on a uniform grid (``dt``): v(t) shape-preserving (PCHIP, so no negative
-    speed and no overshoot), a(t) = dv/dt continuous (no 1 s steps in the driver's feed-forward,
-    which would make every second a discontinuity for the integrator), s(t) = integral of v."""
+    """The cycle on a uniform grid (``dt``), exactly as the cycle defines it: v(t) linear between the
+    breakpoints (a regulation's constant accelerations; no spline, which would turn each ramp into an
+    S-curve with a higher peak acceleration), a(t) its slope (piecewise constant), s(t) = integral
+    of v. What the driver needs smoothed (its feed-forward acceleration) the driver smooths itself
+    (:meth:`models.drivers.SpeedController.feed_forward_acceleration`); this trace is what a student
+    plots as the reference."""
 
     t: np.ndarray
     v: np.ndarray
@@ -138,15 +143,20 @@ class Reference:
 
     @classmethod
     def from_cycle(cls, cycle: Cycle, dt: float = 0.01) -> "Reference":
-        from scipy.interpolate import PchipInterpolator
-
-        interp = PchipInterpolator(cycle.time, cycle.speed, extrapolate=True)
         t = np.arange(0.0, cycle.duration + dt / 2, dt)
-        v = np.maximum(interp(t), 0.0)
-        a = interp.derivative()(t)
-        a[v <= 0.0] = np.maximum(a[v <= 0.0], 0.0)
+        v = np.interp(t, cycle.time, cycle.speed)
+        slope = np.diff(cycle.speed) / np.diff(cycle.time)
+        k = np.clip(np.searchsorted(cycle.time, t, side="right") - 1, 0, slope.size - 1)
+        a = slope[k]
+        # trapezoids on the grid: exact where the breakpoints are grid times (the built-in cycles)
         s = np.concatenate([[0.0], np.cumsum(0.5 * (v[1:] + v[:-1]) * dt)])
         return cls(t, v, a, s, dt)
+
+    def stops(self, standstill: float = 1e-3) -> int:
+        """How many times the cycle comes to rest after moving (a standstill of any length: the
+        UDDS touches 0 km/h for a single second once)."""
+        still = self.v <= standstill
+        return int(np.count_nonzero(still[1:] & ~still[:-1]))
 
     def at(self, t: float) -> tuple[float, float, float]:
         """(v, a, s) at time t (linear between grid points; held beyond the ends)."""

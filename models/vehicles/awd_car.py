@@ -6,6 +6,7 @@ States (one flat array, CommonRoad style; :data:`STATE_NAMES`):
     w_fl, w_fr, w_rl, w_rr   wheel speeds
     kappa_*, alpha_*         transient (relaxed) slip of each tyre (MF relaxation length, section 2.3)
     coupling_capacity        the on-demand coupling's lagged torque capacity
+    coupling_twist           the twist of the shafts' compliance in series with the coupling plates
     station                  the car's arc length along the route (projection of the CG)
     ax_load, ay_load         accelerations the load transfer sees (suspension lag)
     E_*                      energy integrals: engine work and every loss (item 4 of the issue)
@@ -18,7 +19,7 @@ Equations (body frame, ISO axes x forward, y left, z up):
 with (Vx_i, Vy_i) the wheel-centre velocity in wheel axes, tyre forces from the Magic Formula
 (:mod:`models.magic_formula`, combined slip) at the relaxed slips, loads from static weight plus
 longitudinal and lateral load transfer, and the drive torques from :mod:`models.driveline`. The
-relaxation form has no 1/|Vx|: the model is defined through standstill (the cycle stops 17 times).
+relaxation form has no 1/|Vx|: the model is defined through standstill (urban-1080 stops 11 times).
 Below ``v_low`` a tyre damping (MF-Tyre's low-speed damping) keeps the car from ringing on its
 tyre carcass when it stops.
 
@@ -45,7 +46,7 @@ from scipy.integrate import odeint
 
 from models.cycles import Patch, Reference, Route
 from models.drivers import PreviewSteering, SpeedController
-from models.driveline import LOCKED, OFF, ON_DEMAND, POWER_SCALE, Coupling, Driveline, efficiency_output
+from models.driveline import (ON_DEMAND, Driveline, coupling_capacity, coupling_element, efficiency_output)
 from models.magic_formula import MagicFormulaTyre
 from models.vehicles import awd_kernel as _kernel
 
@@ -56,11 +57,14 @@ ENERGY_NAMES = ("engine", "launch_clutch", "gearbox", "front_diff", "coupling", 
 LOSS_NAMES = ENERGY_NAMES[1:]
 STATE_NAMES = (["x", "y", "heading", "vx", "vy", "yaw_rate"] + [f"w_{w}" for w in WHEELS]
                + [f"kappa_{w}" for w in WHEELS] + [f"alpha_{w}" for w in WHEELS]
-               + ["coupling_capacity", "station", "ax_load", "ay_load"] + [f"E_{e}" for e in ENERGY_NAMES])
-N_DYN = 22
-N_STATES = len(STATE_NAMES)
-I_W, I_K, I_A, I_CAP, I_S, I_AX, I_AY, I_E = 6, 10, 14, 18, 19, 20, 21, 22
+               + ["coupling_capacity", "coupling_twist", "station", "ax_load", "ay_load"]
+               + [f"E_{e}" for e in ENERGY_NAMES])
+N_DYN, N_STATES = _kernel.N_DYN, _kernel.N_STATES
+I_W, I_K, I_A, I_CAP, I_TW, I_S, I_AX, I_AY, I_E = (_kernel.I_W, _kernel.I_K, _kernel.I_A, _kernel.I_CAP, _kernel.I_TW,
+                                                    _kernel.I_S, _kernel.I_AX, _kernel.I_AY, _kernel.I_E)
+assert len(STATE_NAMES) == N_STATES
 MAX_STEP = 0.25  # s, the solver's largest step (a quarter of the cycle's sampling interval)
+FIRST_STEP = 1e-4  # s, the solver's first step in each segment (fixed: see AwdSimulation.run)
 
 
 @dataclass(frozen=True)
@@ -94,7 +98,6 @@ class AwdCar:
     # stiff solver must resolve it. 2000 N s/m gives zeta ~ 0.5 (an assumption; no published value).
     carcass_damping: float = 2000.0  # N s/m per tyre, longitudinal and lateral
     brake_speed_scale: float = 0.2  # rad/s, the brakes' friction law tanh(w/w_eps)
-    stick_rate: float = 200.0  # 1/s, how fast a sticking coupling closes a residual speed difference
 
     @property
     def wheelbase(self) -> float:
@@ -135,12 +138,21 @@ class SimulationResult:
     rhs_calls: int
     jac_calls: int
     segments: int
-
+    extra_t: np.ndarray = field(default_factory=lambda: np.empty(0))  # the run's extra_times
+    extra: np.ndarray = field(default_factory=lambda: np.empty((N_STATES, 0)))  # the states there
+    segment_states: dict[float, np.ndarray] = field(default_factory=dict)  # the state at each segment start
     def state(self, name: str) -> np.ndarray:
         return self.states[STATE_NAMES.index(name)]
 
     def energy(self, name: str) -> np.ndarray:
         return self.states[I_E + ENERGY_NAMES.index(name)]
+
+    def segment_state(self, t: float) -> np.ndarray | None:
+        """The state at the segment start (or the run's end) t, None if no segment starts there."""
+        for ts, x in self.segment_states.items():
+            if abs(ts - t) <= 1e-6:
+                return x
+        return None
 
 
 class AwdSimulation:
@@ -160,6 +172,7 @@ class AwdSimulation:
         self.left = np.array([True, False, True, False])[:, None]
         self.gear_ratios = np.asarray(c.driveline.gearbox.ratios)
         self.gear_of_ref = c.driveline.gearbox.schedule(ref.v)
+        self.a_ff = self.controller.feed_forward_acceleration(ref.t, ref.v)  # the driver's, not the cycle's
         self.rhs_calls = 0
         self.jac_calls = 0
         self._D = _kernel.pack(self)
@@ -172,7 +185,7 @@ class AwdSimulation:
         i = q.astype(int)
         f = q - i
         v = ref.v[i] + f * (ref.v[i + 1] - ref.v[i])
-        a = ref.a[i] + f * (ref.a[i + 1] - ref.a[i])
+        a = self.a_ff[i] + f * (self.a_ff[i + 1] - self.a_ff[i])
         s = ref.s[i] + f * (ref.s[i + 1] - ref.s[i])
         return v, a, s
 
@@ -200,7 +213,7 @@ class AwdSimulation:
         w = X[I_W:I_W + 4]
         kap = X[I_K:I_K + 4]
         alp = X[I_A:I_A + 4]
-        cap, s, axl, ayl = X[I_CAP], X[I_S], X[I_AX], X[I_AY]
+        cap, theta, s, axl, ayl = X[I_CAP], X[I_TW], X[I_S], X[I_AX], X[I_AY]
 
         v_ref, a_ref, s_ref = self._reference(t)
         xr, yr, hr, kr = self.route.lookup(s)
@@ -213,10 +226,9 @@ class AwdSimulation:
         # -- driver: steering (preview) -----------------------------------------------------
         st = self.steering
         Lp = st.preview_distance(vx)
-        xr2, yr2, hr2, _ = self.route.lookup(s + Lp)
-        preview_error = -(px + Lp * cpsi - xr2) * np.sin(hr2) + (py + Lp * spsi - yr2) * np.cos(hr2)
+        preview = self.route.lookup(s + Lp)
         k_ff = self.route.lookup(s + c.cg_to_front)[3]
-        delta = np.clip(st.road_wheel_angle(L, vx, k_ff, preview_error, Lp), -0.6, 0.6)
+        delta = np.clip(st.road_wheel_angle(L, vx, px, py, psi, hr, Lp, preview, k_ff), -0.6, 0.6)
         td = np.tan(delta)
         d_fl = np.arctan(L * td / (L - 0.5 * c.track_front * td))  # Ackermann
         d_fr = np.arctan(L * td / (L + 0.5 * c.track_front * td))
@@ -257,7 +269,7 @@ class AwdSimulation:
         ctrl = self.controller
         demand = ctrl.wheel_force(m, v_ref, a_ref, s_ref, vx, s, c.road_load(v_ref))
         hold = ctrl.hold_weight(v_ref)
-        drive_force = np.maximum(demand, 0.0) * (1 - hold) * ctrl.traction_factor(kap.max(axis=0))
+        drive_force = np.maximum(demand, 0.0) * (1 - hold) * ctrl.traction_factor(kap.max(axis=0), vx)
         brake_force = np.maximum(-demand, 0.0) * (1 - hold) + hold * ctrl.hold_force
         i_g = self.gear_ratios[gear]
         gb, fd, rd = dl.gearbox, dl.front, dl.rear
@@ -284,21 +296,8 @@ class AwdSimulation:
         i_r = rd.ratio
         w_pf, w_pr = i_r * w_cf, i_r * w_cr
         dw = w_pf - w_pr
-        A = (i_r / (2 * Iw)) * (t_carrier - rest[0] - rest[1] + rest[2] + rest[3])
-        e = rd.efficiency ** np.tanh(A)  # the rear stage's efficiency in the direction the torque will flow
-        B = (i_r * i_r / (2 * Iw)) * (1.0 + e)
-        needed = (A + c.stick_rate * dw) / B
-        if cp.mode == OFF:
-            capacity = np.zeros_like(dw)
-            cap_dot = np.zeros_like(dw)
-        elif cp.mode == LOCKED:
-            capacity = np.full_like(dw, cp.capacity)
-            cap_dot = np.zeros_like(dw)
-        else:
-            capacity = np.maximum(cap, 0.0)
-            law = np.minimum(cp.capacity, cp.preload + cp.gain * np.sqrt(dw * dw + 1e-6))
-            cap_dot = (law - cap) / cp.lag
-        t_c = Coupling.torque(needed, capacity)
+        capacity, cap_dot = coupling_capacity(cp.code, cap, dw, cp.capacity, cp.preload, cp.gain, cp.exponent, cp.lag)
+        t_c, twist_rate, p_coupling = coupling_element(theta, dw, capacity, cp.stiffness, cp.damping)
         t_rear = efficiency_output(t_c, w_pr, i_r, rd.efficiency)
         t_front_each = 0.5 * (t_carrier - i_r * t_c)
         t_drive = np.stack([t_front_each, t_front_each, 0.5 * t_rear, 0.5 * t_rear])
@@ -316,6 +315,7 @@ class AwdSimulation:
         dX[I_K:I_K + 4] = kap_dot
         dX[I_A:I_A + 4] = alp_dot
         dX[I_CAP] = cap_dot
+        dX[I_TW] = twist_rate
         dX[I_S] = s_dot
         dX[I_AX] = (ax - axl) / c.load_lag
         dX[I_AY] = (ay - ayl) / c.load_lag
@@ -328,7 +328,7 @@ class AwdSimulation:
             t_e * (w_e - w_gi),  # launch clutch slip below idle
             t_e * w_gi - t_go * w_go,  # gearbox
             t_go * w_go - t_carrier * w_cf,  # front differential (final drive)
-            t_c * dw,  # coupling
+            p_coupling,  # coupling: plate friction and damper (t_c dw less the spring's stored power)
             t_c * w_pr - t_rear * w_cr,  # rear differential
             p_tyre_x.sum(axis=0),
             p_tyre_y.sum(axis=0),
@@ -343,7 +343,7 @@ class AwdSimulation:
         out = {
             "v_ref": v_ref, "s_ref": s_ref, "lateral_error": lateral_error, "delta": delta,
             "steering_wheel_angle": delta * c.steering_ratio, "engine_speed": w_e, "engine_torque": t_e,
-            "coupling_torque": t_c, "coupling_capacity": capacity, "prop_front_speed": w_pf,
+            "coupling_torque": t_c, "coupling_capacity": capacity, "coupling_twist_rate": twist_rate, "prop_front_speed": w_pf,
             "prop_rear_speed": w_pr, "prop_speed_difference": dw, "ax": ax, "ay": ay,
             "body_slip_angle": np.arctan2(vy, np.maximum(np.abs(vx), 0.5)), "gear": np.asarray(gear) + 1 + 0 * vx,
             "carrier_torque_front": t_carrier, "rear_axle_torque": t_rear,
@@ -390,71 +390,101 @@ class AwdSimulation:
         x[I_CAP] = cp.preload if cp.mode == ON_DEMAND else 0.0
         return x
 
-    def run(self, t0: float, t1: float, dt_out: float, *, rtol: float = 1e-5,
-            progress: Callable[[float], None] | None = None) -> SimulationResult:
+    def segments(self, t0: float, t1: float) -> tuple[list[float], list[int]]:
+        """Gear segments of [t0, t1]: the bounds (t0, every shift time, t1) and each segment's gear
+        index. The shift schedule runs on the reference grid, so the shift times are the same in
+        every window that contains them."""
         ref = self.ref
-        n_out = int(round((t1 - t0) / dt_out))
-        t_out = t0 + dt_out * np.arange(n_out + 1)
-        # gear segments: the schedule on the reference grid, restricted to [t0, t1]
         i0, i1 = int(round(t0 / ref.dt)), int(round(t1 / ref.dt))
         g = self.gear_of_ref[i0:i1 + 1]
         change = np.flatnonzero(np.diff(g)) + 1
-        bounds = [t0] + [float(ref.t[i0 + k]) for k in change] + [t1]
-        gears = [int(g[0])] + [int(g[k]) for k in change]
+        return [t0] + [float(ref.t[i0 + k]) for k in change] + [t1], [int(g[0])] + [int(g[k]) for k in change]
+
+    def shift_times(self) -> np.ndarray:
+        """Every gear-shift time of the reference (where the solver restarts)."""
+        return self.ref.t[np.flatnonzero(np.diff(self.gear_of_ref)) + 1]
+
+    def run(self, t0: float, t1: float, dt_out: float | None, *, rtol: float = 1e-5, x0: np.ndarray | None = None,
+            extra_times: np.ndarray | None = None,
+            progress: Callable[[float], None] | None = None) -> SimulationResult:
+        """Integrate [t0, t1] from ``x0`` (default :meth:`initial_state`), with outputs every dt_out
+        (None: none, only the end state) and the states also at ``extra_times`` (``result.extra``).
+
+        The solution does not depend on the output times: LSODA steps past each requested time and
+        interpolates back (its dense output), and its first step is fixed (h0) instead of scaled to
+        the distance to the first requested time. So a window that starts at a shift time from the
+        state a longer run had there integrates exactly as that run did."""
+        t_out = np.empty(0) if dt_out is None else t0 + dt_out * np.arange(int(round((t1 - t0) / dt_out)) + 1)
+        t_out = t_out[t_out <= t1 + 1e-9]
+        t_extra = np.empty(0) if extra_times is None else np.asarray(extra_times, float)
+        t_extra = t_extra[(t_extra >= t0 - 1e-9) & (t_extra <= t1 + 1e-9)]
+        wanted = np.union1d(np.round(t_out, 9), np.round(t_extra, 9))
+        bounds, gears = self.segments(t0, t1)
         atol = np.full(N_STATES, 1e-6)
         atol[[0, 1, I_S]] = 1e-3
         atol[I_CAP] = 1e-2
         atol[I_E:] = 1e-2
-        x = self.initial_state(t0)
-        states = np.empty((N_STATES, t_out.size))
-        gear_out = np.empty(t_out.size, dtype=int)
-        k_out = 0
+        x = self.initial_state(t0) if x0 is None else np.array(x0, dtype=float)
+        got = np.full((N_STATES, wanted.size), np.nan)
+        starts: dict[float, np.ndarray] = {}
         for n, (ta, tb, gear) in enumerate(zip(bounds[:-1], bounds[1:], gears)):
-            last = n == len(gears) - 1
-            sel = (t_out >= ta - 1e-9) & ((t_out <= tb + 1e-9) if last else (t_out < tb - 1e-9))
-            inside = t_out[sel]
-            # the solver's time list: the segment's ends plus the outputs strictly between them
-            between = inside[(inside > ta + 1e-9) & (inside < tb - 1e-9)]
-            times = np.concatenate([[ta], between, [tb]])
             if tb - ta < 1e-9:
                 continue
+            starts[ta] = x.copy()
+            last = n == len(gears) - 1
+            # this segment's rows of `wanted`: [ta, tb) (the last segment: [ta, tb])
+            lo = int(np.searchsorted(wanted, ta - 1e-9))
+            hi = int(np.searchsorted(wanted, tb + 1e-9 if last else tb - 1e-9))
+            inside = wanted[lo:hi]
+            between = inside[(inside > ta + 1e-9) & (inside < tb - 1e-9)]
+            times = np.concatenate([[ta], between, [tb]])
             # hmax: the right-hand side depends on time through the cycle (1 s samples); standing
             # still it is zero, and an unbounded step would stride over the moment the cycle pulls away
             sol, info = odeint(_kernel.rhs_odeint, x, times, args=(float(self.gear_ratios[gear]), self._D),
-                               Dfun=_kernel.jacobian_odeint, rtol=rtol, atol=atol,
+                               Dfun=_kernel.jacobian_odeint, rtol=rtol, atol=atol, h0=FIRST_STEP,
                                mxstep=200000, hmax=MAX_STEP, full_output=True)
             self.rhs_calls += int(info["nfe"][-1])
             self.jac_calls += int(info["nje"][-1])
             if info["message"] != "Integration successful.":
                 raise RuntimeError(f"integration failed at t = {ta:g}..{tb:g} s: {info['message']}")
-            # rows of sol for the outputs: the start (if it is an output), the interior, the end (last)
-            rows = ([0] if inside.size and abs(inside[0] - ta) <= 1e-9 else []) + list(range(1, 1 + between.size))
-            if last and inside.size and abs(inside[-1] - tb) <= 1e-9:
-                rows.append(times.size - 1)
-            got = sol[rows]
-            states[:, k_out:k_out + got.shape[0]] = got.T
-            gear_out[k_out:k_out + got.shape[0]] = gear
-            k_out += got.shape[0]
+            rows = np.searchsorted(times, inside - 1e-9)  # each wanted time's row of sol
+            got[:, lo:hi] = sol[rows].T
             x = sol[-1]
             if progress is not None:
                 progress((tb - t0) / (t1 - t0))
-        states, gear_out = states[:, :k_out], gear_out[:k_out]
-        t_done = t_out[:k_out]
-        _, outputs = self.core(t_done, states, gear_out, outputs=True)
-        return SimulationResult(t_done, states, outputs, gear_out + 1, self.rhs_calls, self.jac_calls, len(gears))
+        starts[bounds[-1]] = x.copy()
+        out_rows = np.searchsorted(wanted, np.round(t_out, 9))
+        states = got[:, out_rows]
+        gear_out = self._gear_at(t_out, bounds, gears)
+        _, outputs = self.core(t_out, states, gear_out, outputs=True) if t_out.size else (None, {})
+        result = SimulationResult(t_out, states, outputs, gear_out + 1, self.rhs_calls, self.jac_calls, len(gears))
+        result.extra_t = t_extra
+        result.extra = got[:, np.searchsorted(wanted, np.round(t_extra, 9))]
+        result.segment_states = starts
+        return result
+
+    @staticmethod
+    def _gear_at(t, bounds, gears) -> np.ndarray:
+        """The gear index of each time: its segment's (a bound belongs to the segment it starts)."""
+        k = np.searchsorted(np.asarray(bounds[1:-1]), np.asarray(t) + 1e-9, side="right") if len(bounds) > 2 \
+            else np.zeros(np.size(t), dtype=int)
+        return np.asarray(gears, dtype=int)[k]
 
 
-def kinetic_energy(car: AwdCar, states: np.ndarray) -> np.ndarray:
-    """Translational + yaw + wheel kinetic energy [J] for states (N_STATES, k)."""
+def stored_energy(car: AwdCar, states: np.ndarray) -> np.ndarray:
+    """Translational + yaw + wheel kinetic energy and the coupling spring's energy [J] for states
+    (N_STATES, k)."""
     vx, vy, r = states[3], states[4], states[5]
     w = states[I_W:I_W + 4]
-    return 0.5 * car.mass * (vx**2 + vy**2) + 0.5 * car.yaw_inertia * r**2 + 0.5 * car.wheel_inertia * (w**2).sum(axis=0)
+    spring = 0.5 * car.driveline.coupling.stiffness * states[I_TW] ** 2
+    return (0.5 * car.mass * (vx**2 + vy**2) + 0.5 * car.yaw_inertia * r**2
+            + 0.5 * car.wheel_inertia * (w**2).sum(axis=0) + spring)
 
 
 def energy_balance(car: AwdCar, result: SimulationResult) -> dict[str, float]:
-    """Engine work against the change of kinetic energy plus every loss (the carcass energy of the
-    relaxed tyres is the only store left out: bounded and small)."""
-    ke = kinetic_energy(car, result.states)
+    """Engine work against the change of stored energy (kinetic, and the coupling spring's) plus
+    every loss (the carcass energy of the relaxed tyres is the only store left out: bounded and small)."""
+    ke = stored_energy(car, result.states)
     work = float(result.energy("engine")[-1] - result.energy("engine")[0])
     losses = {n: float(result.energy(n)[-1] - result.energy(n)[0]) for n in LOSS_NAMES}
     d_ke = float(ke[-1] - ke[0])

@@ -16,24 +16,24 @@ import math
 
 import numpy as np
 
+from models.drivers import steering_law, traction_law
+from models.driveline import coupling_capacity, coupling_element
 from models.jit import njit_cached
 from models.magic_formula import PACKED_FIELDS, forces_packed
 
-N_DYN = 22
-N_STATES = 33
-I_W, I_K, I_A, I_CAP, I_S, I_AX, I_AY, I_E = 6, 10, 14, 18, 19, 20, 21, 22
-OFF_CODE, ON_DEMAND_CODE, LOCKED_CODE = 0.0, 1.0, 2.0
+N_DYN = 23
+N_STATES = 34
+I_W, I_K, I_A, I_CAP, I_TW, I_S, I_AX, I_AY, I_E = 6, 10, 14, 18, 19, 20, 21, 22, 23
 
 # scalar slots of D
 (R, IW, MASS, WB, CG_F, TRACK_F, TRACK_R, CG_H, ROLL_SHARE, DRAG_K, F_ROLL, V_LOW, LOW_DAMP, CARCASS_DAMP,
- BRAKE_W, STICK, LOAD_LAG, IZ, MU_ROAD, REF_DT, ROUTE_DS, ROUTE_N, REF_N, HAS_PATCH, PATCH_A, PATCH_B, MU_LEFT,
+ BRAKE_W, CP_EXP, LOAD_LAG, IZ, MU_ROAD, REF_DT, ROUTE_DS, ROUTE_N, REF_N, HAS_PATCH, PATCH_A, PATCH_B, MU_LEFT,
  MU_RIGHT, MIN_PREVIEW, PREVIEW_T, USG, SPEED_GAIN, DIST_GAIN, DIST_LIMIT, MAX_DECEL, SLIP_THR, SLIP_BAND,
  HOLD_FORCE, IDLE, GB_EFF, FD_RATIO, FD_EFF, RD_RATIO, RD_EFF, CP_MODE, CP_CAP, CP_PRELOAD, CP_GAIN, CP_LAG,
  BRAKE_FRONT, POWER_SCALE, ENG_N, O_REF, O_ROUTE, O_ENG, O_TYRE, O_SK, O_SA, O_FZ, LOG_GB, LOG_FD,
- LOG_RD) = range(62)
-N_SCALARS = 62
+ LOG_RD, CP_STIFF, CP_DAMP, SLIP_ALLOW) = range(65)
+N_SCALARS = 65
 N_TYRE = len(PACKED_FIELDS)  # an int global (numba freezes it; a tuple of str would be unpickled per call)
-CP_CODES = {"off": OFF_CODE, "on-demand": ON_DEMAND_CODE, "locked": LOCKED_CODE}
 
 
 def pack(sim) -> np.ndarray:
@@ -50,16 +50,16 @@ def pack(sim) -> np.ndarray:
         TRACK_F: c.track_front, TRACK_R: c.track_rear, CG_H: c.cg_height, ROLL_SHARE: c.front_roll_share,
         DRAG_K: 0.5 * c.air_density * c.drag_area, F_ROLL: c.rolling_coefficient(), V_LOW: c.v_low,
         LOW_DAMP: c.low_speed_damping, CARCASS_DAMP: c.carcass_damping, BRAKE_W: c.brake_speed_scale,
-        STICK: c.stick_rate, LOAD_LAG: c.load_lag, IZ: c.yaw_inertia, MU_ROAD: c.mu_scale, REF_DT: ref.dt,
+        CP_EXP: dl.coupling.exponent, CP_STIFF: dl.coupling.stiffness, CP_DAMP: dl.coupling.damping, LOAD_LAG: c.load_lag, IZ: c.yaw_inertia, MU_ROAD: c.mu_scale, REF_DT: ref.dt,
         ROUTE_DS: route.ds, ROUTE_N: route.x.size, REF_N: ref.v.size, HAS_PATCH: 0.0 if patch is None else 1.0,
         PATCH_A: 0.0 if patch is None else patch.s_start, PATCH_B: 0.0 if patch is None else patch.s_end,
         MU_LEFT: 0.0 if patch is None else patch.mu_left, MU_RIGHT: 0.0 if patch is None else patch.mu_right,
         MIN_PREVIEW: st.min_preview, PREVIEW_T: st.preview_time, USG: st.understeer_gradient,
         SPEED_GAIN: ctrl.speed_gain, DIST_GAIN: ctrl.distance_gain, DIST_LIMIT: ctrl.distance_limit,
-        MAX_DECEL: ctrl.max_deceleration, SLIP_THR: ctrl.slip_threshold, SLIP_BAND: ctrl.slip_band,
+        MAX_DECEL: ctrl.max_deceleration, SLIP_THR: ctrl.slip_threshold, SLIP_BAND: ctrl.slip_band, SLIP_ALLOW: ctrl.slip_speed_allowance,
         HOLD_FORCE: ctrl.hold_force, IDLE: dl.engine.idle_speed, GB_EFF: dl.gearbox.efficiency,
         FD_RATIO: dl.front.ratio, FD_EFF: dl.front.efficiency, RD_RATIO: dl.rear.ratio, RD_EFF: dl.rear.efficiency,
-        CP_MODE: CP_CODES[dl.coupling.mode], CP_CAP: dl.coupling.capacity, CP_PRELOAD: dl.coupling.preload,
+        CP_MODE: dl.coupling.code, CP_CAP: dl.coupling.capacity, CP_PRELOAD: dl.coupling.preload,
         CP_GAIN: dl.coupling.gain, CP_LAG: dl.coupling.lag, BRAKE_FRONT: c.brake_front_share,
         POWER_SCALE: power_scale, ENG_N: len(dl.engine.speeds),
         # eta**tanh(P/P_s) is evaluated as exp(tanh(P/P_s) log eta): one exp instead of a pow per call
@@ -67,7 +67,7 @@ def pack(sim) -> np.ndarray:
     }
     for k, v in values.items():
         head[k] = float(v)
-    tables = [np.concatenate([ref.v, ref.a, ref.s]),
+    tables = [np.concatenate([ref.v, sim.a_ff, ref.s]),  # the driver's feed-forward acceleration
               np.concatenate([route.x, route.y, route.heading, route.curvature]),
               np.concatenate([np.asarray(dl.engine.speeds, float), np.asarray(dl.engine.torques, float)]),
               c.tyre.packed, sim.sigma_k[:, 0], sim.sigma_a[:, 0], sim.Fz_static[:, 0]]
@@ -107,7 +107,7 @@ def rhs_into(t, x, i_g, D, dX):
     Rw, Iw, m, L = D[R], D[IW], D[MASS], D[WB]
     a_f = D[CG_F]
     px, py, psi, vx, vy, r = x[0], x[1], x[2], x[3], x[4], x[5]
-    cap, s, axl, ayl = x[I_CAP], x[I_S], x[I_AX], x[I_AY]
+    cap, theta, s, axl, ayl = x[I_CAP], x[I_TW], x[I_S], x[I_AX], x[I_AY]
     # reference
     o = int(D[O_REF])
     nref = int(D[REF_N])
@@ -125,9 +125,8 @@ def rhs_into(t, x, i_g, D, dX):
     s_dot = (vX * ch + vY * sh) / (1.0 - kr * lateral_error)
     Lp = max(D[MIN_PREVIEW], D[PREVIEW_T] * abs(vx))
     xr2, yr2, hr2, _ = _route_at(D, s + Lp)
-    preview_error = -(px + Lp * cpsi - xr2) * sin(hr2) + (py + Lp * spsi - yr2) * cos(hr2)
     k_ff = _route_at(D, s + a_f)[3]
-    delta = atan(L * k_ff) + D[USG] * vx * vx * k_ff - 2.0 * L * preview_error / (Lp * Lp)
+    delta = steering_law(L, D[USG], vx, px, py, psi, hr, Lp, xr2, yr2, hr2, k_ff)
     delta = min(max(delta, -0.6), 0.6)
     td = math.tan(delta)
     # Ackermann: d = atan(u); its cosine and sine are 1/sqrt(1+u^2) and u/sqrt(1+u^2) (no trig)
@@ -146,8 +145,7 @@ def rhs_into(t, x, i_g, D, dX):
     demand = m * max(accel, -D[MAX_DECEL]) + v_ref_load
     hold = min(max(1.0 - v_ref / 0.2, 0.0), 1.0)
     kmax = max(max(x[I_K], x[I_K + 1]), max(x[I_K + 2], x[I_K + 3]))
-    excess = max(kmax - D[SLIP_THR], 0.0) / D[SLIP_BAND]
-    drive_force = max(demand, 0.0) * (1 - hold) / (1.0 + excess * excess)
+    drive_force = max(demand, 0.0) * (1 - hold) * traction_law(kmax, vx, D[SLIP_THR], D[SLIP_ALLOW], D[SLIP_BAND])
     brake_force = max(-demand, 0.0) * (1 - hold) + hold * D[HOLD_FORCE]
     gb_eff, fd_ratio, fd_eff = D[GB_EFF], D[FD_RATIO], D[FD_EFF]
     ps = D[POWER_SCALE]
@@ -237,25 +235,13 @@ def rhs_into(t, x, i_g, D, dX):
         p_brake += t_brake * wk
     drag = D[DRAG_K] * vx * abs(vx)
     sum_fx -= drag
-    # coupling: a friction element between the propshafts
+    # coupling: a friction element between the propshafts (models.driveline, the same functions)
     i_r = D[RD_RATIO]
     w_pf, w_pr = i_r * w_cf, i_r * w_cr
     dw = w_pf - w_pr
-    A = (i_r / (2 * Iw)) * (t_carrier - rest0 - rest1 + rest2 + rest3)
-    e = math.exp(tanh(A) * D[LOG_RD])
-    B = (i_r * i_r / (2 * Iw)) * (1.0 + e)
-    needed = (A + D[STICK] * dw) / B
-    mode = D[CP_MODE]
-    if mode == OFF_CODE:
-        capacity = 0.0
-        cap_dot = 0.0
-    elif mode == LOCKED_CODE:
-        capacity = D[CP_CAP]
-        cap_dot = 0.0
-    else:
-        capacity = max(cap, 0.0)
-        cap_dot = (min(D[CP_CAP], D[CP_PRELOAD] + D[CP_GAIN] * math.sqrt(dw * dw + 1e-6)) - cap) / D[CP_LAG]
-    t_c = min(max(needed, -capacity), capacity)
+    capacity, cap_dot = coupling_capacity(D[CP_MODE], cap, dw, D[CP_CAP], D[CP_PRELOAD], D[CP_GAIN], D[CP_EXP],
+                                          D[CP_LAG])
+    t_c, twist_rate, p_coupling = coupling_element(theta, dw, capacity, D[CP_STIFF], D[CP_DAMP])
     t_rear = math.exp(tanh(t_c * w_pr / ps) * D[LOG_RD]) * i_r * t_c
     t_front_each = 0.5 * (t_carrier - i_r * t_c)
     dX[I_W] = (t_front_each - rest0) / Iw
@@ -271,6 +257,7 @@ def rhs_into(t, x, i_g, D, dX):
     dX[4] = ay - r * vx
     dX[5] = yaw_moment / D[IZ]
     dX[I_CAP] = cap_dot
+    dX[I_TW] = twist_rate
     dX[I_S] = s_dot
     dX[I_AX] = (ax - axl) / D[LOAD_LAG]
     dX[I_AY] = (ay - ayl) / D[LOAD_LAG]
@@ -278,7 +265,7 @@ def rhs_into(t, x, i_g, D, dX):
     dX[I_E + 1] = t_e * (w_e - w_gi)
     dX[I_E + 2] = t_e * w_gi - t_go * w_go
     dX[I_E + 3] = t_go * w_go - t_carrier * w_cf
-    dX[I_E + 4] = t_c * dw
+    dX[I_E + 4] = p_coupling
     dX[I_E + 5] = t_c * w_pr - t_rear * w_cr
     dX[I_E + 6] = p_tx
     dX[I_E + 7] = p_ty

@@ -21,7 +21,7 @@ def test_scalar_right_hand_side_equals_the_vectorised_one():
     for _ in range(40):
         t = rng.uniform(0, 40)
         x = sim.initial_state(t)
-        x[:N_DYN] += rng.normal(0, 1, N_DYN) * np.r_[1, 1, 0.05, 0.5, 0.3, 0.1, [1] * 4, [0.02] * 8, 50, 5, 1, 1]
+        x[:N_DYN] += rng.normal(0, 1, N_DYN) * np.r_[1, 1, 0.05, 0.5, 0.3, 0.1, [1] * 4, [0.02] * 8, 50, 0.05, 5, 1, 1]
         g = int(rng.integers(0, 5))
         a = np.asarray(sim._rhs_scalar(x, t, g))
         b = sim._rhs_vectorised(x, t, g)
@@ -49,7 +49,9 @@ def test_start_and_stop_without_oscillation_or_rolling_back():
     t, vx = res.t, res.state("vx")
     w = res.states[I_W:I_W + 4]
     assert w.min() > -0.01  # rad/s: no wheel turns backwards (3 mm/s at the tread at most)
-    assert vx.min() > -0.003
+    # the cycle reaches 0 at a constant deceleration (linear, as regulations define it): the body
+    # rocks back on the tyres' carcass and the pitch as it stops, by millimetres per second only
+    assert vx.min() > -0.01
     stopped = t > 21.0  # a second after the cycle's stop
     assert np.abs(vx[stopped]).max() < 0.003
     # no ringing at the stop: the longitudinal acceleration changes sign at most twice after it
@@ -65,7 +67,13 @@ def test_locked_coupling_ties_the_propshafts_and_off_carries_nothing():
     corner = Corner(40.0, 6.0, 14.0, 12.0, 1)
     locked = sim_for(AwdCar().with_coupling(mode="locked"), [0, 8, 20, 25], [0, 7, 7, 0], corners=[corner]).run(0, 25, 0.05)
     dw = locked.outputs["prop_speed_difference"]
-    assert np.abs(dw).max() < 0.02  # rad/s, in the corner too (where front and rear paths differ)
+    cp = AwdCar().driveline.coupling
+    # the plates stick: the shafts turn together but for the twist of their compliance (T/k_t), in
+    # the corner too (where front and rear paths differ); the loss is the damper's only (no slip)
+    twist = locked.state("coupling_twist")
+    assert np.abs(cp.stiffness * twist + cp.damping * dw).max() < cp.capacity
+    assert np.allclose(locked.outputs["P_coupling"], cp.damping * locked.outputs["coupling_twist_rate"] ** 2)
+    assert np.abs(dw).max() < 0.2  # rad/s
     assert np.abs(locked.outputs["coupling_torque"]).max() > 20.0  # and it carries torque (wind-up)
     off = sim_for(AwdCar().with_coupling(mode="off"), [0, 8, 20, 25], [0, 7, 7, 0], corners=[corner]).run(0, 25, 0.05)
     assert np.all(off.outputs["coupling_torque"] == 0.0)
@@ -102,7 +110,7 @@ def test_compiled_jacobian_matches_differences_of_the_vectorised_model():
     rng = np.random.default_rng(3)
     for t in (5.0, 18.0, 33.0):
         x = sim.initial_state(t)
-        x[:N_DYN] += rng.normal(0, 1, N_DYN) * np.r_[0.3, 0.3, 0.02, 0.2, 0.1, 0.05, [0.5] * 4, [0.01] * 8, 20, 2, 0.5, 0.5]
+        x[:N_DYN] += rng.normal(0, 1, N_DYN) * np.r_[0.3, 0.3, 0.02, 0.2, 0.1, 0.05, [0.5] * 4, [0.01] * 8, 20, 0.02, 2, 0.5, 0.5]
         J = sim._jac(x, t, 1)
         h = 1e-6 * np.maximum(np.abs(x[:N_DYN]), 1e-2)
         X = np.repeat(x[:, None], 2 * N_DYN, axis=1)

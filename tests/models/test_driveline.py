@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from models.driveline import Coupling, Gearbox, OpenDifferential, efficiency_output
+from models.driveline import Coupling, Gearbox, OpenDifferential, coupling_element, efficiency_output
 
 
 def test_open_differential_equal_wheel_speeds_splits_equally_and_loses_only_its_efficiency():
@@ -38,16 +38,35 @@ def test_coupling_modes():
     assert np.all(off.steady_torque(dw) == 0) and np.all(off.law(dw) == 0)
     locked = Coupling("locked", capacity=1000)
     assert np.all(locked.law(dw) == 1000)
-    od = Coupling("on-demand", capacity=1000, preload=50, gain=40)
-    assert od.steady_torque(10.0) == pytest.approx(50 + 40 * 10)
-    assert od.steady_torque(-10.0) == pytest.approx(-(50 + 40 * 10))
+    od = Coupling("on-demand", capacity=1000, preload=50, gain=4, exponent=2.0)
+    assert od.steady_torque(10.0) == pytest.approx(50 + 4 * 10**2)
+    assert od.steady_torque(-10.0) == pytest.approx(-(50 + 4 * 10**2))
     assert od.steady_torque(100.0) == pytest.approx(1000)  # capacity
-    # the friction element: the needed torque when within capacity, the capacity otherwise
-    assert Coupling.torque(300.0, 500.0) == 300.0
-    assert Coupling.torque(-900.0, 500.0) == -500.0
-    assert Coupling.torque(300.0, 0.0) == 0.0  # off carries nothing
+    linear = Coupling("on-demand", capacity=1000, preload=0, gain=40, exponent=1.0)
+    assert linear.steady_torque(5.0) == pytest.approx(200.0, rel=1e-6)
     with pytest.raises(ValueError):
         Coupling("sometimes")
+
+
+def test_coupling_element_sticks_within_capacity_slips_beyond_and_never_returns_friction_power():
+    k, d = 3000.0, 20.0
+    # stuck: the trial torque k theta + d dw within the capacity is the torque; the plates do not slip
+    T, rate, loss = coupling_element(0.05, 0.5, 500.0, k, d)
+    assert T == pytest.approx(k * 0.05 + d * 0.5) and rate == pytest.approx(0.5)
+    assert loss == pytest.approx(d * 0.5**2)  # the damper only
+    # slipping: the capacity with the trial torque's sign; the plates slip at (T* - T)/d
+    T, rate, loss = coupling_element(0.3, 2.0, 500.0, k, d)
+    trial = k * 0.3 + d * 2.0
+    assert T == 500.0 and rate == pytest.approx(2.0 - (trial - 500.0) / d)
+    assert loss == pytest.approx(500.0 * (trial - 500.0) / d + d * rate**2)
+    # the power balance T dw = d/dt(k theta^2/2) + loss, and the loss >= 0, on any state
+    rng = np.random.default_rng(1)
+    theta, dw, cap = rng.normal(0, 0.2, 500), rng.normal(0, 3, 500), rng.uniform(0, 800, 500)
+    T, rate, loss = coupling_element(theta, dw, cap, k, d)
+    assert np.all(loss >= 0) and np.all(np.abs(T) <= cap)
+    assert np.allclose(T * dw, k * theta * rate + loss)
+    # off (capacity 0) carries nothing
+    assert coupling_element(0.1, 3.0, 0.0, k, d)[0] == 0.0
 
 
 def test_gearbox_schedule_has_hysteresis():
