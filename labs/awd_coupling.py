@@ -72,15 +72,18 @@ class AwdParameters(ParameterSet):
                                         description="rear drive efficiency (power take-off and rear differential)")
     coupling_capacity: float = param(1200.0, unit="N*m", symbol="T_{max}", gt=100, le=3000, gen=(1000, 1500, 50),
                                      description="coupling torque capacity (plates fully clamped)")
-    # the on-demand defaults (lab text, "The coupling"): no preload (gen 1-3 couplings transmit no torque
-    # without slip; gen 4 pre-pressurises only on demand), a pump-and-throttle law T = k |dw|^2, 80 ms build-up
+    # the on-demand defaults (lab text, "The coupling"): an electronically controlled, pre-pressurised coupling
+    # (Haldex generation 4 type): no preload, no torque below a slip band of 0.5 rad/s, then 100 N*m per rad/s
     coupling_preload: float = param(0.0, unit="N*m", symbol="T_{pre}", ge=0, le=300, gen=(0, 10, 1),
                                     description="coupling preload (plate spring)")
-    coupling_gain: float = param(12.0, unit="N*m*(s/rad)^n", symbol="k_\\omega", ge=0, le=1000, gen=(8, 16, 0.5),
-                                 description="coupling gain: torque per (slip speed)^n (speed-sensing pump and throttle)")
-    coupling_exponent: float = param(2.0, unit="-", symbol="n", ge=1.0, le=3.0,
-                                     description="coupling law exponent n: T = T_pre + k_w |dw|^n (2: the throttle's "
-                                                 "pressure ~ flow^2)")
+    coupling_gain: float = param(100.0, unit="N*m*(s/rad)^n", symbol="k_\\omega", ge=0, le=1000, gen=(80, 120, 5),
+                                 description="coupling gain: torque per (slip speed beyond the slip band)^n")
+    coupling_exponent: float = param(1.0, unit="-", symbol="n", ge=1.0, le=3.0,
+                                     description="coupling law exponent n (1: valve-controlled clamp; 2: a speed-sensing "
+                                                 "pump through a throttle, pressure ~ flow^2)")
+    coupling_threshold: float = param(0.5, unit="rad/s", symbol="\\Delta\\omega_0", ge=0, le=20,
+                                      description="coupling slip band: the slip speed the law lets pass before it "
+                                                  "clamps (an ECU's threshold; 0 for a purely speed-sensing pump)")
     coupling_lag: float = param(0.08, unit="s", symbol="\\tau_p", gt=0.005, le=1.0, gen=(0.05, 0.15, 0.01),
                                 description="coupling pressure build-up time constant")
     split_mu_low: float = param(0.15, unit="-", symbol="\\mu_{low}", gt=0.05, le=1.0, gen=(0.10, 0.20, 0.01),
@@ -107,7 +110,8 @@ def build_car(p: AwdParameters, mode: str) -> AwdCar:
         front=OpenDifferential(p.final_drive_ratio, p.front_diff_efficiency),
         rear=OpenDifferential(p.rear_diff_ratio, p.rear_diff_efficiency),
         coupling=Coupling(mode, capacity=p.coupling_capacity, preload=p.coupling_preload, gain=p.coupling_gain,
-                          lag=p.coupling_lag, exponent=p.coupling_exponent),
+                          lag=p.coupling_lag, exponent=p.coupling_exponent,
+                          threshold=p.coupling_threshold),
     )
     return AwdCar(mass=p.mass, yaw_inertia=p.yaw_inertia, cg_to_front=p.cg_to_front,
                   cg_to_rear=p.wheelbase - p.cg_to_front, track_front=p.track, track_rear=p.track,
@@ -415,7 +419,7 @@ def _metrics(car: AwdCar, ref: Reference, route: Route, res: SimulationResult, w
         return m
     m.update(_split_metrics(car, ref, patch, res))
     if window == "cycle":
-        m.update(_outside_split_metrics(ref, res))
+        m.update(_outside_split_metrics(ref, route, res))
     s = res.state("station")
     t_patch = ref.time_at_distance(patch.s_start)
     if t[0] <= t_patch <= t[-1]:
@@ -449,7 +453,7 @@ def _split_metrics(car: AwdCar, ref: Reference, patch, res: SimulationResult) ->
     cp, rd = car.driveline.coupling, car.driveline.rear
     w = X[I_W:I_W + 4]
     dw = rd.ratio * 0.5 * (w[0] + w[1] - w[2] - w[3])
-    capacity, _ = coupling_capacity(cp.code, X[I_CAP], dw, cp.capacity, cp.preload, cp.gain, cp.exponent, cp.lag)
+    capacity, _ = coupling_capacity(cp.code, X[I_CAP], dw, cp.capacity, cp.preload, cp.gain, cp.exponent, cp.threshold, cp.lag)
     torque = np.abs(coupling_element(X[I_TW], dw, capacity, cp.stiffness, cp.damping)[0])
     s = X[I_S]
     on = (s + car.cg_to_front >= patch.s_start) & (s - car.cg_to_rear <= patch.s_end)
@@ -474,21 +478,44 @@ def _split_metrics(car: AwdCar, ref: Reference, patch, res: SimulationResult) ->
     return out
 
 
-def _outside_split_metrics(ref: Reference, res: SimulationResult) -> dict[str, Metric]:
-    """Engine work and speed tracking outside the corner window: there every mode follows the cycle
-    alike, so the engine work compares the drivelines at equal tracking (on the patch a front-wheel
-    drive falls behind and catches up afterwards, which costs brake energy of its own)."""
+REJOIN_AFTER = 60.0  # s after the cycle leaves the patch: the stop by which every mode is back on the cycle
+
+
+def split_stretch(ref: Reference, route: Route, t_start: float) -> tuple[float, float]:
+    """The stretch the split friction disturbs: from the corner window's start to the middle of the
+    cycle's first standstill that begins REJOIN_AFTER s after it leaves the patch (a front-wheel
+    drive falls behind on the patch and catches up after it; standing still, every mode is back at
+    the same place, at rest, with the engine idling). The cycle's end if there is none."""
+    t_out = ref.time_at_distance(route.patch.s_end)
+    still = ref.v <= 1e-3
+    starts = np.flatnonzero(still[1:] & ~still[:-1]) + 1
+    later = starts[ref.t[starts] >= t_out + REJOIN_AFTER]
+    if later.size == 0:
+        return t_start, float(ref.t[-1])
+    a = int(later[0])
+    b = a + int(np.argmax(~still[a:])) if (~still[a:]).any() else ref.t.size - 1
+    return t_start, float(ref.t[(a + b) // 2])
+
+
+def _outside_split_metrics(ref: Reference, route: Route, res: SimulationResult) -> dict[str, Metric]:
+    """Engine work and speed tracking outside the split-friction stretch (:func:`split_stretch`): there
+    every mode follows the cycle alike, so the engine work compares the drivelines at equal tracking
+    (the front-wheel drive's catching up after the patch costs brake energy of its own)."""
     if res.extra_t.size == 0:
         return {}
-    ta, tb = res.extra_t[0], res.extra_t[-1]
-    e = ENERGY_NAMES.index("engine")
-    inside = res.extra[I_E + e, -1] - res.extra[I_E + e, 0]
-    work = res.energy("engine")[-1] - res.energy("engine")[0] - inside
-    out = (res.t < ta) | (res.t > tb)
+    ta, tb = split_stretch(ref, route, float(res.extra_t[0]))
+    t = res.t
+    engine = res.energy("engine")
+    work = (engine[-1] - engine[0]) - (np.interp(tb, t, engine) - np.interp(ta, t, engine))
+    out = (t < ta) | (t > tb)
     v_err = (res.state("vx")[out] - res.outputs["v_ref"][out]) * KMH
-    return {"engine_work_outside_split": Metric(float(work) / 1e3, "kJ", "engine work outside the corner window"),
-            "speed_rms_error_outside_split": Metric(float(np.sqrt(np.mean(v_err**2))), "km/h",
-                                                    "speed tracking error (RMS) outside the corner window")}
+    rejoin = float(abs(np.interp(tb, t, res.outputs["s_ref"]) - np.interp(tb, t, res.state("station"))))
+    return {"engine_work_equal_tracking": Metric(float(work) / 1e3, "kJ", "engine work outside the split-friction stretch",
+                                                 note=f"the cycle without {ta:.1f}..{tb:.1f} s (patch, and catching up "
+                                                      "after it)"),
+            "speed_rms_error_equal_tracking": Metric(float(np.sqrt(np.mean(v_err**2))), "km/h",
+                                                     "speed tracking error (RMS) outside the split-friction stretch"),
+            "distance_error_at_rejoin": Metric(rejoin, "m", "distance behind the cycle at the end of the stretch")}
 
 
 def run_cycle(p: AwdParameters, i: CycleInputs, progress: ProgressFn = no_progress) -> Result:
@@ -510,9 +537,9 @@ def run_coupling_map(p: AwdParameters, i: CouplingMapInputs, progress: ProgressF
                              f"coupling torque, {mode}"))
     progress(1.0)
     metrics = {"slip_speed_at_capacity": Metric(
-        ((p.coupling_capacity - p.coupling_preload) / p.coupling_gain) ** (1.0 / p.coupling_exponent)
+        p.coupling_threshold + ((p.coupling_capacity - p.coupling_preload) / p.coupling_gain) ** (1.0 / p.coupling_exponent)
         if p.coupling_gain > 0 else None, "rad/s", "on-demand: slip speed where the torque reaches the capacity",
-        note="((T_max - T_pre) / k_w)^(1/n)" if p.coupling_gain > 0 else "gain 0: the torque stays at the preload")}
+        note="dw_0 + ((T_max - T_pre) / k_w)^(1/n)" if p.coupling_gain > 0 else "gain 0: the torque stays at the preload")}
     return Result(metrics=metrics, datasets=[Dataset("map", Series("slip_speed", "rad/s", dw, "front - rear propshaft speed"),
                                                      series)])
 
@@ -615,8 +642,8 @@ METRICS = [MetricSpec("engine_work", "kJ", "engine work")] + [
     MetricSpec("driveline_loss", "kJ"), MetricSpec("driveline_loss_share", "-"),
     MetricSpec("kinetic_energy_change", "kJ"), MetricSpec("energy_balance_error", "-"),
     MetricSpec("speed_rms_error", "km/h"), MetricSpec("max_lateral_deviation", "m"),
-    MetricSpec("stops", "-"), MetricSpec("engine_work_outside_split", "kJ"),
-    MetricSpec("speed_rms_error_outside_split", "km/h")] + [MetricSpec(n, u) for n, u, _ in SPLIT_METRICS]
+    MetricSpec("stops", "-"), MetricSpec("engine_work_equal_tracking", "kJ"),
+    MetricSpec("speed_rms_error_equal_tracking", "km/h"), MetricSpec("distance_error_at_rejoin", "m")] + [MetricSpec(n, u) for n, u, _ in SPLIT_METRICS]
 
 LOSS_POWERS = [f"P_{n}" for n in LOSS_NAMES]
 PLOTS_CYCLE = [

@@ -162,18 +162,26 @@ class Coupling:
     k_t theta^2 / 2 is stored, not lost. The capacity C:
         off:        C = 0                                         (front-wheel drive)
         locked:     C = capacity                                  (the plates fully clamped)
-        on demand:  tau dC/dt = C_law - C,  C_law = min(capacity, preload + gain |dw|^exponent)
-                    (speed-sensing pump, :func:`coupling_capacity`): the slip drives a pump whose
-                    flow (~ |dw|) pushes oil through a throttle (pressure ~ flow^2: exponent 2) onto
-                    the clutch piston; the pressure needs the time tau to build up.
+        on demand:  tau dC/dt = C_law - C,
+                    C_law = min(capacity, preload + gain max(|dw| - threshold, 0)^exponent)
+                    (:func:`coupling_law`). Two designs in one law: a speed-sensing pump (Haldex
+                    generations 1-3: the slip drives a pump whose flow ~ |dw| passes a throttle,
+                    pressure ~ flow^2: exponent 2, threshold 0, the plate spring's preload) and
+                    the electronically controlled, pre-pressurised coupling (generation 4, the
+                    defaults: a valve sets the clamp from the slip beyond a slip band, exponent 1);
+                    the pressure needs the time tau to build up.
     """
 
     mode: str = ON_DEMAND
     capacity: float = 1200.0  # N*m at the coupling (max clamp pressure)
+    # defaults: an electronically controlled, pre-pressurised coupling (Haldex generation 4 type: an
+    # electric pump keeps the pressure ready, a valve sets the clamp from the axles' slip speed), so
+    # no torque below the slip band and a clamp that follows the slip within the valve's lag
     preload: float = 0.0  # N*m (plate spring); 0: no torque without slip (torque on demand)
-    gain: float = 12.0  # N*m per (rad/s)^exponent of slip speed (speed-sensing pump and throttle)
+    gain: float = 100.0  # N*m per (rad/s)^exponent of slip speed beyond the threshold
     lag: float = 0.08  # s, pressure build-up time constant
-    exponent: float = 2.0  # throttle (orifice) flow: pressure ~ flow^2 ~ dw^2
+    exponent: float = 1.0  # 1: the valve's clamp ~ slip; 2: a speed-sensing pump through a throttle
+    threshold: float = 0.5  # rad/s of slip speed the law lets pass without torque (the ECU's slip band)
     stiffness: float = 3000.0  # N*m/rad, torsional stiffness at the coupling (rear half shafts, propshaft)
     damping: float = 20.0  # N*m*s/rad, in parallel with the stiffness
 
@@ -193,7 +201,7 @@ class Coupling:
         """The steady capacity at slip speed dw [rad/s]: 0 off, the capacity locked, C_law on demand."""
         dw = np.asarray(dw, dtype=float)
         if self.mode == ON_DEMAND:
-            return coupling_law(dw, self.capacity, self.preload, self.gain, self.exponent)
+            return coupling_law(dw, self.capacity, self.preload, self.gain, self.exponent, self.threshold)
         return np.full_like(dw, self.capacity if self.mode == LOCKED else 0.0)
 
     def steady_torque(self, dw):
@@ -205,21 +213,25 @@ class Coupling:
 # its compiled right-hand side on floats (the solver).
 
 @njit_cached
-def coupling_law(dw, capacity, preload, gain, exponent):
-    """C_law = min(capacity, preload + gain |dw|^exponent), |dw| smoothed over 1e-3 rad/s (a kink
-    at dw = 0 would be a corner of the right-hand side at every sign change of the slip)."""
-    return np.minimum(capacity, preload + gain * (dw * dw + 1e-6) ** (0.5 * exponent))
+def coupling_law(dw, capacity, preload, gain, exponent, threshold):
+    """C_law = min(capacity, preload + gain e^exponent), e = max(|dw| - threshold, 0) the slip speed
+    beyond the threshold; |dw| and the max smoothed over 1e-3 rad/s (a kink would be a corner of
+    the right-hand side at every sign change of the slip)."""
+    excess = np.sqrt(dw * dw + 1e-6) - threshold
+    excess = 0.5 * (excess + np.sqrt(excess * excess + 1e-6))
+    return np.minimum(capacity, preload + gain * excess ** exponent)
 
 
 @njit_cached
-def coupling_capacity(mode, state, dw, capacity, preload, gain, exponent, lag):
+def coupling_capacity(mode, state, dw, capacity, preload, gain, exponent, threshold, lag):
     """(C, dC/dt) for the mode's code, the lagged capacity state and the slip speed dw."""
     zero = 0.0 * dw
     if mode == OFF_CODE:
         return zero, zero
     if mode == LOCKED_CODE:
         return zero + capacity, zero
-    return np.maximum(state, 0.0) + zero, (coupling_law(dw, capacity, preload, gain, exponent) - state) / lag
+    law = coupling_law(dw, capacity, preload, gain, exponent, threshold)
+    return np.maximum(state, 0.0) + zero, (law - state) / lag
 
 
 @njit_cached

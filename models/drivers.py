@@ -35,7 +35,7 @@ class SpeedController:
     distance_gain: float = 0.6  # 1/s^2: acceleration per m of distance error
     max_deceleration: float = 9.0  # m/s^2 the driver may ask for
     hold_force: float = 3000.0  # N of brake force while the cycle stands still
-    distance_limit: float = 0.5  # m
+    distance_limit: float = 2.0  # m
     slip_threshold: float = 0.15  # longitudinal slip above which the driver eases off the throttle
     slip_band: float = 0.05
     # m/s of wheel slip the driver lets a wheel spin before easing off at low speed (where a slip

@@ -296,7 +296,7 @@ class AwdSimulation:
         i_r = rd.ratio
         w_pf, w_pr = i_r * w_cf, i_r * w_cr
         dw = w_pf - w_pr
-        capacity, cap_dot = coupling_capacity(cp.code, cap, dw, cp.capacity, cp.preload, cp.gain, cp.exponent, cp.lag)
+        capacity, cap_dot = coupling_capacity(cp.code, cap, dw, cp.capacity, cp.preload, cp.gain, cp.exponent, cp.threshold, cp.lag)
         t_c, twist_rate, p_coupling = coupling_element(theta, dw, capacity, cp.stiffness, cp.damping)
         t_rear = efficiency_output(t_c, w_pr, i_r, rd.efficiency)
         t_front_each = 0.5 * (t_carrier - i_r * t_c)
