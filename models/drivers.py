@@ -9,12 +9,13 @@ route, so it reaches the split-friction patch when the cycle does, in every coup
 wheel spins (slip above 0.15) the drive force is eased off, as a driver or a traction control does.
 
 Steering (reference vehicle-models.md section 4.2, preview follower): feed-forward from the route's
-curvature ahead (Ackermann angle plus the understeer term eta a_y) plus a correction from the
+curvature at the centre of gravity (Ackermann angle plus the understeer term eta a_y; taken at the
+front axle it turned in early and cut the 6 m junction turns by 0.5 m) plus a correction from the
 lateral error e_p of a preview point L_p = max(L_min, v T_p) ahead of the car:
     delta = atan(L kappa) + eta v^2 kappa - 2 L e_p / L_p^2
 (2 e / L_p^2 is the curvature that brings the car back onto the route at the preview point). The
-preview point is where the car gets to if it follows the route's own turn: along the chord of the
-route's heading change over L_p (direction psi + (h(s + L_p) - h(s))/2), not straight ahead. A
+preview point is where the car gets to if it follows the route's own shape: the route's chord from
+the car's station to s + L_p, laid off from the car (not a point straight ahead). A
 point straight ahead lies L_p^2 kappa / 2 outside a curve even for a car on the line, so the
 correction would double the feed-forward and the car would cut every corner by ~L_p^2 kappa / 2
 (a pure-pursuit driver: 1.2 m in an 18 m corner at 30 km/h).
@@ -86,11 +87,38 @@ class PreviewSteering:
     def preview_distance(self, v):
         return np.maximum(self.min_preview, self.preview_time * np.abs(v))
 
-    def road_wheel_angle(self, wheelbase, v, x, y, heading, route_heading, preview_distance, preview_route,
-                         curvature_ahead):
-        """Road-wheel angle [rad] (positive left): :func:`steering_law` with this driver's gain."""
-        return steering_law(wheelbase, self.understeer_gradient, v, x, y, heading, route_heading, preview_distance,
-                            preview_route[0], preview_route[1], preview_route[2], curvature_ahead)
+    def road_wheel_angle(self, wheelbase, cg_to_rear, v, vy, x, y, heading, route_here, route_curvature,
+                         preview_distance, preview_route, curvature_ahead):
+        """Road-wheel angle [rad] (positive left): :func:`steering_law` with this driver's gain;
+        route_here and preview_route are (x, y, heading) of the route at the car and at the preview."""
+        return steering_law(wheelbase, cg_to_rear, self.understeer_gradient, v, vy, x, y, heading, route_here[0],
+                            route_here[1], route_here[2], route_curvature, preview_distance, preview_route[0],
+                            preview_route[1], preview_route[2], curvature_ahead)
+
+
+@njit_cached
+def steering_law(wheelbase, cg_to_rear, understeer_gradient, v, vy, x, y, heading, x_r, y_r, heading_r,
+                 route_curvature, preview_distance, x_p, y_p, heading_p, curvature_ahead):
+    """The preview steering law (module text), written once: the vehicle model calls it on arrays and
+    its compiled right-hand side on floats. (x, y, heading, v, vy) the car; (x_r, y_r, heading_r) and
+    route_curvature the route at the car's station, (x_p, y_p, heading_p) at the preview station,
+    curvature_ahead at the front axle. The predicted point is the route's own chord from the car's
+    station to the preview station (length and angle to the route's heading, exact on clothoids as
+    on arcs), laid off from the car in the direction its centre of gravity moves, heading + body
+    slip: measured (atan(vy/v)) when moving, the kinematic atan(b kappa) of a slow turn below
+    1-2 m/s (where vy/v says nothing; in a 6 m junction turn the two directions differ by 0.25 rad,
+    1.2 m at the preview point)."""
+    moving = np.minimum(np.maximum(np.abs(v) - 0.3, 0.0) / 0.5, 1.0)
+    slip = moving * np.arctan2(vy, np.maximum(np.abs(v), 0.1)) + (1.0 - moving) * np.arctan(cg_to_rear * route_curvature)
+    dx, dy = x_p - x_r, y_p - y_r
+    chord = np.sqrt(dx * dx + dy * dy)
+    turn = np.arctan2(dy, dx) - heading_r
+    turn = np.arctan2(np.sin(turn), np.cos(turn))
+    direction = heading + slip + turn
+    preview_error = (-(x + chord * np.cos(direction) - x_p) * np.sin(heading_p)
+                     + (y + chord * np.sin(direction) - y_p) * np.cos(heading_p))
+    ff = np.arctan(wheelbase * curvature_ahead) + understeer_gradient * v * v * curvature_ahead
+    return ff - 2.0 * wheelbase * preview_error / (preview_distance * preview_distance)
 
 
 @njit_cached
@@ -101,20 +129,3 @@ def traction_law(max_slip, v, threshold, allowance, band):
     limit = threshold + allowance / np.maximum(np.abs(v), 1.0)
     excess = np.maximum(max_slip - limit, 0.0) / band
     return 1.0 / (1.0 + excess * excess)
-
-
-@njit_cached
-def steering_law(wheelbase, understeer_gradient, v, x, y, heading, route_heading, preview_distance,
-                 x_p, y_p, heading_p, curvature_ahead):
-    """The preview steering law (module text), written once: the vehicle model calls it on arrays and
-    its compiled right-hand side on floats. (x, y, heading) the car, route_heading the route's at the
-    car's station, (x_p, y_p, heading_p) the route at the preview station, curvature_ahead the
-    route's at the front axle."""
-    turn = heading_p - route_heading
-    half = 0.5 * turn
-    chord = preview_distance * np.sinc(half / np.pi)  # the arc's chord: L_p sin(x)/x
-    direction = heading + half
-    preview_error = (-(x + chord * np.cos(direction) - x_p) * np.sin(heading_p)
-                     + (y + chord * np.sin(direction) - y_p) * np.cos(heading_p))
-    ff = np.arctan(wheelbase * curvature_ahead) + understeer_gradient * v * v * curvature_ahead
-    return ff - 2.0 * wheelbase * preview_error / (preview_distance * preview_distance)

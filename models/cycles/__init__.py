@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import functools
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -253,39 +253,63 @@ class Route:
         return x, y, row[2], np.where(beyond > 0, 0.0, row[3])
 
 
-def corners_for_cycle(ref: Reference, *, corner_speed: float = 8.0, lateral_acceleration: float = 3.5,
-                      min_radius: float = 8.0, turn_angle: float = math.pi / 2,
-                      min_spacing: float = 30.0) -> list[Corner]:
-    """90 degree corners where the cycle is slow: on every stretch of route (in distance, so a stop
-    is a point) where the reference speed stays at or below ``corner_speed``, one corner centred
-    in the stretch if it fits. The radius is the smallest of ``min_radius`` and the one that keeps
-    the fastest reference speed over the corner at ``lateral_acceleration``; corners alternate
-    left and right. Each clothoid of length T turns T/(2R); with T = 0.3 angle R and an arc of
-    0.7 angle R the corner turns ``turn_angle`` over 1.3 angle R of route."""
+JUNCTION_RADII = (6.0, 8.0, 10.0, 12.0)  # m: urban junction turns, used in turn
+BEND_RADII = (30.0, 100.0)  # m: the range of urban bends
+
+
+def _corner(start: float, radius: float, angle: float, direction: int) -> Corner:
+    """A corner turning ``angle``: clothoids of 0.3 angle R each side, an arc of 0.7 angle R (each
+    clothoid of length T turns T/(2R), so the corner turns angle over 1.3 angle R of route)."""
+    return Corner(start, 0.3 * angle * radius, 0.7 * angle * radius, radius, direction)
+
+
+def _peak_lateral(s: np.ndarray, v: np.ndarray, c: Corner) -> float:
+    """The reference's largest v^2 kappa over the corner (kappa ramps up and down on the clothoids)."""
+    k = np.interp(s, [c.s_start, c.s_start + c.transition, c.s_end - c.transition, c.s_end], [0, 1, 1, 0],
+                  left=0, right=0) / c.radius
+    return float(np.max(v * v * k))
+
+
+def corners_for_cycle(ref: Reference, *, junction_lateral: float = 4.0, bend_lateral: float = 2.5,
+                      bend_angle: float = math.pi / 4, spacing: float = 30.0, bend_gap: float = 250.0) -> list[Corner]:
+    """An urban route for the cycle: a 90 degree junction turn (R 6, 8, 10, 12 m in turn) at every
+    stop, centred on the stop (the car pulls away in the turn, at walking pace), kept only if the
+    reference's v^2 kappa stays within ``junction_lateral``; then bends of ``bend_angle`` (R 30-100 m,
+    the radius that keeps the fastest reference speed over the bend at ``bend_lateral``) in the gaps
+    between them, each gap holding bends spaced ``spacing`` apart at least. Corners alternate left
+    and right. Returns them ordered along the route."""
     keep = np.concatenate([[True], np.diff(ref.s) > 1e-9])
     s, v = ref.s[keep], ref.v[keep]
-    slow = v <= corner_speed
-    corners: list[Corner] = []
-    direction = 1
-    last_end = -1e9
-    edges = np.flatnonzero(np.diff(slow.astype(int)))
-    starts = [0] if slow[0] else []
-    starts += [int(e) + 1 for e in edges if not slow[e]]
-    ends = [int(e) for e in edges if slow[e]] + ([s.size - 1] if slow[-1] else [])
-    for a, b in zip(starts, ends):
-        s0, s1 = float(s[a]), float(s[b])
-        vmax = float(v[a:b + 1].max())
-        radius = max(min_radius, vmax**2 / lateral_acceleration)
-        extent = 1.3 * turn_angle * radius
-        if s1 - s0 < extent + 4.0:
+    still = ref.v <= 1e-3
+    stops = ref.s[np.flatnonzero(still[1:] & ~still[:-1]) + 1]
+    junctions: list[Corner] = []
+    last_end = 20.0 - spacing
+    for k, stop in enumerate(stops):
+        radius = JUNCTION_RADII[len(junctions) % len(JUNCTION_RADII)]
+        c = _corner(float(stop) - 0.65 * (math.pi / 2) * radius, radius, math.pi / 2, 1)
+        if c.s_start < last_end + spacing or _peak_lateral(s, v, c) > junction_lateral:
             continue
-        start = 0.5 * (s0 + s1) - extent / 2
-        if start < max(20.0, last_end + min_spacing):
-            continue
-        corners.append(Corner(start, 0.3 * turn_angle * radius, 0.7 * turn_angle * radius, radius, direction))
-        last_end = start + extent
-        direction = -direction
-    return corners
+        junctions.append(c)
+        last_end = c.s_end
+    # bends in the gaps: the radius that keeps the fastest reference speed over the bend at
+    # bend_lateral (at least 30 m), where that is at most 100 m; one every bend_gap metres at most
+    bends: list[Corner] = []
+    edges = [20.0 - spacing] + [x for c in junctions for x in (c.s_start, c.s_end)] + [float(s[-1])]
+    for a, b in zip(edges[0::2], edges[1::2]):
+        pos = a + spacing
+        while pos + spacing < b:
+            radius = BEND_RADII[0]
+            for _ in range(3):  # the extent grows with the radius: settle it
+                c = _corner(pos, radius, bend_angle, 1)
+                radius = max(BEND_RADII[0], _peak_lateral(s, v, _corner(pos, radius, bend_angle, 1)) * radius / bend_lateral)
+            c = _corner(pos, radius, bend_angle, 1)
+            if radius <= BEND_RADII[1] and c.s_end + spacing <= b and _peak_lateral(s, v, c) <= bend_lateral * 1.001:
+                bends.append(c)
+                pos = c.s_end + bend_gap
+            else:
+                pos += spacing
+    corners = sorted(junctions + bends, key=lambda c: c.s_start)
+    return [replace(c, direction=1 if k % 2 == 0 else -1) for k, c in enumerate(corners)]
 
 
 def split_mu_patch(ref: Reference, corners: list[Corner], mu_low: float, mu_high: float,

@@ -227,8 +227,9 @@ class AwdSimulation:
         st = self.steering
         Lp = st.preview_distance(vx)
         preview = self.route.lookup(s + Lp)
-        k_ff = self.route.lookup(s + c.cg_to_front)[3]
-        delta = np.clip(st.road_wheel_angle(L, vx, px, py, psi, hr, Lp, preview, k_ff), -0.6, 0.6)
+        k_ff = kr  # the curvature at the centre of gravity (see models.drivers)
+        delta = np.clip(st.road_wheel_angle(L, c.cg_to_rear, vx, vy, px, py, psi, (xr, yr, hr), kr, Lp, preview,
+                                            k_ff), -0.6, 0.6)
         td = np.tan(delta)
         d_fl = np.arctan(L * td / (L - 0.5 * c.track_front * td))  # Ackermann
         d_fr = np.arctan(L * td / (L + 0.5 * c.track_front * td))

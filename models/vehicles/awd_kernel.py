@@ -125,8 +125,8 @@ def rhs_into(t, x, i_g, D, dX):
     s_dot = (vX * ch + vY * sh) / (1.0 - kr * lateral_error)
     Lp = max(D[MIN_PREVIEW], D[PREVIEW_T] * abs(vx))
     xr2, yr2, hr2, _ = _route_at(D, s + Lp)
-    k_ff = _route_at(D, s + a_f)[3]
-    delta = steering_law(L, D[USG], vx, px, py, psi, hr, Lp, xr2, yr2, hr2, k_ff)
+    k_ff = kr  # the curvature at the centre of gravity (see models.drivers)
+    delta = steering_law(L, L - a_f, D[USG], vx, vy, px, py, psi, xr, yr, hr, kr, Lp, xr2, yr2, hr2, k_ff)
     delta = min(max(delta, -0.6), 0.6)
     td = math.tan(delta)
     # Ackermann: d = atan(u); its cosine and sine are 1/sqrt(1+u^2) and u/sqrt(1+u^2) (no trig)

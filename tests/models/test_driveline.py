@@ -38,12 +38,16 @@ def test_coupling_modes():
     assert np.all(off.steady_torque(dw) == 0) and np.all(off.law(dw) == 0)
     locked = Coupling("locked", capacity=1000)
     assert np.all(locked.law(dw) == 1000)
-    od = Coupling("on-demand", capacity=1000, preload=50, gain=4, exponent=2.0)
+    od = Coupling("on-demand", capacity=1000, preload=50, gain=4, exponent=2.0, threshold=0.0)  # a pump
     assert od.steady_torque(10.0) == pytest.approx(50 + 4 * 10**2)
     assert od.steady_torque(-10.0) == pytest.approx(-(50 + 4 * 10**2))
     assert od.steady_torque(100.0) == pytest.approx(1000)  # capacity
-    linear = Coupling("on-demand", capacity=1000, preload=0, gain=40, exponent=1.0)
+    linear = Coupling("on-demand", capacity=1000, preload=0, gain=40, exponent=1.0, threshold=0.0)
     assert linear.steady_torque(5.0) == pytest.approx(200.0, rel=1e-6)
+    # the default (electronically controlled): nothing within the slip band, k (|dw| - dw_0) beyond it
+    ecu = Coupling("on-demand")
+    assert ecu.preload == 0.0 and abs(ecu.steady_torque(0.3)) < 1e-3
+    assert ecu.steady_torque(-2.5) == pytest.approx(-ecu.gain * (2.5 - ecu.threshold), rel=1e-6)
     with pytest.raises(ValueError):
         Coupling("sometimes")
 
