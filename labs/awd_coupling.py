@@ -390,7 +390,10 @@ def _result(car: AwdCar, ref: Reference, route: Route, res: SimulationResult, wi
             _series("mu_right", [patch.mu_right] * 2, "-", "friction right")]))
     else:
         messages.append("this cycle has no slow stretch long enough for a corner: no route corners, no patch")
-    return Result(metrics=_metrics(car, ref, route, res, window), datasets=datasets, messages=messages)
+    metrics = _metrics(car, ref, route, res, window)
+    if window == "cycle":
+        messages.append(_breakdown_message(metrics))
+    return Result(metrics=metrics, datasets=datasets, messages=messages)
 
 
 def _metrics(car: AwdCar, ref: Reference, route: Route, res: SimulationResult, window: str) -> dict[str, Metric]:
@@ -412,6 +415,7 @@ def _metrics(car: AwdCar, ref: Reference, route: Route, res: SimulationResult, w
     m["max_lateral_deviation"] = Metric(float(np.abs(o["lateral_error"]).max()), "m", "largest lateral deviation from the route")
     if window == "cycle":
         m["stops"] = Metric(float(ref.stops()), "-", "stops of the cycle (standstills after moving)")
+        m.update(_junction_metrics(route, res))
     patch = route.patch
     if patch is None:
         for name, unit, label in SPLIT_METRICS:
@@ -429,6 +433,43 @@ def _metrics(car: AwdCar, ref: Reference, route: Route, res: SimulationResult, w
         m["patch_arrival_error"] = Metric(None, "m", "distance error when the cycle reaches the patch",
                                           note="the patch is outside this window")
     return m
+
+
+JUNCTION_RADIUS = 12.0  # m: corners up to this radius are junction turns (models.cycles.JUNCTION_RADII)
+JUNCTION_LOSSES = ("rear_diff", "coupling", "tyre_longitudinal", "tyre_lateral")
+
+
+def _junction_metrics(route: Route, res: SimulationResult) -> dict[str, Metric]:
+    """Where wind-up costs: the losses while the car is in a junction turn (tight, slow: the front
+    axle travels a longer path than the rear one), from the energy integrals at the times the car's
+    station enters and leaves each turn (the integrals are smooth: the output grid does not matter)."""
+    turns = [c for c in route.corners if c.radius <= JUNCTION_RADIUS]
+    station = np.maximum.accumulate(res.state("station"))
+    m = {"junction_turns": Metric(float(len(turns)), "-", "junction turns on the route (radius <= 12 m)"),
+         "junction_route_share": Metric(sum(c.s_end - c.s_start for c in turns) / float(route.s[-1]), "-",
+                                        "share of the route in junction turns")}
+    for name in JUNCTION_LOSSES:
+        e = res.energy(name)
+        total = 0.0
+        for c in turns:
+            ta, tb = np.interp([c.s_start, c.s_end], station, res.t, left=np.nan, right=np.nan)
+            if np.isfinite(ta) and np.isfinite(tb):
+                total += float(np.interp(tb, res.t, e) - np.interp(ta, res.t, e))
+        m[f"junction_loss_{name}"] = Metric(total / 1e3, "kJ", f"loss in the junction turns: {name.replace('_', ' ')}")
+    return m
+
+
+def _breakdown_message(metrics: dict[str, Metric]) -> str:
+    """Where this run's driveline and tyre energy went, in numbers from the run (the lab text refers
+    to it instead of quoting figures)."""
+    v = {k: x.value for k, x in metrics.items()}
+    in_turns = sum(v[f"junction_loss_{n}"] for n in JUNCTION_LOSSES)
+    return (f"Energy of this run: rear drive {v['loss_rear_diff']:.1f} kJ, coupling {v['loss_coupling']:.2f} kJ, "
+            f"tyre slip {v['loss_tyre_longitudinal']:.1f} kJ longitudinal + {v['loss_tyre_lateral']:.1f} kJ lateral, "
+            f"brakes {v['loss_brakes']:.0f} kJ. In the {v['junction_turns']:.0f} junction turns "
+            f"({100 * v['junction_route_share']:.1f} % of the route) rear drive, coupling and tyres lost {in_turns:.2f} kJ "
+            f"({v['junction_loss_tyre_longitudinal']:.2f} kJ of it longitudinal tyre slip). The cycle stops "
+            f"{v['stops']:.0f} times.")
 
 
 SPLIT_METRICS = (
@@ -612,19 +653,23 @@ def _corner_metric(p: AwdParameters, mode: str, name: str) -> float | None:
 
 
 def _extra_energy(p: AwdParameters, mode: str) -> float:
-    base = _cycle_metric(p, "off", "engine_work")
-    return 100.0 * (_cycle_metric(p, mode, "engine_work") - base) / base
+    """At equal tracking: the engine work outside the split-friction stretch (metric
+    engine_work_equal_tracking), where every mode follows the cycle alike."""
+    base = _cycle_metric(p, "off", "engine_work_equal_tracking")
+    return 100.0 * (_cycle_metric(p, mode, "engine_work_equal_tracking") - base) / base
 
 
 TASKS = [
     Task("coupling_loss_cycle", "Run urban-cycle (urban-1080) with the coupling on demand: the energy lost in the "
          "coupling over the whole cycle.", unit="kJ", rtol=0.05,
          reference=lambda p: _cycle_metric(p, "on-demand", "loss_coupling")),
-    Task("extra_energy_on_demand", "Over urban-1080: the extra engine work of on-demand four-wheel drive against "
-         "front-wheel drive (coupling off), in percent of the front-wheel-drive engine work.", unit="%", atol=0.15,
+    Task("extra_energy_on_demand", "Over urban-1080, at equal tracking (metric engine_work_equal_tracking: the cycle "
+         "without the split-friction stretch): the extra engine work of on-demand four-wheel drive against "
+         "front-wheel drive (coupling off), in percent of the front-wheel-drive engine work.", unit="%", atol=0.05,
          reference=lambda p: _extra_energy(p, "on-demand")),
-    Task("extra_energy_locked", "Over urban-1080: the extra engine work with the coupling locked against front-wheel "
-         "drive, in percent.", unit="%", atol=0.15, reference=lambda p: _extra_energy(p, "locked")),
+    Task("extra_energy_locked", "Over urban-1080, at equal tracking (engine_work_equal_tracking): the extra engine "
+         "work with the coupling locked against front-wheel drive, in percent.", unit="%", atol=0.15,
+         reference=lambda p: _extra_energy(p, "locked")),
     Task("max_prop_speed_difference_off", "split-mu-corner with the coupling off: the largest front-rear propshaft "
          "speed difference on the patch.", unit="rad/s", rtol=0.05,
          reference=lambda p: _corner_metric(p, "off", "max_prop_speed_difference_split")),
@@ -642,7 +687,8 @@ METRICS = [MetricSpec("engine_work", "kJ", "engine work")] + [
     MetricSpec("driveline_loss", "kJ"), MetricSpec("driveline_loss_share", "-"),
     MetricSpec("kinetic_energy_change", "kJ"), MetricSpec("energy_balance_error", "-"),
     MetricSpec("speed_rms_error", "km/h"), MetricSpec("max_lateral_deviation", "m"),
-    MetricSpec("stops", "-"), MetricSpec("engine_work_equal_tracking", "kJ"),
+    MetricSpec("stops", "-"), MetricSpec("junction_turns", "-"), MetricSpec("junction_route_share", "-")] + [
+    MetricSpec(f"junction_loss_{n}", "kJ") for n in JUNCTION_LOSSES] + [MetricSpec("engine_work_equal_tracking", "kJ"),
     MetricSpec("speed_rms_error_equal_tracking", "km/h"), MetricSpec("distance_error_at_rejoin", "m")] + [MetricSpec(n, u) for n, u, _ in SPLIT_METRICS]
 
 LOSS_POWERS = [f"P_{n}" for n in LOSS_NAMES]
@@ -684,7 +730,13 @@ LAB = Lab(
             "against front-wheel drive, and the coupling's speeds and torques when one side of a corner is slippery.",
     # 2: the compiled right-hand side (models/vehicles/awd_kernel.py) rounds differently, so the solver
     # takes other steps and results move by ~1e-3 relative: cached version-1 runs are not served again
-    version="2",
+    # 3 (issue 22): R83's ECE-15, cycles linear between breakpoints; an on-demand coupling that acts on
+    # demand (new parameters coupling_exponent, coupling_threshold; new defaults), the coupling as a
+    # friction element with shaft compliance; an urban route (junction turns and bends); extrema from
+    # the dense output; the corner from the cycle's own state; extra energy at equal tracking. Every
+    # result moves: cached runs are not served again, and stored parameter sets keep model_version "2"
+    # (their reference answers were computed by version 2; a teacher re-rolls or re-sets them)
+    version="3",
     # loads the numba kernels (car, tyres, driveline): a forked run without them pays ~0.3 s CPU to load them
     warm_up="split-mu-corner",
     parameters=AwdParameters,

@@ -2,8 +2,8 @@
 route. Plain functions on numpy arrays (so a vehicle model evaluates them inside its right-hand
 side, for one state or many at once).
 
-Speed: the demanded wheel force is feed-forward (mass x the reference's acceleration, averaged over
-the next and the last half second, + the road load at the reference speed) plus feedback on the speed error and on the distance error (the car's route
+Speed: the driver aims at the reference averaged over a one-second window (:meth:`SpeedController.aim`);
+the demanded wheel force is feed-forward (mass x that speed's slope + the road load at it) plus feedback on the speed error and on the distance error (the car's route
 station against the cycle's distance). The distance term is what keeps the car at its place on the
 route, so it reaches the split-friction patch when the cycle does, in every coupling mode. When a
 wheel spins (slip above 0.15) the drive force is eased off, as a driver or a traction control does.
@@ -44,16 +44,21 @@ class SpeedController:
     # a few km/h there); it also lets a spinning front wheel show the coupling a slip speed
     slip_speed_allowance: float = 1.0
 
-    feed_forward_window: float = 1.0  # s: the reference's slope is averaged over this window (centred)
+    feed_forward_window: float = 1.0  # s: the reference is averaged over this window (centred) for the driver
 
-    def feed_forward_acceleration(self, t, v):
-        """The acceleration the driver feeds forward on the reference grid (t, v): the speed change
-        over the next and the last half window, (v(t + W/2) - v(t - W/2)) / W. The cycle's own slope
-        steps at every breakpoint (each second of the UDDS); a step in the feed-forward would be a
-        discontinuity of the right-hand side that a stiff solver must creep over. Held at the ends."""
-        t, v = np.asarray(t, float), np.asarray(v, float)
-        half = 0.5 * self.feed_forward_window
-        return (np.interp(t + half, t, v) - np.interp(t - half, t, v)) / self.feed_forward_window
+    def aim(self, t, v, s):
+        """The speed the driver aims at and the acceleration it feeds forward, on the reference grid
+        (t, v, s = integral of v): the reference averaged over the window W around each time,
+        (s(t + W/2) - s(t - W/2)) / W, and that average's slope, (v(t + W/2) - v(t - W/2)) / W.
+        The cycle's own slope steps at every breakpoint (each second of the UDDS): a step in the
+        feed-forward, or a kink in the speed aimed at, is a corner of the right-hand side that a
+        stiff solver must creep over (and no driver follows a kink exactly). Held at the ends."""
+        t, v, s = np.asarray(t, float), np.asarray(v, float), np.asarray(s, float)
+        half, w = 0.5 * self.feed_forward_window, self.feed_forward_window
+        ahead, behind = t + half, t - half
+        distance = np.interp(ahead, t, s) + v[-1] * np.maximum(ahead - t[-1], 0.0) - (
+            np.interp(behind, t, s) + v[0] * np.minimum(behind - t[0], 0.0))
+        return distance / w, (np.interp(ahead, t, v) - np.interp(behind, t, v)) / w
 
     def wheel_force(self, mass, v_ref, a_ref, s_ref, v, s, road_load_ref):
         """Demanded total wheel force [N] (> 0 drive, < 0 brake)."""

@@ -132,7 +132,7 @@ class Reference:
     breakpoints (a regulation's constant accelerations; no spline, which would turn each ramp into an
     S-curve with a higher peak acceleration), a(t) its slope (piecewise constant), s(t) = integral
     of v. What the driver needs smoothed (its feed-forward acceleration) the driver smooths itself
-    (:meth:`models.drivers.SpeedController.feed_forward_acceleration`); this trace is what a student
+    (:meth:`models.drivers.SpeedController.aim`); this trace is what a student
     plots as the reference."""
 
     t: np.ndarray
@@ -265,9 +265,11 @@ def _corner(start: float, radius: float, angle: float, direction: int) -> Corner
 
 def _peak_lateral(s: np.ndarray, v: np.ndarray, c: Corner) -> float:
     """The reference's largest v^2 kappa over the corner (kappa ramps up and down on the clothoids)."""
+    a, b = np.searchsorted(s, [c.s_start, c.s_end])
+    s, v = s[a:b + 1], v[a:b + 1]
     k = np.interp(s, [c.s_start, c.s_start + c.transition, c.s_end - c.transition, c.s_end], [0, 1, 1, 0],
                   left=0, right=0) / c.radius
-    return float(np.max(v * v * k))
+    return float(np.max(v * v * k)) if s.size else 0.0
 
 
 def corners_for_cycle(ref: Reference, *, junction_lateral: float = 4.0, bend_lateral: float = 2.5,

@@ -172,7 +172,9 @@ class AwdSimulation:
         self.left = np.array([True, False, True, False])[:, None]
         self.gear_ratios = np.asarray(c.driveline.gearbox.ratios)
         self.gear_of_ref = c.driveline.gearbox.schedule(ref.v)
-        self.a_ff = self.controller.feed_forward_acceleration(ref.t, ref.v)  # the driver's, not the cycle's
+        # what the driver aims at (the cycle smoothed over its window, and that speed's slope as the
+        # feed-forward), not the cycle itself: the cycle is only what the outputs show as v_ref
+        self.v_aim, self.a_ff = self.controller.aim(ref.t, ref.v, ref.s)
         self.rhs_calls = 0
         self.jac_calls = 0
         self._D = _kernel.pack(self)
@@ -180,14 +182,17 @@ class AwdSimulation:
     # -- the right-hand side, vectorised over columns ---------------------------------------------
 
     def _reference(self, t):
+        """(the driver's aim speed, its feed-forward acceleration, the cycle's distance, the cycle's
+        speed) at time(s) t: linear on the reference grid, as the compiled kernel reads its tables."""
         ref = self.ref
         q = np.clip(np.asarray(t, dtype=float) / ref.dt, 0.0, ref.t.size - 1.000001)
         i = q.astype(int)
         f = q - i
-        v = ref.v[i] + f * (ref.v[i + 1] - ref.v[i])
-        a = self.a_ff[i] + f * (self.a_ff[i + 1] - self.a_ff[i])
-        s = ref.s[i] + f * (ref.s[i + 1] - ref.s[i])
-        return v, a, s
+
+        def at(table):
+            return table[i] + f * (table[i + 1] - table[i])
+
+        return at(self.v_aim), at(self.a_ff), at(ref.s), at(ref.v)
 
     def _friction(self, station):
         """Friction scale of each wheel (4, k): the car's mu_scale, or the patch's left/right values
@@ -215,7 +220,7 @@ class AwdSimulation:
         alp = X[I_A:I_A + 4]
         cap, theta, s, axl, ayl = X[I_CAP], X[I_TW], X[I_S], X[I_AX], X[I_AY]
 
-        v_ref, a_ref, s_ref = self._reference(t)
+        v_ref, a_ref, s_ref, v_cycle = self._reference(t)
         xr, yr, hr, kr = self.route.lookup(s)
         sh, ch = np.sin(hr), np.cos(hr)
         lateral_error = -(px - xr) * sh + (py - yr) * ch
@@ -342,7 +347,7 @@ class AwdSimulation:
         if not outputs:
             return dX
         out = {
-            "v_ref": v_ref, "s_ref": s_ref, "lateral_error": lateral_error, "delta": delta,
+            "v_ref": v_cycle, "v_aim": v_ref, "s_ref": s_ref, "lateral_error": lateral_error, "delta": delta,
             "steering_wheel_angle": delta * c.steering_ratio, "engine_speed": w_e, "engine_torque": t_e,
             "coupling_torque": t_c, "coupling_capacity": capacity, "coupling_twist_rate": twist_rate, "prop_front_speed": w_pf,
             "prop_rear_speed": w_pr, "prop_speed_difference": dw, "ax": ax, "ay": ay,
@@ -380,7 +385,7 @@ class AwdSimulation:
 
     def initial_state(self, t0: float) -> np.ndarray:
         """At the reference's place and speed at t0, on the route, rolling freely, no slip."""
-        v0, _, s0 = self._reference(t0)
+        _, _, s0, v0 = self._reference(t0)
         v0, s0 = float(v0), float(s0)
         xr, yr, hr, _ = self.route.lookup(s0)
         x = np.zeros(N_STATES)

@@ -67,7 +67,7 @@ def pack(sim) -> np.ndarray:
     }
     for k, v in values.items():
         head[k] = float(v)
-    tables = [np.concatenate([ref.v, sim.a_ff, ref.s]),  # the driver's feed-forward acceleration
+    tables = [np.concatenate([sim.v_aim, sim.a_ff, ref.s]),  # the driver's aim and feed-forward
               np.concatenate([route.x, route.y, route.heading, route.curvature]),
               np.concatenate([np.asarray(dl.engine.speeds, float), np.asarray(dl.engine.torques, float)]),
               c.tyre.packed, sim.sigma_k[:, 0], sim.sigma_a[:, 0], sim.Fz_static[:, 0]]
