@@ -121,3 +121,74 @@ def test_compiled_jacobian_matches_differences_of_the_vectorised_model():
         scale = np.abs(J_ref).max(axis=1, keepdims=True) + 1e-6
         assert np.all(np.abs(J[:, :N_DYN] - J_ref) <= 1e-3 * scale)
         assert np.all(J[:, N_DYN:] == 0.0)  # nothing depends on an energy integral
+
+
+# UNECE Regulation 83, Annex 4a, Appendix 1, Table 1 (elementary urban cycle): its operations as
+# (kind, duration s, speed at the end km/h), typed in from the regulation, independent of ece15.csv
+R83_OPERATIONS = [
+    ("idle", 11, 0), ("accel", 4, 15), ("steady", 8, 15), ("decel", 2, 10), ("decel_clutch", 3, 0),
+    ("idle", 21, 0), ("accel", 5, 15), ("gear", 2, 15), ("accel", 5, 32), ("steady", 24, 32),
+    ("decel", 8, 10), ("decel_clutch", 3, 0), ("idle", 21, 0), ("accel", 5, 15), ("gear", 2, 15),
+    ("accel", 9, 35), ("gear", 2, 35), ("accel", 8, 50), ("steady", 12, 50), ("decel", 8, 35),
+    ("steady", 13, 35), ("gear", 2, 35), ("decel", 7, 10), ("decel_clutch", 3, 0), ("idle", 7, 0),
+]
+
+
+def test_ece15_is_regulation_83s_table_linear_between_its_breakpoints():
+    from models.cycles import builtin_cycle
+
+    t = np.cumsum([0] + [d for _, d, _ in R83_OPERATIONS])
+    v = np.array([0] + [e for _, _, e in R83_OPERATIONS]) / 3.6
+    # the regulation's own summary: 195 s, idling 60 s, accelerations 36 s, steady 57 s, decelerations
+    # 25 s + 9 s with the clutch disengaged, gear changes 8 s
+    time_of = lambda kind: sum(d for k, d, _ in R83_OPERATIONS if k == kind)  # noqa: E731
+    assert t[-1] == 195 and time_of("idle") == 60 and time_of("accel") == 36 and time_of("steady") == 57
+    assert time_of("decel") == 25 and time_of("decel_clutch") == 9 and time_of("gear") == 8
+    cycle = builtin_cycle("ece15x4")
+    assert cycle.duration == 780.0
+    ref = Reference.from_cycle(cycle)
+    for k in range(4):  # the reference at every breakpoint of every elementary cycle, and between them
+        assert np.allclose(np.interp(t + 195 * k, ref.t, ref.v), v, atol=1e-9)
+        mid = t[:-1] + 0.5 * np.diff(t) + 195 * k
+        assert np.allclose(np.interp(mid, ref.t, ref.v), 0.5 * (v[1:] + v[:-1]), atol=1e-9)
+    # the issue's check points: 11.25, 6.67 and 10 km/h at 14, 26 and 93 s (linear, not a spline)
+    assert np.allclose(np.interp([14.0, 26.0, 93.0], ref.t, ref.v) * 3.6, [11.25, 20 / 3, 10.0], atol=1e-9)
+    assert np.abs(ref.a).max() == pytest.approx(15 / 3.6 / 4)  # 1.04 m/s^2, the regulation's largest
+    # distance of one elementary cycle: the trapezoids of the table (1018.3 m), the regulation's
+    # rounded "theoretical distance 1.013 km" within 1 %
+    one = float(np.interp(195.0, ref.t, ref.s))
+    assert one == pytest.approx(float(np.sum(0.5 * (v[1:] + v[:-1]) * np.diff(t))), rel=1e-9)
+    assert one == pytest.approx(1013.0, rel=0.01)
+    assert ref.stops() == 12  # three stops in each elementary cycle
+    # the reference the model outputs is this trace; the driver smooths only what it aims at
+    sim = AwdSimulation(AwdCar(), ref, Route.build([], ref.s[-1] + 200.0))
+    times = np.array([14.0, 26.0, 93.0, 450.0])
+    x = np.stack([sim.initial_state(tt) for tt in times], axis=1)
+    _, out = sim.core(times, x, np.zeros(times.size, dtype=int), outputs=True)
+    assert np.allclose(out["v_ref"], np.interp(times, ref.t, ref.v), atol=1e-12)
+
+
+def test_a_run_is_the_same_on_any_output_grid_and_a_window_from_its_state_repeats_it():
+    car = AwdCar().with_coupling(mode="on-demand")
+    corner = Corner(20.0, 5.0, 10.0, 10.0, 1)
+
+    def sim():
+        return sim_for(car, [0, 3, 9, 14, 20, 30], [0, 0, 30 / 3.6, 30 / 3.6, 0, 0], corners=[corner])
+
+    coarse, fine = sim().run(0.0, 30.0, 0.1), sim().run(0.0, 30.0, 0.02)
+    assert np.array_equal(coarse.states, fine.states[:, ::5])  # bit for bit: LSODA interpolates to outputs
+    # a window from a shift time, started from the state the whole run had there, is that run
+    t0 = sorted(coarse.segment_states)[2]
+    window = sim().run(t0, 30.0, 0.05, x0=coarse.segment_state(t0), extra_times=[25.0])
+    k = np.searchsorted(coarse.t, 25.0 - 1e-9)
+    assert np.allclose(window.extra[:, 0], coarse.states[:, k], rtol=0, atol=1e-12)
+
+
+def test_coupling_friction_power_is_never_negative_stuck_or_slipping():
+    """Locked (stuck nearly always) and on demand (slipping, engaging) over a start, a corner and a
+    stop: the coupling's loss power is >= 0 at every sample and its integral closes the balance."""
+    corner = Corner(40.0, 6.0, 14.0, 12.0, 1)
+    for mode in ("locked", "on-demand"):
+        res = sim_for(AwdCar().with_coupling(mode=mode), [0, 8, 20, 25], [0, 7, 7, 0], corners=[corner]).run(0, 25, 0.01)
+        assert res.outputs["P_coupling"].min() >= 0.0, mode
+        assert energy_balance(AwdCar().with_coupling(mode=mode), res)["relative_error"] < 1e-3
