@@ -1,7 +1,9 @@
 """AWD-lab benchmarks: medians of repeats, with a baseline measured in the same run.
 
-Bars (issue 9): the full 1080 s cycle <= 2 s wall on one core (aim 1 s), the split-friction corner
-alone <= 0.2 s, and the same manoeuvre side by side with the CommonRoad multi-body model (PyPI
+Bars (issue 9, 22): the full 1080 s cycle <= 1 s wall on one core, the split-friction corner
+alone <= 0.2 s when it starts from a kept cycle run's state (issue 22: the corner starts from the
+cycle's own state at its window; without a kept run it integrates the cycle up to there, also
+timed), and the same manoeuvre side by side with the CommonRoad multi-body model (PyPI
 ``commonroad-vehicle-models``, integrated with scipy's odeint as its README does) as a ratio of
 real-time factors.
 Baseline: 10^5 iterations of a scalar Python loop (the interpreter's speed on this machine).
@@ -56,7 +58,19 @@ def cycle(mode: str):
     return A._simulate(P, mode, builtin_cycle("urban-1080"), "cycle", A.no_progress)
 
 
+_STARTS: dict[str, object] = {}
+
+
 def corner(mode: str):
+    """The corner from the cycle's state at its window (as the lab does after a cycle run)."""
+    if mode not in _STARTS:
+        car, ref, route, res = cycle(mode)
+        _STARTS[mode] = res.segment_state(A.corner_window(ref, route, A.shift_times(P, ref))[0])
+    return A._simulate(P, mode, builtin_cycle("urban-1080"), "corner", A.no_progress, start=_STARTS[mode])
+
+
+def corner_from_scratch(mode: str):
+    """The corner with no kept cycle run: it integrates the cycle up to the window first."""
     return A._simulate(P, mode, builtin_cycle("urban-1080"), "corner", A.no_progress)
 
 
@@ -168,6 +182,9 @@ def main() -> None:
     ours_rtf = sim_time / med
     print(f"{'split-mu corner alone (%.0f s), on-demand' % sim_time:44s} {first[0]:8.2f} {med:9.3f} {cpu:7.3f} "
           f"{med / base:8.0f} {ours_rtf:8.0f} {res.rhs_calls:7d} {res.jac_calls:6d}")
+    first2, med2, cpu2, out2 = repeat(lambda: corner_from_scratch("on-demand"), max(1, CORNER_REPEATS // 2))
+    print(f"{'split-mu corner, no kept cycle run (prefix)':44s} {first2[0]:8.2f} {med2:9.3f} {cpu2:7.3f} "
+          f"{med2 / base:8.0f} {sim_time / med2:8.0f} {out2[3].rhs_calls:7d} {out2[3].jac_calls:6d}")
     cr = commonroad_row(res)
     if isinstance(cr, str):
         print(cr)
