@@ -754,7 +754,8 @@ LAB = Lab(
                    duration=lambda i: make_cycle(i).duration, max_duration=MAX_CYCLE_DURATION, wall_time_s=120.0,
                    output_points=cycle_points, output_inputs=("cycle", "custom_time")),
         Experiment("split-mu-corner", "Split-friction corner", "The corner with the split-friction patch alone "
-                   "(20-40 s, same car, same entry speed as in the cycle).", CornerInputs, run_corner,
+                   "(20-60 s, same car, started from the cycle run's own state at the window's start: the same values "
+                   "as the cycle there).", CornerInputs, run_corner,
                    signals=SIGNALS, metrics=METRICS, plots=PLOTS_CORNER, animation=ANIMATION,
                    duration=lambda i: CORNER_MAX_DURATION, output_points=corner_points),
     ],
@@ -765,7 +766,8 @@ LAB = Lab(
         {"id": "gearbox", "kind": "Gearbox", "label": "gearbox i_g (5 gears, shift schedule), eta_g"},
         {"id": "front_diff", "kind": "OpenDifferential", "label": "front differential i_f, eta_f (open)"},
         {"id": "ptu", "kind": "IdealGear", "label": "power take-off (ratio i_r) to the front propshaft"},
-        {"id": "coupling", "kind": "Coupling", "label": "coupling: off / on demand (T_pre + k_w |dw|, lag tau_p) / locked"},
+        {"id": "coupling", "kind": "Coupling", "label": "coupling: off / on demand (T_pre + k_w max(|dw| - dw_0, 0)^n, lag tau_p) / locked; "
+                                                        "plates in series with the shafts' compliance"},
         {"id": "rear_diff", "kind": "OpenDifferential", "label": "rear differential i_r, eta_r (open)"},
         {"id": "wheels", "kind": "Wheel", "label": "four wheels: inertia, Magic Formula tyres with relaxation"},
         {"id": "body", "kind": "Body", "label": "planar body: x, y, yaw; load transfer; drag"},

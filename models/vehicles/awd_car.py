@@ -30,9 +30,11 @@ gear is a known function of time: the shift schedule runs on the reference speed
 right-hand side and forward-difference Jacobian are compiled twins of :meth:`AwdSimulation.core`
 (:mod:`models.vehicles.awd_kernel`, numba, cached on disk) that odeint calls directly. Why odeint
 and not a compiled integrator of our own: with the compiled callbacks a 1080 s cycle costs ~1 s
-CPU, of which the compiled RHS + Jacobian are about half and odeint's Python-callback wrapping
-and its own work the other half (cProfile, benchmarks/bench_awd.py); that meets the bar (<= 2 s)
-with a maintained solver, so no third hand-written integrator.
+CPU, of which the compiled RHS + Jacobian are about two thirds and odeint's Python-callback
+wrapping and its own work the rest (cProfile, benchmarks/bench_awd.py); the Jacobian's columns of
+states the tyre forces do not depend on reuse the base point's forces. The solution does not
+depend on the output times (:meth:`AwdSimulation.run`), so extrema read from its dense output are
+properties of the solution, not of a sampling grid.
 """
 
 from __future__ import annotations
