@@ -104,18 +104,32 @@ def rhs_into(t, x, i_g, D, dX):
     """dX/dt into ``dX`` for state x at time t in the gear of ratio i_g (the equations of
     :meth:`AwdSimulation.core`, one state)."""
     tyres = np.empty(8)
-    rhs_tyres(t, x, i_g, D, dX, tyres, False)
+    rhs_tyres(t, x, i_g, D, dX, tyres, ALL_TYRES)
 
 
 # The Magic Formula forces depend on the relaxed slips, the loads (load-transfer states) and the
-# friction (station) only: a Jacobian column of any other state reuses them (12 of its 23 columns).
-REUSES_TYRES = np.array([j < I_K or j == I_CAP or j == I_TW for j in range(N_DYN)])
+# friction (station) only, each tyre's on its own slips: a Jacobian column of a wheel's slip
+# recomputes that tyre alone, the columns of the loads and the station all four, every other column
+# none (it reuses the base point's forces): 24 tyre evaluations per Jacobian instead of 96.
+ALL_TYRES, NO_TYRE = -1, -2
 
 
 @njit_cached
-def rhs_tyres(t, x, i_g, D, dX, tyres, reuse):
-    """:func:`rhs_into` with the four tyres' (Fx, Fy) in ``tyres``: computed and stored there, or
-    (``reuse``) read from there."""
+def tyres_of_column(j):
+    if j >= I_K and j < I_K + 4:
+        return j - I_K
+    if j >= I_A and j < I_A + 4:
+        return j - I_A
+    if j == I_S or j == I_AX or j == I_AY:
+        return ALL_TYRES
+    return NO_TYRE
+
+
+@njit_cached
+def rhs_tyres(t, x, i_g, D, dX, tyres, which):
+    """:func:`rhs_into` with the four tyres' (Fx, Fy) in ``tyres``: ``which`` = ALL_TYRES computes
+    and stores all four there, NO_TYRE reads all four from there, k (0..3) computes tyre k (not
+    stored) and reads the others."""
     sin, cos, tanh, atan = math.sin, math.cos, math.tanh, math.atan
     Rw, Iw, m, L = D[R], D[IW], D[MASS], D[WB]
     a_f = D[CG_F]
@@ -214,11 +228,13 @@ def rhs_tyres(t, x, i_g, D, dX, tyres, reuse):
             side = D[MU_LEFT] if (k == 0 or k == 2) else D[MU_RIGHT]
             mu = mu + on * (side - mu)
         kap, alp, wk = x[I_K + k], x[I_A + k], x[I_W + k]
-        if reuse:
-            Fx_t, Fy_t = tyres[2 * k], tyres[2 * k + 1]
-        else:
+        if which == ALL_TYRES:
             Fx_t, Fy_t = forces_packed(tyre, kap, alp, Fz, 0.0, mu)
             tyres[2 * k], tyres[2 * k + 1] = Fx_t, Fy_t
+        elif which == k:
+            Fx_t, Fy_t = forces_packed(tyre, kap, alp, Fz, 0.0, mu)
+        else:
+            Fx_t, Fy_t = tyres[2 * k], tyres[2 * k + 1]
         slip_x = Rw * wk - Vx
         absV = abs(Vx)
         low = min(max(1.0 - absV / v_low, 0.0), 1.0) ** 2
@@ -302,21 +318,19 @@ def rhs(t, x, i_g, D):
 def jacobian(t, x, i_g, D):
     """Forward-difference Jacobian (N_STATES, N_STATES), steps h = 1e-7 max(|x_j|, 1e-2). The energy
     columns are zero (nothing depends on an energy), so only the N_DYN dynamic columns are formed;
-    the columns of states the tyre forces do not depend on reuse the base point's forces."""
+    a column recomputes only the tyre forces that depend on its state (:func:`tyres_of_column`)."""
     J = np.zeros((N_STATES, N_STATES))
     f0 = np.empty(N_STATES)
     f1 = np.empty(N_STATES)
     base = np.empty(8)
     scratch = np.empty(8)
-    rhs_tyres(t, x, i_g, D, f0, base, False)
+    rhs_tyres(t, x, i_g, D, f0, base, ALL_TYRES)
     xp = x.copy()
     for j in range(N_DYN):
         h = 1e-7 * max(abs(x[j]), 1e-2)
         xp[j] = x[j] + h
-        if REUSES_TYRES[j]:
-            rhs_tyres(t, xp, i_g, D, f1, base, True)
-        else:
-            rhs_tyres(t, xp, i_g, D, f1, scratch, False)
+        which = tyres_of_column(j)
+        rhs_tyres(t, xp, i_g, D, f1, scratch if which == ALL_TYRES else base, which)
         xp[j] = x[j]
         for i in range(N_STATES):
             J[i, j] = (f1[i] - f0[i]) / h
