@@ -474,7 +474,8 @@ def _breakdown_message(metrics: dict[str, Metric]) -> str:
 
 SPLIT_METRICS = (
     ("max_prop_speed_difference_split", "rad/s", "largest propshaft speed difference on the patch"),
-    ("coupling_response_time", "s", "coupling torque at half its peak on the patch, after the slip speed passed 1 rad/s"),
+    ("coupling_response_time", "s", "coupling torque at half its peak on the patch, after the slip speed rose through "
+                                     "1 rad/s (the last time before the peak)"),
     ("max_speed_deficit_split", "km/h", "largest speed deficit against the cycle in the corner window"),
     ("patch_arrival_error", "m", "distance error when the cycle reaches the patch"),
 )
@@ -511,7 +512,11 @@ def _split_metrics(car: AwdCar, ref: Reference, patch, res: SimulationResult) ->
                                                "the slip speed stays below 1 rad/s" if not slipping.any()
                                                else "the coupling carries no torque")
     else:
-        k = int(np.argmax(slipping))
+        # the engagement that makes the peak: the last time before the peak that the slip speed rose
+        # through 1 rad/s (a brief slip earlier on the patch, braking onto it, is another event)
+        i_peak = int(np.flatnonzero(on)[np.argmax(torque[on])])
+        rises = np.flatnonzero(slipping[1:i_peak + 1] & ~slipping[:i_peak]) + 1
+        k = int(rises[-1]) if rises.size else int(np.argmax(slipping))
         half = np.flatnonzero(on & (torque >= 0.5 * peak) & (tf >= tf[k]))
         out["coupling_response_time"] = metric("coupling_response_time",
                                                tf[half[0]] - tf[k] if half.size else None,
