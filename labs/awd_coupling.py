@@ -27,7 +27,7 @@ from models.driveline import coupling_capacity, coupling_element
 from models.vehicles.awd_car import (ENERGY_NAMES, I_CAP, I_E, I_S, I_TW, I_W, LOSS_NAMES, WHEELS, AwdCar, AwdSimulation,
                                      SimulationResult, energy_balance)
 
-CouplingMode = Literal["off", "on-demand", "locked"]
+CouplingMode = Literal["off", "on-demand", "locked", "active"]
 CycleName = Literal["urban-1080", "ece15x4", "custom"]
 CYCLE_OUTPUT_STEP = 0.1  # s, output interval over a whole cycle (10 801 samples for 1080 s)
 CORNER_OUTPUT_STEP = 0.02  # s, output interval of the split-friction corner
@@ -130,7 +130,8 @@ class CouplingMapInputs(ExperimentInputs):
 
 
 class CycleInputs(ExperimentInputs):
-    coupling_mode: CouplingMode = Field("on-demand", description="coupling mode: off (front-wheel drive), on-demand, locked")
+    coupling_mode: CouplingMode = Field("on-demand", description="coupling mode: off (front-wheel drive), on-demand, locked, "
+                                                                  "active (on demand plus a pre-load on throttle and yaw-rate error)")
     cycle: CycleName = Field("urban-1080", description="driving cycle: urban-1080 (UDDS 1052 s + idle, 18 min), "
                                                        "ece15x4 (NEDC urban part, 780 s) or custom")
     custom_time: list[float] | None = Field(None, max_length=MAX_CUSTOM_POINTS,
@@ -495,7 +496,8 @@ def _split_metrics(car: AwdCar, ref: Reference, patch, res: SimulationResult) ->
     cp, rd = car.driveline.coupling, car.driveline.rear
     w = X[I_W:I_W + 4]
     dw = rd.ratio * 0.5 * (w[0] + w[1] - w[2] - w[3])
-    capacity, _ = coupling_capacity(cp.code, X[I_CAP], dw, cp.capacity, cp.preload, cp.gain, cp.exponent, cp.threshold, cp.lag)
+    capacity, _ = coupling_capacity(cp.code, X[I_CAP], dw, cp.capacity, cp.preload, cp.gain, cp.exponent, cp.threshold,
+                                    cp.lag, 0.0)  # the capacity is the state (a command only moves its rate)
     torque = np.abs(coupling_element(X[I_TW], dw, capacity, cp.stiffness, cp.damping)[0])
     s = X[I_S]
     on = (s + car.cg_to_front >= patch.s_start) & (s - car.cg_to_rear <= patch.s_end)
@@ -750,7 +752,7 @@ LAB = Lab(
                    "mode and your settings (cheap: no simulation).", CouplingMapInputs, run_coupling_map, output_points=coupling_map_points,
                    signals=[SignalSpec("coupling_torque", "N*m")], metrics=[MetricSpec("slip_speed_at_capacity", "rad/s")],
                    plots=[Plot("map", "Coupling torque against slip speed", "map",
-                               ["coupling_torque", "torque_off", "torque_on_demand", "torque_locked"])]),
+                               ["coupling_torque", "torque_off", "torque_on_demand", "torque_locked", "torque_active"])]),
         Experiment("urban-cycle", "Urban cycle", "The driver follows the cycle's speed and the route's corners; one "
                    "corner has a split-friction patch. Run it with the coupling off, on demand and locked.",
                    CycleInputs, run_cycle, signals=SIGNALS, metrics=METRICS, plots=PLOTS_CYCLE, animation=ANIMATION,

@@ -30,8 +30,8 @@ import numpy as np
 
 from models.jit import njit_cached
 
-OFF, ON_DEMAND, LOCKED = "off", "on-demand", "locked"
-COUPLING_MODES = (OFF, ON_DEMAND, LOCKED)
+OFF, ON_DEMAND, LOCKED, ACTIVE = "off", "on-demand", "locked", "active"
+COUPLING_MODES = (OFF, ON_DEMAND, LOCKED, ACTIVE)
 
 
 POWER_SCALE = 10.0  # W: the power over which a stage's efficiency turns from forward to backward
@@ -143,8 +143,9 @@ class OpenDifferential:
         return half, half, w_in, loss
 
 
-MODE_CODES = {OFF: 0.0, ON_DEMAND: 1.0, LOCKED: 2.0}  # the modes as floats for the compiled kernel
-OFF_CODE, ON_DEMAND_CODE, LOCKED_CODE = MODE_CODES[OFF], MODE_CODES[ON_DEMAND], MODE_CODES[LOCKED]
+MODE_CODES = {OFF: 0.0, ON_DEMAND: 1.0, LOCKED: 2.0, ACTIVE: 3.0}  # the modes as floats for the compiled kernel
+OFF_CODE, ON_DEMAND_CODE, LOCKED_CODE, ACTIVE_CODE = (MODE_CODES[OFF], MODE_CODES[ON_DEMAND], MODE_CODES[LOCKED],
+                                                      MODE_CODES[ACTIVE])
 
 
 @dataclass(frozen=True)
@@ -170,6 +171,11 @@ class Coupling:
                     the electronically controlled, pre-pressurised coupling (generation 4, the
                     defaults: a valve sets the clamp from the slip beyond a slip band, exponent 1);
                     the pressure needs the time tau to build up.
+        active:     as on demand, plus a command the controller adds before any slip
+                    (:func:`active_command`, the paper's "controllable torque clutch"): a pre-load
+                    on throttle at pull-away (a share of the front axle's torque, fading out by
+                    ``active_fade_speed``) and a yaw-rate-error term when the car understeers
+                    (yaw rate below v kappa of the route): tau dC/dt = C_law + command - C.
     """
 
     mode: str = ON_DEMAND
@@ -182,6 +188,9 @@ class Coupling:
     lag: float = 0.08  # s, pressure build-up time constant
     exponent: float = 1.0  # 1: the valve's clamp ~ slip; 2: a speed-sensing pump through a throttle
     threshold: float = 0.5  # rad/s of slip speed the law lets pass without torque (the ECU's slip band)
+    active_share: float = 0.3  # active: share of the front axle's torque pre-loaded at pull-away
+    active_fade_speed: float = 5.0  # m/s, active: the pre-load fades out linearly up to this speed
+    active_yaw_gain: float = 300.0  # N*m per rad/s of yaw rate missing against v kappa (understeer)
     stiffness: float = 3000.0  # N*m/rad, torsional stiffness at the coupling (rear half shafts, propshaft)
     damping: float = 20.0  # N*m*s/rad, in parallel with the stiffness
 
@@ -200,7 +209,7 @@ class Coupling:
     def law(self, dw):
         """The steady capacity at slip speed dw [rad/s]: 0 off, the capacity locked, C_law on demand."""
         dw = np.asarray(dw, dtype=float)
-        if self.mode == ON_DEMAND:
+        if self.mode in (ON_DEMAND, ACTIVE):  # active: the slip law (its command comes on top in the car)
             return coupling_law(dw, self.capacity, self.preload, self.gain, self.exponent, self.threshold)
         return np.full_like(dw, self.capacity if self.mode == LOCKED else 0.0)
 
@@ -223,15 +232,29 @@ def coupling_law(dw, capacity, preload, gain, exponent, threshold):
 
 
 @njit_cached
-def coupling_capacity(mode, state, dw, capacity, preload, gain, exponent, threshold, lag):
-    """(C, dC/dt) for the mode's code, the lagged capacity state and the slip speed dw."""
+def coupling_capacity(mode, state, dw, capacity, preload, gain, exponent, threshold, lag, command):
+    """(C, dC/dt) for the mode's code, the lagged capacity state, the slip speed dw and (active) the
+    controller's command (:func:`active_command`)."""
     zero = 0.0 * dw
     if mode == OFF_CODE:
         return zero, zero
     if mode == LOCKED_CODE:
         return zero + capacity, zero
     law = coupling_law(dw, capacity, preload, gain, exponent, threshold)
+    if mode == ACTIVE_CODE:
+        law = np.minimum(capacity, law + command)
     return np.maximum(state, 0.0) + zero, (law - state) / lag
+
+
+@njit_cached
+def active_command(carrier_torque, speed, yaw_rate, curvature, ratio, share, fade_speed, yaw_gain):
+    """The active coupling's command [N*m at the coupling]: share x the front axle's drive torque at
+    the propshaft while pulling away (fading out linearly by fade_speed), plus yaw_gain x the yaw
+    rate the car lacks against speed x route curvature when it understeers."""
+    fade = np.maximum(1.0 - np.abs(speed) / fade_speed, 0.0)
+    throttle = share * fade * np.maximum(carrier_torque, 0.0) / ratio
+    missing = np.maximum(np.abs(speed * curvature) - np.abs(yaw_rate), 0.0)
+    return throttle + yaw_gain * missing
 
 
 @njit_cached

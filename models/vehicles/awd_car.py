@@ -48,7 +48,8 @@ from scipy.integrate import odeint
 
 from models.cycles import Patch, Reference, Route
 from models.drivers import PreviewSteering, SpeedController
-from models.driveline import (ON_DEMAND, Driveline, coupling_capacity, coupling_element, efficiency_output)
+from models.driveline import (ACTIVE, ON_DEMAND, Driveline, active_command, coupling_capacity, coupling_element,
+                              efficiency_output)
 from models.magic_formula import MagicFormulaTyre
 from models.vehicles import awd_kernel as _kernel
 
@@ -304,7 +305,9 @@ class AwdSimulation:
         i_r = rd.ratio
         w_pf, w_pr = i_r * w_cf, i_r * w_cr
         dw = w_pf - w_pr
-        capacity, cap_dot = coupling_capacity(cp.code, cap, dw, cp.capacity, cp.preload, cp.gain, cp.exponent, cp.threshold, cp.lag)
+        command = active_command(t_carrier, vx, r, kr, i_r, cp.active_share, cp.active_fade_speed, cp.active_yaw_gain)
+        capacity, cap_dot = coupling_capacity(cp.code, cap, dw, cp.capacity, cp.preload, cp.gain, cp.exponent, cp.threshold,
+                                              cp.lag, command)
         t_c, twist_rate, p_coupling = coupling_element(theta, dw, capacity, cp.stiffness, cp.damping)
         t_rear = efficiency_output(t_c, w_pr, i_r, rd.efficiency)
         t_front_each = 0.5 * (t_carrier - i_r * t_c)
@@ -395,7 +398,7 @@ class AwdSimulation:
         x[I_W:I_W + 4] = v0 / self.car.wheel_radius
         x[I_S] = s0
         cp = self.car.driveline.coupling
-        x[I_CAP] = cp.preload if cp.mode == ON_DEMAND else 0.0
+        x[I_CAP] = cp.preload if cp.mode in (ON_DEMAND, ACTIVE) else 0.0
         return x
 
     def segments(self, t0: float, t1: float) -> tuple[list[float], list[int]]:

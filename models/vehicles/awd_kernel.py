@@ -17,7 +17,7 @@ import math
 import numpy as np
 
 from models.drivers import steering_law, traction_law
-from models.driveline import coupling_capacity, coupling_element
+from models.driveline import active_command, coupling_capacity, coupling_element
 from models.jit import njit_cached
 from models.magic_formula import PACKED_FIELDS, forces_packed
 
@@ -31,8 +31,8 @@ I_W, I_K, I_A, I_CAP, I_TW, I_S, I_AX, I_AY, I_E = 6, 10, 14, 18, 19, 20, 21, 22
  MU_RIGHT, MIN_PREVIEW, PREVIEW_T, USG, SPEED_GAIN, DIST_GAIN, DIST_LIMIT, MAX_DECEL, SLIP_THR, SLIP_BAND,
  HOLD_FORCE, IDLE, GB_EFF, FD_RATIO, FD_EFF, RD_RATIO, RD_EFF, CP_MODE, CP_CAP, CP_PRELOAD, CP_GAIN, CP_LAG,
  BRAKE_FRONT, POWER_SCALE, ENG_N, O_REF, O_ROUTE, O_ENG, O_TYRE, O_SK, O_SA, O_FZ, LOG_GB, LOG_FD,
- LOG_RD, CP_STIFF, CP_DAMP, SLIP_ALLOW, CP_THR) = range(66)
-N_SCALARS = 66
+ LOG_RD, CP_STIFF, CP_DAMP, SLIP_ALLOW, CP_THR, ACT_SHARE, ACT_FADE, ACT_YAW) = range(69)
+N_SCALARS = 69
 N_TYRE = len(PACKED_FIELDS)  # an int global (numba freezes it; a tuple of str would be unpickled per call)
 
 
@@ -50,7 +50,8 @@ def pack(sim) -> np.ndarray:
         TRACK_F: c.track_front, TRACK_R: c.track_rear, CG_H: c.cg_height, ROLL_SHARE: c.front_roll_share,
         DRAG_K: 0.5 * c.air_density * c.drag_area, F_ROLL: c.rolling_coefficient(), V_LOW: c.v_low,
         LOW_DAMP: c.low_speed_damping, CARCASS_DAMP: c.carcass_damping, BRAKE_W: c.brake_speed_scale,
-        CP_EXP: dl.coupling.exponent, CP_THR: dl.coupling.threshold, CP_STIFF: dl.coupling.stiffness, CP_DAMP: dl.coupling.damping, LOAD_LAG: c.load_lag, IZ: c.yaw_inertia, MU_ROAD: c.mu_scale, REF_DT: ref.dt,
+        CP_EXP: dl.coupling.exponent, CP_THR: dl.coupling.threshold, ACT_SHARE: dl.coupling.active_share,
+        ACT_FADE: dl.coupling.active_fade_speed, ACT_YAW: dl.coupling.active_yaw_gain, CP_STIFF: dl.coupling.stiffness, CP_DAMP: dl.coupling.damping, LOAD_LAG: c.load_lag, IZ: c.yaw_inertia, MU_ROAD: c.mu_scale, REF_DT: ref.dt,
         ROUTE_DS: route.ds, ROUTE_N: route.x.size, REF_N: ref.v.size, HAS_PATCH: 0.0 if patch is None else 1.0,
         PATCH_A: 0.0 if patch is None else patch.s_start, PATCH_B: 0.0 if patch is None else patch.s_end,
         MU_LEFT: 0.0 if patch is None else patch.mu_left, MU_RIGHT: 0.0 if patch is None else patch.mu_right,
@@ -272,8 +273,9 @@ def rhs_tyres(t, x, i_g, D, dX, tyres, which):
     i_r = D[RD_RATIO]
     w_pf, w_pr = i_r * w_cf, i_r * w_cr
     dw = w_pf - w_pr
+    command = active_command(t_carrier, vx, r, kr, i_r, D[ACT_SHARE], D[ACT_FADE], D[ACT_YAW])
     capacity, cap_dot = coupling_capacity(D[CP_MODE], cap, dw, D[CP_CAP], D[CP_PRELOAD], D[CP_GAIN], D[CP_EXP], D[CP_THR],
-                                          D[CP_LAG])
+                                          D[CP_LAG], command)
     t_c, twist_rate, p_coupling = coupling_element(theta, dw, capacity, D[CP_STIFF], D[CP_DAMP])
     t_rear = math.exp(tanh(t_c * w_pr / ps) * D[LOG_RD]) * i_r * t_c
     t_front_each = 0.5 * (t_carrier - i_r * t_c)

@@ -11,7 +11,7 @@ from labs import registry
 
 LAB = registry()["awd-coupling"]
 P = LAB.default_parameters()
-MODES = ("off", "on-demand", "locked")
+MODES = ("off", "on-demand", "locked")  # the tasks' modes (active: its own test)
 
 
 @pytest.fixture(scope="module")
@@ -117,6 +117,24 @@ def test_on_demand_coupling_limits_the_propshaft_speed_difference_on_split_frict
     assert 20.0 <= t[-1] - t[0] <= LAB_MODULE.CORNER_MAX_DURATION
     for m, r in corners.items():
         assert metric(r, "energy_balance_error") < 1e-3, m
+
+
+def test_active_coupling_pre_loads_before_the_front_wheels_slip(corners):
+    """The active mode (on demand plus a pre-load on throttle at pull-away and on understeer) carries
+    torque on the patch before the slip speed reaches 1 rad/s, so it engages at once; the plain
+    on-demand coupling carries none there."""
+    active = LAB.run("split-mu-corner", P, {"coupling_mode": "active"})
+    assert metric(active, "coupling_response_time") <= metric(corners["on-demand"], "coupling_response_time")
+    for r, carries in ((active, True), (corners["on-demand"], False)):
+        d = r.dataset("time")
+        on = d.get("mu_fl").values < 0.5 * P["split_mu_high"]  # the slippery side under the front-left wheel
+        slipping = on & (np.abs(d.get("prop_speed_difference").values) >= 1.0)
+        first = int(np.argmax(slipping))  # the first sample on the patch with 1 rad/s of slip
+        # pulling away, before it, the slip still within the slip band (where the slip law gives nothing)
+        within = np.abs(d.get("prop_speed_difference").values) < P["coupling_threshold"]
+        before = on & (np.arange(on.size) < first) & (d.get("speed").values > 1.0) & within
+        assert slipping.any() and before.any()
+        assert (np.abs(d.get("coupling_torque").values[before]).max() > 20.0) == carries
 
 
 def test_coupling_map_follows_the_law():

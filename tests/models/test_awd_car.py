@@ -14,8 +14,9 @@ def sim_for(car, time, speed, corners=(), patch=None):
     return AwdSimulation(car, ref, route)
 
 
-def test_scalar_right_hand_side_equals_the_vectorised_one():
-    car = AwdCar().with_coupling(mode="on-demand")
+@pytest.mark.parametrize("mode", ["off", "on-demand", "locked", "active"])
+def test_scalar_right_hand_side_equals_the_vectorised_one(mode):
+    car = AwdCar().with_coupling(mode=mode)
     sim = sim_for(car, [0, 10, 30, 40], [0, 12, 12, 0], corners=[Corner(60.0, 10.0, 20.0, 20.0, 1)])
     rng = np.random.default_rng(7)
     for _ in range(40):
