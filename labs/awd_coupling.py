@@ -23,10 +23,11 @@ from labs.base import (TEXTS_DIR, Animation, Dataset, Experiment, ExperimentInpu
 from models.cycles import (BUILTIN_CYCLES, Cycle, Reference, Route, builtin_cycle, corners_for_cycle,
                            split_mu_patch, validate_cycle)
 from models.driveline import COUPLING_MODES, Coupling, Driveline, Engine, Gearbox, OpenDifferential
-from models.vehicles.awd_car import (ENERGY_NAMES, LOSS_NAMES, WHEELS, AwdCar, AwdSimulation,
+from models.driveline import coupling_capacity, coupling_element
+from models.vehicles.awd_car import (ENERGY_NAMES, I_CAP, I_E, I_S, I_TW, I_W, LOSS_NAMES, WHEELS, AwdCar, AwdSimulation,
                                      SimulationResult, energy_balance)
 
-CouplingMode = Literal["off", "on-demand", "locked"]
+CouplingMode = Literal["off", "on-demand", "locked", "active"]
 CycleName = Literal["urban-1080", "ece15x4", "custom"]
 CYCLE_OUTPUT_STEP = 0.1  # s, output interval over a whole cycle (10 801 samples for 1080 s)
 CORNER_OUTPUT_STEP = 0.02  # s, output interval of the split-friction corner
@@ -74,10 +75,18 @@ class AwdParameters(ParameterSet):
                                         description="rear drive efficiency (power take-off and rear differential)")
     coupling_capacity: float = param(1200.0, unit="N*m", symbol="T_{max}", gt=100, le=3000, gen=(1000, 1500, 50),
                                      description="coupling torque capacity (plates fully clamped)")
-    coupling_preload: float = param(40.0, unit="N*m", symbol="T_{pre}", ge=0, le=300, gen=(20, 80, 5),
+    # the on-demand defaults (lab text, "The coupling"): an electronically controlled, pre-pressurised coupling
+    # (Haldex generation 4 type): no preload, no torque below a slip band of 0.5 rad/s, then 100 N*m per rad/s
+    coupling_preload: float = param(0.0, unit="N*m", symbol="T_{pre}", ge=0, le=300, gen=(0, 10, 1),
                                     description="coupling preload (plate spring)")
-    coupling_gain: float = param(60.0, unit="N*m*s/rad", symbol="k_\\omega", ge=0, le=1000, gen=(40, 100, 5),
-                                 description="coupling gain: torque per slip speed (speed-sensing pump)")
+    coupling_gain: float = param(100.0, unit="N*m*(s/rad)^n", symbol="k_\\omega", ge=0, le=1000, gen=(80, 120, 5),
+                                 description="coupling gain: torque per (slip speed beyond the slip band)^n")
+    coupling_exponent: float = param(1.0, unit="-", symbol="n", ge=1.0, le=3.0,
+                                     description="coupling law exponent n (1: valve-controlled clamp; 2: a speed-sensing "
+                                                 "pump through a throttle, pressure ~ flow^2)")
+    coupling_threshold: float = param(0.5, unit="rad/s", symbol="\\Delta\\omega_0", ge=0, le=20,
+                                      description="coupling slip band: the slip speed the law lets pass before it "
+                                                  "clamps (an ECU's threshold; 0 for a purely speed-sensing pump)")
     coupling_lag: float = param(0.08, unit="s", symbol="\\tau_p", gt=0.005, le=1.0, gen=(0.05, 0.15, 0.01),
                                 description="coupling pressure build-up time constant")
     split_mu_low: float = param(0.15, unit="-", symbol="\\mu_{low}", gt=0.05, le=1.0, gen=(0.10, 0.20, 0.01),
@@ -103,7 +112,9 @@ def build_car(p: AwdParameters, mode: str) -> AwdCar:
         gearbox=Gearbox(efficiency=p.gearbox_efficiency),
         front=OpenDifferential(p.final_drive_ratio, p.front_diff_efficiency),
         rear=OpenDifferential(p.rear_diff_ratio, p.rear_diff_efficiency),
-        coupling=Coupling(mode, p.coupling_capacity, p.coupling_preload, p.coupling_gain, p.coupling_lag),
+        coupling=Coupling(mode, capacity=p.coupling_capacity, preload=p.coupling_preload, gain=p.coupling_gain,
+                          lag=p.coupling_lag, exponent=p.coupling_exponent,
+                          threshold=p.coupling_threshold),
     )
     return AwdCar(mass=p.mass, yaw_inertia=p.yaw_inertia, cg_to_front=p.cg_to_front,
                   cg_to_rear=p.wheelbase - p.cg_to_front, track_front=p.track, track_rear=p.track,
@@ -122,7 +133,8 @@ class CouplingMapInputs(ExperimentInputs):
 
 
 class CycleInputs(ExperimentInputs):
-    coupling_mode: CouplingMode = Field("on-demand", description="coupling mode: off (front-wheel drive), on-demand, locked")
+    coupling_mode: CouplingMode = Field("on-demand", description="coupling mode: off (front-wheel drive), on-demand, locked, "
+                                                                  "active (on demand plus a pre-load on throttle and yaw-rate error)")
     cycle: CycleName = Field("urban-1080", description="driving cycle: urban-1080 (UDDS 1052 s + idle, 18 min), "
                                                        "ece15x4 (NEDC urban part, 780 s) or custom")
     custom_time: list[float] | None = Field(None, max_length=MAX_CUSTOM_POINTS,
@@ -207,28 +219,46 @@ _CACHE: OrderedDict[tuple, tuple] = OrderedDict()
 _CACHE_SIZE = 6  # a student's three cycle runs and three corners (the tasks reuse the runs' results)
 
 
-def _simulate(p: AwdParameters, mode: str, cycle: Cycle, window: str, progress: ProgressFn):
+def _simulate(p: AwdParameters, mode: str, cycle: Cycle, window: str, progress: ProgressFn,
+              start: np.ndarray | None = None):
+    """One run: the whole cycle, or the split-friction corner from the cycle's own state at the
+    window's start (``start``, or integrated here from t = 0 without outputs). Both take the states
+    every PEAK_STEP over the corner window as well, for the graded extrema."""
     ref, route, corner = make_route(cycle, p)
     car = build_car(p, mode)
     sim = AwdSimulation(car, ref, route)
-    if window == "cycle":
-        t0, t1, dt = 0.0, cycle.duration, CYCLE_OUTPUT_STEP
-    else:
-        if route.patch is None:
-            raise LabError("this cycle has no corner for the split-friction patch")
-        t0, t1 = corner_window(ref, route)
-        dt = CORNER_OUTPUT_STEP
+    window_t = None if route.patch is None else corner_window(ref, route, sim.shift_times())
+    fine = None if window_t is None else peak_times(*window_t)
     try:
-        res = sim.run(t0, t1, dt, rtol=RTOL, progress=progress)
+        if window == "cycle":
+            res = sim.run(0.0, cycle.duration, CYCLE_OUTPUT_STEP, rtol=RTOL, extra_times=fine, progress=progress)
+        else:
+            if window_t is None:
+                raise LabError("this cycle has no corner for the split-friction patch")
+            t0, t1 = window_t
+            if start is None:  # the cycle up to the window (no outputs): its state there, exactly
+                start = sim.run(0.0, t0, None, rtol=RTOL, progress=lambda f: progress(0.9 * f)).segment_state(t0)
+            res = sim.run(t0, t1, CORNER_OUTPUT_STEP, rtol=RTOL, x0=start, extra_times=fine, progress=progress)
     except RuntimeError as err:
         raise LabError(f"the car could not be simulated: {err}") from err
     return car, ref, route, res
 
 
-def corner_window(ref: Reference, route: Route) -> tuple[float, float]:
-    """The split-friction corner alone: from 8 s before the corner (or, when the cycle stops on the
-    patch, 4 s before it pulls away: the car stands still there, a consistent start) to 12 s after
-    the patch ends, 20..40 s in all."""
+PEAK_STEP = 0.002  # s: the solver's dense output is read this often over the corner window for the extrema
+CORNER_MAX_DURATION = 60.0  # s
+
+
+def peak_times(t0: float, t1: float) -> np.ndarray:
+    """The times (multiples of PEAK_STEP, the same in every run) at which the graded extrema are read."""
+    k0, k1 = math.ceil(t0 / PEAK_STEP - 1e-6), math.floor(t1 / PEAK_STEP + 1e-6)
+    return np.round(np.arange(k0, k1 + 1) * PEAK_STEP, 9)
+
+
+def corner_window(ref: Reference, route: Route, shifts: np.ndarray) -> tuple[float, float]:
+    """The split-friction corner alone: it starts at the last gear shift before 8 s ahead of the
+    corner (or, when the cycle stops on the patch, before 4 s ahead of pulling away). The solver
+    restarts at every shift, so a run that starts there from the cycle's state integrates exactly as
+    the cycle run does. It ends 12 s after the patch (20..60 s in all)."""
     patch = route.patch
     corner = next(c for c in route.corners if c.s_start <= patch.s_start <= c.s_end)
     t_in = ref.time_at_distance(corner.s_start)
@@ -238,14 +268,23 @@ def corner_window(ref: Reference, route: Route) -> tuple[float, float]:
     if standing.any():
         k = int(np.flatnonzero(standing)[-1])  # the last standstill sample on the patch: it pulls away next
         t0 = max(t0, float(ref.t[k]) - 4.0)
+    before = shifts[shifts <= t0 + 1e-9]
+    t0 = float(before[-1]) if before.size else 0.0
     t_out = float(ref.t[min(int(np.searchsorted(ref.s, patch.s_end)), ref.t.size - 1)])
-    t1 = min(float(ref.t[-1]), max(t0 + 20.0, min(t0 + 40.0, t_out + 12.0)))
-    return round(t0, 2), round(t1, 2)
+    t1 = min(float(ref.t[-1]), max(t0 + 20.0, min(t0 + CORNER_MAX_DURATION, t_out + 12.0)))
+    return t0, round(t1, 2)
+
+
+def shift_times(p: AwdParameters, ref: Reference) -> np.ndarray:
+    """The car's gear-shift times on this reference (without building a simulation)."""
+    g = build_car(p, "off").driveline.gearbox.schedule(ref.v)
+    return ref.t[np.flatnonzero(np.diff(g)) + 1]
 
 
 def simulate(p: AwdParameters, mode: str, cycle: Cycle, window: str, progress: ProgressFn = no_progress):
     """One simulation; built-in cycles are kept (a few, in this process) so the reference answers of
-    the tasks reuse the runs a student just made instead of simulating the cycle again."""
+    the tasks reuse the runs a student just made instead of simulating the cycle again, and a corner
+    starts from a kept cycle run's state instead of integrating the cycle up to it."""
     if cycle.name not in BUILTIN_CYCLES:
         return _simulate(p, mode, cycle, window, progress)
     key = (_key(p), mode, cycle.name, window)
@@ -253,7 +292,12 @@ def simulate(p: AwdParameters, mode: str, cycle: Cycle, window: str, progress: P
         _CACHE.move_to_end(key)
         progress(1.0)
         return _CACHE[key]
-    out = _simulate(p, mode, cycle, window, progress)
+    start = None
+    whole = _CACHE.get((_key(p), mode, cycle.name, "cycle"))
+    if window == "corner" and whole is not None and whole[2].patch is not None:
+        t0 = corner_window(whole[1], whole[2], shift_times(p, whole[1]))[0]
+        start = whole[3].segment_state(t0)
+    out = _simulate(p, mode, cycle, window, progress, start)
     _CACHE[key] = out
     while len(_CACHE) > _CACHE_SIZE:
         _CACHE.popitem(last=False)
@@ -357,7 +401,10 @@ def _result(car: AwdCar, ref: Reference, route: Route, res: SimulationResult, wi
             _series("mu_right", [patch.mu_right] * 2, "-", "friction right")]))
     else:
         messages.append("this cycle has no slow stretch long enough for a corner: no route corners, no patch")
-    return Result(metrics=_metrics(car, ref, route, res, window), datasets=datasets, messages=messages)
+    metrics = _metrics(car, ref, route, res, window)
+    if window == "cycle":
+        messages.append(_breakdown_message(metrics))
+    return Result(metrics=metrics, datasets=datasets, messages=messages)
 
 
 def _metrics(car: AwdCar, ref: Reference, route: Route, res: SimulationResult, window: str) -> dict[str, Metric]:
@@ -377,20 +424,18 @@ def _metrics(car: AwdCar, ref: Reference, route: Route, res: SimulationResult, w
     v_err = (res.state("vx") - o["v_ref"]) * KMH
     m["speed_rms_error"] = Metric(float(np.sqrt(np.mean(v_err**2))), "km/h", "speed tracking error (RMS)")
     m["max_lateral_deviation"] = Metric(float(np.abs(o["lateral_error"]).max()), "m", "largest lateral deviation from the route")
+    if window == "cycle":
+        m["stops"] = Metric(float(ref.stops()), "-", "stops of the cycle (standstills after moving)")
+        m.update(_junction_metrics(route, res))
     patch = route.patch
     if patch is None:
-        for name, unit, label in (("max_prop_speed_difference_split", "rad/s", "largest propshaft speed difference on the patch"),
-                                  ("patch_arrival_error", "m", "distance error when the cycle reaches the patch")):
+        for name, unit, label in SPLIT_METRICS:
             m[name] = Metric(None, unit, label, note="no split-friction patch on this cycle")
         return m
+    m.update(_split_metrics(car, ref, patch, res))
+    if window == "cycle":
+        m.update(_outside_split_metrics(ref, route, res))
     s = res.state("station")
-    on = (s + car.cg_to_front >= patch.s_start) & (s - car.cg_to_rear <= patch.s_end)
-    if on.any():
-        m["max_prop_speed_difference_split"] = Metric(float(np.abs(o["prop_speed_difference"][on]).max()), "rad/s",
-                                                      "largest propshaft speed difference on the patch")
-    else:
-        m["max_prop_speed_difference_split"] = Metric(None, "rad/s", "largest propshaft speed difference on the patch",
-                                                      note="the car did not reach the patch in this window")
     t_patch = ref.time_at_distance(patch.s_start)
     if t[0] <= t_patch <= t[-1]:
         m["patch_arrival_error"] = Metric(float(abs(np.interp(t_patch, t, s) - patch.s_start)), "m",
@@ -399,6 +444,136 @@ def _metrics(car: AwdCar, ref: Reference, route: Route, res: SimulationResult, w
         m["patch_arrival_error"] = Metric(None, "m", "distance error when the cycle reaches the patch",
                                           note="the patch is outside this window")
     return m
+
+
+JUNCTION_RADIUS = 12.0  # m: corners up to this radius are junction turns (models.cycles.JUNCTION_RADII)
+JUNCTION_LOSSES = ("rear_diff", "coupling", "tyre_longitudinal", "tyre_lateral")
+
+
+def _junction_metrics(route: Route, res: SimulationResult) -> dict[str, Metric]:
+    """Where wind-up costs: the losses while the car is in a junction turn (tight, slow: the front
+    axle travels a longer path than the rear one), from the energy integrals at the times the car's
+    station enters and leaves each turn (the integrals are smooth: the output grid does not matter)."""
+    turns = [c for c in route.corners if c.radius <= JUNCTION_RADIUS]
+    station = np.maximum.accumulate(res.state("station"))
+    m = {"junction_turns": Metric(float(len(turns)), "-", "junction turns on the route (radius <= 12 m)"),
+         "junction_route_share": Metric(sum(c.s_end - c.s_start for c in turns) / float(route.s[-1]), "-",
+                                        "share of the route in junction turns")}
+    for name in JUNCTION_LOSSES:
+        e = res.energy(name)
+        total = 0.0
+        for c in turns:
+            ta, tb = np.interp([c.s_start, c.s_end], station, res.t, left=np.nan, right=np.nan)
+            if np.isfinite(ta) and np.isfinite(tb):
+                total += float(np.interp(tb, res.t, e) - np.interp(ta, res.t, e))
+        m[f"junction_loss_{name}"] = Metric(total / 1e3, "kJ", f"loss in the junction turns: {name.replace('_', ' ')}")
+    return m
+
+
+def _breakdown_message(metrics: dict[str, Metric]) -> str:
+    """Where this run's driveline and tyre energy went, in numbers from the run (the lab text refers
+    to it instead of quoting figures)."""
+    v = {k: x.value for k, x in metrics.items()}
+    in_turns = sum(v[f"junction_loss_{n}"] for n in JUNCTION_LOSSES)
+    return (f"Energy of this run: rear drive {v['loss_rear_diff']:.1f} kJ, coupling {v['loss_coupling']:.2f} kJ, "
+            f"tyre slip {v['loss_tyre_longitudinal']:.1f} kJ longitudinal + {v['loss_tyre_lateral']:.1f} kJ lateral, "
+            f"brakes {v['loss_brakes']:.0f} kJ. In the {v['junction_turns']:.0f} junction turns "
+            f"({100 * v['junction_route_share']:.1f} % of the route) rear drive, coupling and tyres lost {in_turns:.2f} kJ "
+            f"({v['junction_loss_tyre_longitudinal']:.2f} kJ of it longitudinal tyre slip). The cycle stops "
+            f"{v['stops']:.0f} times.")
+
+
+SPLIT_METRICS = (
+    ("max_prop_speed_difference_split", "rad/s", "largest propshaft speed difference on the patch"),
+    ("coupling_response_time", "s", "coupling torque at half its peak on the patch, after the slip speed rose through "
+                                     "1 rad/s (the last time before the peak)"),
+    ("max_speed_deficit_split", "km/h", "largest speed deficit against the cycle in the corner window"),
+    ("patch_arrival_error", "m", "distance error when the cycle reaches the patch"),
+)
+
+
+def _split_metrics(car: AwdCar, ref: Reference, patch, res: SimulationResult) -> dict[str, Metric]:
+    """The extrema in the corner window, from the solver's dense output every PEAK_STEP (``res.extra``,
+    the same times in the cycle run and in the corner run): the same value on any output grid."""
+    labels = {name: (unit, label) for name, unit, label in SPLIT_METRICS}
+
+    def metric(name, value, note=""):
+        return Metric(None if value is None else float(value), *labels[name], note=note)
+
+    X, tf = res.extra, res.extra_t
+    if tf.size == 0:
+        return {n: metric(n, None, "the corner window is outside this run") for n in labels if n != "patch_arrival_error"}
+    cp, rd = car.driveline.coupling, car.driveline.rear
+    w = X[I_W:I_W + 4]
+    dw = rd.ratio * 0.5 * (w[0] + w[1] - w[2] - w[3])
+    capacity, _ = coupling_capacity(cp.code, X[I_CAP], dw, cp.capacity, cp.preload, cp.gain, cp.exponent, cp.threshold,
+                                    cp.lag, 0.0)  # the capacity is the state (a command only moves its rate)
+    torque = np.abs(coupling_element(X[I_TW], dw, capacity, cp.stiffness, cp.damping)[0])
+    s = X[I_S]
+    on = (s + car.cg_to_front >= patch.s_start) & (s - car.cg_to_rear <= patch.s_end)
+    deficit = float(np.max(np.interp(tf, ref.t, ref.v) - X[3])) * KMH
+    out = {"max_speed_deficit_split": metric("max_speed_deficit_split", max(deficit, 0.0))}
+    if not on.any():
+        note = "the car did not reach the patch in this window"
+        return {**out, **{n: metric(n, None, note) for n in ("max_prop_speed_difference_split", "coupling_response_time")}}
+    out["max_prop_speed_difference_split"] = metric("max_prop_speed_difference_split", np.abs(dw[on]).max())
+    slipping = on & (np.abs(dw) >= 1.0)
+    peak = torque[on].max() if on.any() else 0.0
+    if not slipping.any() or peak <= 1.0:
+        out["coupling_response_time"] = metric("coupling_response_time", None,
+                                               "the slip speed stays below 1 rad/s" if not slipping.any()
+                                               else "the coupling carries no torque")
+    else:
+        # the engagement that makes the peak: the last time before the peak that the slip speed rose
+        # through 1 rad/s (a brief slip earlier on the patch, braking onto it, is another event)
+        i_peak = int(np.flatnonzero(on)[np.argmax(torque[on])])
+        rises = np.flatnonzero(slipping[1:i_peak + 1] & ~slipping[:i_peak]) + 1
+        k = int(rises[-1]) if rises.size else int(np.argmax(slipping))
+        half = np.flatnonzero(on & (torque >= 0.5 * peak) & (tf >= tf[k]))
+        out["coupling_response_time"] = metric("coupling_response_time",
+                                               tf[half[0]] - tf[k] if half.size else None,
+                                               "" if half.size else "not after the slip speed passed 1 rad/s")
+    return out
+
+
+REJOIN_AFTER = 60.0  # s after the cycle leaves the patch: the stop by which every mode is back on the cycle
+
+
+def split_stretch(ref: Reference, route: Route, t_start: float) -> tuple[float, float]:
+    """The stretch the split friction disturbs: from the corner window's start to the middle of the
+    cycle's first standstill that begins REJOIN_AFTER s after it leaves the patch (a front-wheel
+    drive falls behind on the patch and catches up after it; standing still, every mode is back at
+    the same place, at rest, with the engine idling). The cycle's end if there is none."""
+    t_out = ref.time_at_distance(route.patch.s_end)
+    still = ref.v <= 1e-3
+    starts = np.flatnonzero(still[1:] & ~still[:-1]) + 1
+    later = starts[ref.t[starts] >= t_out + REJOIN_AFTER]
+    if later.size == 0:
+        return t_start, float(ref.t[-1])
+    a = int(later[0])
+    b = a + int(np.argmax(~still[a:])) if (~still[a:]).any() else ref.t.size - 1
+    return t_start, float(ref.t[(a + b) // 2])
+
+
+def _outside_split_metrics(ref: Reference, route: Route, res: SimulationResult) -> dict[str, Metric]:
+    """Engine work and speed tracking outside the split-friction stretch (:func:`split_stretch`): there
+    every mode follows the cycle alike, so the engine work compares the drivelines at equal tracking
+    (the front-wheel drive's catching up after the patch costs brake energy of its own)."""
+    if res.extra_t.size == 0:
+        return {}
+    ta, tb = split_stretch(ref, route, float(res.extra_t[0]))
+    t = res.t
+    engine = res.energy("engine")
+    work = (engine[-1] - engine[0]) - (np.interp(tb, t, engine) - np.interp(ta, t, engine))
+    out = (t < ta) | (t > tb)
+    v_err = (res.state("vx")[out] - res.outputs["v_ref"][out]) * KMH
+    rejoin = float(abs(np.interp(tb, t, res.outputs["s_ref"]) - np.interp(tb, t, res.state("station"))))
+    return {"engine_work_equal_tracking": Metric(float(work) / 1e3, "kJ", "engine work outside the split-friction stretch",
+                                                 note=f"the cycle without {ta:.1f}..{tb:.1f} s (patch, and catching up "
+                                                      "after it)"),
+            "speed_rms_error_equal_tracking": Metric(float(np.sqrt(np.mean(v_err**2))), "km/h",
+                                                     "speed tracking error (RMS) outside the split-friction stretch"),
+            "distance_error_at_rejoin": Metric(rejoin, "m", "distance behind the cycle at the end of the stretch")}
 
 
 def run_cycle(p: AwdParameters, i: CycleInputs, progress: ProgressFn = no_progress) -> Result:
@@ -420,9 +595,9 @@ def run_coupling_map(p: AwdParameters, i: CouplingMapInputs, progress: ProgressF
                              f"coupling torque, {mode}"))
     progress(1.0)
     metrics = {"slip_speed_at_capacity": Metric(
-        (p.coupling_capacity - p.coupling_preload) / p.coupling_gain if p.coupling_gain > 0 else None, "rad/s",
-        "on-demand: slip speed where the torque reaches the capacity",
-        note="(T_max - T_pre) / k_w" if p.coupling_gain > 0 else "gain 0: the torque stays at the preload")}
+        p.coupling_threshold + ((p.coupling_capacity - p.coupling_preload) / p.coupling_gain) ** (1.0 / p.coupling_exponent)
+        if p.coupling_gain > 0 else None, "rad/s", "on-demand: slip speed where the torque reaches the capacity",
+        note="dw_0 + ((T_max - T_pre) / k_w)^(1/n)" if p.coupling_gain > 0 else "gain 0: the torque stays at the preload")}
     return Result(metrics=metrics, datasets=[Dataset("map", Series("slip_speed", "rad/s", dw, "front - rear propshaft speed"),
                                                      series)])
 
@@ -461,7 +636,7 @@ def _window_points_of(p_json: str, name: str, time: bytes, speed: bytes, window:
     elif route.patch is None:
         return 0  # the run refuses this cycle itself (no corner to drive)
     else:
-        rows = _time_rows(*corner_window(ref, route), CORNER_OUTPUT_STEP)
+        rows = _time_rows(*corner_window(ref, route, shift_times(p, ref)), CORNER_OUTPUT_STEP)
     route_rows = -(-route.s.size // _route_step(route))  # len(route.s[::step])
     patch = 2 * PATCH_COLUMNS if route.patch is not None else 0
     return rows * (1 + len(SIGNALS)) + route_rows * ROUTE_COLUMNS + patch  # one time series per signal
@@ -495,19 +670,23 @@ def _corner_metric(p: AwdParameters, mode: str, name: str) -> float | None:
 
 
 def _extra_energy(p: AwdParameters, mode: str) -> float:
-    base = _cycle_metric(p, "off", "engine_work")
-    return 100.0 * (_cycle_metric(p, mode, "engine_work") - base) / base
+    """At equal tracking: the engine work outside the split-friction stretch (metric
+    engine_work_equal_tracking), where every mode follows the cycle alike."""
+    base = _cycle_metric(p, "off", "engine_work_equal_tracking")
+    return 100.0 * (_cycle_metric(p, mode, "engine_work_equal_tracking") - base) / base
 
 
 TASKS = [
     Task("coupling_loss_cycle", "Run urban-cycle (urban-1080) with the coupling on demand: the energy lost in the "
          "coupling over the whole cycle.", unit="kJ", rtol=0.05,
          reference=lambda p: _cycle_metric(p, "on-demand", "loss_coupling")),
-    Task("extra_energy_on_demand", "Over urban-1080: the extra engine work of on-demand four-wheel drive against "
-         "front-wheel drive (coupling off), in percent of the front-wheel-drive engine work.", unit="%", atol=0.15,
+    Task("extra_energy_on_demand", "Over urban-1080, at equal tracking (metric engine_work_equal_tracking: the cycle "
+         "without the split-friction stretch): the extra engine work of on-demand four-wheel drive against "
+         "front-wheel drive (coupling off), in percent of the front-wheel-drive engine work.", unit="%", atol=0.05,
          reference=lambda p: _extra_energy(p, "on-demand")),
-    Task("extra_energy_locked", "Over urban-1080: the extra engine work with the coupling locked against front-wheel "
-         "drive, in percent.", unit="%", atol=0.15, reference=lambda p: _extra_energy(p, "locked")),
+    Task("extra_energy_locked", "Over urban-1080, at equal tracking (engine_work_equal_tracking): the extra engine "
+         "work with the coupling locked against front-wheel drive, in percent.", unit="%", atol=0.15,
+         reference=lambda p: _extra_energy(p, "locked")),
     Task("max_prop_speed_difference_off", "split-mu-corner with the coupling off: the largest front-rear propshaft "
          "speed difference on the patch.", unit="rad/s", rtol=0.05,
          reference=lambda p: _corner_metric(p, "off", "max_prop_speed_difference_split")),
@@ -525,7 +704,9 @@ METRICS = [MetricSpec("engine_work", "kJ", "engine work")] + [
     MetricSpec("driveline_loss", "kJ"), MetricSpec("driveline_loss_share", "-"),
     MetricSpec("kinetic_energy_change", "kJ"), MetricSpec("energy_balance_error", "-"),
     MetricSpec("speed_rms_error", "km/h"), MetricSpec("max_lateral_deviation", "m"),
-    MetricSpec("max_prop_speed_difference_split", "rad/s"), MetricSpec("patch_arrival_error", "m")]
+    MetricSpec("stops", "-"), MetricSpec("junction_turns", "-"), MetricSpec("junction_route_share", "-")] + [
+    MetricSpec(f"junction_loss_{n}", "kJ") for n in JUNCTION_LOSSES] + [MetricSpec("engine_work_equal_tracking", "kJ"),
+    MetricSpec("speed_rms_error_equal_tracking", "km/h"), MetricSpec("distance_error_at_rejoin", "m")] + [MetricSpec(n, u) for n, u, _ in SPLIT_METRICS]
 
 LOSS_POWERS = [f"P_{n}" for n in LOSS_NAMES]
 PLOTS_CYCLE = [
@@ -566,7 +747,13 @@ LAB = Lab(
             "against front-wheel drive, and the coupling's speeds and torques when one side of a corner is slippery.",
     # 2: the compiled right-hand side (models/vehicles/awd_kernel.py) rounds differently, so the solver
     # takes other steps and results move by ~1e-3 relative: cached version-1 runs are not served again
-    version="2",
+    # 3 (issue 22): R83's ECE-15, cycles linear between breakpoints; an on-demand coupling that acts on
+    # demand (new parameters coupling_exponent, coupling_threshold; new defaults), the coupling as a
+    # friction element with shaft compliance; an urban route (junction turns and bends); extrema from
+    # the dense output; the corner from the cycle's own state; extra energy at equal tracking. Every
+    # result moves: cached runs are not served again, and stored parameter sets keep model_version "2"
+    # (their reference answers were computed by version 2; a teacher re-rolls or re-sets them)
+    version="3",
     # loads the numba kernels (car, tyres, driveline): a forked run without them pays ~0.3 s CPU to load them
     warm_up="split-mu-corner",
     parameters=AwdParameters,
@@ -575,7 +762,7 @@ LAB = Lab(
                    "mode and your settings (cheap: no simulation).", CouplingMapInputs, run_coupling_map, output_points=coupling_map_points,
                    signals=[SignalSpec("coupling_torque", "N*m")], metrics=[MetricSpec("slip_speed_at_capacity", "rad/s")],
                    plots=[Plot("map", "Coupling torque against slip speed", "map",
-                               ["coupling_torque", "torque_off", "torque_on_demand", "torque_locked"])]),
+                               ["coupling_torque", "torque_off", "torque_on_demand", "torque_locked", "torque_active"])]),
         Experiment("urban-cycle", "Urban cycle", "The driver follows the cycle's speed and the route's corners; one "
                    "corner has a split-friction patch. Run it with the coupling off, on demand and locked.",
                    CycleInputs, run_cycle, signals=SIGNALS, metrics=METRICS, plots=PLOTS_CYCLE, animation=ANIMATION,
@@ -585,9 +772,10 @@ LAB = Lab(
                    output_points=cycle_points, output_inputs=("cycle", "custom_time"),
                    data_inputs=("custom_time", "custom_speed")),  # a cycle's points, not sweep values
         Experiment("split-mu-corner", "Split-friction corner", "The corner with the split-friction patch alone "
-                   "(20-40 s, same car, same entry speed as in the cycle).", CornerInputs, run_corner,
+                   "(20-60 s, same car, started from the cycle run's own state at the window's start: the same values "
+                   "as the cycle there).", CornerInputs, run_corner,
                    signals=SIGNALS, metrics=METRICS, plots=PLOTS_CORNER, animation=ANIMATION,
-                   duration=lambda i: 40.0, output_points=corner_points),
+                   duration=lambda i: CORNER_MAX_DURATION, output_points=corner_points),
     ],
     tasks=TASKS,
     text_file=TEXTS_DIR / "awd-coupling.md",
@@ -596,7 +784,8 @@ LAB = Lab(
         {"id": "gearbox", "kind": "Gearbox", "label": "gearbox i_g (5 gears, shift schedule), eta_g"},
         {"id": "front_diff", "kind": "OpenDifferential", "label": "front differential i_f, eta_f (open)"},
         {"id": "ptu", "kind": "IdealGear", "label": "power take-off (ratio i_r) to the front propshaft"},
-        {"id": "coupling", "kind": "Coupling", "label": "coupling: off / on demand (T_pre + k_w |dw|, lag tau_p) / locked"},
+        {"id": "coupling", "kind": "Coupling", "label": "coupling: off / on demand (T_pre + k_w max(|dw| - dw_0, 0)^n, lag tau_p) / locked; "
+                                                        "plates in series with the shafts' compliance"},
         {"id": "rear_diff", "kind": "OpenDifferential", "label": "rear differential i_r, eta_r (open)"},
         {"id": "wheels", "kind": "Wheel", "label": "four wheels: inertia, Magic Formula tyres with relaxation"},
         {"id": "body", "kind": "Body", "label": "planar body: x, y, yaw; load transfer; drag"},
