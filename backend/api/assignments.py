@@ -31,6 +31,7 @@ from backend.deps import DB, MAX_ID, CurrentUser, IdPath, get_assignment_for, ge
 from backend.api.labs import TaskOut, task_out
 from backend.api.uploads import CsvUpload, csv_request_body
 from backend.lti import services as lti_services
+from backend.lti.identity import OBSERVER
 from backend.errors import ERRORS, ApiError
 from labs.base import Lab, LabError
 
@@ -553,6 +554,9 @@ def submit(assignment_id: IdPath, body: SubmissionCreate, request: Request, user
     After the due date (students) or with no attempts left: 409.
     """
     a, role = mine.assignment, mine.role
+    if role == OBSERVER:
+        raise ApiError(403, "you observe this course (the LMS gave you the Mentor role): you can see the assignment "
+                            "but only students submit answers", code="observer_read_only")
     staff = is_staff(role)
     lab = _lab_of(a)
     if not staff and a.due_at is not None and _now() > a.due_at:

@@ -35,8 +35,9 @@ class CourseOut(BaseModel):
     code: str
     title: str
     created_at: datetime
-    my_role: Literal["admin", "teacher", "student"] = Field(
-        description="my role in this course; 'admin' for an admin who is not a member")
+    my_role: Literal["admin", "teacher", "student", "observer"] = Field(
+        description="my role in this course; 'admin' for an admin who is not a member; 'observer' (an LMS "
+                    "Mentor) sees the assignments and cannot submit")
 
 
 class MemberAdd(BaseModel):
@@ -50,7 +51,7 @@ class MemberAdd(BaseModel):
 
 class MemberOut(BaseModel):
     user: UserOut
-    role: Literal["teacher", "student"]
+    role: Literal["teacher", "student", "observer"]  # observer: only from an LMS (Mentor), read-only
 
 
 class MemberAdded(MemberOut):
@@ -69,7 +70,7 @@ class RosterAdded(BaseModel):
     username: str
     name: str
     already_member: bool = Field(description="true when the account was already in the course (nothing changed)")
-    role: Literal["teacher", "student"]
+    role: Literal["teacher", "student", "observer"]
 
 
 class RosterError(BaseModel):

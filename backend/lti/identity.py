@@ -5,9 +5,17 @@
   they sign in through the LMS. Name and email follow the LMS on every launch.
 - A context (LMS course) is mapped to one vdlab course, made on first launch (code from the LMS's
   label when free, else ``LTI<platform>-<context>``).
-- Roles (LIS vocabulary): Instructor, Administrator, ContentDeveloper or TeachingAssistant -> the
-  course role teacher, anything else (Learner, ...) -> student. The LMS is the truth for the course
-  role at each launch and roster sync; the global role of a new account is its first course role.
+- Roles (LIS v2): the course role comes from the *context* (membership) roles only, in the long form
+  (``http://purl.imsglobal.org/vocab/lis/v2/membership#Instructor``), as a sub-role
+  (``.../membership/Instructor#TeachingAssistant``: its principal role counts) or in the short form
+  (``Instructor``, what NRPS and some platforms send). Institution and system roles
+  (``.../institution/person#Instructor``: Canvas sends it for anyone who teaches *any* course) never
+  give a course role. Instructor, Administrator, ContentDeveloper, TeachingAssistant -> teacher;
+  Learner, Member, Manager, Officer -> student; Mentor (an observer, e.g. a parent) alone -> observer
+  (sees the assignment, never submits: nothing is graded or sent for them); no context role -> observer
+  too (nothing says they may submit). The highest wins (teacher > student > observer). The LMS is the
+  truth for the course role at each launch and roster sync; the global role of a new account is
+  teacher for a course teacher, student otherwise. The table is in docs/LTI.md.
 """
 
 from __future__ import annotations
@@ -25,14 +33,48 @@ from backend.db.races import create_or_winner
 from backend.db.tables import Course, LtiContext, LtiPlatform, LtiUser, Membership, User
 from backend.security import hash_password
 
-STAFF_ROLES = ("Instructor", "Administrator", "ContentDeveloper", "TeachingAssistant")
-def course_role(roles: Iterable[str]) -> str:
-    """'teacher' or 'student' from LTI role URIs (membership#Instructor...) or short names (NRPS)."""
-    for role in roles or ():
-        name = str(role).rsplit("#", 1)[-1].rsplit("/", 1)[-1]
-        if name in STAFF_ROLES:
-            return "teacher"
-    return "student"
+# Hand-written, not pylti1p3's roles.py: its StudentRole/StaffRole count institution roles, and it reads
+# a sub-role (membership/Mentor#X) by its sub-role name alone, without the principal role it belongs to.
+MEMBERSHIP_PREFIX = "http://purl.imsglobal.org/vocab/lis/v2/membership"
+LTI11_CONTEXT_PREFIX = "urn:lti:role:ims/lis/"  # LTI 1.1 context role URNs, still in some NRPS answers
+TEACHER_ROLES = frozenset({"Instructor", "Administrator", "ContentDeveloper", "TeachingAssistant"})
+STUDENT_ROLES = frozenset({"Learner", "Member", "Manager", "Officer"})
+OBSERVER_ROLES = frozenset({"Mentor"})
+OBSERVER = "observer"  # the course role of a read-only member (LMS Mentor): sees, never submits
+_RANK = {"teacher": 3, "student": 2, OBSERVER: 1}
+
+
+def context_role(role: Any) -> str | None:
+    """The principal context role named by one LTI role ("Instructor", "Learner", ...), or None when the
+    role is not a context role (institution, system, LTI system person roles, or unknown)."""
+    text = str(role or "").strip()
+    if text.startswith(MEMBERSHIP_PREFIX + "#"):
+        return text[len(MEMBERSHIP_PREFIX) + 1:] or None
+    if text.startswith(MEMBERSHIP_PREFIX + "/"):  # a sub-role: membership/<principal>#<sub-role>
+        principal, sep, _sub = text[len(MEMBERSHIP_PREFIX) + 1:].partition("#")
+        return principal if sep and principal else None
+    if text.startswith(LTI11_CONTEXT_PREFIX):  # urn:lti:role:ims/lis/Instructor[/TeachingAssistant]
+        return text[len(LTI11_CONTEXT_PREFIX):].split("/", 1)[0] or None
+    if re.fullmatch(r"[A-Za-z]+", text):  # the short form is a context role (LTI 1.3 core, A.2.3)
+        return text
+    return None
+
+
+def course_role(roles: Iterable[Any]) -> str:
+    """'teacher', 'student' or 'observer' from the launch's (or an NRPS member's) roles."""
+    best = OBSERVER
+    for role in roles if isinstance(roles, (list, tuple)) else ():
+        name = context_role(role)
+        mapped = ("teacher" if name in TEACHER_ROLES else "student" if name in STUDENT_ROLES
+                  else OBSERVER if name in OBSERVER_ROLES else None)
+        if mapped and _RANK[mapped] > _RANK[best]:
+            best = mapped
+    return best
+
+
+def global_role(course_role_: str) -> str:
+    """The global role of a new account made for this course role (an observer is no teacher)."""
+    return "teacher" if course_role_ == "teacher" else "student"
 
 
 def _username(db: Session, platform: LtiPlatform, sub: str) -> str:
@@ -62,7 +104,7 @@ def person(db: Session, platform: LtiPlatform, sub: str, name: Any, email: Any, 
 
     def create() -> User:
         user = User(username=_username(db, platform, sub), name=_clean_name(name), email=_clean_email(email),
-                    role=role, password_hash=hash_password(secrets.token_urlsafe(32)), must_change_password=False)
+                    role=global_role(role), password_hash=hash_password(secrets.token_urlsafe(32)), must_change_password=False)
         db.add(user)
         db.flush()
         db.add(LtiUser(platform_id=platform.id, sub=sub, user_id=user.id))

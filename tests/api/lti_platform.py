@@ -31,9 +31,23 @@ DEPLOYMENT = "deployment-1"
 CONTEXT = {"id": "course-ctx-1", "label": "VD-LMS", "title": "Vehicle dynamics (LMS)"}
 CLAIM = "https://purl.imsglobal.org/spec/lti/claim/"
 ROLE = "http://purl.imsglobal.org/vocab/lis/v2/membership#"
+SUB_ROLE = "http://purl.imsglobal.org/vocab/lis/v2/membership/"  # + "Instructor#TeachingAssistant"
+INSTITUTION_ROLE = "http://purl.imsglobal.org/vocab/lis/v2/institution/person#"
+SYSTEM_ROLE = "http://purl.imsglobal.org/vocab/lis/v2/system/person#"
 AGS_SCOPES = ["https://purl.imsglobal.org/spec/lti-ags/scope/lineitem",
               "https://purl.imsglobal.org/spec/lti-ags/scope/result.readonly",
               "https://purl.imsglobal.org/spec/lti-ags/scope/score"]
+
+
+def canvas_roles(*course_roles: str, teaches_somewhere: bool = False, account_admin: bool = False) -> list[str]:
+    """The roles claim as Canvas sends it: the course (membership) roles, plus institution roles that
+    say what the person is anywhere in the school (``institution/person#Instructor`` for anyone who
+    teaches any course, ``#Administrator`` for an account admin) and the system role ``User``."""
+    roles = [ROLE + r if "#" not in r else SUB_ROLE + r for r in course_roles]
+    roles.append(INSTITUTION_ROLE + ("Instructor" if teaches_somewhere else "Student"))
+    if account_admin:
+        roles += [INSTITUTION_ROLE + "Administrator", SYSTEM_ROLE + "Administrator"]
+    return roles + [SYSTEM_ROLE + "User"]
 
 
 def new_key() -> tuple[str, dict[str, Any]]:
@@ -65,6 +79,10 @@ class TestPlatform:
     fail_scores: int = 0  # answer the next N score posts with 503
     tokens: set[str] = field(default_factory=set)
     requests_seen: list[str] = field(default_factory=list)
+    # paging as Moodle and Canvas do it: at most page_size entries per answer, the next page in a
+    # ``Link: <...>; rel="next"`` header whose URL has an opaque cursor in mixed case (used exactly as sent)
+    page_size: int = 1000
+    cursors: dict[str, int] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         self.private_pem, jwk = new_key()
@@ -135,13 +153,18 @@ class TestPlatform:
             return 401, {}, {"error": "invalid token"}
         base = f"/api/contexts/{CONTEXT['id']}"
         if method == "GET" and path == f"{base}/memberships":
-            return 200, {"Content-Type": "application/vnd.ims.lti-nrps.v2.membershipcontainer+json"}, {
-                "id": url, "context": CONTEXT,
-                "members": [{"user_id": m.sub, "name": m.name, "email": m.email, "status": m.status,
-                             "roles": m.roles} for m in self.members]}
+            page, link = self._page(url, [{"user_id": m.sub, "name": m.name, "email": m.email, "status": m.status,
+                                           "roles": m.roles} for m in self.members])
+            if page is None:
+                return 400, {}, {"error": f"unknown cursor in {url}"}
+            return 200, {"Content-Type": "application/vnd.ims.lti-nrps.v2.membershipcontainer+json", **link}, {
+                "id": url, "context": CONTEXT, "members": page}
         if path == f"{base}/lineitems":
             if method == "GET":
-                return 200, {}, self.lineitems
+                page, link = self._page(url, self.lineitems)
+                if page is None:
+                    return 400, {}, {"error": f"unknown cursor in {url}"}
+                return 200, link, page
             return 201, {}, self.create_lineitem(json.loads(body))
         if method == "POST" and path.startswith(f"{base}/lineitems/") and path.endswith("/scores"):
             if self.fail_scores > 0:
@@ -151,6 +174,22 @@ class TestPlatform:
             self.scores.append({"lineitem": url[: -len("/scores")], **score})
             return 200, {}, {}
         return 404, {}, {"error": f"no {method} {path}"}
+
+    def _page(self, url: str, entries: list) -> tuple[list | None, dict[str, str]]:
+        """One page of ``entries`` for this URL (None: a cursor this platform never gave out, e.g. one
+        that was lowercased), and the Link header to the next page."""
+        u = urlparse(url)
+        cursor = (parse_qs(u.query).get("PageCursor") or [None])[0]
+        if cursor is not None and cursor not in self.cursors:
+            return None, {}
+        start = self.cursors.get(cursor, 0) if cursor else 0
+        page = entries[start:start + self.page_size]
+        if start + self.page_size >= len(entries):
+            return page, {}
+        nxt = f"Pg{len(self.cursors)}X{secrets.token_hex(4).upper()}qZ"  # opaque, mixed case
+        self.cursors[nxt] = start + self.page_size
+        link = f"{u.scheme}://{u.netloc}{u.path}?PageCursor={nxt}"
+        return page, {"Link": f'<{link}>; rel="next", <{u.scheme}://{u.netloc}{u.path}>; rel="first"'}
 
     def _token(self, form: dict[str, list[str]]) -> tuple[int, dict, Any]:
         assertion = (form.get("client_assertion") or [""])[0]
