@@ -4,7 +4,8 @@ For the LMS (no vdlab sign-in; the messages are signed):
     GET  /lti/jwks            the tool's public keys
     GET|POST /lti/login       OIDC third-party login initiation -> 302 to the platform's auth URL
     POST /lti/launch          the id_token: validated, mapped to an account and course, signed in
-                              (session cookie), 303 to the assignment (or the deep-linking page)
+                              (session cookie), 303 to the assignment (or the deep-linking page);
+                              a refusal is a page for the person in the LMS frame (JSON when asked for)
 Teachers:
     POST /lti/deep-link/{launch_id}         pick (or create) the assignment; the signed response for the LMS
     POST /courses/{id}/lti/roster-sync      NRPS: the LMS course's members become course members
@@ -28,7 +29,7 @@ from backend.db.tables import Assignment, LtiContext, LtiPlatform
 from backend.deps import CSRF_COOKIE, DB, MAX_ID, SESSION_COOKIE, CurrentUser, IdPath, SettingsDep, get_assignment_for, get_course_for, \
     require_global_role
 from backend.errors import ERRORS, ApiError
-from backend.lti import keys, launch as lti_launch, platforms, services
+from backend.lti import keys, launch as lti_launch, platforms, refusal as lti_refusal, services
 from backend.lti.adapter import http_session
 from backend.security import issue_token
 from labs.base import LabError
@@ -155,9 +156,22 @@ def jwks(db: DB) -> JwksOut:
     return JwksOut(**keys.jwks(db))
 
 
+def _refused(request: Request, db, exc: ApiError, step: str, looked_up: dict) -> Response:
+    """A refused login or launch: nothing it did is kept; a page for the person in the LMS frame (JSON
+    for a client that asks for JSON: the ApiError is raised again), the same words in the log."""
+    db.rollback()
+    out = lti_refusal.refused(exc, step, looked_up, request.headers.get("accept", ""))
+    if isinstance(out, ApiError):
+        raise out
+    return out
+
+
 def _login(request: Request, params: dict[str, Any], db, settings) -> Response:
     launch_url = platforms.tool_urls(_base(request))["launch_url"]
-    return lti_launch.login_redirect(db, params, request.cookies, _secure(request, settings), launch_url)
+    try:
+        return lti_launch.login_redirect(db, params, request.cookies, _secure(request, settings), launch_url)
+    except ApiError as exc:
+        return _refused(request, db, exc, "login", lti_refusal.looked_up_in_login(params))
 
 
 @router.get("/lti/login", status_code=302, response_class=Response, responses={302: REDIRECT, **ERRORS},
@@ -189,8 +203,11 @@ def login_post(request: Request, db: DB, settings: SettingsDep,
              summary="The LTI launch (id_token): signs the LMS user in and opens the linked assignment")
 def launch(request: Request, db: DB, settings: SettingsDep,
            id_token: Annotated[str, Form(max_length=100_000)], state: Annotated[str, Form(max_length=500)]) -> Response:
-    result = lti_launch.handle_launch(db, {"id_token": id_token, "state": state}, request.cookies,
-                                      _secure(request, settings), http_session(request.app.state))
+    try:
+        result = lti_launch.handle_launch(db, {"id_token": id_token, "state": state}, request.cookies,
+                                          _secure(request, settings), http_session(request.app.state))
+    except ApiError as exc:
+        return _refused(request, db, exc, "launch", lti_refusal.looked_up_in_token(id_token))
     if result.kind == "deep_link":
         target = f"/#/lti/deep-link/{result.launch_id}"
     elif result.assignment_id is not None:

@@ -16,6 +16,7 @@ from typing import Any, Mapping
 import requests
 from pylti1p3.cookie import CookieService
 from pylti1p3.deployment import Deployment
+from pylti1p3.exception import LtiException
 from pylti1p3.launch_data_storage.base import LaunchDataStorage
 from pylti1p3.message_launch import MessageLaunch
 from pylti1p3.oidc_login import OIDCLogin
@@ -179,6 +180,9 @@ class DbToolConf(ToolConfAbstract):
             return rows[0] if len(rows) == 1 else None
         return next((p for p in rows if p.client_id == client_id), None)
 
+    def client_ids(self, iss: str) -> set[str]:
+        return set(self._db.scalars(select(LtiPlatform.client_id).where(LtiPlatform.issuer == iss)))
+
     def find_registration_by_issuer(self, iss: str, *args: Any, **kwargs: Any) -> Registration | None:
         p = self.platform(iss, None)
         return registration_of(self._db, p) if p else None
@@ -221,5 +225,40 @@ class Login(OIDCLogin):
 
 
 class Launch(MessageLaunch):
+    """pylti1p3's launch with the OIDC / LTI 1.3 token rules it leaves out (core 5.1.2, OIDC core 3.1.3.7):
+
+    - ``exp`` and ``iat`` are required (PyJWT checks them only when present);
+    - the client id is the ``aud`` entry this tool is registered as, wherever it stands in a list
+      (pylti1p3 takes ``aud[0]`` and refused ``[other, us]``);
+    - ``azp`` is required with several audiences, and whenever present it must be this tool's client id.
+    """
+
+    def __init__(self, *args: Any, **kwargs: Any):
+        super().__init__(*args, **kwargs)
+        self.set_jwt_verify_options({"verify_aud": False, "require": ["exp", "iat"]})  # aud: checked below
+
     def _get_request_param(self, key: str) -> Any:
         return self._request.get_param(key)
+
+    def get_client_id(self) -> str:
+        body = self._get_jwt_body()
+        aud = body.get("aud")
+        if not isinstance(aud, list):
+            return aud  # type: ignore[return-value]
+        known = self._tool_config.client_ids(str(body.get("iss") or ""))
+        ours = [a for a in aud if a in known]
+        if body.get("azp") in ours:  # OIDC: azp names the party the token is for
+            return body["azp"]
+        return ours[0] if ours else (aud[0] if aud else None)  # type: ignore[return-value]
+
+    def validate_registration(self) -> "Launch":
+        super().validate_registration()
+        body = self._get_jwt_body()
+        aud, azp = body.get("aud"), body.get("azp")
+        if isinstance(aud, list) and len(aud) > 1 and azp is None:
+            raise LtiException("the id_token has several audiences and no azp (LTI 1.3 core 5.1.2 requires it)")
+        if azp is not None and azp != self._registration.get_client_id():
+            raise LtiException(f"azp {str(azp)[:200]!r} is not this tool's client id")
+        if isinstance(aud, list) and self._registration.get_client_id() not in aud:
+            raise LtiException("the tool's client id is not in aud")
+        return self

@@ -2,9 +2,10 @@
 
 pylti1p3 checks the state (cookie set at login), the nonce (one we issued), the registration
 (issuer + client id = the ``aud``), the signature against the platform's JWKS (fetched from the
-registered URL), ``exp``/``iat`` (PyJWT), the deployment id and the message claims. Added here:
-the nonce is *used up* (pylti1p3 only checks that it was issued, so the same id_token posted twice
-would pass: a replay), and with several audiences ``azp`` must be our client id (LTI 1.3 core 5.1.2).
+registered URL), ``exp``/``iat`` (PyJWT), the deployment id and the message claims; the adapter's
+:class:`~backend.lti.adapter.Launch` adds what pylti1p3 leaves out (``exp``/``iat`` required, the client
+id anywhere in ``aud``, ``azp``). Added here: the nonce is *used up* (pylti1p3 only checks that it was
+issued, so the same id_token posted twice would pass: a replay).
 """
 
 from __future__ import annotations
@@ -67,7 +68,13 @@ def validate(db: Session, params: Mapping[str, Any], cookies: Mapping[str, str],
     try:
         data = launch.get_launch_data()
     except LtiException as exc:
-        raise _rejected(str(exc)) from None
+        message = str(exc)
+        if message.startswith("Registration not found"):  # pylti1p3's words do not say what was looked for
+            message = ("no platform is registered in vdlab with this issuer and client id "
+                       "(Registration not found.)")
+        elif message == "Unable to find deployment":
+            message = "this deployment id is not registered for the platform in vdlab (Unable to find deployment)"
+        raise _rejected(message) from None
     except (KeyError, TypeError, ValueError, AttributeError) as exc:
         # a token pylti1p3 trips over (no kid in the header, a claim of the wrong type): refused, not a 500
         raise _rejected(f"malformed id_token ({type(exc).__name__}: {exc})") from None
@@ -76,9 +83,6 @@ def validate(db: Session, params: Mapping[str, Any], cookies: Mapping[str, str],
     # used once: a second launch with the same id_token (or nonce) finds it gone
     if not storage.take(service._get_key("nonce", str(data.get("nonce")))):
         raise _rejected("this id_token was used already (replay)")
-    aud = data.get("aud")
-    if isinstance(aud, list) and len(aud) > 1 and data.get("azp") != launch.get_client_id():
-        raise _rejected("several audiences and azp is not this tool's client id")
     return launch
 
 

@@ -28,8 +28,13 @@ def platform(app, client, people):
     return p
 
 
-def browser(app) -> TestClient:
-    return TestClient(app)  # its own cookie jar: one person's browser
+def browser(app, accept: str = "application/json") -> TestClient:
+    """One person's browser (its own cookie jar). JSON refusals by default (what these tests read);
+    ``accept=BROWSER_ACCEPT`` for what a browser's form post asks for (a refusal is then a page)."""
+    return TestClient(app, headers={"Accept": accept})
+
+
+BROWSER_ACCEPT = "text/html,application/xhtml+xml,application/xml;q=0.9,*/*;q=0.8"
 
 
 def launch(b: TestClient, platform: lp.TestPlatform, sub: str, roles: list[str], **claims):
@@ -310,3 +315,70 @@ def test_concurrent_first_launches_of_one_person_make_one_account_course_and_mem
         assert [(m.course_id, m.role) for m in members] == [(contexts[0].course_id, "student")]
     for b in browsers:
         assert b.get(f"{API}/auth/me").json()["id"] == links[0].user_id
+
+
+# --------------------------------------------------------------------------------------------
+# token checks to the letter of LTI 1.3 core 5.1.2 / OIDC core 3.1.3.7 (issue 21, finding 4)
+# --------------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("case, claims, says", [
+    ("no exp", {"exp": None}, "exp"),
+    ("no iat", {"iat": None}, "iat"),
+    ("wrong azp with one audience", {"azp": "someone-else"}, "azp"),
+    ("several audiences, azp another one", {"aud": ["other", lp.CLIENT_ID], "azp": "other"}, "azp"),
+    ("several audiences, none of them us", {"aud": ["other", "more"], "azp": "other"}, "Registration not found"),
+])
+def test_token_claims_checked_to_the_letter(app, platform, case, claims, says):
+    b = browser(app)
+    r, _t, _a = launch(b, platform, "s-l", [lp.ROLE + "Learner"], **claims)
+    assert says in _reject(b, r), case
+
+
+@pytest.mark.parametrize("claims", [
+    {"aud": ["other", lp.CLIENT_ID], "azp": lp.CLIENT_ID},  # the client id need not come first
+    {"aud": [lp.CLIENT_ID], "azp": lp.CLIENT_ID},
+    {"aud": lp.CLIENT_ID, "azp": lp.CLIENT_ID},
+])
+def test_client_id_found_wherever_it_stands_in_aud(app, platform, claims):
+    b = browser(app)
+    r, _t, _a = launch(b, platform, lp.unique_sub(), [lp.ROLE + "Learner"], **claims)
+    assert r.status_code == 303, r.text
+
+
+# --------------------------------------------------------------------------------------------
+# refusals for a person in the LMS frame (issue 21, finding 5)
+# --------------------------------------------------------------------------------------------
+
+
+def test_refused_launch_is_a_page_for_the_person_and_says_what_was_looked_up(app, platform, caplog):
+    import logging
+
+    b = browser(app, accept=BROWSER_ACCEPT)
+    with caplog.at_level(logging.WARNING, logger="vdlab.lti"):
+        r, _t, _a = launch(b, platform, "s-h", [lp.ROLE + "Learner"], iss="https://unknown-lms.test",
+                           **{lp.CLAIM + "deployment_id": "dep-42"})
+    assert r.status_code == 401 and r.headers["content-type"].startswith("text/html"), r.text
+    page = r.text
+    assert 'data-testid="lti-refusal"' in page and '/css/app.css' in page
+    assert "no platform is registered in vdlab with this issuer and client id" in page
+    for looked_up in ("https://unknown-lms.test", lp.CLIENT_ID, "dep-42"):
+        assert looked_up in page
+    assert "vdlab_session" not in b.cookies
+    (record,) = [rec for rec in caplog.records if "refused" in rec.getMessage()]
+    assert "https://unknown-lms.test" in record.getMessage() and "dep-42" in record.getMessage()
+    assert "no platform is registered" in record.getMessage()
+
+
+def test_refusal_page_escapes_what_the_lms_sent(app, platform):
+    b = browser(app, accept=BROWSER_ACCEPT)
+    r, _t, _a = launch(b, platform, "s-h", [lp.ROLE + "Learner"], **{lp.CLAIM + "deployment_id": "<script>x</script>"})
+    assert r.status_code == 401
+    assert "<script>x</script>" not in r.text and "&lt;script&gt;x&lt;/script&gt;" in r.text
+
+
+def test_refused_login_is_a_page_too(app, platform):
+    r = browser(app, accept=BROWSER_ACCEPT).get(f"{API}/lti/login", params={
+        "iss": "https://nobody.test", "login_hint": "x", "client_id": "cid-7"}, follow_redirects=False)
+    assert r.status_code == 400 and 'data-testid="lti-refusal"' in r.text
+    assert "https://nobody.test" in r.text and "cid-7" in r.text
