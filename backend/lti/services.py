@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import html
 import logging
+import re
 import threading
 from datetime import datetime, timedelta, timezone
 from typing import Any
@@ -51,8 +52,24 @@ def _now() -> datetime:
     return datetime.now(timezone.utc)
 
 
+class ExactLinkConnector(ServiceConnector):
+    """pylti1p3's connector with the next-page link used exactly as the platform sent it: pylti1p3
+    lowercases the whole Link header before reading it, so an opaque cursor in mixed case (Moodle's
+    paths, Canvas's page tokens) became another URL (a 400/404 from the platform: the roster sync's 502).
+    Link relations are case-insensitive (RFC 8288), the URL is not."""
+
+    _NEXT = re.compile(r'<([^>]*)>\s*;[^,]*?\brel\s*=\s*"?next"?', re.IGNORECASE)
+
+    def make_service_request(self, *args: Any, **kwargs: Any):  # type: ignore[override]
+        out = super().make_service_request(*args, **kwargs)
+        link = next((v for k, v in out["headers"].items() if k.lower() == "link"), "")
+        match = self._NEXT.search(str(link).replace("\n", " "))
+        out["next_page_url"] = match.group(1).strip() if match else None
+        return out
+
+
 def _connector(db: Session, platform: LtiPlatform, http) -> ServiceConnector:
-    return ServiceConnector(registration_of(db, platform), http)
+    return ExactLinkConnector(registration_of(db, platform), http)
 
 
 # --------------------------------------------------------------------------------------------

@@ -382,3 +382,44 @@ def test_refused_login_is_a_page_too(app, platform):
         "iss": "https://nobody.test", "login_hint": "x", "client_id": "cid-7"}, follow_redirects=False)
     assert r.status_code == 400 and 'data-testid="lti-refusal"' in r.text
     assert "https://nobody.test" in r.text and "cid-7" in r.text
+
+
+# --------------------------------------------------------------------------------------------
+# paging links used exactly as sent (issue 21, finding 3)
+# --------------------------------------------------------------------------------------------
+
+
+def test_roster_pages_with_a_mixed_case_cursor(app, platform):
+    teacher = browser(app)
+    r, _t, _a = launch(teacher, platform, "t-p", [lp.ROLE + "Instructor"])
+    course_id = int(r.headers["location"].rsplit("/", 1)[-1])
+    platform.page_size = 2
+    platform.members = [lp.Member("t-p", "Teacher", [lp.ROLE + "Instructor"])] + \
+        [lp.Member(f"s-p{i}", f"Student {i}", [lp.ROLE + "Learner"]) for i in range(4)]
+    r = teacher.post(f"{API}/courses/{course_id}/lti/roster-sync", headers=csrf(teacher))
+    assert r.status_code == 200, r.text
+    assert r.json()["members"] == 5 and r.json()["new_memberships"] == 4
+    pages = [seen for seen in platform.requests_seen if seen.startswith("GET /api/contexts/course-ctx-1/memberships")]
+    assert len(pages) == 3  # every page, each by its cursor as sent (a lowercased one is a 400 there)
+
+
+def test_line_items_page_with_a_mixed_case_cursor(app, platform, fake_lab):  # noqa: F811
+    app.state.lti_send_in_background = False
+    teacher = browser(app)
+    r, _t, _a = launch(teacher, platform, "t-q", [lp.ROLE + "Instructor"], message_type="LtiDeepLinkingRequest")
+    launch_id = r.headers["location"].rsplit("/", 1)[-1]
+    aid = teacher.post(f"{API}/lti/deep-link/{launch_id}", headers=csrf(teacher), json={"lab": FAKE_LAB.id}).json()["assignment_id"]
+    for i in range(3):  # other tools' columns first: vdlab's is on the last page
+        platform.create_lineitem({"label": f"Other {i}", "scoreMaximum": 10, "tag": f"other-{i}"})
+    mine = platform.create_lineitem({"label": "vdlab", "scoreMaximum": 100, "tag": f"vdlab-assignment-{aid}"})
+    platform.page_size = 1
+    student = browser(app)
+    r, _t, _a = launch(student, platform, "s-q", [lp.ROLE + "Learner"], custom={"assignment_id": str(aid)})
+    r = student.post(f"{API}/assignments/{aid}/submissions", headers=csrf(student), json={"answers": {"stop_time": "1 s"}})
+    assert r.status_code == 201, r.text
+    with app.state.sessionmaker() as db:
+        assert services.deliver_due(db, app.state.lti_http) == {"sent": 1, "retry": 0, "failed": 0}
+        db.commit()
+    assert len(platform.lineitems) == 4  # found on page 4, not made again
+    (score,) = platform.scores
+    assert score["lineitem"] == mine["id"]
