@@ -205,7 +205,8 @@ def launch(request: Request, db: DB, settings: SettingsDep,
            id_token: Annotated[str, Form(max_length=100_000)], state: Annotated[str, Form(max_length=500)]) -> Response:
     try:
         result = lti_launch.handle_launch(db, {"id_token": id_token, "state": state}, request.cookies,
-                                          _secure(request, settings), http_session(request.app.state))
+                                          _secure(request, settings), http_session(request.app.state),
+                                          platforms.tool_urls(_base(request))["launch_url"])
     except ApiError as exc:
         return _refused(request, db, exc, "launch", lti_refusal.looked_up_in_token(id_token))
     if result.kind == "deep_link":

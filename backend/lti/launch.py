@@ -12,6 +12,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from typing import Any, Mapping
+from urllib.parse import urlparse
 
 from pylti1p3.exception import LtiException, OIDCException
 from sqlalchemy import select
@@ -33,9 +34,27 @@ def _rejected(message: str) -> ApiError:
     return ApiError(401, f"LTI launch rejected: {message}", code="lti_rejected")
 
 
+def redirect_target_problem(url: Any, tool_url: str | None = None) -> str | None:
+    """Why ``url`` may not be sent a browser to (None: it may). http(s) with a host only (a
+    ``javascript:`` or ``data:`` URL would run script in vdlab's origin); with ``tool_url``, on the
+    tool's own origin too (its host and port; https also for a tool behind a TLS proxy that sees http)."""
+    u = urlparse(str(url or ""))
+    if u.scheme not in ("http", "https") or not u.netloc:
+        return "is not an http(s) URL"
+    if tool_url is not None:
+        tool = urlparse(tool_url)
+        if u.netloc.lower() != tool.netloc.lower() or u.scheme not in (tool.scheme, "https"):
+            return f"is not on vdlab's own origin ({tool.scheme}://{tool.netloc})"
+    return None
+
+
 def login_redirect(db: Session, params: Mapping[str, Any], cookies: Mapping[str, str], secure: bool,
                    launch_url: str):
     """The platform's third-party login initiation -> 302 to its auth URL, with state cookie and nonce."""
+    target = params.get("target_link_uri")
+    if target is not None and (problem := redirect_target_problem(target, launch_url)):
+        raise ApiError(400, f"LTI login: the target_link_uri {problem}", code="lti_login",
+                       fields=[{"field": "target_link_uri", "message": problem}])
     request = LtiRequest(params, cookies, secure)
     storage = DbLaunchStorage(db)
     purge_expired(db)
@@ -87,9 +106,15 @@ def validate(db: Session, params: Mapping[str, Any], cookies: Mapping[str, str],
 
 
 def handle_launch(db: Session, params: Mapping[str, Any], cookies: Mapping[str, str], secure: bool,
-                  http) -> LaunchResult:
+                  http, launch_url: str) -> LaunchResult:
     launch = validate(db, params, cookies, secure, http)
     data = launch.get_launch_data()
+    if (problem := redirect_target_problem(data.get(CLAIM + "target_link_uri"), launch_url)) is not None:
+        raise _rejected(f"the target_link_uri {problem}")
+    if launch.is_deep_link_launch():
+        return_url = (data.get(DL_CLAIM) or {}).get("deep_link_return_url")
+        if (problem := redirect_target_problem(return_url)) is not None:
+            raise _rejected(f"the deep_link_return_url {problem}")
     platform = DbToolConf(db).platform(data["iss"], launch.get_client_id())
     deployment_id = str(data.get(CLAIM + "deployment_id"))
     role = identity.course_role(data.get(CLAIM + "roles") or [])

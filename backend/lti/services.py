@@ -37,7 +37,7 @@ from backend.db.tables import (Assignment, LtiContext, LtiPlatform, LtiResourceL
 from backend.errors import ApiError
 from backend.lti import identity
 from backend.lti.adapter import http_session, registration_of
-from backend.lti.launch import AGS_CLAIM, restore
+from backend.lti.launch import AGS_CLAIM, redirect_target_problem, restore
 from labs.base import LabError
 
 log = logging.getLogger("vdlab.lti")
@@ -90,6 +90,8 @@ def deep_link_response(db: Session, launch_id: str, assignment: Assignment, laun
     deep_link = launch.get_deep_link()
     jwt_value = deep_link.get_response_jwt([resource])
     return_url = data["https://purl.imsglobal.org/spec/lti-dl/claim/deep_linking_settings"]["deep_link_return_url"]
+    if (problem := redirect_target_problem(return_url)) is not None:  # checked at the launch too
+        raise ApiError(409, f"the LMS's deep_link_return_url {problem}: nothing to send the content to")
     # pylti1p3's get_response_form_html does not escape the return URL; this does
     form = (f'<form id="lti-deep-link" action="{html.escape(return_url)}" method="POST">'
             f'<input type="hidden" name="JWT" value="{html.escape(jwt_value)}"></form>'

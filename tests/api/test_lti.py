@@ -423,3 +423,42 @@ def test_line_items_page_with_a_mixed_case_cursor(app, platform, fake_lab):  # n
     assert len(platform.lineitems) == 4  # found on page 4, not made again
     (score,) = platform.scores
     assert score["lineitem"] == mine["id"]
+
+
+# --------------------------------------------------------------------------------------------
+# redirect targets: http(s) only, target_link_uri on the tool's own origin (issue 21, finding 7)
+# --------------------------------------------------------------------------------------------
+
+DL = "https://purl.imsglobal.org/spec/lti-dl/claim/deep_linking_settings"
+
+
+@pytest.mark.parametrize("return_url", ["javascript:alert(document.cookie)", "data:text/html,<script>x</script>",
+                                        "//no-scheme.test/return"])
+def test_deep_link_return_url_must_be_http(app, platform, return_url):
+    b = browser(app)
+    r, _t, _a = launch(b, platform, "t-j", [lp.ROLE + "Instructor"], message_type="LtiDeepLinkingRequest",
+                       **{DL: {"deep_link_return_url": return_url, "accept_types": ["ltiResourceLink"],
+                               "accept_presentation_document_targets": ["iframe"]}})
+    assert "deep_link_return_url is not an http(s) URL" in _reject(b, r)
+
+
+@pytest.mark.parametrize("target, says", [
+    ("javascript:alert(1)", "not an http(s) URL"),
+    ("https://elsewhere.test/api/v1/lti/launch", "not on vdlab's own origin"),
+    ("http://testserver:8080/api/v1/lti/launch", "not on vdlab's own origin"),
+])
+def test_target_link_uri_on_the_tools_own_origin(app, platform, target, says):
+    b = browser(app)
+    r, _t, _a = launch(b, platform, "s-t", [lp.ROLE + "Learner"], **{lp.CLAIM + "target_link_uri": target})
+    assert says in _reject(b, r)
+    r = b.get(f"{API}/lti/login", params={"iss": lp.ISSUER, "login_hint": "h", "client_id": lp.CLIENT_ID,
+                                          "target_link_uri": target}, follow_redirects=False)
+    assert r.status_code == 400 and says in r.json()["error"]["message"], r.text
+
+
+def test_target_link_uri_https_of_the_same_host_is_accepted(app, platform):
+    """Behind a TLS proxy that forwards plain http the LMS still says https://<vdlab's host>."""
+    b = browser(app)
+    r, _t, _a = launch(b, platform, lp.unique_sub(), [lp.ROLE + "Learner"],
+                       **{lp.CLAIM + "target_link_uri": "https://testserver/api/v1/lti/launch"})
+    assert r.status_code == 303, r.text

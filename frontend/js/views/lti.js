@@ -25,7 +25,12 @@ export async function deepLinkView({ launch }) {
     status.textContent = "Sending to the LMS…";
     try {
       const out = await api.post(`/lti/deep-link/${encodeURIComponent(launch)}`, kind === "a" ? { assignment_id: Number(id) } : { lab: id });
-      // the signed response goes to the LMS as a form post (the LMS's deep_link_return_url)
+      // the signed response goes to the LMS as a form post (the LMS's deep_link_return_url); the server
+      // checked it is http(s), and so does the page: a javascript: URL would run in vdlab's origin
+      if (!["http:", "https:"].includes(new URL(out.return_url, location.href).protocol)) {
+        status.textContent = "The LMS's return address is not an http(s) URL: nothing was sent.";
+        return;
+      }
       const post = h("form", { method: "POST", action: out.return_url }, h("input", { type: "hidden", name: "JWT", value: out.jwt }));
       document.body.append(post);
       post.submit();
