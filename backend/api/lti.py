@@ -16,21 +16,27 @@ Admins:
 
 from __future__ import annotations
 
+import asyncio
 from datetime import datetime
 from typing import Annotated, Any
 
 from fastapi import APIRouter, Form, Path, Query, Request, Response
+from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import RedirectResponse
 from pydantic import BaseModel, ConfigDict, Field
+from pylti1p3.exception import LtiException
 from sqlalchemy import event, select
 
 import labs
+from backend import admission
+from backend.api.auth import client_address
 from backend.db.tables import Assignment, LtiContext, LtiPlatform
 from backend.deps import CSRF_COOKIE, DB, MAX_ID, SESSION_COOKIE, CurrentUser, IdPath, SettingsDep, get_assignment_for, get_course_for, \
     require_global_role
 from backend.errors import ERRORS, ApiError
 from backend.lti import keys, launch as lti_launch, platforms, refusal as lti_refusal, services
 from backend.lti.adapter import http_session
+from backend.lti.keysets import key_set_cache
 from backend.security import issue_token
 from labs.base import LabError
 
@@ -169,7 +175,8 @@ def _refused(request: Request, db, exc: ApiError, step: str, looked_up: dict) ->
 def _login(request: Request, params: dict[str, Any], db, settings) -> Response:
     launch_url = platforms.tool_urls(_base(request))["launch_url"]
     try:
-        return lti_launch.login_redirect(db, params, request.cookies, _secure(request, settings), launch_url)
+        return lti_launch.login_redirect(db, params, request.cookies, _secure(request, settings), launch_url,
+                                         client_address(request))
     except ApiError as exc:
         return _refused(request, db, exc, "login", lti_refusal.looked_up_in_login(params))
 
@@ -201,12 +208,26 @@ def login_post(request: Request, db: DB, settings: SettingsDep,
 
 @router.post("/lti/launch", status_code=303, response_class=Response, responses={303: REDIRECT, **ERRORS},
              summary="The LTI launch (id_token): signs the LMS user in and opens the linked assignment")
-def launch(request: Request, db: DB, settings: SettingsDep,
-           id_token: Annotated[str, Form(max_length=100_000)], state: Annotated[str, Form(max_length=500)]) -> Response:
+async def launch(request: Request, db: DB, settings: SettingsDep,
+                 id_token: Annotated[str, Form(max_length=100_000)],
+                 state: Annotated[str, Form(max_length=500)]) -> Response:
+    # The platform's key set first, from the cache or fetched with the admission slot given back (and no
+    # thread or connection held): a slow JWKS URL must not hold the slots of everyone else's requests.
+    http, key_sets = http_session(request.app.state), key_set_cache(request.app.state)
+    wanted = await run_in_threadpool(lti_launch.key_set_wanted, db, id_token)
+    if wanted is not None and key_sets.needs_fetch(*wanted):
+        try:
+            await admission.without_slot(request.state, asyncio.wrap_future(key_sets.fetch(wanted[0], http)))
+        except LtiException:
+            pass  # the signature check below refuses the launch, saying why
+    return await run_in_threadpool(_launch, request, db, settings, id_token, state, http, key_sets)
+
+
+def _launch(request: Request, db, settings, id_token: str, state: str, http, key_sets) -> Response:
     try:
         result = lti_launch.handle_launch(db, {"id_token": id_token, "state": state}, request.cookies,
-                                          _secure(request, settings), http_session(request.app.state),
-                                          platforms.tool_urls(_base(request))["launch_url"])
+                                          _secure(request, settings), http,
+                                          platforms.tool_urls(_base(request))["launch_url"], key_sets)
     except ApiError as exc:
         return _refused(request, db, exc, "launch", lti_refusal.looked_up_in_token(id_token))
     if result.kind == "deep_link":

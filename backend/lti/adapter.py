@@ -25,12 +25,13 @@ from pylti1p3.registration import Registration
 from pylti1p3.request import Request as PyltiRequest
 from pylti1p3.session import SessionService
 from pylti1p3.tool_config.abstract import ToolConfAbstract
-from sqlalchemy import delete, select
+from sqlalchemy import delete, func, select
 from sqlalchemy.orm import Session
 from starlette.responses import RedirectResponse, Response
 
 from backend.db.tables import LtiLaunchState, LtiPlatform
 from backend.lti.keys import tool_key
+from backend.lti.keysets import KeySetCache
 
 PLATFORM_TIMEOUT_S = 10.0  # a platform that does not answer must not hold a request (or the sender) forever
 
@@ -127,6 +128,11 @@ class DbLaunchStorage(LaunchDataStorage):
     def check_value(self, key: str) -> bool:
         return self.get_value(key) is not None
 
+    def count_live(self, prefix: str) -> int:
+        """How many unexpired keys start with ``prefix`` (vdlab's own keys: no LIKE wildcards in it)."""
+        return self._db.scalar(select(func.count()).select_from(LtiLaunchState).where(
+            LtiLaunchState.key.startswith(self._prepare_key(prefix)), LtiLaunchState.expires_at >= _now())) or 0
+
     def take(self, key: str) -> bool:
         """Delete the key; True only for the one caller that found it (a nonce is used once)."""
         result = self._db.execute(delete(LtiLaunchState).where(LtiLaunchState.key == self._prepare_key(key),
@@ -142,10 +148,11 @@ def _now() -> datetime:
     return datetime.now(timezone.utc)
 
 
-def session_service(request: LtiRequest, storage: DbLaunchStorage) -> SessionService:
+def session_service(request: LtiRequest, storage: DbLaunchStorage, lifetime_s: int) -> SessionService:
+    """pylti1p3's session over the table; what it stores (nonces, state, launches) lasts ``lifetime_s``."""
     service = SessionService(request)
     service.set_data_storage(storage)
-    service.set_launch_data_lifetime(24 * 3600)
+    service.set_launch_data_lifetime(lifetime_s)
     return service
 
 
@@ -233,9 +240,14 @@ class Launch(MessageLaunch):
     - ``azp`` is required with several audiences, and whenever present it must be this tool's client id.
     """
 
-    def __init__(self, *args: Any, **kwargs: Any):
+    def __init__(self, *args: Any, key_sets: KeySetCache | None = None, **kwargs: Any):
         super().__init__(*args, **kwargs)
         self.set_jwt_verify_options({"verify_aud": False, "require": ["exp", "iat"]})  # aud: checked below
+        self._key_sets = key_sets or KeySetCache()
+
+    def fetch_public_key(self, key_set_url: str) -> dict:  # type: ignore[override]
+        """The platform's key set from the per-process cache (see keysets.py), not a fetch per launch."""
+        return self._key_sets.key_set(key_set_url, self._jwt.get("header", {}).get("kid"), self._requests_session)
 
     def _get_request_param(self, key: str) -> Any:
         return self._request.get_param(key)

@@ -10,10 +10,13 @@ issued, so the same id_token posted twice would pass: a replay).
 
 from __future__ import annotations
 
+import hashlib
+import secrets
 from dataclasses import dataclass
 from typing import Any, Mapping
 from urllib.parse import urlparse
 
+import jwt as pyjwt
 from pylti1p3.exception import LtiException, OIDCException
 from sqlalchemy import select
 from sqlalchemy.orm import Session
@@ -23,11 +26,16 @@ from backend.errors import ApiError
 from backend.lti import identity
 from backend.lti.adapter import (CookieJar, DbLaunchStorage, DbToolConf, Launch, Login, LtiRequest, purge_expired,
                                  session_service)
+from backend.lti.keysets import KeySetCache
 
 CLAIM = "https://purl.imsglobal.org/spec/lti/claim/"
 NRPS_CLAIM = "https://purl.imsglobal.org/spec/lti-nrps/claim/namesroleservice"
 AGS_CLAIM = "https://purl.imsglobal.org/spec/lti-ags/claim/endpoint"
 DL_CLAIM = "https://purl.imsglobal.org/spec/lti-dl/claim/deep_linking_settings"
+
+LOGIN_STATE_TTL_S = 600  # a login's nonce and state: the browser comes back within seconds
+LOGIN_STATES_PER_ADDRESS = 300  # live logins per client address (a class behind one NAT fits)
+LAUNCH_KEPT_S = 3600  # a validated launch, for the deep-linking page that answers it
 
 
 def _rejected(message: str) -> ApiError:
@@ -49,7 +57,7 @@ def redirect_target_problem(url: Any, tool_url: str | None = None) -> str | None
 
 
 def login_redirect(db: Session, params: Mapping[str, Any], cookies: Mapping[str, str], secure: bool,
-                   launch_url: str):
+                   launch_url: str, client: str):
     """The platform's third-party login initiation -> 302 to its auth URL, with state cookie and nonce."""
     target = params.get("target_link_uri")
     if target is not None and (problem := redirect_target_problem(target, launch_url)):
@@ -58,13 +66,22 @@ def login_redirect(db: Session, params: Mapping[str, Any], cookies: Mapping[str,
     request = LtiRequest(params, cookies, secure)
     storage = DbLaunchStorage(db)
     purge_expired(db)
+    # the login's nonce and state are kept minutes, not a day, and one address (a school's NAT: a class
+    # behind it) keeps a bounded number alive: login initiation needs no sign-in, anyone can call it
+    marker = f"vdlab-login-{hashlib.sha256(client.encode()).hexdigest()[:20]}-"
+    if storage.count_live(marker) >= LOGIN_STATES_PER_ADDRESS:
+        raise ApiError(429, f"LTI login: more than {LOGIN_STATES_PER_ADDRESS} logins were started from your address "
+                            f"in the last {LOGIN_STATE_TTL_S // 60} minutes; open the link again in a minute",
+                       code="lti_login_limit", headers={"Retry-After": "60"})
     jar = CookieJar(request)
-    login = Login(request, DbToolConf(db), session_service(request, storage), jar)
+    login = Login(request, DbToolConf(db), session_service(request, storage, LOGIN_STATE_TTL_S), jar)
     try:
-        return login.redirect(launch_url)
+        response = login.redirect(launch_url)
     except OIDCException as exc:
         raise ApiError(400, f"LTI login: {exc}", code="lti_login",
                        fields=[{"field": "iss", "message": str(exc)}]) from None
+    storage.set_value(marker + secrets.token_hex(8), True, exp=LOGIN_STATE_TTL_S)
+    return response
 
 
 @dataclass
@@ -77,11 +94,31 @@ class LaunchResult:
     launch_id: str | None = None
 
 
-def validate(db: Session, params: Mapping[str, Any], cookies: Mapping[str, str], secure: bool, http) -> Launch:
+def key_set_wanted(db: Session, id_token: str) -> tuple[str, Any] | None:
+    """(JWKS URL, key id) for the platform this id_token names (unverified: only to fetch its keys
+    before the checks), None when no registered platform matches. Commits: no connection is held after."""
+    try:
+        header = pyjwt.get_unverified_header(id_token)
+        body = pyjwt.decode(id_token, options={"verify_signature": False})
+    except pyjwt.InvalidTokenError:
+        return None
+    aud = body.get("aud")
+    audiences = [a for a in (aud if isinstance(aud, list) else [aud]) if isinstance(a, str)]
+    iss = body.get("iss")
+    url = None
+    if isinstance(iss, str) and audiences:
+        url = db.scalar(select(LtiPlatform.jwks_url).where(LtiPlatform.issuer == iss,
+                                                           LtiPlatform.client_id.in_(audiences)).limit(1))
+    db.commit()
+    return (url, header.get("kid")) if url else None
+
+
+def validate(db: Session, params: Mapping[str, Any], cookies: Mapping[str, str], secure: bool, http,
+             key_sets: KeySetCache | None = None) -> Launch:
     request = LtiRequest(params, cookies, secure)
     storage = DbLaunchStorage(db)
-    service = session_service(request, storage)
-    launch = Launch(request, DbToolConf(db), service, CookieJar(request), requests_session=http)
+    service = session_service(request, storage, LAUNCH_KEPT_S)
+    launch = Launch(request, DbToolConf(db), service, CookieJar(request), requests_session=http, key_sets=key_sets)
     if not params.get("id_token"):
         raise ApiError(422, "the launch has no id_token", fields=[{"field": "id_token", "message": "required"}])
     try:
@@ -106,8 +143,8 @@ def validate(db: Session, params: Mapping[str, Any], cookies: Mapping[str, str],
 
 
 def handle_launch(db: Session, params: Mapping[str, Any], cookies: Mapping[str, str], secure: bool,
-                  http, launch_url: str) -> LaunchResult:
-    launch = validate(db, params, cookies, secure, http)
+                  http, launch_url: str, key_sets: KeySetCache | None = None) -> LaunchResult:
+    launch = validate(db, params, cookies, secure, http, key_sets)
     data = launch.get_launch_data()
     if (problem := redirect_target_problem(data.get(CLAIM + "target_link_uri"), launch_url)) is not None:
         raise _rejected(f"the target_link_uri {problem}")
@@ -132,7 +169,7 @@ def handle_launch(db: Session, params: Mapping[str, Any], cookies: Mapping[str, 
             raise ApiError(403, "only a teacher of the course can add vdlab content to it")
         launch_id = launch.get_launch_id()
         DbLaunchStorage(db).set_value(f"vdlab-deep-link-{launch_id}", {"user_id": user.id, "course_id": ctx.course_id},
-                                      exp=3600)
+                                      exp=LAUNCH_KEPT_S)
         return LaunchResult(user, ctx.course_id, role, "deep_link", launch_id=launch_id)
     link = _resource_link(db, ctx, data)
     return LaunchResult(user, ctx.course_id, role, "resource", assignment_id=link.assignment_id if link else None)
@@ -179,7 +216,7 @@ def restore(db: Session, launch_id: str, http) -> Launch:
     """A validated deep-linking launch kept in storage (pylti1p3's from_cache)."""
     request = LtiRequest({}, {}, False)
     storage = DbLaunchStorage(db)
-    launch = Launch.from_cache(launch_id, request, DbToolConf(db), session_service(request, storage),
+    launch = Launch.from_cache(launch_id, request, DbToolConf(db), session_service(request, storage, LAUNCH_KEPT_S),
                                CookieJar(request), requests_session=http)
     return launch
 

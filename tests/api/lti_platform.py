@@ -83,10 +83,16 @@ class TestPlatform:
     # ``Link: <...>; rel="next"`` header whose URL has an opaque cursor in mixed case (used exactly as sent)
     page_size: int = 1000
     cursors: dict[str, int] = field(default_factory=dict)
+    on_jwks: Callable[[], None] | None = None  # called before the JWKS is answered (a slow platform)
 
     def __post_init__(self) -> None:
         self.private_pem, jwk = new_key()
         self.public_jwk = {**jwk, "kid": self.kid, "alg": "RS256", "use": "sig"}
+
+    def rotate_key(self, kid: str) -> None:
+        """A new signing key under a new kid (the JWKS then serves only the new one), as platforms rotate."""
+        self.kid = kid
+        self.__post_init__()
 
     # ---------------------------------------------------------------- registration values
     def registration(self, deployments=(DEPLOYMENT,)) -> dict[str, Any]:
@@ -145,6 +151,8 @@ class TestPlatform:
         path = u.path
         self.requests_seen.append(f"{method} {path}")
         if method == "GET" and path == "/jwks":
+            if self.on_jwks is not None:
+                self.on_jwks()
             return 200, {}, {"keys": [self.public_jwk]}
         if method == "POST" and path == "/token":
             return self._token(parse_qs(body.decode()))
