@@ -5,7 +5,9 @@ For the LMS (no vdlab sign-in; the messages are signed):
     GET|POST /lti/login       OIDC third-party login initiation -> 302 to the platform's auth URL
     POST /lti/launch          the id_token: validated, mapped to an account and course, signed in
                               (session cookie), 303 to the assignment (or the deep-linking page);
-                              a refusal is a page for the person in the LMS frame (JSON when asked for)
+                              a refusal is a page for the person in the LMS frame (JSON when asked for);
+                              without cookies, through the platform's storage (backend/lti/platform_storage.py)
+    POST /lti/session         a launch's one-time code -> bearer token (the page without cookies)
 Teachers:
     POST /lti/deep-link/{launch_id}         pick (or create) the assignment; the signed response for the LMS
     POST /courses/{id}/lti/roster-sync      NRPS: the LMS course's members become course members
@@ -22,7 +24,7 @@ from typing import Annotated, Any
 
 from fastapi import APIRouter, Form, Path, Query, Request, Response
 from fastapi.concurrency import run_in_threadpool
-from fastapi.responses import RedirectResponse
+from fastapi.responses import HTMLResponse, JSONResponse, RedirectResponse
 from pydantic import BaseModel, ConfigDict, Field
 from pylti1p3.exception import LtiException
 from sqlalchemy import event, select
@@ -30,11 +32,11 @@ from sqlalchemy import event, select
 import labs
 from backend import admission
 from backend.api.auth import client_address
-from backend.db.tables import Assignment, LtiContext, LtiPlatform
+from backend.db.tables import Assignment, LtiContext, LtiPlatform, User
 from backend.deps import CSRF_COOKIE, DB, MAX_ID, SESSION_COOKIE, CurrentUser, IdPath, SettingsDep, get_assignment_for, get_course_for, \
     require_global_role
 from backend.errors import ERRORS, ApiError
-from backend.lti import keys, launch as lti_launch, platforms, refusal as lti_refusal, services
+from backend.lti import keys, launch as lti_launch, platform_storage, platforms, refusal as lti_refusal, services
 from backend.lti.adapter import http_session
 from backend.lti.keysets import key_set_cache
 from backend.security import issue_token
@@ -188,7 +190,9 @@ def login_get(request: Request, db: DB, settings: SettingsDep,
               target_link_uri: str | None = Query(None, max_length=2000),
               lti_message_hint: str | None = Query(None, max_length=4000),
               client_id: str | None = Query(None, max_length=200),
-              lti_deployment_id: str | None = Query(None, max_length=255)) -> Response:
+              lti_deployment_id: str | None = Query(None, max_length=255),
+              lti_storage_target: str | None = Query(None, max_length=100,
+                                                     description="the platform's storage frame (platform storage)")) -> Response:
     return _login(request, dict(request.query_params), db, settings)
 
 
@@ -199,10 +203,12 @@ def login_post(request: Request, db: DB, settings: SettingsDep,
                target_link_uri: Annotated[str | None, Form(max_length=2000)] = None,
                lti_message_hint: Annotated[str | None, Form(max_length=4000)] = None,
                client_id: Annotated[str | None, Form(max_length=200)] = None,
-               lti_deployment_id: Annotated[str | None, Form(max_length=255)] = None) -> Response:
+               lti_deployment_id: Annotated[str | None, Form(max_length=255)] = None,
+               lti_storage_target: Annotated[str | None, Form(max_length=100)] = None) -> Response:
     params = {k: v for k, v in dict(iss=iss, login_hint=login_hint, target_link_uri=target_link_uri,
                                     lti_message_hint=lti_message_hint, client_id=client_id,
-                                    lti_deployment_id=lti_deployment_id).items() if v is not None}
+                                    lti_deployment_id=lti_deployment_id,
+                                    lti_storage_target=lti_storage_target).items() if v is not None}
     return _login(request, params, db, settings)
 
 
@@ -224,12 +230,15 @@ async def launch(request: Request, db: DB, settings: SettingsDep,
 
 
 def _launch(request: Request, db, settings, id_token: str, state: str, http, key_sets) -> Response:
+    checked = request.headers.get(platform_storage.CHECKED_HEADER) == "checked"
     try:
         result = lti_launch.handle_launch(db, {"id_token": id_token, "state": state}, request.cookies,
                                           _secure(request, settings), http,
-                                          platforms.tool_urls(_base(request))["launch_url"], key_sets)
+                                          platforms.tool_urls(_base(request))["launch_url"], key_sets, checked)
     except ApiError as exc:
         return _refused(request, db, exc, "launch", lti_refusal.looked_up_in_token(id_token))
+    if isinstance(result, lti_launch.StorageCheck):
+        return HTMLResponse(result.page)
     if result.kind == "deep_link":
         target = f"/#/lti/deep-link/{result.launch_id}"
     elif result.assignment_id is not None:
@@ -237,6 +246,9 @@ def _launch(request: Request, db, settings, id_token: str, state: str, http, key
                   else f"/#/assignments/{result.assignment_id}")
     else:
         target = f"/#/courses/{result.course_id}"
+    if result.via_platform_storage:  # no cookie reaches vdlab in this frame: a one-time code for the page
+        code = platform_storage.issue_session_code(db, result.user.id)
+        return JSONResponse({"location": f"/?lti_session={code}{target.removeprefix('/')}"})
     response = RedirectResponse(target, status_code=303)
     secret, csrf, _row = issue_token(db, result.user, "cookie", settings.token_ttl_hours)
     # inside an LMS iframe the cookie is third-party: only SameSite=None (with Secure) is sent there
@@ -246,6 +258,30 @@ def _launch(request: Request, db, settings, id_token: str, state: str, http, key
     response.set_cookie(SESSION_COOKIE, secret, httponly=True, **common)
     response.set_cookie(CSRF_COOKIE, csrf, httponly=False, **common)
     return response
+
+
+class SessionCodeIn(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    code: str = Field(min_length=8, max_length=200, description="the lti_session code of a launch's URL")
+
+
+class SessionOut(BaseModel):
+    access_token: str
+    token_type: str = "bearer"
+    expires_at: datetime
+
+
+@router.post("/lti/session", response_model=SessionOut, responses={**ERRORS},
+             summary="A launch's one-time code -> a bearer token (a launch without third-party cookies)")
+def lti_session(body: SessionCodeIn, db: DB, settings: SettingsDep) -> SessionOut:
+    user_id = platform_storage.take_session_code(db, body.code)
+    user = db.get(User, user_id) if user_id is not None else None
+    if user is None:
+        raise ApiError(401, "this sign-in code is unknown, used already or expired (it lasts "
+                            f"{platform_storage.SESSION_CODE_TTL_S} s): open the link in the LMS again",
+                       fields=[{"field": "code", "message": "unknown, used or expired"}])
+    secret, _csrf, row = issue_token(db, user, "bearer", settings.token_ttl_hours)
+    return SessionOut(access_token=secret, expires_at=row.expires_at)
 
 
 # --------------------------------------------------------------------------------------------

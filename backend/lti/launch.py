@@ -20,10 +20,11 @@ import jwt as pyjwt
 from pylti1p3.exception import LtiException, OIDCException
 from sqlalchemy import select
 from sqlalchemy.orm import Session
+from starlette.responses import HTMLResponse
 
 from backend.db.tables import Assignment, LtiContext, LtiPlatform, LtiResourceLink, User
 from backend.errors import ApiError
-from backend.lti import identity
+from backend.lti import identity, platform_storage
 from backend.lti.adapter import (CookieJar, DbLaunchStorage, DbToolConf, Launch, Login, LtiRequest, purge_expired,
                                  session_service)
 from backend.lti.keysets import KeySetCache
@@ -81,7 +82,14 @@ def login_redirect(db: Session, params: Mapping[str, Any], cookies: Mapping[str,
         raise ApiError(400, f"LTI login: {exc}", code="lti_login",
                        fields=[{"field": "iss", "message": str(exc)}]) from None
     storage.set_value(marker + secrets.token_hex(8), True, exp=LOGIN_STATE_TTL_S)
-    return response
+    target = platform_storage.storage_target(params)
+    if target is None:
+        return response
+    # the platform offers storage: state and nonce go there too (the page), the cookie stays as a fallback
+    location = response.headers["location"]
+    origin, state, nonce = platform_storage.auth_request(location)
+    platform_storage.remember_login(db, state, origin, target, LOGIN_STATE_TTL_S)
+    return jar.apply(HTMLResponse(platform_storage.login_page(location, origin, state, nonce, target)))
 
 
 @dataclass
@@ -92,6 +100,34 @@ class LaunchResult:
     kind: str  # resource | deep_link
     assignment_id: int | None = None
     launch_id: str | None = None
+    via_platform_storage: bool = False  # no cookie came: the session goes to the page, not into a cookie
+
+
+@dataclass
+class StorageCheck:
+    """The state cookie did not come back from a login that used platform storage: the page that checks
+    the state and nonce there, then posts the launch again (nothing is validated or consumed yet)."""
+    page: str
+
+
+def _state_check(db: Session, params: Mapping[str, Any], cookies: Mapping[str, str],
+                 storage_checked: bool) -> tuple[Mapping[str, str], bool] | StorageCheck:
+    """(cookies for pylti1p3's state check, whether platform storage stood in for the cookie)."""
+    state = str(params.get("state") or "")
+    if cookies.get(f"lti1p3-{state}") == state:
+        return cookies, False
+    used = platform_storage.login_of(db, state)
+    if used is None:
+        return cookies, False  # no cookie and no platform storage: pylti1p3 refuses ("State not found")
+    if not storage_checked:
+        try:
+            nonce = str(pyjwt.decode(str(params.get("id_token")), options={"verify_signature": False}).get("nonce"))
+        except pyjwt.InvalidTokenError:
+            nonce = ""
+        return StorageCheck(platform_storage.launch_check_page(str(params.get("id_token")), state, nonce,
+                                                               used["origin"], used["target"]))
+    # the page found this state (and the nonce) in the platform's storage frame: what the cookie proves
+    return {**cookies, f"lti1p3-{state}": state}, True
 
 
 def key_set_wanted(db: Session, id_token: str) -> tuple[str, Any] | None:
@@ -143,7 +179,12 @@ def validate(db: Session, params: Mapping[str, Any], cookies: Mapping[str, str],
 
 
 def handle_launch(db: Session, params: Mapping[str, Any], cookies: Mapping[str, str], secure: bool,
-                  http, launch_url: str, key_sets: KeySetCache | None = None) -> LaunchResult:
+                  http, launch_url: str, key_sets: KeySetCache | None = None,
+                  storage_checked: bool = False) -> LaunchResult | StorageCheck:
+    checked = _state_check(db, params, cookies, storage_checked)
+    if isinstance(checked, StorageCheck):
+        return checked
+    cookies, via_platform_storage = checked
     launch = validate(db, params, cookies, secure, http, key_sets)
     data = launch.get_launch_data()
     if (problem := redirect_target_problem(data.get(CLAIM + "target_link_uri"), launch_url)) is not None:
@@ -170,9 +211,11 @@ def handle_launch(db: Session, params: Mapping[str, Any], cookies: Mapping[str, 
         launch_id = launch.get_launch_id()
         DbLaunchStorage(db).set_value(f"vdlab-deep-link-{launch_id}", {"user_id": user.id, "course_id": ctx.course_id},
                                       exp=LAUNCH_KEPT_S)
-        return LaunchResult(user, ctx.course_id, role, "deep_link", launch_id=launch_id)
+        return LaunchResult(user, ctx.course_id, role, "deep_link", launch_id=launch_id,
+                            via_platform_storage=via_platform_storage)
     link = _resource_link(db, ctx, data)
-    return LaunchResult(user, ctx.course_id, role, "resource", assignment_id=link.assignment_id if link else None)
+    return LaunchResult(user, ctx.course_id, role, "resource", assignment_id=link.assignment_id if link else None,
+                        via_platform_storage=via_platform_storage)
 
 
 def _remember_services(ctx: LtiContext, data: Mapping[str, Any]) -> None:

@@ -21,6 +21,19 @@ export class ApiError extends Error {
 let onUnauthorized = () => {};
 export function setUnauthorizedHandler(fn) { onUnauthorized = fn; }
 
+// A bearer token instead of the session cookie: the sign-in of an LMS launch inside a frame where
+// third-party cookies are blocked (see session.js). Kept for the tab (sessionStorage) when it can be.
+const BEARER_KEY = "vdlab_bearer";
+let bearer = null;
+try { bearer = sessionStorage.getItem(BEARER_KEY); } catch { /* storage blocked: memory only */ }
+export function setBearer(token) {
+  bearer = token || null;
+  try {
+    if (bearer) sessionStorage.setItem(BEARER_KEY, bearer);
+    else sessionStorage.removeItem(BEARER_KEY);
+  } catch { /* storage blocked: memory only */ }
+}
+
 export function csrfToken() {
   const m = document.cookie.split(";").map((c) => c.trim()).find((c) => c.startsWith("vdlab_csrf="));
   return m ? decodeURIComponent(m.slice("vdlab_csrf=".length)) : sessionStorage.getItem("vdlab_csrf") || "";
@@ -51,7 +64,8 @@ export async function request(method, path, opts = {}) {
     headers["Content-Type"] = "application/json";
     body = JSON.stringify(opts.json);
   }
-  if (!SAFE.has(method)) headers["X-CSRF-Token"] = csrfToken();
+  if (bearer) headers.Authorization = `Bearer ${bearer}`;
+  else if (!SAFE.has(method)) headers["X-CSRF-Token"] = csrfToken();
   let resp;
   try {
     resp = await fetch(BASE + path, { method, headers, body, credentials: "same-origin" });

@@ -1,9 +1,23 @@
 // Who is signed in (null until known / when signed out).
-import { api, clearLabCache } from "./api.js";
+import { api, clearLabCache, setBearer } from "./api.js";
 
 export const session = { user: null, checked: false };
 
+/** An LMS launch without cookies lands on /?lti_session=<one-time code>#/...: swap it for a bearer token. */
+async function takeLtiSession() {
+  const params = new URLSearchParams(location.search);
+  const code = params.get("lti_session");
+  if (!code) return;
+  params.delete("lti_session");
+  history.replaceState(null, "", `${location.pathname}${params.size ? `?${params}` : ""}${location.hash}`);
+  const out = await api.post("/lti/session", { code }, { quiet401: true });
+  setBearer(out.access_token);
+}
+
 export async function loadSession() {
+  try {
+    await takeLtiSession();
+  } catch { /* an old or used code: signed out, the LMS link signs in again */ }
   try {
     session.user = await api.get("/auth/me", { quiet401: true });
   } catch (err) {
@@ -22,6 +36,7 @@ export function isStaff(user = session.user) {
 export async function logout() {
   try { await api.post("/auth/logout", {}, { quiet401: true }); } catch { /* already signed out */ }
   session.user = null;
+  setBearer(null);
   clearLabCache();
   sessionStorage.removeItem("vdlab_csrf");
   document.dispatchEvent(new CustomEvent("vdlab:session"));
