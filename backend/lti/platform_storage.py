@@ -69,8 +69,9 @@ def auth_request(location: str) -> tuple[str, str, str]:
 
 
 def _page(title: str, status: str, data: dict[str, Any]) -> str:
-    # the values go into a JSON data block (escaped for HTML: no "</script>" can end it early)
-    payload = html.escape(json.dumps(data), quote=False)
+    # the values go into a JSON data block, read as raw text (entities are not decoded there): <, > and &
+    # as JSON escapes, so no "</script>" or "<!--" in a value can end the block early
+    payload = json.dumps(data).replace("<", "\\u003c").replace(">", "\\u003e").replace("&", "\\u0026")
     return f"""<!doctype html>
 <html lang="en">
 <head>

@@ -36,7 +36,8 @@ export function setBearer(token) {
 
 export function csrfToken() {
   const m = document.cookie.split(";").map((c) => c.trim()).find((c) => c.startsWith("vdlab_csrf="));
-  return m ? decodeURIComponent(m.slice("vdlab_csrf=".length)) : sessionStorage.getItem("vdlab_csrf") || "";
+  if (m) return decodeURIComponent(m.slice("vdlab_csrf=".length));
+  try { return sessionStorage.getItem("vdlab_csrf") || ""; } catch { return ""; } // storage blocked in an LMS frame
 }
 
 async function errorFrom(resp) {

@@ -38,6 +38,6 @@ export async function logout() {
   session.user = null;
   setBearer(null);
   clearLabCache();
-  sessionStorage.removeItem("vdlab_csrf");
+  try { sessionStorage.removeItem("vdlab_csrf"); } catch { /* storage blocked in an LMS frame */ }
   document.dispatchEvent(new CustomEvent("vdlab:session"));
 }

@@ -21,7 +21,8 @@ CHECKED = {"X-Vdlab-Lti-Storage": "checked"}
 def page_data(html: str) -> dict:
     m = re.search(r'<script type="application/json" id="lti-storage-data">(.*?)</script>', html, re.S)
     assert m, html
-    return json.loads(m.group(1).replace("&amp;", "&").replace("&lt;", "<").replace("&gt;", ">"))
+    assert "<" not in m.group(1) and "&" not in m.group(1)  # nothing in a value can end the block
+    return json.loads(m.group(1))
 
 
 def storage_login(b: TestClient) -> dict:
