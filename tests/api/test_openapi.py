@@ -9,7 +9,9 @@ API = "/api/v1"
 PUBLIC = {("post", f"{API}/auth/token"), ("post", f"{API}/auth/login"), ("get", f"{API}/health"),
           # LTI 1.3 protocol endpoints: the LMS's signed messages are the credentials (backend/api/lti.py)
           ("get", f"{API}/lti/jwks"), ("get", f"{API}/lti/login"), ("post", f"{API}/lti/login"),
-          ("post", f"{API}/lti/launch")}
+          ("post", f"{API}/lti/launch"),
+          # a launch's one-time code is the credential (a launch without third-party cookies)
+          ("post", f"{API}/lti/session")}
 
 
 @pytest.fixture
