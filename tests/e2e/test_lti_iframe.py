@@ -8,7 +8,6 @@ the page, and no vdlab cookie is needed (none is stored)."""
 from __future__ import annotations
 
 import html
-import json
 import socket
 import threading
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
