@@ -212,7 +212,14 @@ def login_post(request: Request, db: DB, settings: SettingsDep,
     return _login(request, params, db, settings)
 
 
-@router.post("/lti/launch", status_code=303, response_class=Response, responses={303: REDIRECT, **ERRORS},
+class LaunchNext(BaseModel):
+    location: str = Field(description="where the page goes on to: the app, with a one-time lti_session code")
+
+
+@router.post("/lti/launch", status_code=303, response_class=Response, responses={
+    303: REDIRECT, 200: {"model": LaunchNext, "description": "a launch without cookies (platform storage): "
+                         "the checking page (text/html), then, for its own post with X-Vdlab-Lti-Storage, this"},
+    **ERRORS},
              summary="The LTI launch (id_token): signs the LMS user in and opens the linked assignment")
 async def launch(request: Request, db: DB, settings: SettingsDep,
                  id_token: Annotated[str, Form(max_length=100_000)],
