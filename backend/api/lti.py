@@ -4,7 +4,10 @@ For the LMS (no vdlab sign-in; the messages are signed):
     GET  /lti/jwks            the tool's public keys
     GET|POST /lti/login       OIDC third-party login initiation -> 302 to the platform's auth URL
     POST /lti/launch          the id_token: validated, mapped to an account and course, signed in
-                              (session cookie), 303 to the assignment (or the deep-linking page)
+                              (session cookie), 303 to the assignment (or the deep-linking page);
+                              a refusal is a page for the person in the LMS frame (JSON when asked for);
+                              without cookies, through the platform's storage (backend/lti/platform_storage.py)
+    POST /lti/session         a launch's one-time code -> bearer token (the page without cookies)
 Teachers:
     POST /lti/deep-link/{launch_id}         pick (or create) the assignment; the signed response for the LMS
     POST /courses/{id}/lti/roster-sync      NRPS: the LMS course's members become course members
@@ -15,21 +18,27 @@ Admins:
 
 from __future__ import annotations
 
+import asyncio
 from datetime import datetime
 from typing import Annotated, Any
 
 from fastapi import APIRouter, Form, Path, Query, Request, Response
-from fastapi.responses import RedirectResponse
+from fastapi.concurrency import run_in_threadpool
+from fastapi.responses import HTMLResponse, JSONResponse, RedirectResponse
 from pydantic import BaseModel, ConfigDict, Field
+from pylti1p3.exception import LtiException
 from sqlalchemy import event, select
 
 import labs
-from backend.db.tables import Assignment, LtiContext, LtiPlatform
+from backend import admission
+from backend.api.auth import client_address
+from backend.db.tables import Assignment, LtiContext, LtiPlatform, User
 from backend.deps import CSRF_COOKIE, DB, MAX_ID, SESSION_COOKIE, CurrentUser, IdPath, SettingsDep, get_assignment_for, get_course_for, \
     require_global_role
 from backend.errors import ERRORS, ApiError
-from backend.lti import keys, launch as lti_launch, platforms, services
+from backend.lti import keys, launch as lti_launch, platform_storage, platforms, refusal as lti_refusal, services
 from backend.lti.adapter import http_session
+from backend.lti.keysets import key_set_cache
 from backend.security import issue_token
 from labs.base import LabError
 
@@ -155,9 +164,23 @@ def jwks(db: DB) -> JwksOut:
     return JwksOut(**keys.jwks(db))
 
 
+def _refused(request: Request, db, exc: ApiError, step: str, looked_up: dict) -> Response:
+    """A refused login or launch: nothing it did is kept; a page for the person in the LMS frame (JSON
+    for a client that asks for JSON: the ApiError is raised again), the same words in the log."""
+    db.rollback()
+    out = lti_refusal.refused(exc, step, looked_up, request.headers.get("accept", ""))
+    if isinstance(out, ApiError):
+        raise out
+    return out
+
+
 def _login(request: Request, params: dict[str, Any], db, settings) -> Response:
     launch_url = platforms.tool_urls(_base(request))["launch_url"]
-    return lti_launch.login_redirect(db, params, request.cookies, _secure(request, settings), launch_url)
+    try:
+        return lti_launch.login_redirect(db, params, request.cookies, _secure(request, settings), launch_url,
+                                         client_address(request))
+    except ApiError as exc:
+        return _refused(request, db, exc, "login", lti_refusal.looked_up_in_login(params))
 
 
 @router.get("/lti/login", status_code=302, response_class=Response, responses={302: REDIRECT, **ERRORS},
@@ -167,7 +190,9 @@ def login_get(request: Request, db: DB, settings: SettingsDep,
               target_link_uri: str | None = Query(None, max_length=2000),
               lti_message_hint: str | None = Query(None, max_length=4000),
               client_id: str | None = Query(None, max_length=200),
-              lti_deployment_id: str | None = Query(None, max_length=255)) -> Response:
+              lti_deployment_id: str | None = Query(None, max_length=255),
+              lti_storage_target: str | None = Query(None, max_length=100,
+                                                     description="the platform's storage frame (platform storage)")) -> Response:
     return _login(request, dict(request.query_params), db, settings)
 
 
@@ -178,19 +203,49 @@ def login_post(request: Request, db: DB, settings: SettingsDep,
                target_link_uri: Annotated[str | None, Form(max_length=2000)] = None,
                lti_message_hint: Annotated[str | None, Form(max_length=4000)] = None,
                client_id: Annotated[str | None, Form(max_length=200)] = None,
-               lti_deployment_id: Annotated[str | None, Form(max_length=255)] = None) -> Response:
+               lti_deployment_id: Annotated[str | None, Form(max_length=255)] = None,
+               lti_storage_target: Annotated[str | None, Form(max_length=100)] = None) -> Response:
     params = {k: v for k, v in dict(iss=iss, login_hint=login_hint, target_link_uri=target_link_uri,
                                     lti_message_hint=lti_message_hint, client_id=client_id,
-                                    lti_deployment_id=lti_deployment_id).items() if v is not None}
+                                    lti_deployment_id=lti_deployment_id,
+                                    lti_storage_target=lti_storage_target).items() if v is not None}
     return _login(request, params, db, settings)
 
 
-@router.post("/lti/launch", status_code=303, response_class=Response, responses={303: REDIRECT, **ERRORS},
+class LaunchNext(BaseModel):
+    location: str = Field(description="where the page goes on to: the app, with a one-time lti_session code")
+
+
+@router.post("/lti/launch", status_code=303, response_class=Response, responses={
+    303: REDIRECT, 200: {"model": LaunchNext, "description": "a launch without cookies (platform storage): "
+                         "the checking page (text/html), then, for its own post with X-Vdlab-Lti-Storage, this"},
+    **ERRORS},
              summary="The LTI launch (id_token): signs the LMS user in and opens the linked assignment")
-def launch(request: Request, db: DB, settings: SettingsDep,
-           id_token: Annotated[str, Form(max_length=100_000)], state: Annotated[str, Form(max_length=500)]) -> Response:
-    result = lti_launch.handle_launch(db, {"id_token": id_token, "state": state}, request.cookies,
-                                      _secure(request, settings), http_session(request.app.state))
+async def launch(request: Request, db: DB, settings: SettingsDep,
+                 id_token: Annotated[str, Form(max_length=100_000)],
+                 state: Annotated[str, Form(max_length=500)]) -> Response:
+    # The platform's key set first, from the cache or fetched with the admission slot given back (and no
+    # thread or connection held): a slow JWKS URL must not hold the slots of everyone else's requests.
+    http, key_sets = http_session(request.app.state), key_set_cache(request.app.state)
+    wanted = await run_in_threadpool(lti_launch.key_set_wanted, db, id_token)
+    if wanted is not None and key_sets.needs_fetch(*wanted):
+        try:
+            await admission.without_slot(request.state, asyncio.wrap_future(key_sets.fetch(wanted[0], http)))
+        except LtiException:
+            pass  # the signature check below refuses the launch, saying why
+    return await run_in_threadpool(_launch, request, db, settings, id_token, state, http, key_sets)
+
+
+def _launch(request: Request, db, settings, id_token: str, state: str, http, key_sets) -> Response:
+    checked = request.headers.get(platform_storage.CHECKED_HEADER) == "checked"
+    try:
+        result = lti_launch.handle_launch(db, {"id_token": id_token, "state": state}, request.cookies,
+                                          _secure(request, settings), http,
+                                          platforms.tool_urls(_base(request))["launch_url"], key_sets, checked)
+    except ApiError as exc:
+        return _refused(request, db, exc, "launch", lti_refusal.looked_up_in_token(id_token))
+    if isinstance(result, lti_launch.StorageCheck):
+        return HTMLResponse(result.page)
     if result.kind == "deep_link":
         target = f"/#/lti/deep-link/{result.launch_id}"
     elif result.assignment_id is not None:
@@ -198,6 +253,9 @@ def launch(request: Request, db: DB, settings: SettingsDep,
                   else f"/#/assignments/{result.assignment_id}")
     else:
         target = f"/#/courses/{result.course_id}"
+    if result.via_platform_storage:  # no cookie reaches vdlab in this frame: a one-time code for the page
+        code = platform_storage.issue_session_code(db, result.user.id)
+        return JSONResponse({"location": f"/?lti_session={code}{target.removeprefix('/')}"})
     response = RedirectResponse(target, status_code=303)
     secret, csrf, _row = issue_token(db, result.user, "cookie", settings.token_ttl_hours)
     # inside an LMS iframe the cookie is third-party: only SameSite=None (with Secure) is sent there
@@ -207,6 +265,30 @@ def launch(request: Request, db: DB, settings: SettingsDep,
     response.set_cookie(SESSION_COOKIE, secret, httponly=True, **common)
     response.set_cookie(CSRF_COOKIE, csrf, httponly=False, **common)
     return response
+
+
+class SessionCodeIn(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    code: str = Field(min_length=8, max_length=200, description="the lti_session code of a launch's URL")
+
+
+class SessionOut(BaseModel):
+    access_token: str
+    token_type: str = "bearer"
+    expires_at: datetime
+
+
+@router.post("/lti/session", response_model=SessionOut, responses={**ERRORS},
+             summary="A launch's one-time code -> a bearer token (a launch without third-party cookies)")
+def lti_session(body: SessionCodeIn, db: DB, settings: SettingsDep) -> SessionOut:
+    user_id = platform_storage.take_session_code(db, body.code)
+    user = db.get(User, user_id) if user_id is not None else None
+    if user is None:
+        raise ApiError(401, "this sign-in code is unknown, used already or expired (it lasts "
+                            f"{platform_storage.SESSION_CODE_TTL_S} s): open the link in the LMS again",
+                       fields=[{"field": "code", "message": "unknown, used or expired"}])
+    secret, _csrf, row = issue_token(db, user, "bearer", settings.token_ttl_hours)
+    return SessionOut(access_token=secret, expires_at=row.expires_at)
 
 
 # --------------------------------------------------------------------------------------------

@@ -16,6 +16,7 @@ from typing import Any, Mapping
 import requests
 from pylti1p3.cookie import CookieService
 from pylti1p3.deployment import Deployment
+from pylti1p3.exception import LtiException
 from pylti1p3.launch_data_storage.base import LaunchDataStorage
 from pylti1p3.message_launch import MessageLaunch
 from pylti1p3.oidc_login import OIDCLogin
@@ -24,12 +25,13 @@ from pylti1p3.registration import Registration
 from pylti1p3.request import Request as PyltiRequest
 from pylti1p3.session import SessionService
 from pylti1p3.tool_config.abstract import ToolConfAbstract
-from sqlalchemy import delete, select
+from sqlalchemy import delete, func, select
 from sqlalchemy.orm import Session
 from starlette.responses import RedirectResponse, Response
 
 from backend.db.tables import LtiLaunchState, LtiPlatform
 from backend.lti.keys import tool_key
+from backend.lti.keysets import KeySetCache
 
 PLATFORM_TIMEOUT_S = 10.0  # a platform that does not answer must not hold a request (or the sender) forever
 
@@ -126,6 +128,11 @@ class DbLaunchStorage(LaunchDataStorage):
     def check_value(self, key: str) -> bool:
         return self.get_value(key) is not None
 
+    def count_live(self, prefix: str) -> int:
+        """How many unexpired keys start with ``prefix`` (vdlab's own keys: no LIKE wildcards in it)."""
+        return self._db.scalar(select(func.count()).select_from(LtiLaunchState).where(
+            LtiLaunchState.key.startswith(self._prepare_key(prefix)), LtiLaunchState.expires_at >= _now())) or 0
+
     def take(self, key: str) -> bool:
         """Delete the key; True only for the one caller that found it (a nonce is used once)."""
         result = self._db.execute(delete(LtiLaunchState).where(LtiLaunchState.key == self._prepare_key(key),
@@ -141,10 +148,11 @@ def _now() -> datetime:
     return datetime.now(timezone.utc)
 
 
-def session_service(request: LtiRequest, storage: DbLaunchStorage) -> SessionService:
+def session_service(request: LtiRequest, storage: DbLaunchStorage, lifetime_s: int) -> SessionService:
+    """pylti1p3's session over the table; what it stores (nonces, state, launches) lasts ``lifetime_s``."""
     service = SessionService(request)
     service.set_data_storage(storage)
-    service.set_launch_data_lifetime(24 * 3600)
+    service.set_launch_data_lifetime(lifetime_s)
     return service
 
 
@@ -178,6 +186,9 @@ class DbToolConf(ToolConfAbstract):
         if client_id is None:  # a login initiation may omit client_id: fine when the issuer has one
             return rows[0] if len(rows) == 1 else None
         return next((p for p in rows if p.client_id == client_id), None)
+
+    def client_ids(self, iss: str) -> set[str]:
+        return set(self._db.scalars(select(LtiPlatform.client_id).where(LtiPlatform.issuer == iss)))
 
     def find_registration_by_issuer(self, iss: str, *args: Any, **kwargs: Any) -> Registration | None:
         p = self.platform(iss, None)
@@ -221,5 +232,45 @@ class Login(OIDCLogin):
 
 
 class Launch(MessageLaunch):
+    """pylti1p3's launch with the OIDC / LTI 1.3 token rules it leaves out (core 5.1.2, OIDC core 3.1.3.7):
+
+    - ``exp`` and ``iat`` are required (PyJWT checks them only when present);
+    - the client id is the ``aud`` entry this tool is registered as, wherever it stands in a list
+      (pylti1p3 takes ``aud[0]`` and refused ``[other, us]``);
+    - ``azp`` is required with several audiences, and whenever present it must be this tool's client id.
+    """
+
+    def __init__(self, *args: Any, key_sets: KeySetCache | None = None, **kwargs: Any):
+        super().__init__(*args, **kwargs)
+        self.set_jwt_verify_options({"verify_aud": False, "require": ["exp", "iat"]})  # aud: checked below
+        self._key_sets = key_sets or KeySetCache()
+
+    def fetch_public_key(self, key_set_url: str) -> dict:  # type: ignore[override]
+        """The platform's key set from the per-process cache (see keysets.py), not a fetch per launch."""
+        return self._key_sets.key_set(key_set_url, self._jwt.get("header", {}).get("kid"), self._requests_session)
+
     def _get_request_param(self, key: str) -> Any:
         return self._request.get_param(key)
+
+    def get_client_id(self) -> str:
+        body = self._get_jwt_body()
+        aud = body.get("aud")
+        if not isinstance(aud, list):
+            return aud  # type: ignore[return-value]
+        known = self._tool_config.client_ids(str(body.get("iss") or ""))
+        ours = [a for a in aud if a in known]
+        if body.get("azp") in ours:  # OIDC: azp names the party the token is for
+            return body["azp"]
+        return ours[0] if ours else (aud[0] if aud else None)  # type: ignore[return-value]
+
+    def validate_registration(self) -> "Launch":
+        super().validate_registration()
+        body = self._get_jwt_body()
+        aud, azp = body.get("aud"), body.get("azp")
+        if isinstance(aud, list) and len(aud) > 1 and azp is None:
+            raise LtiException("the id_token has several audiences and no azp (LTI 1.3 core 5.1.2 requires it)")
+        if azp is not None and azp != self._registration.get_client_id():
+            raise LtiException(f"azp {str(azp)[:200]!r} is not this tool's client id")
+        if isinstance(aud, list) and self._registration.get_client_id() not in aud:
+            raise LtiException("the tool's client id is not in aud")
+        return self

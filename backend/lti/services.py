@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import html
 import logging
+import re
 import threading
 from datetime import datetime, timedelta, timezone
 from typing import Any
@@ -36,7 +37,7 @@ from backend.db.tables import (Assignment, LtiContext, LtiPlatform, LtiResourceL
 from backend.errors import ApiError
 from backend.lti import identity
 from backend.lti.adapter import http_session, registration_of
-from backend.lti.launch import AGS_CLAIM, restore
+from backend.lti.launch import AGS_CLAIM, redirect_target_problem, restore
 from labs.base import LabError
 
 log = logging.getLogger("vdlab.lti")
@@ -51,8 +52,24 @@ def _now() -> datetime:
     return datetime.now(timezone.utc)
 
 
+class ExactLinkConnector(ServiceConnector):
+    """pylti1p3's connector with the next-page link used exactly as the platform sent it: pylti1p3
+    lowercases the whole Link header before reading it, so an opaque cursor in mixed case (Moodle's
+    paths, Canvas's page tokens) became another URL (a 400/404 from the platform: the roster sync's 502).
+    Link relations are case-insensitive (RFC 8288), the URL is not."""
+
+    _NEXT = re.compile(r'<([^>]*)>\s*;[^,]*?\brel\s*=\s*"?next"?', re.IGNORECASE)
+
+    def make_service_request(self, *args: Any, **kwargs: Any):  # type: ignore[override]
+        out = super().make_service_request(*args, **kwargs)
+        link = next((v for k, v in out["headers"].items() if k.lower() == "link"), "")
+        match = self._NEXT.search(str(link).replace("\n", " "))
+        out["next_page_url"] = match.group(1).strip() if match else None
+        return out
+
+
 def _connector(db: Session, platform: LtiPlatform, http) -> ServiceConnector:
-    return ServiceConnector(registration_of(db, platform), http)
+    return ExactLinkConnector(registration_of(db, platform), http)
 
 
 # --------------------------------------------------------------------------------------------
@@ -73,6 +90,8 @@ def deep_link_response(db: Session, launch_id: str, assignment: Assignment, laun
     deep_link = launch.get_deep_link()
     jwt_value = deep_link.get_response_jwt([resource])
     return_url = data["https://purl.imsglobal.org/spec/lti-dl/claim/deep_linking_settings"]["deep_link_return_url"]
+    if (problem := redirect_target_problem(return_url)) is not None:  # checked at the launch too
+        raise ApiError(409, f"the LMS's deep_link_return_url {problem}: nothing to send the content to")
     # pylti1p3's get_response_form_html does not escape the return URL; this does
     form = (f'<form id="lti-deep-link" action="{html.escape(return_url)}" method="POST">'
             f'<input type="hidden" name="JWT" value="{html.escape(jwt_value)}"></form>'
