@@ -22,6 +22,7 @@ from typing import Any, Sequence
 from pydantic import BaseModel, ValidationError
 
 from backend.config import Settings
+from backend.redact import mask_logging, mask_secrets, mask_url
 
 
 def _settings(args: argparse.Namespace, **extra: Any) -> Settings:
@@ -51,15 +52,29 @@ def cmd_serve(args: argparse.Namespace) -> int:
     settings = _settings(args, workers=args.workers)
     app = create_app(settings)  # applies pending migrations
     app.state.freeze_gc_after_start = True  # one long-lived app in this process (see backend.app)
-    print(f"vdlab: serving http://{args.host}:{args.port} (database {settings.database_url}, "
-          f"{settings.workers} simulation workers)", flush=True)
+    queue = f"queue {mask_url(settings.queue_url)}" if settings.queue_url else f"{settings.workers} simulation workers"
+    print(f"vdlab: serving http://{args.host}:{args.port} (database {mask_url(settings.database_url)}, {queue})",
+          flush=True)
     # h11, not httptools: httptools has no limit on the request head, so a 10 MB header was read
     # into memory and answered 200 (the body limit does not cover headers). h11 refuses a head
     # larger than --max-header-bytes with 400 and closes the connection.
     uvicorn.run(app, host=args.host, port=args.port, proxy_headers=args.proxy_headers,
                 forwarded_allow_ips=args.forwarded_allow_ips, http="h11",
-                h11_max_incomplete_event_size=args.max_header_bytes)
+                h11_max_incomplete_event_size=args.max_header_bytes, log_config=masked_log_config())
     return 0
+
+
+def masked_log_config() -> dict:
+    """uvicorn's logging configuration with every handler's records masked (backend.redact)."""
+    import copy
+
+    from uvicorn.config import LOGGING_CONFIG
+
+    config = copy.deepcopy(LOGGING_CONFIG)
+    config.setdefault("filters", {})["mask"] = {"()": "backend.redact.MaskingFilter"}
+    for handler in config["handlers"].values():
+        handler["filters"] = [*handler.get("filters", []), "mask"]
+    return config
 
 
 # --------------------------------------------------------------------------------------------
@@ -68,13 +83,13 @@ def cmd_serve(args: argparse.Namespace) -> int:
 
 
 def cmd_worker(args: argparse.Namespace) -> int:
-    """RQ workers that execute the runs of every web process using this queue (backend/executors/rq_queue.py)."""
-    from backend.executors.rq_queue import run_workers
+    """Executes the queued runs of every web process using this queue (backend/executors/queue_worker.py)."""
+    from backend.executors.queue_worker import run_worker
 
     if args.workers < 1:
         return _fail("-n must be at least 1", 2)
     settings = _settings(args, queue_url=args.queue_url)
-    return run_workers(settings, workers=args.workers, burst=args.burst)
+    return run_worker(settings, workers=args.workers, burst=args.burst)
 
 
 # --------------------------------------------------------------------------------------------
@@ -95,7 +110,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
         db.commit()
         c = report.course
         state = "created" if report.course_created else "already there"
-        print(f"Demo course {c.code} \"{c.title}\" (id {c.id}, {state}); database {settings.database_url}")
+        print(f"Demo course {c.code} \"{c.title}\" (id {c.id}, {state}); database {mask_url(settings.database_url)}")
         print()
         width = max(len(a.username) for a in report.accounts)
         print(f"  {'role':<8} {'username':<{width}}  password")
@@ -389,12 +404,13 @@ def build_parser() -> argparse.ArgumentParser:
     serve.set_defaults(func=cmd_serve)
 
     worker = sub.add_parser("worker", help="execute runs from the queue (VDLAB_QUEUE_URL) on this machine",
-                            description="Starts N RQ workers; each run executes in its own forked process. "
-                                        "SIGTERM or Ctrl+C: finish the current runs, then stop.")
+                            description="Starts N long-lived simulation processes that take runs from the queue, "
+                                        "one at a time each. SIGTERM or Ctrl+C: finish the current runs, then stop "
+                                        "(a second one: stop at once).")
     worker.add_argument("--queue-url", metavar="URL", help="redis://HOST:PORT/DB (overrides VDLAB_QUEUE_URL)")
     worker.add_argument("--database-url", "--database", dest="database", metavar="URL",
                         help="SQLAlchemy URL of the database the web processes use (overrides VDLAB_DATABASE_URL)")
-    worker.add_argument("-n", "--workers", type=int, default=1, metavar="N", help="worker processes (default 1)")
+    worker.add_argument("-n", "--workers", type=int, default=1, metavar="N", help="simulation processes (default 1)")
     worker.add_argument("--burst", action="store_true", help="stop once the queue is empty")
     worker.set_defaults(func=cmd_worker)
 
@@ -442,8 +458,20 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    """Every command's output masked: its own lines name URLs through mask_url, log records pass the
+    MaskingFilter, and an unexpected error is printed as a masked traceback (a library's message may
+    quote the URL it was given, e.g. SQLAlchemy's "Could not parse SQLAlchemy URL from string ...")."""
     args = build_parser().parse_args(argv)
-    return args.func(args)
+    mask_logging()
+    try:
+        return args.func(args)
+    except (KeyboardInterrupt, SystemExit):
+        raise
+    except Exception:  # noqa: BLE001
+        import traceback
+
+        print(mask_secrets(traceback.format_exc()), file=sys.stderr, end="")
+        return 1
 
 
 if __name__ == "__main__":  # pragma: no cover

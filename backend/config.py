@@ -41,19 +41,18 @@ class Settings(BaseSettings):
     request_queue_timeout_s: float = Field(default=10.0, gt=0,
                                            description="longest wait in that queue before a 503 with Retry-After")
     max_queued_requests: int = Field(default=2000, ge=0, description="longer queue: an immediate 503")
-    # Run execution (backend/executors): the embedded pool by default, RQ on Redis when queue_url is set.
-    queue_url: str | None = Field(default=None, description="redis://host:port/db: runs go to RQ workers (vdlab worker)")
+    # Run execution (backend/executors): the embedded pool by default, the Redis queue when queue_url is set.
+    queue_url: str | None = Field(default=None, description="redis://host:port/db: runs go to `vdlab worker` processes")
     queue_name: str = Field(default="vdlab-runs", pattern=r"^[A-Za-z0-9_-]{1,64}$",
-                            description="RQ queue name; also the prefix of job ids and wake-up channels")
-    queue_retries: int = Field(default=1, ge=0, le=5, description="a run whose worker died is run again this often")
-    # How soon a dead worker's run is found: its execution heartbeat expires queue_heartbeat_grace_s after
-    # the last beat (every queue_job_monitoring_s), and a worker's maintenance (every
-    # queue_maintenance_interval_s) retries or fails it. RQ's defaults are 30 s, 60 s and 600 s.
-    queue_job_monitoring_s: int = Field(default=10, ge=1, le=300)
-    queue_heartbeat_grace_s: int = Field(default=30, ge=1, le=600)
-    queue_maintenance_interval_s: int = Field(default=60, ge=1, le=3600)
-    queue_worker_ttl_s: int = Field(default=420, ge=16, le=3600, description="RQ worker key lifetime; idle "
-                                    "workers wake every queue_worker_ttl_s - 15 s for maintenance")
+                            description="the queue's name: the prefix of its Redis keys")
+    queue_retries: int = Field(default=1, ge=0, le=5, description="a run whose process died is run again this often")
+    # How soon a lost worker's runs are found (backend/executors/queue_worker.py): its lease lapses
+    # queue_lease_s after its last beat (every queue_beat_s), and a maintenance timer of every worker (every
+    # queue_maintenance_interval_s, busy or idle) retries or fails the runs it held: within
+    # queue_lease_s + queue_maintenance_interval_s of the loss (20 s by default).
+    queue_beat_s: float = Field(default=3.0, gt=0, le=60)
+    queue_lease_s: float = Field(default=15.0, gt=0, le=600)
+    queue_maintenance_interval_s: float = Field(default=5.0, gt=0, le=600)
     # Embedded pools beat here (backend/executors/instances.py); a process starting up fails the active
     # runs of pools whose beat is older than instance_stale_s, never those of a live process.
     instance_heartbeat_s: float = Field(default=5.0, gt=0, le=300)

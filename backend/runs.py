@@ -235,7 +235,8 @@ class RunService:
         run.runner = self.executor.owner
         _insert(db, run)
         db.commit()
-        payload = make_payload(run.id, lab_obj, exp.id, full, inputs_full, self.settings.max_output_points)
+        payload = make_payload(run.id, lab_obj, exp.id, full, inputs_full, self.settings.max_output_points,
+                               owner=user.id)
         try:
             self.executor.start(run.id, payload, getattr(exp, "wall_time_s", None))
         except ExecutorUnavailable as exc:

@@ -1,8 +1,8 @@
 """Where runs execute, behind one small interface; chosen by configuration, unseen by labs and routers.
 
 * ``embedded`` (default): an in-process pool of worker processes; ``make run`` needs nothing else.
-* ``rq_queue``: RQ on Redis, chosen when ``VDLAB_QUEUE_URL`` (redis://...) is set; ``vdlab worker``
-  executes the runs on any machine that reaches the database and Redis.
+* ``redis_queue``: a queue on Redis, chosen when ``VDLAB_QUEUE_URL`` (redis://...) is set; ``vdlab worker``
+  (``queue_worker``) executes the runs on any machine that reaches the database and Redis.
 
 Both execute a run with the same code (``backend.executors.job``: payload, execution, stored outcome).
 ``backend.runs.RunService`` validates, caches and creates the Run row, then hands the payload to
@@ -50,7 +50,7 @@ class Executor(Protocol):
 def executor_for(settings: Settings, sessionmaker_: sessionmaker[Session], **options: Any) -> Executor:
     """The queue when ``settings.queue_url`` is set, else the embedded pool."""
     if settings.queue_url:
-        from backend.executors.rq_queue import QueueExecutor
+        from backend.executors.redis_queue import QueueExecutor
 
         return QueueExecutor(settings, sessionmaker_)
     from backend.executors.embedded import EmbeddedExecutor

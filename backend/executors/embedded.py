@@ -122,6 +122,8 @@ class _Worker:
 class EmbeddedExecutor:
     """Executes runs on ``settings.workers`` worker processes of this process."""
 
+    worker_main = staticmethod(_worker_main)  # what a worker process runs (the queue's worker wraps it)
+
     def __init__(self, settings: Settings, sessionmaker_: sessionmaker[Session], *, start_method: str | None = None):
         self.settings = settings
         self.sessionmaker = sessionmaker_
@@ -244,7 +246,7 @@ class EmbeddedExecutor:
 
     def _spawn_worker(self) -> _Worker:
         parent, child = self._ctx.Pipe(duplex=True)
-        process = self._ctx.Process(target=_worker_main, args=(child,), name="vdlab-run-worker", daemon=True)
+        process = self._ctx.Process(target=self.worker_main, args=(child,), name="vdlab-run-worker", daemon=True)
         process.start()
         child.close()
         self.stats["started_workers"] += 1

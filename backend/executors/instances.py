@@ -4,7 +4,7 @@ A process with an embedded pool registers a ``service_instances`` row and beats 
 ``instance_heartbeat_s``; its runs carry ``Run.runner`` = that row's id. When a process starts, it fails
 the active runs whose owner has not beaten for ``instance_stale_s`` (or has no row: runs older than
 owners, or a crashed process whose row was removed), never the runs of another live process. Runs
-owned by the queue (``Run.runner == "queue"``) are left to the queue's own recovery (rq_queue).
+owned by the queue (``Run.runner == "queue"``) are left to the queue's own recovery (queue_worker).
 """
 
 from __future__ import annotations

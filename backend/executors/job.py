@@ -1,6 +1,6 @@
 """One run's job: its payload, what executing it means, and how its outcome is stored.
 
-Shared by every executor (``embedded`` and ``rq_queue``), so a run computes and is stored the same
+Shared by every executor (``embedded`` and ``redis_queue``), so a run computes and is stored the same
 way whichever one runs it: resolve the lab, run the experiment with a progress callback, check the
 output size, summarize + pack the result, and store the outcome with one UPDATE of the Run row that
 applies only while the row is still queued or running (a run finished once stays as it was stored).
@@ -44,10 +44,11 @@ def lab_module_of(lab: Lab) -> str | None:
 
 
 def make_payload(run_id: int, lab: Lab, experiment_id: str, parameters: Mapping[str, Any],
-                 inputs: Mapping[str, Any], max_points: int) -> dict[str, Any]:
-    """Everything a worker needs, as plain JSON-able data (it crosses a pipe or the queue)."""
+                 inputs: Mapping[str, Any], max_points: int, owner: int | None = None) -> dict[str, Any]:
+    """Everything a worker needs, as plain JSON-able data (it crosses a pipe or the queue); ``owner``
+    (the user id) is what the queue shares fairly by."""
     return {"run_id": run_id, "lab": lab.id, "module": lab_module_of(lab), "experiment": experiment_id,
-            "parameters": dict(parameters), "inputs": dict(inputs), "max_points": int(max_points)}
+            "parameters": dict(parameters), "inputs": dict(inputs), "max_points": int(max_points), "owner": owner}
 
 
 def wall_time_message(limit_s: float) -> str:

@@ -1,4 +1,4 @@
-"""Runs through the real job queue (RQ on Redis) and `vdlab worker` processes (issue 12.2 and 12.5).
+"""Runs through the real job queue (Redis) and `vdlab worker` processes (issues 12.2, 12.5 and 24).
 
 Real `vdlab worker` processes (tests/scaleout/processes.py) on a throw-away PostgreSQL database and
 redis-server (tests/servers.py), loopback only. Web processes are real `vdlab serve` processes where
@@ -6,15 +6,14 @@ only real labs are needed (500 runs, a web process killed), and an in-process ap
 must run slowly, get stuck or crash (tests/scaleout/queue_lab.py: the workers import it from the
 payload's module; the repository is on their PYTHONPATH).
 
-The queue's recovery intervals are shortened (VDLAB_QUEUE_*), so a dead worker's run is found in
-seconds instead of minutes; the behaviour is the same.
+The queue's recovery intervals are shortened (VDLAB_QUEUE_*) where a test is not about them, so a dead
+worker's run is found in a few seconds; the behaviour is the same. tests/scaleout/test_faults.py checks
+the documented bound with the default settings.
 """
 
 from __future__ import annotations
 
 import asyncio
-import os
-import signal
 import time
 from pathlib import Path
 
@@ -36,10 +35,10 @@ from tests.scaleout.queue_lab import QUEUE_LAB
 ROOT = Path(__file__).resolve().parents[2]
 API = "/api/v1"
 WALL_LIMIT_S = 4.0
-# Beat every second, a job is abandoned 2 s after its last beat, maintenance every 2 s, idle workers
-# wake every second (worker ttl - 15 s): a dead worker's run is retried within ~5 s.
-FAST_RECOVERY = {"VDLAB_QUEUE_JOB_MONITORING_S": "1", "VDLAB_QUEUE_HEARTBEAT_GRACE_S": "2",
-                 "VDLAB_QUEUE_MAINTENANCE_INTERVAL_S": "2", "VDLAB_QUEUE_WORKER_TTL_S": "16"}
+# Beat every 0.5 s, a lease lapses 3 s after the last beat, maintenance every second: a dead worker's
+# run is retried within ~4 s.
+FAST_RECOVERY = {"VDLAB_QUEUE_BEAT_S": "0.5", "VDLAB_QUEUE_LEASE_S": "3", "VDLAB_QUEUE_MAINTENANCE_INTERVAL_S": "1"}
+READY = "listening on queue"
 FINISHED = ("done", "failed")
 
 
@@ -50,7 +49,7 @@ def queue_env(database_url: str, redis_url: str, **extra: str) -> dict[str, str]
 
 def start_workers(service_processes, env: dict[str, str], n: int, per_process: int = 1) -> list:
     """``n`` `vdlab worker -n per_process` processes, each ready when its log says it listens."""
-    return [service_processes.worker(["worker", "-n", str(per_process)], env, ready="Listening on", timeout_s=90)
+    return [service_processes.worker(["worker", "-n", str(per_process)], env, ready=READY, timeout_s=90)
             for _ in range(n)]
 
 
@@ -186,43 +185,32 @@ def test_a_run_that_kills_its_process_is_retried_once_then_failed_with_a_message
     assert rows(postgres_url)[0].executions == 2  # the first execution and its one retry
 
 
-def _children(pid: int) -> list[int]:
-    out = []
-    for entry in Path("/proc").iterdir():
-        if entry.name.isdigit():
-            try:
-                stat = (entry / "stat").read_text()
-            except OSError:
-                continue
-            if int(stat.rsplit(")", 1)[1].split()[1]) == pid:
-                out.append(int(entry.name))
-    return out
-
-
-def test_a_worker_killed_mid_run_with_its_horse_is_retried_by_another_worker(queue_app, postgres_url, redis_url,
-                                                                              service_processes):
+def holder_of(redis_url: str, run_id: int, queue_name: str = "vdlab-runs") -> tuple[str, int]:
+    """The worker id holding a run in the queue, and that worker's pid (ids are host-pid-random)."""
     from redis import Redis
-    from rq import Worker
-    from rq.job import Job
 
-    from backend.executors.rq_queue import job_id
+    from backend.executors.redis_queue import Keys, member
 
+    connection, keys = Redis.from_url(redis_url), Keys(queue_name)
+    for raw in connection.smembers(keys.workers):
+        holder = raw.decode()
+        if connection.hexists(keys.active(holder), member(run_id)):
+            return holder, int(holder.rsplit("-", 2)[1])
+    raise AssertionError(f"no worker holds run {run_id}")
+
+
+def test_a_worker_killed_mid_run_with_its_process_is_retried_by_another_worker(queue_app, postgres_url, redis_url,
+                                                                                service_processes):
     app, client = queue_app
     workers = start_workers(service_processes, queue_env(postgres_url, redis_url), 2)
     headers = signed_in(app)
     run_id = post(client, headers, inputs={"seconds": 3.0, "steps": 30}, wait=0).json()["id"]
     wait_until(lambda: rows(postgres_url, Run.id == run_id)[0].status == "running", 20, "the run started",
                service_processes.logs)
-    connection = Redis.from_url(redis_url)
-    name = Job.fetch(job_id(app.state.settings.queue_name, run_id), connection=connection).worker_name
-    pid = next(w.pid for w in Worker.all(connection=connection) if w.name == name)
+    _, pid = holder_of(redis_url, run_id)
     victim = next(p for p in workers if p.pid == pid)
-    horses = _children(pid)
-    assert horses, "the worker has no work horse"
     killed_at = time.monotonic()
-    for horse in horses:  # the horse runs in a process group of its own
-        os.kill(horse, signal.SIGKILL)
-    victim.kill()
+    victim.kill()  # the worker, its fork server and its simulation processes: a machine lost
     row = wait_until(lambda: next((r for r in rows(postgres_url, Run.id == run_id) if r.status in FINISHED), None),
                      40, "the killed run finished", service_processes.logs)
     assert row.status == "done", row.error
@@ -259,8 +247,7 @@ def test_500_runs_over_two_web_processes_and_two_workers_all_finish_each_execute
         postgres_url, redis_url, service_processes):
     env = queue_env(postgres_url, redis_url)
     webs = [service_processes.serve(env) for _ in range(2)]
-    # Two worker commands of two RQ workers each: a run spends most of its ~0.2 s in round trips
-    # (Redis, the database, the fork), so four workers keep the two cores busy.
+    # Two worker commands of two simulation processes each.
     start_workers(service_processes, env, 2, per_process=2)
     headers = bearer(postgres_url)
     t0 = time.monotonic()
