@@ -1,25 +1,35 @@
-"""The run queue's cost: the RQ path (vdlab serve + vdlab worker + redis-server) against the embedded pool.
+"""Queue mode against the embedded pool, the issue 24 table: throughput, latency, server CPU and Redis per run.
 
-Run: .venv/bin/python benchmarks/bench_queue.py [--runs 200] [--clients 4] [--sequential 40] [--rounds 3]
+Run: .venv/bin/python benchmarks/bench_queue.py [--runs 200] [--clients 16] [--sequential 20] [--rounds 2]
+                                                [--other-runs 24]
 
-The rigid clutch run (clutch-start vehicle-start, default inputs, 3 s simulated), every run distinct
-so none is served from the cache, on one SQLite (or ``--database postgresql``) database, one simulation worker in each mode
-(``--workers 1`` in the embedded pool, ``vdlab worker -n 1`` on the queue). Both modes are measured
-in the same process, alternately, ``--rounds`` times; the table shows medians over the rounds:
+Three modes, alternated ``--rounds`` times in one run (the machine is shared: compare the ratios of one
+run, and read the load printed with each round):
 
-- latency: ``--sequential`` runs one after another, ``POST /runs?wait=30`` each: median per run;
-- saturation: ``--clients`` clients back to back, ``--runs`` in all: runs per second, and the CPU
-  every process of the mode spent per run (web process and its pool; or web process, the worker
-  with its forked work horses, and redis-server); the service's share is that minus the model's own
-  CPU time (measured here, median of 30).
+- queue: PostgreSQL + redis-server + 2 x ``vdlab serve`` + 2 x ``vdlab worker -n 1`` (clients spread
+  over both web processes);
+- embedded, SQLite: one ``vdlab serve --workers 2`` without a queue;
+- embedded, PostgreSQL: the same on the same PostgreSQL cluster (a database of its own).
 
-The redis-server is a throw-away one from tests/servers.py (Debian's redis-server package).
+Per mode: the rigid clutch run (clutch-start vehicle-start, 3 s simulated; every run distinct, so
+none is served from the cache): ``--runs`` runs from ``--clients`` clients back to back
+(``POST /runs?wait=30`` each): runs per second, latency p50 / p95; ``--sequential`` runs one at a
+time: latency p50; the CPU every server process spent per run during the clients' runs (web
+processes, workers with their simulation processes, PostgreSQL with its backends, redis-server:
+user + system time, reaped children included); Redis commands per run (INFO commandstats) and
+Redis round trips per run (INFO stats ``total_reads_processed``: one read event per request or
+pipeline a client sends). Then the AWD urban cycle and a handling step steer, ``--other-runs`` each
+from 4 clients: runs per second and CPU per run.
+
+Targets (issue 24): queue CPU per clutch run <= 1.5 x embedded (PostgreSQL), runs per second per
+simulation process >= 0.7 x embedded, one-client p50 <= 20 ms, <= ~10 Redis round trips per run.
 """
 
 from __future__ import annotations
 
 import argparse
 import asyncio
+import json
 import os
 import statistics
 import subprocess
@@ -31,8 +41,34 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from benchmarks.bench_runs import Client, model_cpu_ms, read_back, saturation, seed_user, tree_cpu_s  # noqa: E402
-from benchmarks.load_class import Server  # noqa: E402
+from benchmarks.bench_runs import pct, seed_user  # noqa: E402
+from benchmarks.load_class import RawHTTP, Server  # noqa: E402
+
+READY = b"listening on queue"
+PROCESSES = 2  # simulation processes in every mode: 2 workers of 1, or one pool of 2
+
+
+def cpu_s(pid: int) -> float:
+    """CPU seconds of ``pid`` and its live descendants, with the children each of them reaped
+    (PostgreSQL backends and replaced pool processes that ended during the measurement count)."""
+    children: dict[int, list[int]] = {}
+    for entry in os.listdir("/proc"):
+        if entry.isdigit():
+            try:
+                stat = Path(f"/proc/{entry}/stat").read_text().rsplit(")", 1)[1].split()
+            except OSError:
+                continue
+            children.setdefault(int(stat[1]), []).append(int(entry))
+    total, todo = 0.0, [pid]
+    while todo:
+        p = todo.pop()
+        try:
+            f = Path(f"/proc/{p}/stat").read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        total += sum(int(x) for x in f[11:15]) / os.sysconf("SC_CLK_TCK")
+        todo += children.get(p, [])
+    return total
 
 
 class Worker:
@@ -40,7 +76,7 @@ class Worker:
 
     def __init__(self, database_url: str, queue_url: str, log_path: Path):
         self.args = [sys.executable, "-m", "backend.cli", "worker", "--database-url", database_url,
-                     "--queue-url", queue_url]
+                     "--queue-url", queue_url, "-n", "1"]
         self.log_path = log_path
         self.proc: subprocess.Popen | None = None
 
@@ -48,8 +84,8 @@ class Worker:
         self.log = open(self.log_path, "wb")
         self.proc = subprocess.Popen(self.args, cwd=ROOT, env={**os.environ, "VDLAB_SECRET_KEY": "load-test"},
                                      stdout=self.log, stderr=subprocess.STDOUT)
-        deadline = time.monotonic() + 90
-        while b"Listening on" not in self.log_path.read_bytes():
+        deadline = time.monotonic() + 180
+        while READY not in self.log_path.read_bytes():
             if self.proc.poll() is not None or time.monotonic() > deadline:
                 raise RuntimeError(f"vdlab worker did not start: {self.log_path.read_text()[-2000:]}")
             time.sleep(0.1)
@@ -59,95 +95,201 @@ class Worker:
         if self.proc and self.proc.poll() is None:
             self.proc.terminate()  # warm shutdown
             try:
-                self.proc.wait(20)
+                self.proc.wait(30)
             except subprocess.TimeoutExpired:
                 self.proc.kill()
                 self.proc.wait(5)
         self.log.close()
 
 
-async def sequential(url: str, token: str, n: int, first: int) -> list[float]:
-    c = Client(url, token)
-    try:
-        return [(await c.run(first + k))[0] for k in range(n)]
-    finally:
-        await c.conn.close()
+class Kind:
+    """One kind of run, made distinct by a tiny change of one value (never served from the cache)."""
+
+    def __init__(self, name: str, lab: str, experiment: str, section: str, field: str, base: float):
+        self.name, self.lab, self.experiment, self.section, self.field, self.base = (
+            name, lab, experiment, section, field, base)
+
+    def body(self, k: int) -> bytes:
+        return json.dumps({"lab": self.lab, "experiment": self.experiment,
+                           self.section: {self.field: self.base + 1e-9 * k}}).encode()
 
 
-def measure(url: str, token: str, pids, args, first: int) -> dict[str, float]:
-    async def scenario():
-        await sequential(url, token, 4, first)  # warm: the pool / the worker, connections
-        lat = await sequential(url, token, args.sequential, first + 10)
-        cpu0 = sum(tree_cpu_s(p) for p in pids())
-        rate, _latencies, last_id = await saturation(url, token, args.runs, args.clients, first + 1000)
-        cpu = (sum(tree_cpu_s(p) for p in pids()) - cpu0) / args.runs * 1e3
-        await read_back(url, token, last_id)
-        return {"latency_ms": statistics.median(lat) * 1e3, "rate": rate, "cpu_ms": cpu}
+CLUTCH = Kind("clutch vehicle-start", "clutch-start", "vehicle-start", "inputs", "duration", 3.0)
+OTHERS = [Kind("AWD urban cycle", "awd-coupling", "urban-cycle", "parameters", "mass", 1600.0),
+          Kind("handling step steer", "handling-linear", "step-steer", "inputs", "speed", 30.0)]
+
+
+async def one_run(conn: RawHTTP, headers: dict[str, str], kind: Kind, k: int) -> float:
+    t0 = time.perf_counter()
+    status, _, data = await conn.request("POST", "/api/v1/runs?wait=30", headers, kind.body(k))
+    dt = time.perf_counter() - t0
+    run = json.loads(data)
+    if status != 201 or run.get("status") != "done" or run.get("cached"):
+        raise RuntimeError(f"{kind.name} run {k}: {status} {data[:300]!r}")
+    return dt
+
+
+async def clients_run(urls: list[str], token: str, kind: Kind, runs: int, clients: int, first: int):
+    headers = {"Authorization": f"Bearer {token}"}
+    counter = iter(range(first, first + runs))
+    latencies: list[float] = []
+
+    async def loop(i: int) -> None:
+        host, port = urls[i % len(urls)].removeprefix("http://").split(":")
+        conn = RawHTTP(host, int(port))
+        try:
+            for k in counter:
+                latencies.append(await one_run(conn, headers, kind, k))
+        finally:
+            await conn.close()
+
+    t0 = time.perf_counter()
+    await asyncio.gather(*[loop(i) for i in range(clients)])
+    return runs / (time.perf_counter() - t0), latencies
+
+
+class Meter:
+    """CPU of named process trees, and Redis's commands and read events, between start() and stop()."""
+
+    def __init__(self, trees: dict[str, list[int]], redis_client=None):
+        self.trees, self.redis = trees, redis_client
+
+    def _read(self) -> dict[str, float]:
+        out = {name: sum(cpu_s(p) for p in pids) for name, pids in self.trees.items()}
+        if self.redis is not None:
+            out["commands"] = sum(v["calls"] for v in self.redis.info("commandstats").values())
+            out["reads"] = self.redis.info("stats")["total_reads_processed"]
+        return out
+
+    def start(self) -> None:
+        self.t0 = self._read()
+
+    def stop(self, runs: int) -> dict[str, float]:
+        t1 = self._read()
+        out = {f"{k}_ms" if k not in ("commands", "reads") else k: (t1[k] - self.t0[k]) / runs * (
+            1e3 if k not in ("commands", "reads") else 1) for k in t1}
+        if self.redis is not None:  # our own two INFO calls per reading
+            out["commands"] -= 2 / runs
+            out["reads"] -= 2 / runs
+        out["cpu_ms"] = sum(v for k, v in out.items() if k.endswith("_ms"))
+        return out
+
+
+def measure(urls: list[str], token: str, meter: Meter, args, first: int) -> dict[str, float]:
+    async def scenario() -> dict[str, float]:
+        headers = {"Authorization": f"Bearer {token}"}
+        host, port = urls[0].removeprefix("http://").split(":")
+        conn = RawHTTP(host, int(port))
+        try:
+            for k in range(6):  # warm: the processes, the connections
+                await one_run(conn, headers, CLUTCH, first + k)
+            single = [await one_run(conn, headers, CLUTCH, first + 10 + k) for k in range(args.sequential)]
+        finally:
+            await conn.close()
+        meter.start()
+        rate, lat = await clients_run(urls, token, CLUTCH, args.runs, args.clients, first + 1000)
+        out = {"rate": rate, "p50": pct(lat, 0.5) * 1e3, "p95": pct(lat, 0.95) * 1e3,
+               "single": statistics.median(single) * 1e3, **meter.stop(args.runs)}
+        for n, kind in enumerate(OTHERS):
+            await clients_run(urls, token, kind, 2, 2, first + 50_000 * (n + 1))  # warm
+            meter.start()
+            rate, _ = await clients_run(urls, token, kind, args.other_runs, 4, first + 50_000 * (n + 1) + 100)
+            other = meter.stop(args.other_runs)
+            out[f"{kind.name}:rate"], out[f"{kind.name}:cpu_ms"] = rate, other["cpu_ms"]
+        return out
 
     return asyncio.run(scenario())
+
+
+def postmaster_pid(pg) -> int:
+    return int((pg.root / "data" / "postmaster.pid").read_text().split()[0])
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--runs", type=int, default=200)
-    ap.add_argument("--clients", type=int, default=4)
-    ap.add_argument("--sequential", type=int, default=40)
-    ap.add_argument("--rounds", type=int, default=3)
-    ap.add_argument("--database", choices=["sqlite", "postgresql"], default="sqlite",
-                    help="postgresql: a throw-away cluster from tests/servers.py (Debian's postgresql)")
+    ap.add_argument("--clients", type=int, default=16)
+    ap.add_argument("--sequential", type=int, default=20)
+    ap.add_argument("--other-runs", type=int, default=24)
+    ap.add_argument("--rounds", type=int, default=2)
     args = ap.parse_args()
 
-    from tests.servers import redis_missing, start_redis
+    import redis
 
-    if redis_missing():
-        sys.exit(f"bench_queue needs redis-server: {redis_missing()}")
-    model_ms = model_cpu_ms()
-    results: dict[str, list[dict[str, float]]] = {"embedded": [], "queue": []}
-    load_before = os.getloadavg()[0]
+    from tests.servers import postgres_missing, redis_missing, start_postgres, start_redis
+
+    missing = redis_missing() or postgres_missing()
+    if missing:
+        sys.exit(f"bench_queue needs redis-server and PostgreSQL: {missing}")
+    modes = ["queue", "embedded, SQLite", "embedded, PostgreSQL"]
+    results: dict[str, list[dict[str, float]]] = {m: [] for m in modes}
+    loads: list[str] = []
     with tempfile.TemporaryDirectory() as tmp:
-        pg = None
-        if args.database == "postgresql":
-            from tests.servers import start_postgres
-
-            pg = start_postgres(tmp)
-            db_url = pg.create_database()
-        else:
-            db_url = f"sqlite:///{Path(tmp) / 'bench.db'}"
-        token = seed_user(db_url)
-        redis = start_redis(tmp)
+        pg = start_postgres(tmp)
+        rq = start_redis(tmp)
         try:
+            pg_pid = postmaster_pid(pg)
+            urls = {"queue": pg.create_database(), "embedded, PostgreSQL": pg.create_database(),
+                    "embedded, SQLite": f"sqlite:///{Path(tmp) / 'bench.db'}"}
+            tokens = {m: seed_user(u) for m, u in urls.items()}
+            client = redis.Redis.from_url(rq.url)
             for r in range(args.rounds):
-                first = 1_000_000 * (2 * r + 1)
-                with Server(db_url, workers=1) as server:
-                    results["embedded"].append(measure(server.url, token, lambda: [server.proc.pid], args, first))
-                env = {"VDLAB_QUEUE_URL": redis.url}
-                with Worker(db_url, redis.url, Path(tmp) / f"worker{r}.log") as worker, \
-                        Server(db_url, env=env, workers=1) as server:
-                    pids = lambda: [server.proc.pid, worker.proc.pid, redis.process.pid]  # noqa: E731
-                    results["queue"].append(measure(server.url, token, pids, args, first + 1_000_000))
+                for n, mode in enumerate(modes):
+                    first = 10_000_000 * (1 + r * len(modes) + n)
+                    loads.append(f"round {r + 1} {mode}: uptime load {os.getloadavg()[0]:.2f}")
+                    db = urls[mode]
+                    if mode == "queue":
+                        env = {"VDLAB_QUEUE_URL": rq.url}
+                        with Worker(db, rq.url, Path(tmp) / f"w1-{r}.log") as w1, \
+                                Worker(db, rq.url, Path(tmp) / f"w2-{r}.log") as w2, \
+                                Server(db, env=env) as a, Server(db, env=env) as b:
+                            meter = Meter({"web": [a.proc.pid, b.proc.pid], "workers": [w1.proc.pid, w2.proc.pid],
+                                           "postgresql": [pg_pid], "redis": [rq.process.pid]}, client)
+                            results[mode].append(measure([a.url, b.url], tokens[mode], meter, args, first))
+                    else:
+                        with Server(db, workers=PROCESSES) as s:
+                            trees = {"web": [s.proc.pid]}
+                            if db.startswith("postgresql"):
+                                trees["postgresql"] = [pg_pid]
+                            results[mode].append(measure([s.url], tokens[mode], Meter(trees), args, first))
+                    print(f"{loads[-1]}: {json.dumps({k: round(v, 2) for k, v in results[mode][-1].items()})}",
+                          flush=True)
         finally:
-            redis.stop()
-            if pg is not None:
-                from backend.db.session import dispose_engines
+            rq.stop()
+            from backend.db.session import dispose_engines
 
-                dispose_engines()
-                pg.stop()
+            dispose_engines()
+            pg.stop()
+    print_table(results, modes, args, loads)
 
-    def med(mode: str, key: str) -> float:
-        return statistics.median(x[key] for x in results[mode])
 
-    print(f"\nRun queue cost (clutch-start vehicle-start, rigid, 3 s; never cached; 1 simulation worker; "
-          f"{args.database}; medians of {args.rounds} alternating rounds)")
-    print(f"machine: {os.cpu_count()} CPUs, load {load_before:.2f} before, {os.getloadavg()[0]:.2f} after")
-    print(f"model alone, CPU per run (median of 30): {model_ms:.2f} ms")
-    print(f"{'figure':50s} {'embedded':>10s} {'RQ queue':>10s} {'ratio':>7s}")
-    for label, key, unit in (("latency, one run at a time (median)", "latency_ms", "ms"),
-                             (f"saturation, {args.clients} clients", "rate", "runs/s"),
-                             ("CPU per run, every process of the mode", "cpu_ms", "ms")):
-        e, q = med("embedded", key), med("queue", key)
-        print(f"{label + ' [' + unit + ']':50s} {e:10.1f} {q:10.1f} {q / e:7.2f}")
-    e, q = med("embedded", "cpu_ms") - model_ms, med("queue", "cpu_ms") - model_ms
-    print(f"{'service share per run (CPU - model) [ms]':50s} {e:10.1f} {q:10.1f} {q / e:7.2f}")
+def print_table(results, modes, args, loads) -> None:
+    def med(mode: str, key: str) -> float | None:
+        values = [x[key] for x in results[mode] if key in x]
+        return statistics.median(values) if values else None
+
+    def cell(v: float | None, fmt: str = "{:.1f}") -> str:
+        return "-" if v is None else fmt.format(v)
+
+    print(f"\nQueue mode vs the embedded pool: medians of {args.rounds} alternating rounds; {os.cpu_count()} CPUs; "
+          f"{PROCESSES} simulation processes in each mode; clutch: {args.runs} runs from {args.clients} clients, "
+          f"{args.sequential} one at a time")
+    for line in loads:
+        print(f"  {line}")
+    print(f"{'':44s}" + "".join(f"{m:>22s}" for m in modes) + f"{'queue / emb. PG':>17s}")
+    rows = [("clutch: throughput [runs/s]", "rate"), ("clutch: latency p50 [ms]", "p50"),
+            ("clutch: latency p95 [ms]", "p95"), ("clutch: latency p50, one client [ms]", "single"),
+            ("clutch: server CPU per run [ms]", "cpu_ms"), ("  web processes", "web_ms"),
+            ("  workers (+ simulation processes)", "workers_ms"), ("  PostgreSQL", "postgresql_ms"),
+            ("  redis-server", "redis_ms"), ("clutch: Redis commands per run", "commands"),
+            ("clutch: Redis round trips per run", "reads")]
+    rows += [(f"{k.name}: {what}", f"{k.name}:{key}") for k in OTHERS
+             for what, key in (("throughput [runs/s]", "rate"), ("server CPU per run [ms]", "cpu_ms"))]
+    for label, key in rows:
+        values = [med(m, key) for m in modes]
+        q, e = values[0], values[2]
+        ratio = f"{q / e:17.2f}" if q is not None and e else f"{'':17s}"
+        print(f"{label:44s}" + "".join(f"{cell(v):>22s}" for v in values) + ratio)
 
 
 if __name__ == "__main__":

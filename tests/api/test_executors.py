@@ -6,6 +6,7 @@ tests/scaleout/test_queue.py; here nothing needs a worker.
 
 from __future__ import annotations
 
+import time
 from datetime import timedelta
 
 import pytest
@@ -25,8 +26,8 @@ from tests.conftest import make_user
 from tests.servers import free_port
 
 
-def test_the_embedded_pool_is_the_default_and_a_queue_url_chooses_rq(database_url):
-    from backend.executors.rq_queue import QueueExecutor
+def test_the_embedded_pool_is_the_default_and_a_queue_url_chooses_the_queue(database_url):
+    from backend.executors.redis_queue import QueueExecutor
 
     sm = init_database(database_url)
     embedded = executor_for(Settings(database_url=database_url, secret_key="k"), sm)
@@ -118,15 +119,13 @@ def test_a_queue_name_that_cannot_be_a_job_id_prefix_is_refused(setting):
         Settings(**{setting: "bad name:with spaces"})
 
 
-def test_a_queue_run_whose_job_was_lost_is_failed_by_the_workers_maintenance(database_url, redis_url, monkeypatch):
+def test_a_queue_run_whose_job_was_lost_is_failed_by_the_workers_maintenance(database_url, redis_url):
     # e.g. the web process died between committing the row and enqueueing its job: nothing would run it
-    import redis
+    from backend.executors import queue_worker
+    from backend.executors.redis_queue import QueueStore
 
-    from backend.executors import rq_queue
-
-    monkeypatch.setattr(rq_queue, "_settings", Settings(database_url=database_url, queue_url=redis_url))
     sm = init_database(database_url)
-    old = utcnow() - timedelta(seconds=2 * rq_queue.LOST_AFTER_S)
+    old = utcnow() - timedelta(seconds=2 * queue_worker.LOST_AFTER_S)
     with sm() as db:
         user = User(username="u", name="", email="", role="student", password_hash="!")
         db.add(user)
@@ -136,15 +135,48 @@ def test_a_queue_run_whose_job_was_lost_is_failed_by_the_workers_maintenance(dat
         for run in (lost, enqueued, embedded):
             run.created_at = old
         db.commit()
-    connection = redis.Redis.from_url(redis_url)
-    rq_queue.Queue("vdlab-runs", connection=connection).enqueue_call(
-        "backend.executors.rq_queue.perform_run", args=({"run_id": enqueued.id}, 1.0),
-        job_id=rq_queue.job_id("vdlab-runs", enqueued.id))
-    assert rq_queue.fail_lost_runs(connection, "vdlab-runs") == 1
+    worker = queue_worker.QueueWorker.__new__(queue_worker.QueueWorker)  # its maintenance only, no pool
+    worker.sessionmaker, worker.connection = sm, __import__("redis").Redis.from_url(redis_url)
+    worker.store = QueueStore(worker.connection, "vdlab-runs", "test-holder")
+    worker.store.enqueue(enqueued.id, {"run_id": enqueued.id, "owner": user.id})
+    assert worker.fail_lost_runs() == 1
     with sm() as db:
-        assert db.get(Run, lost.id).status == "failed" and db.get(Run, lost.id).error == rq_queue.LOST_MESSAGE
+        assert db.get(Run, lost.id).status == "failed" and db.get(Run, lost.id).error == queue_worker.LOST_MESSAGE
         assert [db.get(Run, r.id).status for r in (young, enqueued, embedded)] == ["running", "queued", "running"]
-    rq_queue._engine.dispose()
+
+
+def test_the_queue_serves_owners_in_turn_and_acknowledges_in_the_take(redis_url):
+    """Fair share: one owner's 5 queued runs do not hold back another owner's runs queued after them;
+    a take acknowledges (forgets, announces) the runs stored since the last one."""
+    import redis
+
+    from backend.executors.redis_queue import QueueStore
+
+    connection = redis.Redis.from_url(redis_url)
+    store = QueueStore(connection, "fair", "w1")
+    for run_id in range(1, 6):
+        store.enqueue(run_id, {"run_id": run_id, "owner": 1})
+    store.enqueue(6, {"run_id": 6, "owner": 2})
+    store.enqueue(7, {"run_id": 7, "owner": 2})
+    first = store.take([], want=True)["run_id"]
+    order = [first] + [store.take([], want=True)["run_id"] for _ in range(6)]
+    assert order == [1, 6, 2, 7, 3, 4, 5]
+    assert store.take([], want=True) is None
+    assert connection.hlen(store.keys.active("w1")) == 7
+    pubsub = connection.pubsub(ignore_subscribe_messages=True)
+    pubsub.subscribe(store.keys.finished)
+    store.take([1, 6], want=False)
+    assert connection.hlen(store.keys.active("w1")) == 5 and connection.hlen(store.keys.jobs) == 5
+    got, deadline = [], time.monotonic() + 5
+    while len(got) < 2 and time.monotonic() < deadline:  # a subscribe confirmation reads as None
+        if (m := pubsub.get_message(timeout=1)) is not None:
+            got.append(int(m["data"]))
+    assert got == [1, 6]
+    pubsub.close()
+    # a run handed back goes to the front, as its next attempt; only its holder can hand it back
+    assert store.requeue({"run_id": 3, "attempt": 2}) is True and store.requeue({"run_id": 3, "attempt": 3}) is False
+    store.enqueue(8, {"run_id": 8, "owner": 3})
+    assert store.take([], want=True) == {"run_id": 3, "attempt": 2}
 
 
 def test_vdlab_worker_says_clearly_when_the_queue_is_not_configured_or_unreachable(database_url, monkeypatch,
@@ -157,6 +189,8 @@ def test_vdlab_worker_says_clearly_when_the_queue_is_not_configured_or_unreachab
     url = f"redis://127.0.0.1:{free_port()}/0"
     assert main(["worker", "--database-url", database_url, "--queue-url", url]) == 1
     assert f"cannot reach Redis at {url}" in capsys.readouterr().err
+    assert main(["worker", "--database-url", database_url, "--queue-url", url.replace("//", "//:SECRET@")]) == 1
+    assert "cannot reach Redis at redis://:***@127.0.0.1" in capsys.readouterr().err
     assert main(["worker", "--database-url", database_url, "-n", "0"]) == 2
 
 
