@@ -5,7 +5,7 @@ Every banner, log line and error that names a URL goes through :func:`mask_url` 
 URL's user info (``postgresql+psycopg://vdlab:SECRET@host``, ``redis://:SECRET@host``) or in its query
 (``?password=SECRET``, which redis-py and libpq both accept) becomes ``***``.
 :class:`MaskingFilter` does the same to every record of a logging handler, for messages we do not
-write ourselves (RQ, uvicorn, a library's error).
+write ourselves (uvicorn, a library's error).
 """
 
 from __future__ import annotations

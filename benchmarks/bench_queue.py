@@ -18,8 +18,8 @@ time: latency p50; the CPU every server process spent per run during the clients
 processes, workers with their simulation processes, PostgreSQL with its backends, redis-server:
 user + system time, reaped children included); Redis commands per run (INFO commandstats) and
 Redis round trips per run (INFO stats ``total_reads_processed``: one read event per request or
-pipeline a client sends). Then the AWD urban cycle and a handling step steer, ``--other-runs`` each
-from 4 clients: runs per second and CPU per run.
+pipeline a client sends). Then a handling step steer (``--other-runs``) and the AWD urban cycle (a
+third as many) from 4 clients: runs per second and CPU per run.
 
 Targets (issue 24): queue CPU per clutch run <= 1.5 x embedded (PostgreSQL), runs per second per
 simulation process >= 0.7 x embedded, one-client p50 <= 20 ms, <= ~10 Redis round trips per run.
@@ -105,9 +105,11 @@ class Worker:
 class Kind:
     """One kind of run, made distinct by a tiny change of one value (never served from the cache)."""
 
-    def __init__(self, name: str, lab: str, experiment: str, section: str, field: str, base: float):
+    def __init__(self, name: str, lab: str, experiment: str, section: str, field: str, base: float,
+                 share: float = 1.0):
         self.name, self.lab, self.experiment, self.section, self.field, self.base = (
             name, lab, experiment, section, field, base)
+        self.share = share  # of --other-runs (an AWD cycle costs ~1 s of CPU: fewer of them)
 
     def body(self, k: int) -> bytes:
         return json.dumps({"lab": self.lab, "experiment": self.experiment,
@@ -115,7 +117,7 @@ class Kind:
 
 
 CLUTCH = Kind("clutch vehicle-start", "clutch-start", "vehicle-start", "inputs", "duration", 3.0)
-OTHERS = [Kind("AWD urban cycle", "awd-coupling", "urban-cycle", "parameters", "mass", 1600.0),
+OTHERS = [Kind("AWD urban cycle", "awd-coupling", "urban-cycle", "parameters", "mass", 1600.0, share=1 / 3),
           Kind("handling step steer", "handling-linear", "step-steer", "inputs", "speed", 30.0)]
 
 
@@ -192,9 +194,10 @@ def measure(urls: list[str], token: str, meter: Meter, args, first: int) -> dict
                "single": statistics.median(single) * 1e3, **meter.stop(args.runs)}
         for n, kind in enumerate(OTHERS):
             await clients_run(urls, token, kind, 2, 2, first + 50_000 * (n + 1))  # warm
+            runs = max(4, round(args.other_runs * kind.share))
             meter.start()
-            rate, _ = await clients_run(urls, token, kind, args.other_runs, 4, first + 50_000 * (n + 1) + 100)
-            other = meter.stop(args.other_runs)
+            rate, _ = await clients_run(urls, token, kind, runs, 4, first + 50_000 * (n + 1) + 100)
+            other = meter.stop(runs)
             out[f"{kind.name}:rate"], out[f"{kind.name}:cpu_ms"] = rate, other["cpu_ms"]
         return out
 

@@ -34,8 +34,8 @@ def sleep_run(p: QueueParams, i: SleepInputs, progress) -> Result:
 
 
 def stuck_run(p: QueueParams, i: SleepInputs, progress) -> Result:
-    # Like a numba / scipy kernel that never returns to Python bytecode: the alarm RQ uses for its
-    # job timeout is blocked, so only a SIGKILL from outside stops this.
+    # Like a numba / scipy kernel that never returns to Python bytecode: a timeout alarm in the process
+    # would be blocked, so only a SIGKILL from outside stops this.
     signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGALRM})
     time.sleep(i.seconds)
     return Result(metrics={"slept": Metric(i.seconds, "s")})
