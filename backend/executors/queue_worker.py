@@ -10,9 +10,9 @@ issue's bar of ~10 does not allow.
 
 What this module adds around the pool:
 
-* a consumer (the main thread) that takes a run from the queue only while a process is idle (so no
-  run waits behind another on a busy machine while a process elsewhere is free), acknowledging the
-  runs stored meanwhile in the same round trip;
+* a consumer (the main thread) that takes a run from the queue only while a process is ready and
+  idle (so no run waits behind another on a busy machine while a process elsewhere is free); a stored
+  run is acknowledged (forgotten, announced) by the pool's thread right after the database write;
 * a lease: ``lease:<id>`` set every ``queue_beat_s`` to expire after ``queue_lease_s``. A worker
   that cannot renew it in time kills its running runs itself (``fence``) before the lease lapses and
   another worker may take them, so no run executes twice while its first execution lives; it then
@@ -183,7 +183,6 @@ class QueueWorker:
         self._lock = threading.Lock()
         self._acks: list[int] = []  # stored runs to acknowledge
         self._requeue: list[dict[str, Any]] = []  # runs whose process died, to run again
-        self._blocking = False  # the consumer waits in BLPOP: acknowledge directly
         self._wake = threading.Event()
         self._stopping = threading.Event()
         self._closing = threading.Event()
@@ -197,18 +196,14 @@ class QueueWorker:
     # -- what the pool reports (its dispatcher thread) -------------------------------------------
 
     def _stored(self, run_id: int) -> None:
-        with self._lock:
-            direct = self._blocking
-            if not direct:
+        """Acknowledge a stored run at once, from the pool's thread (its waiter hears of it one thread
+        hop sooner than through the consumer); the consumer retries it while Redis is unreachable."""
+        try:
+            self.store.take([run_id], want=False)
+        except RedisError:
+            with self._lock:
                 self._acks.append(run_id)
-        if direct:  # the consumer is blocked waiting for work: acknowledge now (the waiter's latency)
-            try:
-                self.store.take([run_id], want=False)
-                return
-            except RedisError:
-                with self._lock:
-                    self._acks.append(run_id)
-        self._wake.set()
+        self._wake.set()  # a process is free: take the next run
 
     def _died(self, payload: dict[str, Any]) -> bool:
         """The process running ``payload`` died: count it, and run it again if it has a retry left."""
@@ -273,16 +268,12 @@ class QueueWorker:
         with self._lock:
             if self._acks or self._requeue:
                 return
-            self._blocking = True
         try:
             self.connection.blpop([self.store.keys.wake], timeout=IDLE_WAIT_S)
         except RedisError as exc:
             self.stats["redis_errors"] += 1
             log.warning("the queue is unreachable (%s)", exc)
             self._stopping.wait(1.0)
-        finally:
-            with self._lock:
-                self._blocking = False
 
     # -- the lease and maintenance timers ------------------------------------------------------
 

@@ -23,9 +23,9 @@ are taken by round, then by run id. So each user with runs waiting gets one run 
 queued 500 at once: a new user's first run waits for at most one run of each other user, not for the
 500 (start-time fair queueing with unit cost).
 
-Per run, all told: enqueue 1 round trip (web), take 1 (worker: acknowledging the previous run in the
-same call), plus a wake-up 1 and an acknowledgement 1 when the worker was idle; ``?wait=S`` none (one
-subscription per web process).
+Per run, all told: enqueue 1 round trip (web), take 1 and acknowledge 1 (worker), plus a wake-up 1 when
+the worker was idle; ``?wait=S`` none (one subscription per web process, registered before the enqueue,
+so no database read is needed to learn that the run finished before the wait began).
 """
 
 from __future__ import annotations
@@ -184,15 +184,33 @@ class FinishedListener:
         self.generation = 0
         self._lock = threading.Lock()
         self._waiters: dict[int, list[concurrent.futures.Future]] = {}
+        # Runs enqueued by this process under the current subscription, not yet announced (bounded by
+        # the runs in flight; a run that never finishes stays until the next reconnect).
+        self._expected: dict[int, int] = {}
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._loop, name="vdlab-queue-finished", daemon=True)
         self._thread.start()
 
     def register(self, run_id: int) -> concurrent.futures.Future:
+        """A future woken when ``run_id`` is announced (or the subscription is renewed)."""
         fut: concurrent.futures.Future = concurrent.futures.Future()
         with self._lock:
             self._waiters.setdefault(run_id, []).append(fut)
         return fut
+
+    def expect(self, run_id: int, expected: bool = True) -> None:
+        """Before enqueueing a run: a waiter that comes later can rely on the announcement alone
+        (``expected=False``: the enqueue failed, forget it)."""
+        with self._lock:
+            if expected and self.connected:
+                self._expected[run_id] = self.generation
+            else:
+                self._expected.pop(run_id, None)
+
+    def expected(self, run_id: int) -> bool:
+        """Whether ``run_id`` was expected under the current subscription and not yet announced."""
+        with self._lock:
+            return self._expected.get(run_id) == self.generation and self.connected
 
     def unregister(self, run_id: int, fut: concurrent.futures.Future) -> None:
         with self._lock:
@@ -204,6 +222,10 @@ class FinishedListener:
 
     def _wake(self, run_ids: list[int] | None) -> None:
         with self._lock:
+            if run_ids is None:
+                self._expected.clear()
+            for i in run_ids or ():
+                self._expected.pop(i, None)
             futures = [f for i in (run_ids if run_ids is not None else list(self._waiters))
                        for f in self._waiters.pop(i, [])]
         for f in futures:
@@ -265,9 +287,11 @@ class QueueExecutor:
 
     def start(self, run_id: int, payload: dict[str, Any], wall_limit_s: float | None) -> None:
         job = {**payload, "attempt": 1, "limit": wall_limit(self.settings, wall_limit_s)}
+        self.listener.expect(run_id)
         try:
             self.store.enqueue(run_id, job)
         except RedisError as exc:
+            self.listener.expect(run_id, expected=False)
             self.stats["enqueue_failures"] += 1
             log.error("could not enqueue run %s: %s", run_id, exc)
             raise ExecutorUnavailable(f"the run queue is unreachable ({type(exc).__name__}); the run was not "
@@ -280,17 +304,19 @@ class QueueExecutor:
             return db.scalar(select(Run.status).where(Run.id == run_id)) not in ACTIVE
 
     async def wait_outcome_async(self, run_id: int, timeout: float) -> dict[str, Any] | None:
-        """Wait up to ``timeout`` s for the run's announcement (registered first, then the Run row
-        checked, so a run that finished in between is not missed). Always None: the caller reads the
-        Run row, which the worker committed before announcing. Not subscribed (Redis down): the row is
-        polled with backoff until the subscription is back."""
+        """Wait up to ``timeout`` s for the run's announcement. Registered first; then, unless this
+        process enqueued the run under the current subscription and it is not announced yet (the
+        announcement will wake the registration: the listener clears both under one lock), the Run
+        row is checked, so a run that finished before the wait began is not missed. Always None: the
+        caller reads the Run row, which the worker committed before announcing. Not subscribed (Redis
+        down): the row is polled with backoff until the subscription is back."""
         if timeout <= 0:
             return None
         deadline = time.monotonic() + timeout
         listener = self.listener
         fut = listener.register(run_id)
         try:
-            if await anyio.to_thread.run_sync(self._finished, run_id):
+            if not listener.expected(run_id) and await anyio.to_thread.run_sync(self._finished, run_id):
                 return None
             pause = 0.05
             while (left := deadline - time.monotonic()) > 0:
