@@ -52,7 +52,7 @@ from backend.db.tables import Run
 from backend.executors.embedded import EmbeddedExecutor, _worker_main
 from backend.executors.instances import QUEUE_OWNER
 from backend.executors.job import ACTIVE, claim, failed, outcome_values, store_outcome, utcnow, warm_up_labs
-from backend.executors.redis_queue import QueueStore, check_redis, connect, member
+from backend.executors.redis_queue import QueueStore, announcement, check_redis, connect, member
 from backend.redact import mask_logging, mask_url
 
 log = logging.getLogger("vdlab.worker")
@@ -155,7 +155,7 @@ class QueuePool(EmbeddedExecutor):
         if job.run_id in self._fenced:
             self._fenced.discard(job.run_id)
         else:
-            self.on_stored(job.run_id)
+            self.on_stored(job.run_id, stored)
 
     def _worker_died(self, w, message: str) -> None:
         job = w.job
@@ -181,7 +181,7 @@ class QueueWorker:
         self.processes = settings.workers
         self.stats = {"taken": 0, "retried": 0, "reclaimed": 0, "fenced": 0, "redis_errors": 0}
         self._lock = threading.Lock()
-        self._acks: list[int] = []  # stored runs to acknowledge
+        self._acks: list[tuple[int, str]] = []  # stored runs to acknowledge, with their announcements
         self._requeue: list[dict[str, Any]] = []  # runs whose process died, to run again
         self._wake = threading.Event()
         self._stopping = threading.Event()
@@ -195,14 +195,16 @@ class QueueWorker:
 
     # -- what the pool reports (its dispatcher thread) -------------------------------------------
 
-    def _stored(self, run_id: int) -> None:
+    def _stored(self, run_id: int, stored: dict[str, Any] | None = None) -> None:
         """Acknowledge a stored run at once, from the pool's thread (its waiter hears of it one thread
-        hop sooner than through the consumer); the consumer retries it while Redis is unreachable."""
+        hop sooner than through the consumer), announcing what was stored; the consumer retries it
+        while Redis is unreachable."""
+        ack = (run_id, announcement(run_id, stored))
         try:
-            self.store.take([run_id], want=False)
+            self.store.take([ack], want=False)
         except RedisError:
             with self._lock:
-                self._acks.append(run_id)
+                self._acks.append(ack)
         self._wake.set()  # a process is free: take the next run
 
     def _died(self, payload: dict[str, Any]) -> bool:

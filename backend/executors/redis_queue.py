@@ -66,15 +66,16 @@ redis.call('ZADD', KEYS[1], r, ARGV[1])
 redis.call('LPUSH', KEYS[3], '1')
 return r
 """
-# ARGV: n, ack ids (n), want (1/0). Acknowledge finished runs (forget, announce), then take one.
+# ARGV: n, n pairs (run id, announcement), want (1/0). Acknowledge finished runs (forget, announce), then
+# take one.
 _TAKE = """
 local n = tonumber(ARGV[1])
-for i = 2, n + 1 do
-  redis.call('HDEL', KEYS[4], ARGV[i])
-  redis.call('HDEL', KEYS[2], ARGV[i])
-  redis.call('PUBLISH', KEYS[7], ARGV[i])
+for i = 0, n - 1 do
+  redis.call('HDEL', KEYS[4], ARGV[2 + 2 * i])
+  redis.call('HDEL', KEYS[2], ARGV[2 + 2 * i])
+  redis.call('PUBLISH', KEYS[7], ARGV[3 + 2 * i])
 end
-if ARGV[n + 2] ~= '1' then return false end
+if ARGV[2 * n + 2] ~= '1' then return false end
 while true do
   local m = redis.call('ZPOPMIN', KEYS[1])
   if #m == 0 then
@@ -139,6 +140,37 @@ def member(run_id: int) -> str:
     return f"{int(run_id):012d}"
 
 
+_TIMES = ("started_at", "finished_at")
+
+
+def announcement(run_id: int, stored: dict[str, Any] | None = None) -> str:
+    """What the finished channel carries: the run id, and the values its outcome stored (without the
+    arrays), so a waiting web process answers ``?wait=S`` without reading the row back, as the embedded
+    pool's waiters do. Without ``stored`` (an outcome someone else stored): waiters read the row."""
+    if stored is None:
+        return member(run_id)
+    values = {k: (v.isoformat() if k in _TIMES and v is not None else v) for k, v in stored.items() if k != "data"}
+    return f"{member(run_id)} {json.dumps(values, separators=(',', ':'))}"
+
+
+def read_announcement(data: bytes) -> tuple[int, bytes]:
+    head, _, body = data.partition(b" ")
+    return int(head), body
+
+
+def stored_values(body: bytes) -> dict[str, Any] | None:
+    """The values of an announcement (times as datetimes again), or None when it named only the run."""
+    if not body:
+        return None
+    from datetime import datetime
+
+    values = json.loads(body)
+    for k in _TIMES:
+        if values.get(k):
+            values[k] = datetime.fromisoformat(values[k])
+    return values
+
+
 class QueueStore:
     """The queue's operations, one round trip each (the scripts above, loaded once per connection)."""
 
@@ -151,9 +183,11 @@ class QueueStore:
     def enqueue(self, run_id: int, payload: dict[str, Any]) -> None:
         self._enqueue(keys=self.keys.all(), args=[member(run_id), json.dumps(payload), payload.get("owner") or ""])
 
-    def take(self, acks: list[int], want: bool) -> dict[str, Any] | None:
-        """Acknowledge ``acks`` (stored runs: forgotten and announced), then take the next run if ``want``."""
-        raw = self._take(keys=self.keys.all(), args=[len(acks), *map(member, acks), "1" if want else "0"])
+    def take(self, acks: list[tuple[int, str]], want: bool) -> dict[str, Any] | None:
+        """Acknowledge ``acks`` (run id, :func:`announcement`: stored runs, forgotten and announced),
+        then take the next run if ``want``."""
+        pairs = [x for run_id, message in acks for x in (member(run_id), message)]
+        raw = self._take(keys=self.keys.all(), args=[len(acks), *pairs, "1" if want else "0"])
         return json.loads(raw) if raw else None
 
     def requeue(self, payload: dict[str, Any], holder: str | None = None) -> bool:
@@ -162,7 +196,7 @@ class QueueStore:
 
     def forget(self, run_id: int, holder: str) -> None:
         """A finished run someone else stored: out of ``holder``'s hash and the jobs, announced."""
-        self._take(keys=self.keys.all(holder), args=[1, member(run_id), "0"])
+        self._take(keys=self.keys.all(holder), args=[1, member(run_id), announcement(run_id), "0"])
 
     def retire(self, holder: str) -> bool:
         return bool(self._retire(keys=self.keys.all(holder), args=[holder]))
@@ -220,7 +254,8 @@ class FinishedListener:
             if not futures:
                 self._waiters.pop(run_id, None)
 
-    def _wake(self, run_ids: list[int] | None) -> None:
+    def _wake(self, run_ids: list[int] | None, body: bytes = b"") -> None:
+        """Wake the waiters of ``run_ids`` (all, after a reconnect) with the announced values, if any."""
         with self._lock:
             if run_ids is None:
                 self._expected.clear()
@@ -228,9 +263,10 @@ class FinishedListener:
                 self._expected.pop(i, None)
             futures = [f for i in (run_ids if run_ids is not None else list(self._waiters))
                        for f in self._waiters.pop(i, [])]
+        values = stored_values(body) if futures else None  # parsed only when someone here waits
         for f in futures:
             if not f.done():
-                f.set_result(None)
+                f.set_result(values)
 
     def _loop(self) -> None:
         pause = 0.1
@@ -246,7 +282,8 @@ class FinishedListener:
                 while not self._stop.is_set():
                     message = pubsub.get_message(timeout=1.0)
                     if message and message.get("type") == "message":
-                        self._wake([int(message["data"])])
+                        run_id, body = read_announcement(message["data"])
+                        self._wake([run_id], body)
             except (RedisError, OSError, ValueError) as exc:
                 if self.connected:
                     log.warning("the queue's finished channel was lost (%s): reconnecting", exc)
@@ -307,9 +344,9 @@ class QueueExecutor:
         """Wait up to ``timeout`` s for the run's announcement. Registered first; then, unless this
         process enqueued the run under the current subscription and it is not announced yet (the
         announcement will wake the registration: the listener clears both under one lock), the Run
-        row is checked, so a run that finished before the wait began is not missed. Always None: the
-        caller reads the Run row, which the worker committed before announcing. Not subscribed (Redis
-        down): the row is polled with backoff until the subscription is back."""
+        row is checked, so a run that finished before the wait began is not missed. Returns the values
+        the worker stored (committed before it announced them), or None: the caller reads the Run row.
+        Not subscribed (Redis down): the row is polled with backoff until the subscription is back."""
         if timeout <= 0:
             return None
         deadline = time.monotonic() + timeout
@@ -325,7 +362,7 @@ class QueueExecutor:
                 done, _ = await asyncio.wait({asyncio.wrap_future(fut)}, timeout=step)
                 if done:
                     if subscribed and listener.generation == generation:
-                        return None  # announced
+                        return fut.result()  # announced: the stored values, or None (read the row)
                     fut = listener.register(run_id)  # woken by a reconnect: look at the row
                 if not subscribed or done:
                     if await anyio.to_thread.run_sync(self._finished, run_id):

@@ -165,7 +165,7 @@ def test_the_queue_serves_owners_in_turn_and_acknowledges_in_the_take(redis_url)
     assert connection.hlen(store.keys.active("w1")) == 7
     pubsub = connection.pubsub(ignore_subscribe_messages=True)
     pubsub.subscribe(store.keys.finished)
-    store.take([1, 6], want=False)
+    store.take([(1, "000000000001"), (6, "000000000006")], want=False)
     assert connection.hlen(store.keys.active("w1")) == 5 and connection.hlen(store.keys.jobs) == 5
     got, deadline = [], time.monotonic() + 5
     while len(got) < 2 and time.monotonic() < deadline:  # a subscribe confirmation reads as None
