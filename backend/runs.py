@@ -268,7 +268,7 @@ class RunService:
         _insert(db, run)
         db.commit()
         payload = make_payload(run.id, lab_obj, exp.id, full, inputs_full, self.settings.max_output_points,
-                               user_id=user.id)
+                               owner=user.id)
         try:
             self.executor.start(run.id, payload, getattr(exp, "wall_time_s", None))
         except ExecutorUnavailable as exc:

@@ -110,7 +110,7 @@ class _Job:
 
 
 class FairQueue:
-    """Queued jobs taken from their users in turn (``payload["user_id"]``): start-time fair queueing.
+    """Queued jobs taken from their users in turn (``payload["owner"]``): start-time fair queueing.
 
     Each job gets a tag when queued: its user's previous tag + 1, or the tag of the job being served
     now when the user had none waiting; the job with the smallest tag goes next (ties: the older job).
@@ -128,7 +128,7 @@ class FairQueue:
         return len(self._heap)
 
     def append(self, job: _Job) -> None:
-        user = job.payload.get("user_id")
+        user = job.payload.get("owner")
         tag = max(self._last_tag.get(user, self._now - 1) + 1, self._now)
         self._last_tag[user] = tag
         heapq.heappush(self._heap, (tag, next(self._seq), job))
@@ -158,6 +158,8 @@ class _Worker:
 
 class EmbeddedExecutor:
     """Executes runs on ``settings.workers`` worker processes of this process."""
+
+    worker_main = staticmethod(_worker_main)  # what a worker process runs (the queue's worker wraps it)
 
     def __init__(self, settings: Settings, sessionmaker_: sessionmaker[Session], *, start_method: str | None = None):
         self.settings = settings
@@ -282,7 +284,7 @@ class EmbeddedExecutor:
 
     def _spawn_worker(self) -> _Worker:
         parent, child = self._ctx.Pipe(duplex=True)
-        process = self._ctx.Process(target=_worker_main, args=(child,), name="vdlab-run-worker", daemon=True)
+        process = self._ctx.Process(target=self.worker_main, args=(child,), name="vdlab-run-worker", daemon=True)
         process.start()
         child.close()
         self.stats["started_workers"] += 1

@@ -6,7 +6,7 @@ A process with an embedded pool registers a ``service_instances`` row and beats 
 ``instance_stale_s`` (or has no row: runs older than owners, or a crashed process whose row was removed),
 never the runs of another live process: queued ones are run, running ones run again once (issue 20:
 after a kill -9 they were all failed, though nothing about them was wrong). Runs owned by the queue
-(``Run.runner == "queue"``) are left to the queue's own recovery (rq_queue).
+(``Run.runner == "queue"``) are left to the queue's own recovery (queue_worker).
 """
 
 from __future__ import annotations

@@ -33,8 +33,8 @@ def app_with(tmp_path, monkeypatch):
 def test_fair_queue_serves_users_in_turn():
     q = FairQueue()
     for user, k in [("a", 1), ("a", 2), ("a", 3), ("b", 1), ("c", 1), ("b", 2)]:
-        q.append(_Job(run_id=k, payload={"user_id": user, "k": k}))
-    order = [(j.payload["user_id"], j.payload["k"]) for j in (q.popleft() for _ in range(len(q)))]
+        q.append(_Job(run_id=k, payload={"owner": user, "k": k}))
+    order = [(j.payload["owner"], j.payload["k"]) for j in (q.popleft() for _ in range(len(q)))]
     assert order == [("a", 1), ("b", 1), ("c", 1), ("a", 2), ("b", 2), ("a", 3)]
     assert len(q) == 0
 
