@@ -16,7 +16,7 @@ from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
 from backend import errors
 from backend.admission import AdmissionGate, Gate
-from backend.api import analytics, assignments, auth, courses, labs, lti, runs, users
+from backend.api import analytics, assignments, auth, courses, labs, lti, model_documents, runs, users
 from backend.api.nul_guard import refuse_nul_characters
 from backend.config import Settings, get_settings, server_secret
 from backend.db.session import init_database
@@ -75,7 +75,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
                                settings.max_queued_requests)
     app.add_middleware(AdmissionGate, gate=app.state.admission)  # outermost: before the body is read
 
-    for module in (auth, users, labs, runs, courses, assignments, analytics, lti):
+    for module in (auth, users, labs, runs, courses, assignments, model_documents, analytics, lti):
         # NUL in any text is a 422 naming the field (PostgreSQL cannot store it: backend/api/nul_guard.py)
         app.include_router(module.router, prefix="/api/v1", dependencies=[Depends(refuse_nul_characters)])
 

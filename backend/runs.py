@@ -192,7 +192,7 @@ class RunService:
         hidden: set[str] = set()  # parameters this run must not compute with (its estimate inputs stand in)
         if assignment_id is not None:
             assignment, role = get_assignment_for(db, user, assignment_id)
-            if assignment.lab_id != lab_obj.id:
+            if assignment.lab_id != lab_obj.id and assignment.lab_id not in lab_obj.assignments_of:
                 message = f"assignment {assignment_id} is for lab {assignment.lab_id!r}, not {lab_obj.id!r}"
                 raise ApiError(422, message, fields=[{"field": "lab", "message": message}])
             if is_staff(role):

@@ -434,6 +434,9 @@ class Lab:
     # A cheap experiment, run once with the defaults by a process that forks a child per run (the queue's
     # `vdlab worker`), so compiled kernels are loaded before the fork instead of in every child.
     warm_up: str | None = None
+    # Labs whose assignments may run this lab's experiments (they share this lab's parameter set): the
+    # driveline builder runs a clutch-start student's own model with that student's parameters.
+    assignments_of: tuple[str, ...] = ()
 
     def experiment(self, experiment_id: str) -> Experiment:
         for e in self.experiments:

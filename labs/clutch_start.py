@@ -165,6 +165,16 @@ def road_load_torques(p: ClutchStartParameters) -> tuple[float, float]:
             0.5 * AIR_DENSITY * DRAG_AREA * p.wheel_radius**3)
 
 
+def model_parameters(p: ClutchStartParameters) -> dict[str, float]:
+    """What a student's model document may reference as ``"$name"``: the parameter set and the quantities
+    derived from it that the driveline is built of (each derived once, here)."""
+    rolling, drag = road_load_torques(p)
+    return {**{k: float(v) for k, v in p.model_dump().items()},
+            "vehicle_inertia": vehicle_inertia(p), "wheel_inertia": p.vehicle_mass * p.wheel_radius**2,
+            "disc_inertia": DISC_INERTIA_FRACTION * p.engine_inertia, "rolling_torque": rolling,
+            "drag_coefficient": drag}
+
+
 def build_model(p: ClutchStartParameters, i: VehicleStartInputs) -> tuple[Model, dict[str, object]]:
     """The driveline as a :class:`models.rotational.Model` and its named parts."""
     flexible = i.flexible_shaft or i.with_backlash

@@ -214,6 +214,21 @@ class Submission(Base):
     created_at: Mapped[datetime] = mapped_column(default=utcnow)
 
 
+class ModelDocumentRow(Base):
+    """A saved model document of an assignment: a student's own (slot ``student:<id>``), or the teacher's
+    ``starting`` model students extend or ``reference`` model answers are graded against."""
+
+    __tablename__ = "model_documents"
+    __table_args__ = (UniqueConstraint("assignment_id", "slot"),)
+    id: Mapped[int] = mapped_column(primary_key=True)
+    assignment_id: Mapped[int] = mapped_column(ForeignKey("assignments.id", ondelete="CASCADE"), index=True)
+    slot: Mapped[str] = mapped_column(String(32))  # "student:<user id>" | "starting" | "reference"
+    student_id: Mapped[int | None] = mapped_column(ForeignKey("users.id", ondelete="CASCADE"), nullable=True)
+    document: Mapped[dict[str, Any]] = mapped_column()
+    updated_by: Mapped[int | None] = mapped_column(ForeignKey("users.id", ondelete="SET NULL"), nullable=True)
+    updated_at: Mapped[datetime] = mapped_column(default=utcnow)
+
+
 class AuditEntry(Base):
     """Re-rolls, manual parameter changes, imports and overrides: who did what, when."""
 

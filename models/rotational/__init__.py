@@ -26,6 +26,7 @@ from models.rotational.components import (
     Ramp,
     RampTorque,
     Signal,
+    Sine,
     SpeedDependentTorque,
     SpringDamper,
     Step,
@@ -37,7 +38,7 @@ from models.rotational.solver import BACKWARD, FORWARD, FREE, STUCK, Model, Mode
 
 __all__ = [
     "BACKLASH_EPS", "Brake", "Clutch", "Constant", "ConstantTorque", "ElastoBacklash", "Fixed", "Function",
-    "IdealGear", "Inertia", "QuadraticSpeedDependentTorque", "Ramp", "RampTorque", "Signal",
+    "IdealGear", "Inertia", "QuadraticSpeedDependentTorque", "Ramp", "RampTorque", "Signal", "Sine",
     "SpeedDependentTorque", "SpringDamper", "Step", "TableTorque", "TimeTable", "Torque",
     "BACKWARD", "FORWARD", "FREE", "STUCK", "Model", "ModelError", "Result", "mode_name",
 ]

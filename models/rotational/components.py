@@ -103,6 +103,30 @@ class Ramp(Signal):
 
 
 @dataclass
+class Sine(Signal):
+    """``y = offset + (0 if t < start_time else amplitude*sin(2*pi*f*(t - start_time) + phase))``."""
+
+    amplitude: float = 1.0
+    f: float = 1.0
+    phase: float = 0.0
+    offset: float = 0.0
+    start_time: float = 0.0
+
+    def __post_init__(self) -> None:
+        self.breakpoints = (float(self.start_time),) if self.start_time > 0 else ()
+
+    def __call__(self, t):
+        t = np.asarray(t, dtype=float)
+        wave = self.amplitude * np.sin(2 * np.pi * self.f * (t - self.start_time) + self.phase)
+        return self.offset + np.where(t < self.start_time, 0.0, wave)
+
+    def at(self, t: float) -> float:
+        if t < self.start_time:
+            return self.offset
+        return self.offset + self.amplitude * math.sin(2 * math.pi * self.f * (t - self.start_time) + self.phase)
+
+
+@dataclass
 class TimeTable(Signal):
     """Linear interpolation in a table ``(times, values)``; constant outside it."""
 
@@ -405,7 +429,7 @@ Source = Torque | SpeedDependentTorque
 BACKLASH_EPS = 1e-10  # |b| below this: plain spring-damper (MSL bEps)
 
 __all__ = [
-    "Signal", "Constant", "Step", "Ramp", "TimeTable", "Function", "as_signal",
+    "Signal", "Constant", "Step", "Ramp", "Sine", "TimeTable", "Function", "as_signal",
     "Inertia", "Fixed", "IdealGear", "SpringDamper", "ElastoBacklash", "Clutch", "Brake",
     "Torque", "ConstantTorque", "RampTorque", "TableTorque", "SpeedDependentTorque",
     "QuadraticSpeedDependentTorque", "BACKLASH_EPS",

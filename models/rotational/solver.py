@@ -312,6 +312,12 @@ class Model:
                     if parent[p] is not None and parent[p][1:] == (kind, e):
                         continue
                     if seen[q]:
+                        if kind == "clutch" and abs(r[q] - r[p] * factor) <= 1e-12 * abs(r[q]):
+                            # a stuck clutch in parallel with another rigid path (two brakes on one body,
+                            # clutches in a ring): kinematically redundant, so the torque split is not
+                            # determined; this one carries none and the other path all (it stays stuck
+                            # until that path breaks away; then it is the path and carries the load)
+                            continue
                         names = self._names([p, q])
                         raise ModelError(f"rigid loop through {kind} between {names}: parts in parallel "
                                          "with a gear or a stuck clutch are not supported")

@@ -29,6 +29,7 @@ from typing import Any, Callable
 
 import pytest
 
+from labs.driveline_builder import baseline_document
 from tests.conftest import enrol, login, make_user
 
 API = "/api/v1"
@@ -46,6 +47,7 @@ HIDDEN = {
 OVERRIDE = {"cg_height_laden": 1.345679}  # a hidden parameter fixed by the assignment's overrides
 
 _unique = itertools.count(1)
+BASELINE = baseline_document()
 
 
 def _exp(anon=401, alice=200, bob=200, other_teacher=200, teacher=200, admin=200) -> dict[str, Any]:
@@ -224,6 +226,22 @@ def matrix(app, people, w) -> list[Row]:
         Row("GET", "/assignments/{assignment_id}/gradebook", staff_only(), ids={"assignment_id": truck}),
         Row("GET", "/assignments/{assignment_id}/gradebook.csv", staff_only(), ids={"assignment_id": truck}),
         Row("GET", "/assignments/{assignment_id}/audit", staff_only(), ids={"assignment_id": truck}),
+        # --- model documents (issue 23): a student's own model, the teacher's starting and reference models
+        Row("GET", "/model-documents/schema", signed_in()),
+        Row("GET", "/model-documents/components", signed_in()),
+        Row("POST", "/model-documents/validate", signed_in(), json={"document": BASELINE}),
+        Row("POST", "/model-documents/validate", members(), json={"document": BASELINE, "assignment": clutch}),
+        Row("GET", "/assignments/{assignment_id}/model", members(), ids={"assignment_id": clutch}),
+        Row("PUT", "/assignments/{assignment_id}/model", members(), ids={"assignment_id": clutch},
+            json={"document": BASELINE}),
+        Row("GET", "/assignments/{assignment_id}/models/{user_id}", staff_only(),
+            ids={"assignment_id": clutch, "user_id": w["alice"]}),
+        Row("GET", "/assignments/{assignment_id}/starting-model", members(), ids={"assignment_id": clutch}),
+        Row("PUT", "/assignments/{assignment_id}/starting-model", staff_only(), ids={"assignment_id": clutch},
+            json={"document": BASELINE}),
+        Row("GET", "/assignments/{assignment_id}/reference-model", staff_only(), ids={"assignment_id": clutch}),
+        Row("PUT", "/assignments/{assignment_id}/reference-model", staff_only(), ids={"assignment_id": clutch},
+            json={"document": BASELINE}),
         # --- class analytics (issue 13): every student's answers by name, so teachers only
         Row("GET", "/assignments/{assignment_id}/analytics", staff_only(), ids={"assignment_id": truck}),
         Row("GET", "/assignments/{assignment_id}/analytics.csv", staff_only(), ids={"assignment_id": truck}),

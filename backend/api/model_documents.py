@@ -1,0 +1,145 @@
+"""Routes: model documents (schema, palette, validation, Modelica) and saved models of an assignment.
+
+Thin: the document logic is in :mod:`models.rotational.document` (and ``modelica``), storage and the
+parameter values in :mod:`backend.model_documents`. Authorisation as for every assignment route: a
+course member may read; someone outside the course gets 404; a student on a teacher route 403. A student
+reads and writes only their own model (and may read the starting model); teachers of the course read
+every student's model and write the starting and reference models.
+"""
+
+from __future__ import annotations
+
+from datetime import datetime
+from typing import Any
+
+from fastapi import APIRouter
+from pydantic import BaseModel, ConfigDict, Field
+
+from backend import model_documents as store
+from backend.db.tables import ModelDocumentRow
+from backend.deps import DB, MAX_ID, CurrentUser, IdPath, get_assignment_for, is_staff
+from backend.errors import ERRORS, ApiError
+from models.rotational import document as doc
+
+router = APIRouter(tags=["model documents"])
+
+
+class Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+
+class DocumentIn(Strict):
+    document: dict[str, Any] = Field(description="a model document (schema vdlab.rotational-model, version 1)")
+
+
+class ValidateIn(DocumentIn):
+    assignment: int | None = Field(default=None, ge=1, le=MAX_ID,
+                                   description="resolve \"$name\" with your parameter set of this assignment")
+
+
+class ValidateOut(BaseModel):
+    ok: bool
+    outputs: list[dict[str, str]]
+    parameters_used: list[str]
+    points: int = Field(description="samples per output on the output grid")
+
+
+class SavedModelOut(BaseModel):
+    document: dict[str, Any] | None
+    slot: str
+    source: str | None = Field(description="saved: this slot's own document; starting: the assignment's starting "
+                                           "model (nothing saved yet); null: neither exists")
+    updated_at: datetime | None = None
+    updated_by: int | None = None
+
+
+@router.get("/model-documents/schema", responses={**ERRORS})
+def schema(_user: CurrentUser) -> dict[str, Any]:
+    """The JSON Schema of a model document (version 1)."""
+    return doc.json_schema()
+
+
+@router.get("/model-documents/components", responses={**ERRORS})
+def components(_user: CurrentUser) -> list[dict[str, Any]]:
+    """The palette: per component type its flanges, parameters (unit, default, range, kind), outputs and
+    equations (markdown with KaTeX maths, from the component's docstring)."""
+    return doc.palette()
+
+
+@router.post("/model-documents/validate", response_model=ValidateOut, responses={**ERRORS})
+def validate(body: ValidateIn, user: CurrentUser, db: DB) -> ValidateOut:
+    """Check a document with your parameter values: 200 with its outputs, or a 422 whose ``fields`` each
+    carry a ``loc`` naming the component, parameter or connection."""
+    assignment = get_assignment_for(db, user, body.assignment)[0] if body.assignment is not None else None
+    built = store.validate(body.document, store.parameters_for(db, assignment, user))
+    return ValidateOut(ok=True, outputs=[{"name": n, "unit": u} for n, u, _ in built.outputs],
+                       parameters_used=built.parameters_used, points=built.experiment.points())
+
+
+def _out(row: ModelDocumentRow | None, slot: str, fallback: ModelDocumentRow | None = None) -> SavedModelOut:
+    if row is None and fallback is not None:
+        return SavedModelOut(document=fallback.document, slot=slot, source="starting")
+    if row is None:
+        return SavedModelOut(document=None, slot=slot, source=None)
+    return SavedModelOut(document=row.document, slot=slot, source="saved", updated_at=row.updated_at,
+                         updated_by=row.updated_by)
+
+
+@router.get("/assignments/{assignment_id}/model", response_model=SavedModelOut, responses={**ERRORS})
+def my_model(assignment_id: IdPath, user: CurrentUser, db: DB) -> SavedModelOut:
+    """My saved model of this assignment; before I save one, the assignment's starting model (if any)."""
+    a, _role = get_assignment_for(db, user, assignment_id)
+    slot = store.student_slot(user.id)
+    return _out(store.saved(db, a.id, slot), slot, store.saved(db, a.id, "starting"))
+
+
+@router.put("/assignments/{assignment_id}/model", response_model=SavedModelOut, responses={**ERRORS})
+def put_my_model(assignment_id: IdPath, body: DocumentIn, user: CurrentUser, db: DB) -> SavedModelOut:
+    """Save my model (validated with my parameters; a 422 names the place and stores nothing)."""
+    a, _role = get_assignment_for(db, user, assignment_id)
+    slot = store.student_slot(user.id)
+    return _out(store.save(db, a, slot, body.document, user, student_id=user.id), slot)
+
+
+@router.get("/assignments/{assignment_id}/models/{user_id}", response_model=SavedModelOut, responses={**ERRORS})
+def student_model(assignment_id: IdPath, user_id: IdPath, user: CurrentUser, db: DB) -> SavedModelOut:
+    """A student's saved model, read-only (teachers of the course)."""
+    a, _role = get_assignment_for(db, user, assignment_id, "teacher")
+    slot = store.student_slot(user_id)
+    return _out(store.saved(db, a.id, slot), slot)
+
+
+def _teacher_slot_get(assignment_id: int, slot: str, user, db) -> SavedModelOut:
+    a, role = get_assignment_for(db, user, assignment_id)
+    if slot == "reference" and not is_staff(role):
+        raise ApiError(403, f"this needs the course role teacher; you are {role} here")
+    return _out(store.saved(db, a.id, slot), slot)
+
+
+def _teacher_slot_put(assignment_id: int, slot: str, body: DocumentIn, user, db) -> SavedModelOut:
+    a, _role = get_assignment_for(db, user, assignment_id, "teacher")
+    return _out(store.save(db, a, slot, body.document, user), slot)
+
+
+@router.get("/assignments/{assignment_id}/starting-model", response_model=SavedModelOut, responses={**ERRORS})
+def starting_model(assignment_id: IdPath, user: CurrentUser, db: DB) -> SavedModelOut:
+    """The model students of this assignment start from (every course member may read it)."""
+    return _teacher_slot_get(assignment_id, "starting", user, db)
+
+
+@router.put("/assignments/{assignment_id}/starting-model", response_model=SavedModelOut, responses={**ERRORS})
+def put_starting_model(assignment_id: IdPath, body: DocumentIn, user: CurrentUser, db: DB) -> SavedModelOut:
+    """Set the starting model (teachers of the course)."""
+    return _teacher_slot_put(assignment_id, "starting", body, user, db)
+
+
+@router.get("/assignments/{assignment_id}/reference-model", response_model=SavedModelOut, responses={**ERRORS})
+def reference_model(assignment_id: IdPath, user: CurrentUser, db: DB) -> SavedModelOut:
+    """The reference model model answers are graded against (teachers of the course)."""
+    return _teacher_slot_get(assignment_id, "reference", user, db)
+
+
+@router.put("/assignments/{assignment_id}/reference-model", response_model=SavedModelOut, responses={**ERRORS})
+def put_reference_model(assignment_id: IdPath, body: DocumentIn, user: CurrentUser, db: DB) -> SavedModelOut:
+    """Set the reference model (teachers of the course)."""
+    return _teacher_slot_put(assignment_id, "reference", body, user, db)
