@@ -43,21 +43,8 @@ from labs.base import (
     no_progress,
     param,
 )
-from models.rotational import (
-    STUCK,
-    Clutch,
-    ConstantTorque,
-    ElastoBacklash,
-    Fixed,
-    IdealGear,
-    Inertia,
-    Model,
-    ModelError,
-    QuadraticSpeedDependentTorque,
-    Ramp,
-    SpringDamper,
-    Step,
-)
+from models.rotational import STUCK, Model, ModelError
+from models.rotational.document import DocumentInvalid, compile_document
 from models.rotational.analytic import clutch_start, clutch_start_speeds
 
 DISC_INERTIA_FRACTION = 0.02  # J_d / J1, clutch disc + gearbox input (flexible shaft only)
@@ -171,47 +158,71 @@ def model_parameters(p: ClutchStartParameters) -> dict[str, float]:
     rolling, drag = road_load_torques(p)
     return {**{k: float(v) for k, v in p.model_dump().items()},
             "vehicle_inertia": vehicle_inertia(p), "wheel_inertia": p.vehicle_mass * p.wheel_radius**2,
-            "disc_inertia": DISC_INERTIA_FRACTION * p.engine_inertia, "rolling_torque": rolling,
-            "drag_coefficient": drag}
+            "disc_inertia": DISC_INERTIA_FRACTION * p.engine_inertia, "disc_angle_coast": -p.backlash / 2,
+            "rolling_torque": rolling, "drag_tau_nominal": -drag}
+
+
+def vehicle_start_document(i: VehicleStartInputs) -> dict[str, object]:
+    """The driveline of one vehicle start as a model document (:mod:`models.rotational.document`), its
+    values the student's parameters by name (see :func:`model_parameters`): the model a student builds in
+    the driveline builder, step by step, is this one.
+
+    ConstantTorque(M_e) -> engine J1 -> Clutch (step or ramp command) -> [disc J_d -> SpringDamper or
+    ElastoBacklash] -> gear input (massless) -> IdealGear(i) -> vehicle m r^2 [+ rolling resistance as a
+    Brake and quadratic drag]. At rest the lash lies against a flank; on the coast flank the disc side is
+    b/2 behind the centre of the gap (phi_rel = phi_gear - phi_disc = +b/2) and must turn through b before
+    the drive flanks meet (see lash_at_start).
+    """
+    flexible = i.flexible_shaft or i.with_backlash
+    if i.clutch_ramp_time > 0:
+        command = {"signal": "ramp", "height": 1.0, "duration": i.clutch_ramp_time, "start_time": i.clutch_engage_time}
+    else:
+        command = {"signal": "step", "height": 1.0, "start_time": i.clutch_engage_time}
+    comps: list[dict[str, object]] = [
+        {"name": "engine", "type": "Inertia", "parameters": {"J": "$engine_inertia", "w": "$engine_speed_initial"}},
+        {"name": "gear_input", "type": "Inertia", "parameters": {"J": 0.0}},  # tied to the vehicle by the gear
+        {"name": "vehicle", "type": "Inertia", "parameters": {"J": "$wheel_inertia"}},
+        {"name": "engine_torque", "type": "ConstantTorque", "parameters": {"tau_constant": "$engine_torque"}},
+        {"name": "gear", "type": "IdealGear", "parameters": {"ratio": "$gear_ratio"}},
+    ]
+    conns = [["engine_torque.flange", "engine.flange_a"], ["gear_input.flange_b", "gear.flange_a"],
+             ["gear.flange_b", "vehicle.flange_a"]]
+    if flexible:
+        lash = "$disc_angle_coast" if i.with_backlash and i.lash_at_start == "coast" else 0.0
+        comps.append({"name": "disc", "type": "Inertia", "parameters": {"J": "$disc_inertia", "phi": lash}})
+        if i.with_backlash:
+            comps.append({"name": "shaft", "type": "ElastoBacklash", "parameters": {
+                "c": "$shaft_stiffness", "d": "$shaft_damping", "b": "$backlash"}})
+        else:
+            comps.append({"name": "shaft", "type": "SpringDamper", "parameters": {
+                "c": "$shaft_stiffness", "d": "$shaft_damping"}})
+        conns += [["clutch.flange_b", "disc.flange_a"], ["disc.flange_b", "shaft.flange_a"],
+                  ["shaft.flange_b", "gear_input.flange_a"]]
+    else:
+        conns.append(["clutch.flange_b", "gear_input.flange_a"])
+    comps.append({"name": "clutch", "type": "Clutch", "parameters": {
+        "fn_max": "$clutch_torque", "mu_pos": 1.0, "normal_force": command}})
+    conns.append(["engine.flange_b", "clutch.flange_a"])
+    if i.road_load:
+        comps += [{"name": "rolling_resistance", "type": "Brake", "parameters": {"fn_max": "$rolling_torque", "mu_pos": 1.0}},
+                  {"name": "drag", "type": "QuadraticSpeedDependentTorque", "parameters": {
+                      "tau_nominal": "$drag_tau_nominal", "w_nominal": 1.0, "TorqueDirection": False}}]
+        conns += [["vehicle.flange_b", "rolling_resistance.flange_a"], ["drag.flange", "vehicle.flange_b"]]
+    outputs = ["engine.w", "gear_input.w", "vehicle.w", "clutch.tau", "clutch.mode", "clutch.energy", "gear.tau"]
+    if flexible:
+        outputs += ["shaft.tau", "shaft.phi_rel", "shaft.w_rel"]
+    return {"schema": "vdlab.rotational-model", "version": 1, "name": "Vehicle start", "components": comps,
+            "connections": conns, "outputs": outputs,
+            "experiment": {"stop_time": i.duration, "tolerance": RTOL, "interval": DT_OUT}}
 
 
 def build_model(p: ClutchStartParameters, i: VehicleStartInputs) -> tuple[Model, dict[str, object]]:
-    """The driveline as a :class:`models.rotational.Model` and its named parts."""
-    flexible = i.flexible_shaft or i.with_backlash
-    engine = Inertia("engine", p.engine_inertia, w=p.engine_speed_initial)
-    gear_in = Inertia("gear_input", 0.0)  # massless gear input flange (tied to the vehicle by the gear)
-    wheel = Inertia("vehicle", p.vehicle_mass * p.wheel_radius**2)
-    if i.clutch_ramp_time > 0:
-        command = Ramp(1.0, i.clutch_ramp_time, i.clutch_engage_time)
-    else:
-        command = Step(1.0, i.clutch_engage_time)
-    parts: dict[str, object] = {"engine": engine, "gear_input": gear_in, "vehicle": wheel}
-    comps: list[object] = [engine, gear_in, wheel, ConstantTorque("engine_torque", engine, p.engine_torque),
-                           IdealGear("gear", gear_in, wheel, ratio=p.gear_ratio)]
-    if flexible:
-        # At rest the lash lies against a flank; on the coast flank the disc side is b/2 behind the
-        # centre of the gap (phi_rel = phi_gear - phi_disc = +b/2) and must turn through b before the
-        # drive flanks meet (see lash_at_start).
-        lash = p.backlash / 2 if i.with_backlash and i.lash_at_start == "coast" else 0.0
-        disc = Inertia("disc", DISC_INERTIA_FRACTION * p.engine_inertia, phi=-lash)
-        clutch = Clutch("clutch", engine, disc, fn_max=p.clutch_torque, mu=1.0, f_normalized=command)
-        if i.with_backlash:
-            shaft = ElastoBacklash("shaft", disc, gear_in, c=p.shaft_stiffness, d=p.shaft_damping,
-                                   backlash=p.backlash)
-        else:
-            shaft = SpringDamper("shaft", disc, gear_in, c=p.shaft_stiffness, d=p.shaft_damping)
-        comps += [disc, shaft]
-        parts.update(disc=disc, shaft=shaft)
-    else:
-        clutch = Clutch("clutch", engine, gear_in, fn_max=p.clutch_torque, mu=1.0, f_normalized=command)
-    comps.append(clutch)
-    parts["clutch"] = clutch
-    if i.road_load:
-        m_roll, k_drag = road_load_torques(p)
-        ground = Fixed("ground")
-        comps += [Clutch("rolling_resistance", wheel, ground, fn_max=m_roll, mu=1.0),
-                  QuadraticSpeedDependentTorque("drag", wheel, -k_drag, 1.0, torque_direction=False)]
-    return Model(comps), parts
+    """The driveline as a :class:`models.rotational.Model` (from :func:`vehicle_start_document`) and that document."""
+    document = vehicle_start_document(i)
+    try:
+        return compile_document(document, model_parameters(p)).model, document
+    except DocumentInvalid as err:  # parameters outside what the components accept (bounds of the parameter set)
+        raise LabError(f"the driveline could not be built: {err}") from err
 
 
 def _lockup(t: np.ndarray, mode: np.ndarray, t_engage: float) -> tuple[float | None, str]:
@@ -290,14 +301,14 @@ def _shunt(t: np.ndarray, jerk: np.ndarray, alpha: np.ndarray, w_rel: np.ndarray
 
 def simulate_vehicle_start(p: ClutchStartParameters, i: VehicleStartInputs) -> Result:
     """Run one vehicle start; the signals, metrics and messages of the ``vehicle-start`` experiment."""
-    model, parts = build_model(p, i)
+    model, _document = build_model(p, i)
     try:
         res = model.simulate(i.duration, dt_out=DT_OUT, rtol=RTOL, atol=ATOL)
     except ModelError as err:  # e.g. chattering contact: something a person can change
         raise LabError(f"the driveline could not be simulated: {err}") from err
     t = res.t
     J1, J2 = p.engine_inertia, vehicle_inertia(p)
-    flexible = "shaft" in parts
+    flexible = i.flexible_shaft or i.with_backlash
     w1, w2 = res.w("engine"), res.w("gear_input")
     clutch_tau = -res.tau("clutch")  # torque the clutch passes to the driveline (positive = driving)
     shaft_tau = -res.tau("gear") / p.gear_ratio  # torque into the gear input (flange_a.tau of the gear)

@@ -82,6 +82,9 @@ class _Mode:
     ratios: np.ndarray
     group_J: list[float]
     grounded: list[bool]
+    # sliding clutches whose two sides the rest of the mode ties rigidly (a brake beside a stuck one):
+    # w_rel stays 0, so they cannot re-stick or slip on; they give their sliding torque (see _settle)
+    held: frozenset[int] = frozenset()
 
 
 @dataclass
@@ -357,7 +360,10 @@ class Model:
             group_J.append(Jg)
             grounded.append(is_ground)
         sliding = [j for j, k in enumerate(key) if k in (FORWARD, BACKWARD)]
+        group_of = {k: g for g, members in enumerate(groups) for k in members}
+        held = frozenset(j for j in sliding if group_of[self.ia_cl[j]] == group_of[self.ib_cl[j]])
         mode = _Mode(key=key, M=M, sliding=sliding, slide_sign=np.array([float(key[j]) for j in sliding]),
+                     held=held,
                      stuck=stuck, N_stuck=N_stuck, N_gear=N_gear, groups=groups, ratios=r.copy(),
                      group_J=group_J, grounded=grounded)
         self._modes[key] = mode
@@ -572,6 +578,12 @@ class Model:
                 new.append(STUCK if crossed else prev)
             else:  # start or Free -> engaged: direction from the sign of w_rel
                 new.append(STUCK if abs(wr) <= wscale else (FORWARD if wr > 0 else BACKWARD))
+        for j in range(len(self.clutches)):  # a clutch held beside a stuck path stays as it slid (mode.held)
+            prev = None if key is None else key[j]
+            if prev in (FORWARD, BACKWARD) and new[j] == STUCK and fired != ("slip", j):
+                trial = tuple(prev if i == j else k for i, k in enumerate(new))
+                if j in self._compile(trial).held:
+                    new[j] = prev
         if fired is not None and fired[0] == "breakaway":
             j = fired[1]
             mode = self._compile(tuple(new))
@@ -627,6 +639,8 @@ class Model:
 
         J0 = self.J0.tolist()
         for i, j in enumerate(mode.sliding):
+            if j in mode.held:  # w_rel = 0 throughout: no slip to watch
+                continue
             ia, ib = self.ia_cl[j], self.ib_cl[j]
             add(lambda t, x, ia=ia, ib=ib: x[ib] - x[ia], -mode.slide_sign[i], ("slip", j))
         for i, j in enumerate(mode.stuck):
