@@ -9,6 +9,7 @@ import { assignmentLabView, sandboxListView, sandboxLabView } from "./views/lab.
 import { assignmentEditView, parametersView, gradebookView, studentAsView, auditView, classAnalyticsView } from "./views/teach.js";
 import { passwordView, passwordNudge, mustChangePassword } from "./views/account.js";
 import { deepLinkView, ltiAdminView } from "./views/lti.js";
+import { modelAssignmentView, modelSandboxView } from "./editor/page.js"; // the model editor (issue 23)
 
 const PUBLIC = new Set(["/login"]);
 
@@ -85,6 +86,10 @@ async function main() {
   route("/courses/:id", courseView);
   route("/assignments/:id/:tab?", assignmentLabView);
   route("/sandbox", sandboxListView);
+  // the model editor (issue 23): a student's own model, the teacher's starting/reference models, a student's, the sandbox
+  route("/model/sandbox", modelSandboxView);
+  route("/model/assignment/:id/student/:user", modelAssignmentView);
+  route("/model/assignment/:id/:which?", modelAssignmentView);
   route("/sandbox/:lab/:tab?", sandboxLabView);
   route("/teach/courses/:course/assignments/new", (p) => assignmentEditView({ course: p.course }));
   route("/teach/assignments/:id/edit", (p) => assignmentEditView({ id: p.id }));

@@ -11,6 +11,7 @@ import { createPlayer } from "../anim/player.js";
 import { createAnimation, resolve } from "../anim/index.js";
 import { diagramView } from "./diagram.js";
 import { isStaff } from "../session.js";
+import { modelEditorLink, modelTaskBody } from "../editor/links.js"; // the model editor (issue 23)
 
 const PLOT_POINTS = 6000; // samples per dataset the page draws (GET /runs/{id}/data?max_points=)
 
@@ -68,7 +69,8 @@ export function labPage(ctx) {
     h("h1", assignment ? assignment.title : lab.title),
     h("p.muted", assignment ? `${lab.title} · ${dueText(assignment.due_at)}` : lab.summary || ""),
     me ? attemptsBadge(me) : ctx.mode === "sandbox" ? h("p.badge", "Sandbox: ungraded, every parameter editable") : null,
-    teacherNotes(lab));
+    teacherNotes(lab),
+    modelEditorLink(ctx)); // the model editor (issue 23)
   const tablist = h("div.tabs", { role: "tablist", "aria-label": "Lab sections" });
   const panels = {};
   const buttons = {};
@@ -701,7 +703,13 @@ function taskView(task, n, saved, save, ctx) {
   let raw;
   let answer;
   let setError;
-  if (task.kind === "design") {
+  if (task.kind === "model") {
+    // a model answer is built and submitted in the model editor (issue 23); its result shows here
+    append(el, modelTaskBody(task, n, ctx), err, feedback);
+    raw = () => null;
+    answer = () => ({ value: undefined });
+    setError = (m) => { err.textContent = m || ""; };
+  } else if (task.kind === "design") {
     const specs = designSpecs(task.design_schema);
     const values = saved && typeof saved === "object" ? saved : {};
     const f = paramForm(specs, { values, prefix: `answers.${task.id}` });
