@@ -47,6 +47,7 @@ from typing import Any, Mapping
 
 from pydantic import ValidationError
 
+from backend import grading_models
 from labs.base import DesignGrade, Lab, Task
 
 # --------------------------------------------------------------------------------------------
@@ -485,6 +486,11 @@ def parse_submission(lab: Lab, answers: Mapping[str, Any]) -> dict[str, Any]:
             continue
         if raw is None or (isinstance(raw, str) and not raw.strip()):
             continue  # not answered
+        if task.kind == "model":  # a model document (backend/grading_models.py)
+            value = grading_models.parse(task, raw, fields)
+            if value is not None:
+                parsed[task_id] = value
+            continue
         if task.kind == "design":
             if isinstance(raw, str):
                 try:
@@ -518,7 +524,8 @@ def _submitted_text(raw: Any) -> Any:
 
 def grade_submission(lab: Lab, params: Mapping[str, Any], reference_answers: Mapping[str, Any],
                      answers: Mapping[str, Any], tolerances: Mapping[str, Any] | None = None,
-                     feedback: str = "distance") -> dict[str, Any]:
+                     feedback: str = "distance",
+                     reference_models: Mapping[str, Any] | None = None) -> dict[str, Any]:
     """Parse and grade a whole submission.
 
     Returns ``{"score": 0..1, "parsed": {task: value}, "results": {task: {...}}}`` where each result
@@ -536,6 +543,11 @@ def grade_submission(lab: Lab, params: Mapping[str, Any], reference_answers: Map
         base = {"submitted": _submitted_text(raw), "value": None, "unit": task.unit, "tolerance": tol, "hints": []}
         if task.id not in parsed:
             result = {**base, "correct": False, "score": 0.0, "feedback": NOT_ANSWERED}
+        elif task.kind == "model":  # simulated and compared with the reference model (backend/grading_models.py)
+            if param_model is None:
+                param_model = lab.validate_parameters(params)
+            result = grading_models.grade(task, param_model, parsed[task.id], base,
+                                          (reference_models or {}).get(task.id))
         elif task.kind == "design":
             if task.grade_design is None:
                 result = {**base, "correct": False, "score": 0.0, "feedback": "this task is graded by your teacher",
@@ -584,7 +596,7 @@ DEFAULT_SCORING = "best_per_task"
 
 def counted_tasks(lab: Lab) -> list[Task]:
     """The tasks that make the weighted score (as :func:`grade_submission` counts them)."""
-    return [t for t in lab.tasks if t.kind == "design" or t.reference is not None]
+    return [t for t in lab.tasks if t.kind in ("design", "model") or t.reference is not None]
 
 
 def _task_entry(result: Mapping[str, Any] | None, attempt: int | None) -> dict[str, Any]:

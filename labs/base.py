@@ -383,6 +383,9 @@ class Task:
     ``kind == "design"``: the answer is an object validated by ``design_inputs``, graded by
     ``grade_design(params, design) -> DesignGrade`` (partial credit); ``reference`` may give an
     example design for teachers.
+    ``kind == "model"``: the answer is a model document, graded by ``model`` (a
+    :class:`labs.model_answers.ModelTask`) by simulating it with the student's parameters and comparing
+    its outputs with the reference model's.
     """
 
     id: str
@@ -390,12 +393,13 @@ class Task:
     unit: str = "-"
     rtol: float = 0.01
     atol: float = 0.0
-    kind: Literal["numeric", "design"] = "numeric"
+    kind: Literal["numeric", "design", "model"] = "numeric"
     reference: Callable[[Any], Any] | None = None
     design_inputs: type[BaseModel] | None = None
     grade_design: Callable[[Any, Any], DesignGrade] | None = None
     weight: float = 1.0
     hint: str = ""
+    model: Any = None  # kind "model": a labs.model_answers.ModelTask (the answer is a model document)
 
 
 # --------------------------------------------------------------------------------------------

@@ -43,8 +43,10 @@ from labs.base import (
     no_progress,
     param,
 )
-from models.rotational import STUCK, Model, ModelError
-from models.rotational.document import DocumentInvalid, compile_document
+from labs.model_answers import ModelTask, OutputCheck
+from models.rotational import STUCK, Fixed, Inertia, Model, ModelError
+from models.rotational import Result as RotationalResult
+from models.rotational.document import CompiledDocument, DocumentInvalid, compile_document
 from models.rotational.analytic import clutch_start, clutch_start_speeds
 
 DISC_INERTIA_FRACTION = 0.02  # J_d / J1, clutch disc + gearbox input (flexible shaft only)
@@ -447,6 +449,47 @@ def ref_shunt_jerk(p: ClutchStartParameters) -> float | None:
                    clutch_ramp_time=p.assigned_ramp_time, duration=max(3.0, p.assigned_ramp_time + 3.0))
 
 
+def measure_start(built: CompiledDocument, res: RotationalResult) -> dict[str, float | None]:
+    """The outputs a model answer is graded by, measured on any driveline document the same way:
+    the lock-up of its (first) clutch between two bodies, the engine-side speed then, the shuffle
+    frequency from its (first) shaft's relative speed after lock-up, and the shunt: the jerk of the
+    body behind the shaft at a backlash contact (the jump to 2 c w_impact/J at first touch)."""
+    out: dict[str, float | None] = {"lockup_time": None, "lockup_speed": None, "shuffle_frequency": None,
+                                    "shunt_jerk": None}
+    clutch = next((c for c in built.model.clutches if not isinstance(c.b, Fixed)), None)
+    shaft = built.model.compliant[0] if built.model.compliant else None
+    t = res.t
+    if clutch is not None:
+        t_lock, _why = _lockup(t, res.mode(clutch.name), 0.0)
+        if t_lock is not None and isinstance(clutch.a, Inertia):
+            out["lockup_time"] = t_lock
+            out["lockup_speed"] = float(res.w(clutch.a.name)[int(np.searchsorted(t, t_lock))])
+            if shaft is not None:
+                out["shuffle_frequency"] = _shuffle_frequency(t, res.w_rel(shaft.name), t_lock)[0]
+    if shaft is not None and isinstance(shaft.b, Inertia):
+        contacts = [te for te, what in res.events if what.startswith(f"{shaft.name}:") and "-> contact" in what]
+        jerk = res.jerk(shaft.b.name) if contacts else None
+        peaks = [abs(float(jerk[int(np.searchsorted(t, te, side="right")) - 1])) for te in contacts]
+        out["shunt_jerk"] = max(peaks) if peaks else None
+    return out
+
+
+def reference_startup_document(p: ClutchStartParameters) -> dict[str, object]:
+    """The full start-up model of the exercise's last step: ramped clutch, elastic shaft, backlash on the
+    coast flank (the shunt_jerk task's run)."""
+    return vehicle_start_document(VehicleStartInputs(
+        flexible_shaft=True, with_backlash=True, lash_at_start="coast", clutch_ramp_time=p.assigned_ramp_time,
+        duration=max(3.0, p.assigned_ramp_time + 3.0)))
+
+
+STARTUP_MODEL = ModelTask(
+    parameters=model_parameters, reference=reference_startup_document, measure=measure_start,
+    default_parameters=model_parameters(ClutchStartParameters()),
+    checks=(OutputCheck("lockup_time", "lock-up time", "s", rtol=0.01),
+            OutputCheck("lockup_speed", "engine speed at lock-up", "rad/s", rtol=0.01),
+            OutputCheck("shuffle_frequency", "shuffle frequency", "Hz", rtol=0.03),
+            OutputCheck("shunt_jerk", "shunt (jerk at the backlash contact)", "rad/s^3", rtol=0.05)))
+
 TASKS = [
     Task("vehicle_inertia", "The vehicle inertia referred to the clutch shaft, $J_2 = m\\,r^2/i^2$.",
          unit="kg*m^2", rtol=0.01, reference=vehicle_inertia),
@@ -468,6 +511,11 @@ TASKS = [
     Task("shunt_jerk", "Flexible shaft with backlash resting on the coast flank, clutch ramped over your assigned ramp "
          "time (engaging at $t = 0$, duration = assigned ramp time + 3 s): the shunt, the peak jerk of the vehicle when "
          "the drive flanks meet.", unit="rad/s^3", rtol=0.05, reference=ref_shunt_jerk),
+    Task("startup_model", "Model answer: build the full start-up model in the model editor -- engine, clutch ramped over "
+         "your assigned ramp time (from $t = 0$), clutch disc $J_d$, elastic drive shaft with backlash resting on the "
+         "coast flank, vehicle $J_2$ -- with your parameters (use their names, e.g. `$shaft_stiffness`), and submit "
+         "it. It is graded by what it does: lock-up time, speed at lock-up, shuffle frequency and shunt, compared "
+         "with the reference model's.", kind="model", model=STARTUP_MODEL),
 ]
 
 # --------------------------------------------------------------------------------------------

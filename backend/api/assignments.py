@@ -25,7 +25,7 @@ from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
 import labs
-from backend import accounts, admission, exports, grading, params, reference_pool
+from backend import accounts, admission, exports, grading, grading_models, params, reference_pool
 from backend.db.tables import Assignment, AuditEntry, Membership, ParameterSetRow, Submission, User
 from backend.deps import DB, MAX_ID, CurrentUser, IdPath, get_assignment_for, get_course_for, is_staff
 from backend.api.labs import TaskOut, task_out
@@ -570,7 +570,8 @@ def submit(assignment_id: IdPath, body: SubmissionCreate, request: Request, user
         raise ApiError(409, f"no attempts left ({used} of {a.max_attempts} used)", code="no_attempts_left")
     try:
         graded = grading.grade_submission(lab, row.values, row.reference_answers, body.answers, a.tolerances,
-                                          a.feedback or grading.DEFAULT_FEEDBACK)
+                                          a.feedback or grading.DEFAULT_FEEDBACK,
+                                          reference_models=grading_models.reference_models(db, a.id, lab))
     except grading.AnswersInvalid as exc:
         db.commit()  # ends the set's row lock; no submission is stored
         raise ApiError(422, f"some answers cannot be read (no attempt used): {exc}", fields=exc.fields) from None

@@ -87,7 +87,7 @@ class TaskOut(BaseModel):
     unit: str
     rtol: float
     atol: float
-    kind: Literal["numeric", "design"]
+    kind: Literal["numeric", "design", "model"]  # model: the answer is a model document (GET /model-documents/schema)
     design_schema: dict[str, Any] | None
     weight: float
     hint: str = ""

@@ -443,6 +443,7 @@ class CompiledDocument:
     outputs: list[tuple[str, str, Callable[[Result], np.ndarray]]]  # (name, unit, value of a Result)
     parameters_used: list[str]
     name: str
+    body_of: dict[str, str | None] = field(default_factory=dict)  # "comp.flange" -> solver body (None: ground)
 
     def simulate(self) -> tuple[Result, np.ndarray, dict[str, np.ndarray]]:
         """Run the experiment: the solver's result, time and the recorded outputs by name."""
@@ -505,7 +506,8 @@ def compile_document(document: Any, parameters: Mapping[str, float] | None = Non
     errors.raise_if_any()
     outputs = _outputs(document.get("outputs"), comps, bodies, parts, errors)
     errors.raise_if_any()
-    return CompiledDocument(model, experiment, outputs, sorted(res.used), name)
+    body_of = {f: (None if isinstance(b, Fixed) else b.name) for f, b in bodies.items()}
+    return CompiledDocument(model, experiment, outputs, sorted(res.used), name, body_of)
 
 
 @dataclass
@@ -638,14 +640,6 @@ def _experiment(raw: Any, errors: _Errors, res: _Resolver) -> ExperimentSetup:
         errors.add(("experiment", "interval"), f"stop_time/interval gives {setup.points()} points per output; "
                                                f"at most {MAX_OUTPUT_POINTS}")
     return setup
-
-
-@dataclass
-class _Bodies:
-    """Which solver body each flange's node is (an Inertia, or a Fixed flange for the ground)."""
-
-    of_flange: dict[str, Inertia | Fixed]
-    name_of: dict[int, str]  # id(body) -> solver body name (Inertia bodies only)
 
 
 def _assemble(comps: list[_Comp], nodes: _Nodes, flange_loc: dict[str, tuple], errors: _Errors):

@@ -181,13 +181,13 @@ def test_declared_signals_plots_and_animation_exist():
 
 def test_task_references_are_finite_and_come_from_the_simulation():
     ref = LAB.reference_answers(P)
-    assert set(ref) == {t.id for t in LAB.tasks}
+    assert set(ref) == {t.id for t in LAB.tasks if t.kind != "model"}  # model answers: graded by simulation
     assert all(isinstance(v, float) and math.isfinite(v) for v in ref.values())
     ramp = LAB.run("vehicle-start", P, {"clutch_ramp_time": P["assigned_ramp_time"], "duration": 3.5})
     assert ref["friction_energy_ramp"] == pytest.approx(ramp.metric("clutch_energy"), rel=1e-9)
     assert ref["friction_energy_ramp"] > ref["clutch_energy_analytic"]
     for t in LAB.tasks:
-        assert t.unit and t.rtol > 0
+        assert t.kind == "model" or (t.unit and t.rtol > 0)
     assert vehicle_inertia(LAB.validate_parameters(P)) == pytest.approx(j2())
 
 
