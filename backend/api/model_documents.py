@@ -12,7 +12,7 @@ from __future__ import annotations
 from datetime import datetime
 from typing import Any
 
-from fastapi import APIRouter
+from fastapi import APIRouter, Response
 from pydantic import BaseModel, ConfigDict, Field
 
 from backend import model_documents as store
@@ -20,6 +20,7 @@ from backend.db.tables import ModelDocumentRow
 from backend.deps import DB, MAX_ID, CurrentUser, IdPath, get_assignment_for, is_staff
 from backend.errors import ERRORS, ApiError
 from models.rotational import document as doc
+from models.rotational import modelica
 
 router = APIRouter(tags=["model documents"])
 
@@ -74,6 +75,40 @@ def validate(body: ValidateIn, user: CurrentUser, db: DB) -> ValidateOut:
     built = store.validate(body.document, store.parameters_for(db, assignment, user))
     return ValidateOut(ok=True, outputs=[{"name": n, "unit": u} for n, u, _ in built.outputs],
                        parameters_used=built.parameters_used, points=built.experiment.points())
+
+
+class ModelicaIn(ValidateIn):
+    pass
+
+
+class FromModelicaIn(Strict):
+    source: str = Field(max_length=modelica.MAX_SOURCE, description="Modelica source written by /model-documents/modelica")
+
+
+@router.post("/model-documents/modelica", response_class=Response, responses={
+    **ERRORS, 200: {"content": {"text/x-modelica": {}}, "description": "the model as Modelica source (.mo)"}})
+def to_modelica(body: ModelicaIn, user: CurrentUser, db: DB) -> Response:
+    """The document as a Modelica model on ``Modelica.Mechanics.Rotational`` (MSL 4.0): components,
+    signal blocks, connect equations, the experiment annotation; each ``"$name"`` a parameter with your value."""
+    assignment = get_assignment_for(db, user, body.assignment)[0] if body.assignment is not None else None
+    values = store.parameters_for(db, assignment, user)
+    store.validate(body.document, values)
+    text = modelica.to_modelica(body.document, values)
+    name = modelica.model_identifier(str(body.document.get("name", "model")))
+    return Response(text, media_type="text/x-modelica",
+                    headers={"Content-Disposition": f'attachment; filename="{name}.mo"'})
+
+
+@router.post("/model-documents/from-modelica", responses={**ERRORS})
+def from_modelica(body: FromModelicaIn, user: CurrentUser, db: DB) -> dict[str, Any]:
+    """The document of a Modelica model in the subset /model-documents/modelica writes (a 422 names the
+    line or, once read, the component)."""
+    try:
+        document = modelica.from_modelica(body.source)
+    except doc.DocumentInvalid as err:
+        raise store.invalid_422(err, ("source",)) from None
+    store.validate(document, store.parameters_for(db, None, user))
+    return document
 
 
 def _out(row: ModelDocumentRow | None, slot: str, fallback: ModelDocumentRow | None = None) -> SavedModelOut:

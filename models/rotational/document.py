@@ -70,6 +70,13 @@ MAX_OUTPUT_POINTS = 100_001  # per recorded output
 MAX_ABS = 1e9  # any number
 NAME_RE = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
 REF_RE = re.compile(r"^\$[A-Za-z_][A-Za-z0-9_]*$")
+# Modelica's reserved words cannot name a component (the model exports as Modelica source)
+MODELICA_KEYWORDS = frozenset(
+    "algorithm and annotation block break class connect connector constant constrainedby der discrete each else "
+    "elseif elsewhen encapsulated end enumeration equation expandable extends external false final flow for "
+    "function if import impure in initial inner input loop model not operator or outer output package parameter "
+    "partial protected public pure record redeclare replaceable return stream then true type when while within "
+    "time".split())
 ATOL_FRACTION = 0.1  # absolute tolerance = tolerance/10 (rad/s, rad, J) -- see experiment()
 
 # --------------------------------------------------------------------------------------------
@@ -411,6 +418,9 @@ def _check_text(errors: _Errors, value: Any, loc: Sequence[str | int], what: str
         return False
     if pattern and not NAME_RE.match(value):
         errors.add(loc, f"{what} {value!r} must be a name: a letter or _ then letters, digits, _")
+        return False
+    if pattern and value in MODELICA_KEYWORDS:
+        errors.add(loc, f"{what} {value!r} is a reserved word of Modelica; choose another")
         return False
     return True
 

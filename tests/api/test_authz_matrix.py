@@ -30,6 +30,7 @@ from typing import Any, Callable
 import pytest
 
 from labs.driveline_builder import baseline_document
+from models.rotational.modelica import to_modelica
 from tests.conftest import enrol, login, make_user
 
 API = "/api/v1"
@@ -48,6 +49,7 @@ OVERRIDE = {"cg_height_laden": 1.345679}  # a hidden parameter fixed by the assi
 
 _unique = itertools.count(1)
 BASELINE = baseline_document()
+BASELINE_MO = to_modelica(BASELINE)
 
 
 def _exp(anon=401, alice=200, bob=200, other_teacher=200, teacher=200, admin=200) -> dict[str, Any]:
@@ -231,6 +233,8 @@ def matrix(app, people, w) -> list[Row]:
         Row("GET", "/model-documents/components", signed_in()),
         Row("POST", "/model-documents/validate", signed_in(), json={"document": BASELINE}),
         Row("POST", "/model-documents/validate", members(), json={"document": BASELINE, "assignment": clutch}),
+        Row("POST", "/model-documents/modelica", signed_in(), json={"document": BASELINE}),
+        Row("POST", "/model-documents/from-modelica", signed_in(), json={"source": BASELINE_MO}),
         Row("GET", "/assignments/{assignment_id}/model", members(), ids={"assignment_id": clutch}),
         Row("PUT", "/assignments/{assignment_id}/model", members(), ids={"assignment_id": clutch},
             json={"document": BASELINE}),

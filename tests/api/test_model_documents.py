@@ -154,3 +154,15 @@ def _send_answers(client, aid, headers, answers):
     import json
     return client.post(f"{API}/assignments/{aid}/submissions", headers={**headers, "Content-Type": "application/json"},
                        content=json.dumps({"answers": answers}, allow_nan=True))
+
+
+def test_modelica_out_and_back(client, people, clutch):
+    h = people["alice"].headers
+    r = client.post(f"{API}/model-documents/modelica", headers=h, json={"document": baseline_document(), "assignment": clutch})
+    assert r.status_code == 200 and r.headers["content-type"].startswith("text/x-modelica")
+    assert "Modelica.Mechanics.Rotational.Components.Clutch clutch(" in r.text
+    assert 'filename="VehicleStartBaseline.mo"' in r.headers["content-disposition"]
+    back = client.post(f"{API}/model-documents/from-modelica", headers=h, json={"source": r.text})
+    assert back.status_code == 200 and back.json()["components"][2]["parameters"]["fn_max"] == "$clutch_torque"
+    bad = client.post(f"{API}/model-documents/from-modelica", headers=h, json={"source": "model X\n  Real x;\nend X;"})
+    assert bad.status_code == 422 and bad.json()["error"]["fields"][0]["loc"] == ["source", "line 2"]

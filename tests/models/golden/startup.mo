@@ -1,0 +1,32 @@
+model VehicleStart "Vehicle start"
+  parameter Real engine_inertia = 0.25 "$engine_inertia";
+  parameter Real engine_speed_initial = 200.0 "$engine_speed_initial";
+  parameter Real wheel_inertia = 144.15 "$wheel_inertia";
+  parameter Real engine_torque_par = 110.0 "$engine_torque";
+  parameter Real gear_ratio = 11.5 "$gear_ratio";
+  parameter Real disc_inertia = 0.005 "$disc_inertia";
+  parameter Real disc_angle_coast = -0.025 "$disc_angle_coast";
+  parameter Real shaft_stiffness = 150.0 "$shaft_stiffness";
+  parameter Real shaft_damping = 0.5 "$shaft_damping";
+  parameter Real backlash = 0.05 "$backlash";
+  parameter Real clutch_torque = 150.0 "$clutch_torque";
+  Modelica.Mechanics.Rotational.Components.Inertia engine(J = engine_inertia, phi(start = 0.0, fixed = true), w(start = engine_speed_initial, fixed = true)) annotation(Placement(transformation(origin = {0.0, -40.0}, extent = {{-10.0, -10.0}, {10.0, 10.0}})));
+  Modelica.Mechanics.Rotational.Components.Inertia gear_input(J = 0.0, phi(start = 0.0), w(start = 0.0)) annotation(Placement(transformation(origin = {60.0, -40.0}, extent = {{-10.0, -10.0}, {10.0, 10.0}})));
+  Modelica.Mechanics.Rotational.Components.Inertia vehicle(J = wheel_inertia, phi(start = 0.0, fixed = true), w(start = 0.0, fixed = true)) annotation(Placement(transformation(origin = {120.0, -40.0}, extent = {{-10.0, -10.0}, {10.0, 10.0}})));
+  Modelica.Mechanics.Rotational.Sources.ConstantTorque engine_torque(tau_constant = engine_torque_par) annotation(Placement(transformation(origin = {180.0, -40.0}, extent = {{-10.0, -10.0}, {10.0, 10.0}})));
+  Modelica.Mechanics.Rotational.Components.IdealGear gear(ratio = gear_ratio) annotation(Placement(transformation(origin = {240.0, -40.0}, extent = {{-10.0, -10.0}, {10.0, 10.0}})));
+  Modelica.Mechanics.Rotational.Components.Inertia disc(J = disc_inertia, phi(start = disc_angle_coast, fixed = true), w(start = 0.0, fixed = true)) annotation(Placement(transformation(origin = {300.0, -40.0}, extent = {{-10.0, -10.0}, {10.0, 10.0}})));
+  Modelica.Mechanics.Rotational.Components.ElastoBacklash shaft(c = shaft_stiffness, d = shaft_damping, b = backlash, phi_rel0 = 0.0) annotation(Placement(transformation(origin = {360.0, -40.0}, extent = {{-10.0, -10.0}, {10.0, 10.0}})));
+  Modelica.Mechanics.Rotational.Components.Clutch clutch(fn_max = clutch_torque, mu_pos = [0.0, 1.0], peak = 1.0, cgeo = 1.0) annotation(Placement(transformation(origin = {420.0, -40.0}, extent = {{-10.0, -10.0}, {10.0, 10.0}})));
+  Modelica.Blocks.Sources.Ramp clutch_normal_force(height = 1.0, duration = 0.5, offset = 0.0, startTime = 0.0);
+equation
+  connect(clutch_normal_force.y, clutch.f_normalized);
+  connect(engine_torque.flange, engine.flange_a);
+  connect(gear_input.flange_b, gear.flange_a);
+  connect(gear.flange_b, vehicle.flange_a);
+  connect(clutch.flange_b, disc.flange_a);
+  connect(disc.flange_b, shaft.flange_a);
+  connect(shaft.flange_b, gear_input.flange_a);
+  connect(engine.flange_b, clutch.flange_a);
+  annotation(experiment(StartTime = 0.0, StopTime = 3.5, Tolerance = 1e-05, Interval = 0.001), __vdlab(outputs = {"engine.w", "gear_input.w", "vehicle.w", "clutch.tau", "clutch.mode", "clutch.energy", "gear.tau", "shaft.tau", "shaft.phi_rel", "shaft.w_rel"}));
+end VehicleStart;
