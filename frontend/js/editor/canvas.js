@@ -320,7 +320,11 @@ export function createCanvas(host, opts) {
   }
 
   /** errors: [{target: {component: i} | {connection: i}, message}] */
+  let errorsKey = "[]";
   function setErrors(list) {
+    const key = JSON.stringify(list.map((e) => [e.target, e.message]));
+    if (key === errorsKey) return; // the same problems again (a check after each edit): nothing to redraw
+    errorsKey = key;
     errors = { components: new Map(), connections: new Map() };
     const comps = model.doc.components;
     for (const e of list) {

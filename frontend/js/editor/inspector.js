@@ -68,7 +68,7 @@ export function createInspector(host, opts) {
     const err = h("span.field-error", { id: `${id}-err`, role: "alert" });
     // a bound only where it says something (not the size guard of every number, |x| <= 1e12)
     const real = (v) => (v === null || v === undefined || Math.abs(v) >= 1e5 ? null : v);
-    const bounds = boundsText({ minimum: p.min_exclusive ? null : real(p.min), exclusive_minimum: p.min_exclusive ? real(p.min) : null, maximum: real(p.max), unit: p.unit });
+    const bounds = boundsText({ minimum: p.min_exclusive ? null : real(p.min), exclusive_minimum: p.min_exclusive ? real(p.min) : null, maximum: real(p.max), exclusive_maximum: null, unit: p.unit });
     const def = p.default !== undefined && p.default !== null && typeof p.default !== "object" ? `default ${fmt(p.default, 6)}` : "";
     const hint = h("span.hint", { id: `${id}-hint` }, [p.description, bounds ? `(${bounds})` : "", def ? `— empty: ${def}` : ""].filter(Boolean).join(" "));
     const input = h("input", { id, type: "text", list: listId, value: valueText(value), autocomplete: "off", spellcheck: "false", inputmode: "text",

@@ -68,9 +68,10 @@ export async function modelAssignmentView({ id, which, user }) {
   const palette = await loadPalette();
   const base = `#/model/assignment/${id}`;
   const crumbs = [h("a", { href: "#/courses" }, "Courses"), " / ", h("a", { href: `#/assignments/${id}` }, assignment.title), " / Model"];
-  let me = null;
-  try { me = await api.get(`/assignments/${id}/me`); } catch (e) { if (!isStaff() || (e.status !== 403 && e.status !== 404)) throw e; }
-  if (!me) return teacherPage({ id, which: which || "starting", user, assignment, palette, base, crumbs });
+  // the course's teachers get the starting / reference models and the students' models (as the lab page)
+  const teaches = isStaff() && ["teacher", "admin", undefined].includes(assignment.my_role);
+  if (teaches || which || user) return teacherPage({ id, which: which || "starting", user, assignment, palette, base, crumbs });
+  const me = await api.get(`/assignments/${id}/me`);
   const doc = (await getDocument(`/assignments/${id}/model`)) || (await getDocument(`/assignments/${id}/starting-model`));
   const tasks = (me.tasks || []).filter((t) => t.kind === "model");
   return editorPage({
