@@ -45,6 +45,28 @@ class ValidateOut(BaseModel):
     points: int = Field(description="samples per output on the output grid")
 
 
+class JsonSchemaOut(BaseModel):
+    """A JSON Schema document (every keyword of it is passed through)."""
+
+    model_config = ConfigDict(extra="allow")
+    title: str
+    type: str
+    properties: dict[str, Any]
+
+
+class DocumentOut(BaseModel):
+    """A model document (see GET /model-documents/schema)."""
+
+    model_config = ConfigDict(populate_by_name=True)
+    schema_: str = Field(alias="schema")
+    version: int
+    name: str
+    components: list[dict[str, Any]]
+    connections: list[list[str]]
+    outputs: list[str]
+    experiment: dict[str, float]
+
+
 class SavedModelOut(BaseModel):
     document: dict[str, Any] | None
     slot: str
@@ -54,7 +76,7 @@ class SavedModelOut(BaseModel):
     updated_by: int | None = None
 
 
-@router.get("/model-documents/schema", responses={**ERRORS})
+@router.get("/model-documents/schema", response_model=JsonSchemaOut, responses={**ERRORS})
 def schema(_user: CurrentUser) -> dict[str, Any]:
     """The JSON Schema of a model document (version 1)."""
     return doc.json_schema()
@@ -86,7 +108,8 @@ class FromModelicaIn(Strict):
 
 
 @router.post("/model-documents/modelica", response_class=Response, responses={
-    **ERRORS, 200: {"content": {"text/x-modelica": {}}, "description": "the model as Modelica source (.mo)"}})
+    **ERRORS, 200: {"content": {"text/x-modelica": {"schema": {"type": "string"}}},
+                    "description": "the model as Modelica source (.mo)"}})
 def to_modelica(body: ModelicaIn, user: CurrentUser, db: DB) -> Response:
     """The document as a Modelica model on ``Modelica.Mechanics.Rotational`` (MSL 4.0): components,
     signal blocks, connect equations, the experiment annotation; each ``"$name"`` a parameter with your value."""
@@ -99,7 +122,7 @@ def to_modelica(body: ModelicaIn, user: CurrentUser, db: DB) -> Response:
                     headers={"Content-Disposition": f'attachment; filename="{name}.mo"'})
 
 
-@router.post("/model-documents/from-modelica", responses={**ERRORS})
+@router.post("/model-documents/from-modelica", response_model=DocumentOut, responses={**ERRORS})
 def from_modelica(body: FromModelicaIn, user: CurrentUser, db: DB) -> dict[str, Any]:
     """The document of a Modelica model in the subset /model-documents/modelica writes (a 422 names the
     line or, once read, the component)."""
