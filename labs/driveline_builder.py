@@ -19,6 +19,7 @@ from typing import Any
 from pydantic import Field, field_validator
 
 from labs.base import (
+    TEXTS_DIR,
     Dataset,
     Experiment,
     ExperimentInputs,
@@ -168,5 +169,6 @@ LAB = Lab(
                    output_points=output_points, output_inputs=("model",)),
     ],
     tasks=[],
+    text_file=TEXTS_DIR / "driveline-builder.md",
     assignments_of=("clutch-start",),
 )

@@ -10,7 +10,7 @@ import pytest
 
 import labs
 
-STUDENT_LABS = ["clutch-start", "truck-braking", "handling-linear"]
+STUDENT_LABS = ["clutch-start", "truck-braking", "handling-linear", "driveline-builder"]
 POINTERS = re.compile(r"\bpaper\b|\bfig(ure)?s?\b\.? ?\d|\bKTH\b|models/|tests/|\.json\b|\.py\b", re.I)
 # ASCII maths outside $...$: powers, arrows, |abs|, underscored symbols like J_2, w10, sqrt(
 ASCII_MATHS = re.compile(r"\^\d|->|\|[A-Za-z_]+\||\b[A-Za-z]+_[A-Za-z0-9]+\b|\bsqrt\(|\bw\d\d\b")
