@@ -21,6 +21,7 @@ from pydantic import Field, field_validator
 from labs.base import (
     TEXTS_DIR,
     Dataset,
+    Plot,
     Experiment,
     ExperimentInputs,
     Lab,
@@ -165,6 +166,10 @@ LAB = Lab(
                    SimulateInputs, run_simulate,
                    metrics=[MetricSpec("events", "-", "events (mode changes)"),
                             MetricSpec("energy_balance_error", "-", "energy balance error")],
+                   # for the baseline's outputs (what a sandbox run with the defaults records); a series a
+                   # model does not record is left out of a plot, and the editor plots any recorded one
+                   plots=[Plot("speeds", "Speeds", "time", ["engine.w", "vehicle.w"]),
+                          Plot("clutch", "Clutch torque", "time", ["clutch.tau"])],
                    duration=lambda i: float(i.model.get("experiment", {}).get("stop_time", 2.0)),
                    output_points=output_points, output_inputs=("model",)),
     ],
