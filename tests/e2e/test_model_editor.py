@@ -340,3 +340,29 @@ def test_phone_views_and_runs_a_saved_model(live_server, course, new_page):
     assert series["engine.w"][1] == pytest.approx(series["vehicle.w"][1], rel=1e-6)
     assert page.evaluate(no_scroll)
     shot(page, "model-editor-phone")
+
+
+def test_teacher_sets_the_starting_model_students_start_from(live_server, course, new_page):
+    t_page, t_log = _signed_in(new_page, live_server.url, course["teacher"])
+    aid = _assignment(t_page, course["id"])
+    _open_editor(t_page, t_log, live_server.url, aid)  # a teacher lands on the starting model
+    assert "starting model" in t_page.locator("h1").inner_text()
+    for kind in ("Inertia", "Clutch", "Inertia"):
+        t_page.locator(f"[data-testid=palette-{kind}]").click()
+    _wire(t_page, "inertia1.flange_b", "clutch1.flange_a")
+    _wire(t_page, "clutch1.flange_b", "inertia2.flange_a")
+    t_page.locator("[data-testid=save-model]").click()
+    t_page.wait_for_function("() => /saved/i.test(document.querySelector('[data-testid=editor-status]').textContent)")
+    stored = api_json(t_page, "GET", f"/assignments/{aid}/starting-model")["body"]["document"]
+    assert [c["type"] for c in stored["components"]] == ["Inertia", "Clutch", "Inertia"]
+
+    student = _student(live_server, course)
+    page, log = _signed_in(new_page, live_server.url, student)
+    _open_editor(page, log, live_server.url, aid)
+    page.wait_for_selector("[data-testid=comp-clutch1]")
+    assert page.locator("[data-testid=model-canvas] .wire").count() == 2
+    # the lab page's Evaluate tab sends the model task to the editor (no text field for it)
+    page.goto(f"{live_server.url}/#/assignments/{aid}/evaluate")
+    link = page.locator("[data-testid^=model-task-link-]")
+    link.first.click()
+    page.wait_for_selector("[data-testid=model-editor]")

@@ -96,8 +96,10 @@ export function createCanvas(host, opts) {
   function fitView() {
     // the drawing scales to the box's width; it grows (never shrinks while dragging) to hold every part
     if (drag) return;
-    let w = MIN_VIEW.w;
-    let hgt = MIN_VIEW.h;
+    // a phone's narrow box: a smaller least drawing, so the parts are not drawn tiny
+    const narrow = (host.clientWidth || 800) < 500;
+    let w = narrow ? MIN_VIEW.w * 0.7 : MIN_VIEW.w;
+    let hgt = narrow ? MIN_VIEW.h * 0.6 : MIN_VIEW.h;
     for (const c of model.doc.components) { w = Math.max(w, c.layout.x + BOX.w + 40); hgt = Math.max(hgt, c.layout.y + BOX.h + 40); }
     view = { w, h: hgt };
     root.setAttribute("viewBox", `0 0 ${w} ${hgt}`);
@@ -338,9 +340,16 @@ export function createCanvas(host, opts) {
     render();
   }
 
+  // the box's width decides the least drawing size (fitView): redraw when it crosses the phone width
+  let wasNarrow = null;
+  const ro = new ResizeObserver(() => {
+    const narrow = host.clientWidth < 500;
+    if (narrow !== wasNarrow) { wasNarrow = narrow; render(); }
+  });
+  ro.observe(host);
   render();
   return {
-    el: root, render, select, focusComponent, setErrors,
+    el: root, render, select, focusComponent, setErrors, destroy: () => ro.disconnect(),
     clientToModel: toModel,
     get selected() { return selected; },
     get pending() { return pending; },

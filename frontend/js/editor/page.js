@@ -4,14 +4,14 @@
 //   #/model/assignment/:id/starting|reference   the teacher edits the assignment's models
 //   #/model/assignment/:id/student/:user   the teacher reads a student's saved model
 //   #/model/sandbox                        anyone, kept in this browser, ungraded
-import { h, append, clear } from "../dom.js";
+import { h, append, clear, saveFile } from "../dom.js";
 import { api, getLab, items } from "../api.js";
 import { fmt, fmtScore, humanize } from "../format.js";
 import { parseNumber } from "../forms.js";
 import { renderInline } from "../markdown.js";
 import { onLeave, navigate } from "../router.js";
 import { isStaff } from "../session.js";
-import { createEditorModel, errorTarget, emptyDocument } from "./model.js";
+import { createEditorModel, errorTarget, emptyDocument, normalise } from "./model.js";
 import { createCanvas, freeSpot, BOX } from "./canvas.js";
 import { createInspector } from "./inspector.js";
 import { glyphIcon } from "./icons.js";
@@ -132,7 +132,7 @@ function editorPage(cfg) {
   let errors = [];          // [{target, message, field}] from the last check
   let results = null;
   let left = false;
-  onLeave(() => { left = true; if (results) results.destroy(); clearTimeout(validateTimer); });
+  onLeave(() => { left = true; if (results) results.destroy(); clearTimeout(validateTimer); canvas.destroy(); });
 
   // ---- diagram and form
   const canvasHost = h("div.canvas-box");
@@ -245,10 +245,19 @@ function editorPage(cfg) {
   const checkBtn = btn("Check", "check-model", () => validate(true));
   const saveBtn = cfg.save && !readonly ? btn("Save", "save-model", () => save()) : null;
   const runBtn = btn("Run", "run-model", () => run(), "btn primary");
+  // Modelica source out (a .mo file of Modelica.Mechanics.Rotational classes) and the same subset back in
+  const exportBtn = btn("Export .mo", "export-modelica", () => exportModelica(), "btn ghost");
+  const fileInput = h("input", { type: "file", accept: ".mo,text/plain", hidden: true, "aria-label": "Modelica file to import", dataset: { testid: "import-file" } });
+  const importBtn = readonly ? null : btn("Import .mo", "import-modelica", () => fileInput.click(), "btn ghost");
+  fileInput.addEventListener("change", async () => {
+    const file = fileInput.files && fileInput.files[0];
+    fileInput.value = "";
+    if (file) await importModelica(await file.text());
+  });
   undoBtn.setAttribute("aria-keyshortcuts", "Control+Z");
   redoBtn.setAttribute("aria-keyshortcuts", "Control+Y");
   const toolbar = h("div.editor-toolbar", { role: "toolbar", "aria-label": "Model" },
-    readonly ? null : [undoBtn, redoBtn], checkBtn, saveBtn, runBtn, saveState);
+    readonly ? null : [undoBtn, redoBtn], checkBtn, saveBtn, runBtn, exportBtn, importBtn, fileInput, saveState);
   function busy(b, on) { if (!b) return; if (on) b.setAttribute("aria-disabled", "true"); else b.removeAttribute("aria-disabled"); }
   const isBusy = (b) => b && b.getAttribute("aria-disabled") === "true";
   function updateToolbar() {
@@ -317,6 +326,31 @@ function editorPage(cfg) {
       else announce(`Not saved: ${e.message}`);
       return false;
     } finally { busy(saveBtn, false); }
+  }
+
+  async function exportModelica() {
+    try {
+      const text = await api.post("/model-documents/modelica", { document: model.doc, ...(cfg.assignmentId ? { assignment: cfg.assignmentId } : {}) });
+      const name = String(model.doc.name || "Model").replace(/[^A-Za-z0-9_]+/g, "_").replace(/^(?=\d)/, "M") || "Model";
+      saveFile(`${name}.mo`, text, "text/x-modelica");
+      announce(`${name}.mo downloaded.`);
+    } catch (e) {
+      if (e.status === 422) showErrors(errorsFrom(e), e.fields.length ? "Not exported: the model has problems." : `Not exported: ${e.message}`);
+      else announce(`Not exported: ${e.message}`);
+    }
+  }
+  async function importModelica(source) {
+    try {
+      const doc = await api.post("/model-documents/from-modelica", { source });
+      const next = normalise(doc);
+      model.commit((d) => { for (const k of Object.keys(d)) delete d[k]; Object.assign(d, next); }, "import"); // one undo step
+      canvas.select(null);
+      experimentForm();
+      announce(`Imported ${next.components.length} component(s) from Modelica; Ctrl+Z undoes the import.`);
+    } catch (e) {
+      if (e.status === 422) showErrors([], `Not imported: ${(e.fields || []).map((f) => `${f.field.replace(/^source\./, "")}: ${f.message}`).join("; ") || e.message}`);
+      else announce(`Not imported: ${e.message}`);
+    }
   }
 
   // ---- run

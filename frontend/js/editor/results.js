@@ -35,20 +35,39 @@ function findSeries(data, name) {
 }
 
 /**
- * The animation's roles from the model: the first and last Inertia are the engine and the vehicle
- * (two or three bodies), the first Clutch gives the clutch torque, the first SpringDamper or
- * ElastoBacklash the shaft torque and twist. null when the model is not such a driveline.
+ * The animation's roles from the model (two or three bodies with mass): the engine and the vehicle
+ * (see below), the first Clutch gives the clutch torque, the first ElastoBacklash or SpringDamper the
+ * shaft torque and twist. null when the model is not such a driveline.
  */
 export function drivelineRoles(doc, data) {
-  const bodies = doc.components.filter((c) => c.type === "Inertia");
+  // bodies with mass (J = 0 is a massless flange, e.g. a gear's input): two or three of them
+  const bodies = doc.components.filter((c) => c.type === "Inertia" && c.parameters.J !== 0);
   if (bodies.length < 2 || bodies.length > 3) return null;
   const first = (type) => doc.components.find((c) => c.type === type);
   const clutch = first("Clutch");
+  // the engine is the body on the clutch's input side; the vehicle the body farthest from it
+  const near = new Map(doc.components.map((c) => [c.name, new Set()]));
+  for (const [a, b] of doc.connections) {
+    const [p, q] = [a.split(".")[0], b.split(".")[0]];
+    if (near.has(p) && near.has(q)) { near.get(p).add(q); near.get(q).add(p); }
+  }
+  const inRef = clutch && `${clutch.name}.flange_a`;
+  const conn = inRef && doc.connections.find(([a, b]) => a === inRef || b === inRef);
+  const inputName = conn ? (conn[0] === inRef ? conn[1] : conn[0]).split(".")[0] : null;
+  const engine = bodies.find((c) => c.name === inputName) || bodies[0];
+  const dist = new Map([[engine.name, 0]]);
+  for (const queue = [engine.name]; queue.length;) {
+    const n = queue.shift();
+    for (const m of near.get(n) || []) if (!dist.has(m)) { dist.set(m, dist.get(n) + 1); queue.push(m); }
+  }
+  const others = bodies.filter((c) => c !== engine);
+  const vehicle = others.reduce((best, c) => ((dist.get(c.name) ?? -1) > (dist.get(best.name) ?? -1) ? c : best), others[0]);
+  const ends = [engine, vehicle];
   const shaft = first("ElastoBacklash") || first("SpringDamper");
   const backlash = first("ElastoBacklash");
   const wanted = {
-    omega_engine: `${bodies[0].name}.w`, omega_vehicle: `${bodies[bodies.length - 1].name}.w`,
-    angle_engine: `${bodies[0].name}.phi`, angle_vehicle: `${bodies[bodies.length - 1].name}.phi`,
+    omega_engine: `${ends[0].name}.w`, omega_vehicle: `${ends[1].name}.w`,
+    angle_engine: `${ends[0].name}.phi`, angle_vehicle: `${ends[1].name}.phi`,
     clutch_torque: clutch && `${clutch.name}.tau`, shaft_torque: shaft && `${shaft.name}.tau`, shaft_twist: shaft && `${shaft.name}.phi_rel`,
   };
   const roles = {};
@@ -113,7 +132,7 @@ export function showRun(host, { run, data, doc }) {
     const ctx = drivelineRoles(doc, data);
     if (!ctx) { animCard.hidden = true; return; }
     const stage = h("div.anim-stage");
-    append(animCard, h("h2", "Animation"), h("p.hint", "The model's first and last inertia as engine and vehicle; play or drag the slider."), stage);
+    append(animCard, h("h2", "Animation"), h("p.hint", "The inertia at the clutch's input as the engine, the one farthest from it as the vehicle; play or drag the slider."), stage);
     anim = createAnimation("driveline", stage, ctx);
     let pending = false;
     player = createPlayer(ctx.times, (i, t) => {

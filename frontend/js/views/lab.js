@@ -195,7 +195,10 @@ function experimentView(ctx, exp) {
     paramsBox = h("section.card.params-card", h("h2", "Parameters"),
       h("p.hint", "Every parameter is editable here; empty fields use the lab's defaults."), paramsForm.el);
   }
-  const inputsForm = paramForm(exp.inputs || [], { prefix: "inputs" });
+  // An object input (the driveline builder's model document) has no form field: it is built in the
+  // model editor (issue 23); a run from here sends its default, untouched.
+  const objectInputs = (exp.inputs || []).filter((s) => s.type === "object");
+  const inputsForm = paramForm((exp.inputs || []).filter((s) => s.type !== "object"), { prefix: "inputs" });
   linkSweepUnit(inputsForm, exp, lab);
   noteSweepTotal(inputsForm, exp, lab);
   const runBtn = h("button.btn.primary.run", { type: "submit", dataset: { testid: "run" } }, "Run");
@@ -213,6 +216,7 @@ function experimentView(ctx, exp) {
     h("h2", exp.title || humanize(exp.id)),
     exp.description ? renderMarkdown(h("div.hint"), exp.description) : null,
     inputsForm.el,
+    objectInputs.length ? h("p.hint", { dataset: { testid: "example-model-note" } }, "Run simulates the lab's example model; build your own in the model editor (the button above).") : null,
     h("div.run-row", runBtn, progress, status, toAnimation), err);
   const runsList = h("div.runs-list");
   const runsCard = h("section.card.runs-card", h("h2", "My runs"), h("p.hint", "Tick runs to overlay them in the plots."), runsList);
@@ -235,7 +239,7 @@ function experimentView(ctx, exp) {
   function runTitle(r) {
     // A switch reads as its name when on and is left out when off ("Flexible shaft", never
     // "Flexible shaft false").
-    const parts = Object.entries(r.inputs || {}).filter(([, v]) => v !== false).map(([k, v]) => {
+    const parts = Object.entries(r.inputs || {}).filter(([, v]) => v !== false && !(v && typeof v === "object" && !Array.isArray(v))).map(([k, v]) => {
       const spec = (exp.inputs || []).find((s) => s.name === k);
       if (v === true) return humanize(k);
       const val = typeof v === "number" ? fmt(v) : Array.isArray(v) ? v.map((x) => fmt(x)).join(", ") : String(v);
@@ -365,7 +369,8 @@ function experimentView(ctx, exp) {
       status.textContent = "Fix the fields marked in red.";
       return;
     }
-    const body = { lab: lab.id, experiment: exp.id, inputs: inp.values, parameters: par.values, assignment: graded ? Number(assignment.id) : null };
+    const inputs = { ...Object.fromEntries(objectInputs.map((o) => [o.name, o.default])), ...inp.values };
+    const body = { lab: lab.id, experiment: exp.id, inputs, parameters: par.values, assignment: graded ? Number(assignment.id) : null };
     if (graded) delete body.parameters;
     // Run stays focusable while the run is followed (a disabled button drops the keyboard focus to
     // the page body): it is marked aria-disabled and a second press is ignored.
