@@ -68,6 +68,7 @@ MAX_STOP_TIME = 60.0  # s
 MIN_INTERVAL = 1e-5  # s
 MAX_OUTPUT_POINTS = 100_001  # per recorded output
 MAX_ABS = 1e9  # any number
+MAX_RATIO = 1e8  # the speed ratio between bodies that gears tie together
 NAME_RE = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
 REF_RE = re.compile(r"^\$[A-Za-z_][A-Za-z0-9_]*$")
 # Modelica's reserved words cannot name a component (the model exports as Modelica source)
@@ -96,17 +97,17 @@ class Param:
     min: float | None = None
     max: float | None = None
     min_exclusive: bool = False
-    nonzero: bool = False
+    min_abs: float = 0.0  # |value| must be at least this (a gear ratio: neither 0 nor so small it overflows)
 
     def range_text(self) -> str:
         low = "" if self.min is None else f"{'>' if self.min_exclusive else '>='} {self.min:g}"
         high = "" if self.max is None else f"<= {self.max:g}"
-        return " and ".join(x for x in (low, high) if x) + (" and != 0" if self.nonzero else "")
+        return " and ".join(x for x in (low, high) if x) + (f" and |{self.name}| >= {self.min_abs:g}" if self.min_abs else "")
 
     def out_of_range(self, v: float) -> bool:
         if self.min is not None and (v <= self.min if self.min_exclusive else v < self.min):
             return True
-        return (self.max is not None and v > self.max) or (self.nonzero and v == 0.0)
+        return (self.max is not None and v > self.max) or abs(v) < self.min_abs
 
 
 @dataclass(frozen=True)
@@ -204,7 +205,8 @@ TYPES: dict[str, ComponentType] = {t.type: t for t in [
                   (Param("phi0", "rad", 0.0, "fixed angle", min=-1e6, max=1e6),), (), Fixed, icon="fixed"),
     ComponentType("IdealGear", "Ideal gear", "Modelica.Mechanics.Rotational.Components.IdealGear",
                   ("flange_a", "flange_b"),
-                  (Param("ratio", "1", 1.0, "transmission ratio phi_a/phi_b", min=-1e4, max=1e4, nonzero=True),),
+                  (Param("ratio", "1", 1.0, "transmission ratio phi_a/phi_b (1e-4 <= |ratio| <= 1e4)", min=-1e4,
+                         max=1e4, min_abs=1e-4),),
                   (Output("tau", "N*m", "flange_b.tau"),), IdealGear, icon="gear"),
     ComponentType("SpringDamper", "Spring-damper", "Modelica.Mechanics.Rotational.Components.SpringDamper",
                   ("flange_a", "flange_b"),
@@ -391,7 +393,7 @@ class _Resolver:
             self.errors.add(loc, "must be a number, a \"$name\" or a signal {\"signal\": "
                                  + "|".join(SIGNALS) + ", ...}")
             return None
-        kind = SIGNALS.get(value.get("signal"))  # type: ignore[arg-type]
+        kind = SIGNALS.get(value["signal"]) if isinstance(value.get("signal"), str) else None
         if kind is None:
             self.errors.add([*loc, "signal"], f"unknown signal {str(value.get('signal'))[:40]!r}; valid: "
                                               + ", ".join(SIGNALS))
@@ -729,9 +731,15 @@ def _assemble(comps: list[_Comp], nodes: _Nodes, flange_loc: dict[str, tuple], e
         return None, None, None
     try:
         model = Model(solver)
-        model._compile(tuple(FORWARD for _ in model.clutches))  # gear loops and massless groups, before running
+        with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+            mode = model._compile(tuple(FORWARD for _ in model.clutches))  # gear loops, massless groups
     except (ModelError, ValueError) as err:
         errors.add(("connections",), f"the network cannot be simulated: {err}")
+        return None, None, None
+    r = np.abs(mode.ratios)
+    if not (np.all(np.isfinite(mode.M)) and np.all(r[r > 0] <= MAX_RATIO) and np.all(r[r > 0] >= 1 / MAX_RATIO)):
+        errors.add(("connections",), f"the gears in series multiply to a ratio beyond {MAX_RATIO:g} (or below its "
+                                     "inverse): the speeds would differ by more than the numbers can hold")
         return None, None, None
     return model, body, parts
 
@@ -843,7 +851,7 @@ def _docstring(obj: Any, type_name: str) -> tuple[str, str]:
 
 def _param_json(p: Param) -> dict[str, Any]:
     d = {"name": p.name, "unit": p.unit, "default": p.default, "description": p.description, "kind": p.kind,
-         "min": p.min, "max": p.max, "min_exclusive": p.min_exclusive, "nonzero": p.nonzero}
+         "min": p.min, "max": p.max, "min_exclusive": p.min_exclusive, "min_abs": p.min_abs}
     if p.kind == "signal":
         d["signals"] = [{"signal": s.kind, "msl": s.msl, "doc": _docstring(s.doc_of, s.kind)[0],
                          "fields": [_param_json(f) for f in s.fields]} for s in SIGNALS.values()]

@@ -225,6 +225,10 @@ MALFORMED = {
     "unsorted mu table": (_doc(components=[{"name": "c", "type": "Clutch", "parameters": {"mu_pos": [[0, 0.5], [0, 0.4]]}}]),
                           ("components", 0, "parameters", "mu_pos", 1), "rise"),
     "not an object": ([1, 2], (), "JSON object"),
+    "signal kind not a name": (_doc(components=[{"name": "c", "type": "Clutch", "parameters": {"normal_force": {"signal": [1]}}}]),
+                               ("components", 0, "parameters", "normal_force", "signal"), "unknown signal"),
+    "vanishing gear ratio": (_doc(components=[{"name": "g", "type": "IdealGear", "parameters": {"ratio": 1e-300}}]),
+                             ("components", 0, "parameters", "ratio"), "out of range"),
 }
 
 
@@ -268,3 +272,50 @@ def test_schema_lists_every_type_and_parameter():
     for name, t in TYPES.items():
         assert set(by_type[name]["properties"]["parameters"]["properties"]) == {p.name for p in t.parameters}
     json.dumps(schema)
+
+
+def test_gears_in_series_beyond_the_numbers_are_refused():
+    comps = [{"name": "J1", "type": "Inertia"}] + [
+        {"name": f"g{k}", "type": "IdealGear", "parameters": {"ratio": 1e4}} for k in range(3)] + [
+        {"name": "J2", "type": "Inertia"}]
+    conns = [["J1.flange_b", "g0.flange_a"], ["g0.flange_b", "g1.flange_a"], ["g1.flange_b", "g2.flange_a"],
+             ["g2.flange_b", "J2.flange_a"]]
+    (err,) = errors_of({"components": comps, "connections": conns})
+    assert err.loc == ("connections",) and "multiply" in err.message
+
+
+def test_random_damage_to_valid_documents_is_always_a_named_problem_never_a_crash():
+    """Seeded mutations (wrong types, NaN, huge and tiny numbers, deleted keys) of two valid documents:
+    each compiles or raises DocumentInvalid; none raises anything else (that would be a 500)."""
+    import random
+
+    from labs.clutch_start import reference_startup_document
+
+    rng = random.Random(23)
+    bases = [baseline_document(), reference_startup_document(ClutchStartParameters())]
+    weird = [None, True, 0, -1, 1e308, -1e308, math.nan, "x", "$", "$engine_inertia", [], {}, [[0, 1]], [[1, 0]],
+             {"signal": "ramp"}, {"signal": [1]}, {"signal": "table", "table": []}, "a.b", ["a.b", "c.d"], 1e-300, {"x": 1}]
+
+    def paths(v, p=()):
+        yield p
+        items = v.items() if isinstance(v, dict) else enumerate(v) if isinstance(v, list) else ()
+        for k, x in items:
+            yield from paths(x, (*p, k))
+
+    values = model_parameters(ClutchStartParameters())
+    for _ in range(300):
+        d = copy.deepcopy(rng.choice(bases))
+        for _ in range(rng.randint(1, 3)):
+            where = rng.choice(list(paths(d))[1:])
+            target = d
+            for k in where[:-1]:
+                target = target[k] if isinstance(target, (dict, list)) else None
+            if isinstance(target, (dict, list)):
+                try:
+                    target[where[-1]] = copy.deepcopy(rng.choice(weird))
+                except (IndexError, KeyError, TypeError):
+                    pass
+        try:
+            compile_document(d, values)
+        except DocumentInvalid as err:
+            assert err.errors and all(isinstance(e.message, str) for e in err.errors)
