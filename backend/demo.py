@@ -20,8 +20,9 @@ from sqlalchemy import select
 from sqlalchemy.orm import Session
 
 import labs
+from labs import driveline_builder
 from backend import accounts
-from backend.db.tables import Assignment, Course, Membership
+from backend.db.tables import Assignment, Course, Membership, ModelDocumentRow
 from backend.security import verify_password
 
 COURSE_CODE = "VD101"
@@ -74,6 +75,9 @@ def create_demo_assignment(db: Session, course: Course, lab) -> Assignment:
                      tolerances={}, parameter_overrides={})
     db.add(row)
     db.flush()
+    if lab.id in driveline_builder.LAB.assignments_of:  # students extend the two-inertia baseline there
+        db.add(ModelDocumentRow(assignment_id=row.id, slot="starting", document=driveline_builder.baseline_document()))
+        db.flush()
     return row
 
 

@@ -166,3 +166,14 @@ def test_modelica_out_and_back(client, people, clutch):
     assert back.status_code == 200 and back.json()["components"][2]["parameters"]["fn_max"] == "$clutch_torque"
     bad = client.post(f"{API}/model-documents/from-modelica", headers=h, json={"source": "model X\n  Real x;\nend X;"})
     assert bad.status_code == 422 and bad.json()["error"]["fields"][0]["loc"] == ["source", "line 2"]
+
+
+def test_the_demo_clutch_assignment_starts_from_the_baseline(app):
+    from backend.demo import seed_demo
+    from backend.model_documents import saved
+
+    with app.state.sessionmaker() as db:
+        report = seed_demo(db, "demo-secret")
+        db.commit()
+        clutch = next(a for a, _ in report.assignments if a.lab_id == "clutch-start")
+        assert saved(db, clutch.id, "starting").document == baseline_document()
