@@ -35,6 +35,7 @@ from typing import Any, Callable, Mapping, Sequence
 import numpy as np
 
 from models.rotational.components import (
+    Brake,
     Clutch,
     Constant,
     ElastoBacklash,
@@ -176,6 +177,7 @@ class ComponentType:
     rigid: bool = False
     open_ok: bool = False
     icon: str = ""
+    equations_of: Any = None  # where the equations are when not in doc_of's docstring (Brake: the Clutch's)
 
     def param(self, name: str) -> Param | None:
         return next((p for p in self.parameters if p.name == name), None)
@@ -230,7 +232,7 @@ TYPES: dict[str, ComponentType] = {t.type: t for t in [
                   _FRICTION_PARAMS,
                   (Output("tau", "N*m", "brake torque (acts against positive w)"), Output("w", "rad/s", "speed"),
                    Output("mode", "1", "-1 backward, 0 stuck, 1 forward, 2 free"), _LOSS),
-                  Clutch, rigid=True, open_ok=True, icon="brake"),
+                  Brake, rigid=True, open_ok=True, icon="brake", equations_of=Clutch),
     ComponentType("ConstantTorque", "Constant torque", "Modelica.Mechanics.Rotational.Sources.ConstantTorque",
                   ("flange",), (Param("tau_constant", "N*m", 1.0, "torque on the flange", min=-MAX_ABS, max=MAX_ABS),),
                   (Output("tau", "N*m", "torque on the flange"), Output("w", "rad/s", "speed of the flange"),
@@ -863,6 +865,8 @@ def palette() -> list[dict[str, Any]]:
     out = []
     for t in TYPES.values():
         doc, equations = _docstring(t.doc_of, t.type)
+        if t.equations_of is not None:
+            equations = _docstring(t.equations_of, t.type)[1]
         out.append({"type": t.type, "title": t.title, "icon": t.icon, "msl": t.msl, "flanges": list(t.flanges),
                     "parameters": [_param_json(p) for p in t.parameters],
                     "outputs": [{"name": o.name, "unit": o.unit, "description": o.description} for o in t.outputs],
