@@ -361,6 +361,13 @@ def test_teacher_sets_the_starting_model_students_start_from(live_server, course
     _open_editor(page, log, live_server.url, aid)
     page.wait_for_selector("[data-testid=comp-clutch1]")
     assert page.locator("[data-testid=model-canvas] .wire").count() == 2
+    # work in progress (not valid yet, so not on the server) survives a reload as this browser's draft
+    page.locator("[data-testid=palette-Fixed]").click()
+    page.wait_for_selector("[data-testid=comp-fixed1]")
+    page.wait_for_timeout(400)
+    page.reload()
+    page.locator("[data-testid=restore-draft]").click()
+    page.wait_for_selector("[data-testid=comp-fixed1]")
     # the lab page's Evaluate tab sends the model task to the editor (no text field for it)
     page.goto(f"{live_server.url}/#/assignments/{aid}/evaluate")
     link = page.locator("[data-testid^=model-task-link-]")

@@ -147,6 +147,9 @@ export function createCanvas(host, opts) {
         "data-key": `comp:${c.name}`, "data-name": c.name, "data-type": c.type, "data-testid": `comp-${c.name}` },
       svg("rect", { class: "halo", x: -4, y: -4, width: BOX.w + 8, height: BOX.h + 8, rx: 9, fill: "none" }),
       svg("rect", { class: "frame", x: 0, y: 0, width: BOX.w, height: BOX.h, rx: 6 }),
+      // a short shaft from each side flange to the glyph, as the flanges of an MSL icon sit on its border
+      (spec.flanges || []).map((f, k) => flangeOffset(c.type, f, k)).filter((o) => o.side === "left" || o.side === "right")
+        .map((o) => svg("line", { x1: o.x, y1: o.y, x2: o.side === "left" ? GLYPH_AT.x : GLYPH_AT.x + 60, y2: o.y, stroke: INK, "stroke-width": 2 })),
       svg("g", { transform: `translate(${GLYPH_AT.x},${GLYPH_AT.y})` }, glyph(spec)),
       svg("text", { class: "comp-name", x: BOX.w / 2, y: BOX.h - 6, "text-anchor": "middle" }, document.createTextNode(c.name)),
       err ? svg("g", { class: "err-mark" }, svg("circle", { cx: BOX.w - 4, cy: 4, r: 8, fill: "#c92a2a" }),

@@ -10,7 +10,7 @@ import { fmt, fmtScore, humanize } from "../format.js";
 import { parseNumber } from "../forms.js";
 import { renderInline } from "../markdown.js";
 import { onLeave, navigate } from "../router.js";
-import { isStaff } from "../session.js";
+import { isStaff, session } from "../session.js";
 import { createEditorModel, errorTarget, emptyDocument, normalise } from "./model.js";
 import { createCanvas, freeSpot, BOX } from "./canvas.js";
 import { createInspector } from "./inspector.js";
@@ -79,6 +79,7 @@ export async function modelAssignmentView({ id, which, user }) {
     note: doc ? null : "Start by dragging components from the library onto the diagram (or press a library button to add one).",
     palette, params: me.parameters || [], doc: doc || emptyDocument(assignment.title),
     save: async (d) => { await api.put(`/assignments/${id}/model`, { document: d }); return "Saved."; },
+    draftKey: `vdlab:model-draft:${id}:${session.user ? session.user.id : "me"}`,
     run: { assignment: Number(id) }, assignmentId: Number(id), tasks, me,
   });
 }
@@ -114,6 +115,7 @@ async function teacherPage({ id, which, user, assignment, palette, base, crumbs 
       : "Students start from this model. Use $names for the students' own parameters.",
     palette, params, doc: doc || emptyDocument(assignment.title),
     save: async (d) => { await api.put(`/assignments/${id}/${path}`, { document: d }); return `${humanize(which)} model saved.`; },
+    draftKey: `vdlab:model-draft:${id}:${path}:${session.user ? session.user.id : "me"}`,
     run: { assignment: null },
   });
 }
@@ -132,7 +134,13 @@ function editorPage(cfg) {
   let errors = [];          // [{target, message, field}] from the last check
   let results = null;
   let left = false;
-  onLeave(() => { left = true; if (results) results.destroy(); clearTimeout(validateTimer); canvas.destroy(); });
+  onLeave(() => {
+    left = true;
+    if (results) results.destroy();
+    clearTimeout(validateTimer);
+    canvas.destroy();
+    if (cfg.draftKey && model.dirty && !readonly) try { localStorage.setItem(cfg.draftKey, JSON.stringify(model.doc)); } catch { /* storage off */ }
+  });
 
   // ---- diagram and form
   const canvasHost = h("div.canvas-box");
@@ -319,6 +327,7 @@ function editorPage(cfg) {
       const doc = model.doc;
       const text = await cfg.save(doc);
       model.markSaved();
+      dropDraft();
       announce(text);
       return true;
     } catch (e) {
@@ -449,9 +458,39 @@ function editorPage(cfg) {
     }, 0);
   }
 
+  // The server keeps only a valid model (a PUT is checked): what is being built meanwhile is kept as a
+  // draft in this browser, offered back on the next visit, dropped once saved.
+  let draftTimer = 0;
+  function keepDraft() {
+    if (!cfg.draftKey) return;
+    clearTimeout(draftTimer);
+    draftTimer = setTimeout(() => {
+      try { if (model.dirty) localStorage.setItem(cfg.draftKey, JSON.stringify(model.doc)); } catch { /* storage full or off */ }
+    }, 300);
+  }
+  function dropDraft() { clearTimeout(draftTimer); if (cfg.draftKey) localStorage.removeItem(cfg.draftKey); }
+  function draftOffer() {
+    if (!cfg.draftKey || readonly) return null;
+    let draft = null;
+    try { draft = JSON.parse(localStorage.getItem(cfg.draftKey) || "null"); } catch { draft = null; }
+    if (!draft || JSON.stringify(draft) === JSON.stringify(model.doc)) return null;
+    const box = h("div.notice.warning", { dataset: { testid: "draft-offer" } },
+      h("p", "This browser has a newer, unsaved version of this model."));
+    const restore = btn("Restore the unsaved version", "restore-draft", () => {
+      model.commit((d) => { for (const k of Object.keys(d)) delete d[k]; Object.assign(d, normalise(draft)); }, "import");
+      experimentForm();
+      box.remove();
+      announce("The unsaved version is back (Ctrl+Z returns to the saved one).");
+    }, "btn small");
+    const discard = btn("Discard it", "discard-draft", () => { dropDraft(); box.remove(); announce("Unsaved version discarded."); }, "btn small ghost");
+    append(box, h("div.actions", restore, discard));
+    return box;
+  }
+
   model.listen((doc, reason) => {
     updateToolbar();
     if (reason === "saved") return;
+    keepDraft();
     canvas.render();
     if (reason === "undo" || reason === "redo" || reason === "load") {
       if (canvas.selected && !model.component(canvas.selected)) canvas.select(null);
@@ -463,7 +502,7 @@ function editorPage(cfg) {
   updateToolbar();
 
   const head = h("header.lab-head", h("nav.breadcrumb", { "aria-label": "Breadcrumb" }, cfg.crumbs), h("h1", cfg.title),
-    cfg.switcher || null, cfg.note ? h("p.notice", cfg.note) : null);
+    cfg.switcher || null, cfg.note ? h("p.notice", cfg.note) : null, draftOffer());
   append(root, head, h("div.editor-grid",
     paletteEl,
     h("section.card.diagram-card", { "aria-label": "Diagram" },
