@@ -17,6 +17,7 @@ from models.rotational.components import (
     Clutch,
     Constant,
     ConstantTorque,
+    Differential,
     ElastoBacklash,
     Fixed,
     Function,
@@ -37,7 +38,7 @@ from models.rotational.components import (
 from models.rotational.solver import BACKWARD, FORWARD, FREE, STUCK, Model, ModelError, Result, mode_name
 
 __all__ = [
-    "BACKLASH_EPS", "Brake", "Clutch", "Constant", "ConstantTorque", "ElastoBacklash", "Fixed", "Function",
+    "BACKLASH_EPS", "Brake", "Clutch", "Constant", "ConstantTorque", "Differential", "ElastoBacklash", "Fixed", "Function",
     "IdealGear", "Inertia", "QuadraticSpeedDependentTorque", "Ramp", "RampTorque", "Signal", "Sine",
     "SpeedDependentTorque", "SpringDamper", "Step", "TableTorque", "TimeTable", "Torque",
     "BACKWARD", "FORWARD", "FREE", "STUCK", "Model", "ModelError", "Result", "mode_name",

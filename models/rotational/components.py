@@ -423,6 +423,22 @@ def QuadraticSpeedDependentTorque(name: str, body: Body, tau_nominal: float, w_n
     return SpeedDependentTorque(name, body, lambda t, w: tau_nominal * w * abs(w) / w_nominal**2)
 
 
+@dataclass(eq=False)
+class Differential:
+    """Open differential without inertia or losses (as ``IdealPlanetary(ratio = -2)``: ring = carrier).
+
+    $$2\\,\\omega_c = \\omega_l + \\omega_r,\\qquad \\tau_l = \\tau_r = -\\tfrac{1}{2}\\,\\tau_c$$
+
+    The carrier (driven, e.g. by the final drive) splits its torque equally between the left and right
+    outputs, whatever their speeds; a clutch between the outputs makes it a limited-slip differential.
+    """
+
+    name: str
+    carrier: Body
+    left: Body
+    right: Body
+
+
 Element = IdealGear | SpringDamper | ElastoBacklash | Clutch
 Source = Torque | SpeedDependentTorque
 
@@ -431,7 +447,7 @@ BACKLASH_EPS = 1e-10  # |b| below this: plain spring-damper (MSL bEps)
 __all__ = [
     "Signal", "Constant", "Step", "Ramp", "Sine", "TimeTable", "Function", "as_signal",
     "Inertia", "Fixed", "IdealGear", "SpringDamper", "ElastoBacklash", "Clutch", "Brake",
-    "Torque", "ConstantTorque", "RampTorque", "TableTorque", "SpeedDependentTorque",
+    "Torque", "ConstantTorque", "RampTorque", "Differential", "TableTorque", "SpeedDependentTorque",
     "QuadraticSpeedDependentTorque", "BACKLASH_EPS",
 ]
 

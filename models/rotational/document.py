@@ -38,6 +38,7 @@ from models.rotational.components import (
     Brake,
     Clutch,
     Constant,
+    Differential,
     ElastoBacklash,
     Fixed,
     IdealGear,
@@ -178,6 +179,10 @@ class ComponentType:
     open_ok: bool = False
     icon: str = ""
     equations_of: Any = None  # where the equations are when not in doc_of's docstring (Brake: the Clutch's)
+    # the MSL class's own flange names where they differ, and its fixed modifiers (Differential: an
+    # IdealPlanetary(ratio = -2) with ring = carrier, sun = left, carrier = right)
+    msl_flanges: Mapping[str, str] | None = None
+    msl_fixed: str = ""
 
     def param(self, name: str) -> Param | None:
         return next((p for p in self.parameters if p.name == name), None)
@@ -249,6 +254,9 @@ TYPES: dict[str, ComponentType] = {t.type: t for t in [
                          "false: tau = tau_nominal*sign(w)*(w/w_nominal)^2", kind="boolean")),
                   (Output("tau", "N*m", "torque on the flange"), Output("w", "rad/s", "speed of the flange"),
                    Output("energy", "J", "work done since the start")), QuadraticSpeedDependentTorque, icon="drag"),
+    ComponentType("Differential", "Open differential", "Modelica.Mechanics.Rotational.Components.IdealPlanetary",
+                  ("carrier", "left", "right"), (), (), Differential, icon="differential",
+                  msl_flanges={"carrier": "ring", "left": "sun", "right": "carrier"}, msl_fixed="ratio = -2.0"),
     ComponentType("SpeedSensor", "Speed sensor", "Modelica.Mechanics.Rotational.Sensors.SpeedSensor", ("flange",),
                   (), (Output("w", "rad/s", "speed of the flange"),), None, rigid=True, icon="sensor"),
     ComponentType("TorqueSensor", "Torque sensor", "Modelica.Mechanics.Rotational.Sensors.TorqueSensor",
@@ -718,6 +726,12 @@ def _assemble(comps: list[_Comp], nodes: _Nodes, flange_loc: dict[str, tuple], e
                 continue
             part = Clutch(c.name, fl[0], other, fn_max=v["fn_max"], mu=v["mu_pos"], cgeo=v["cgeo"], peak=v["peak"],
                           f_normalized=v["normal_force"])
+        elif t == "Differential":
+            if len({id(b) for b in fl}) < 3:
+                errors.add(("components", c.index), f"the flanges of the differential {c.name} must be on three "
+                                                    "different nodes")
+                continue
+            part = Differential(c.name, fl[0], fl[1], fl[2])
         elif t == "ConstantTorque":
             part = Torque(c.name, fl[0], Constant(v["tau_constant"]))
         elif t == "Torque":
@@ -753,8 +767,10 @@ def _massless_nodes(comps: list[_Comp], body: dict[str, Any], parts: dict[str, A
     for b in body.values():
         group.add(str(id(b)))
     for c in comps:
-        if c.spec.type in ("IdealGear", "TorqueSensor") and c.name in parts:
-            group.join(str(id(body[f"{c.name}.flange_a"])), str(id(body[f"{c.name}.flange_b"])))
+        if c.spec.type in ("IdealGear", "TorqueSensor", "Differential") and c.name in parts:
+            first = c.spec.flanges[0]  # (a differential: the solver checks the inertia of each motion)
+            for f in c.spec.flanges[1:]:
+                group.join(str(id(body[f"{c.name}.{first}"])), str(id(body[f"{c.name}.{f}"])))
     heavy = {group.find(str(id(b))) for b in body.values() if isinstance(b, Fixed) or b.J > 0}
     reported = set()
     for c in comps:

@@ -104,9 +104,15 @@ def to_modelica(document: Mapping[str, Any], parameters: Mapping[str, float] | N
         return _num(v)
 
     lines, blocks, connects = [], [], []
+    kinds = {c["name"]: TYPES[c["type"]] for c in doc["components"]}
+
+    def msl_flange(ref: str) -> str:  # "diff.carrier" -> "diff.ring" (the MSL class's own flange names)
+        comp, flange = ref.split(".")
+        return f"{comp}.{(kinds[comp].msl_flanges or {}).get(flange, flange)}"
+
     for c in doc["components"]:
         t = TYPES[c["type"]]
-        mods = []
+        mods = [t.msl_fixed] if t.msl_fixed else []
         for p in t.parameters:
             v = c["parameters"][p.name]
             if p.kind == "signal":
@@ -129,7 +135,7 @@ def to_modelica(document: Mapping[str, Any], parameters: Mapping[str, float] | N
                 mods.append(f"{p.name} = {value(v)}")
         lines.append(f"  {t.msl} {c['name']}" + (f"({', '.join(mods)})" if mods else "") + _placement(c) + ";")
     for a, b in doc["connections"]:
-        connects.append(f"  connect({a}, {b});")
+        connects.append(f"  connect({msl_flange(a)}, {msl_flange(b)});")
     e = doc["experiment"]
     outputs = ", ".join(f'"{o}"' for o in doc["outputs"])
     params = [f"  parameter Real {refs[r]} = {_num(parameters[r[1:]]) if r[1:] in parameters else '0.0'} \"{r}\";"
@@ -262,6 +268,14 @@ def _modifications(ts: _Tokens) -> dict[str, Any]:
     return out
 
 
+def _doc_flange(ref: str, comps: list[dict[str, Any]]) -> str:
+    """"diff.ring" -> "diff.carrier": the document's flange name of an MSL class's own."""
+    comp, _, flange = ref.partition(".")
+    t = next((TYPES[c["type"]] for c in comps if c["name"] == comp), None)
+    back = {v: k for k, v in ((t.msl_flanges if t else None) or {}).items()}
+    return f"{comp}.{back.get(flange, flange)}"
+
+
 def from_modelica(source: str) -> dict[str, Any]:
     """The document of a model written by :func:`to_modelica` (DocumentInvalid names the line otherwise)."""
     if not isinstance(source, str) or len(source) > MAX_SOURCE:
@@ -300,6 +314,9 @@ def from_modelica(source: str) -> dict[str, Any]:
             inv = {v: k for k, v in MSL_SIGNAL_PARAMS.items()}
             signals[cname] = {"signal": s.kind, **{inv.get(k, k): v for k, v in mods.items()}}
         elif word in by_msl:
+            fixed = by_msl[word].msl_fixed
+            if fixed and mods.get(fixed.split(" = ")[0]) != float(fixed.split(" = ")[1]):
+                raise _err(line, f"{word} is read only as {by_msl[word].title} ({fixed})")
             comps.append({"name": cname, "type": by_msl[word].type, "mods": mods, "ann": ann, "line": line})
         else:
             raise _err(line, f"{word} is not a class this importer reads (Modelica.Mechanics.Rotational subset)")
@@ -321,7 +338,7 @@ def from_modelica(source: str) -> dict[str, Any]:
             if a.split(".")[0] in signals:
                 feeds[b] = a.split(".")[0]
             else:
-                connections.append([a, b])
+                connections.append([_doc_flange(a, comps), _doc_flange(b, comps)])
         elif word == "annotation":
             annotation = _modifications(ts)
             ts.take(";")

@@ -47,6 +47,7 @@ from models.rotational.components import (
     BACKLASH_EPS,
     Clutch,
     Constant,
+    Differential,
     ElastoBacklash,
     Fixed,
     IdealGear,
@@ -85,6 +86,8 @@ class _Mode:
     # sliding clutches whose two sides the rest of the mode ties rigidly (a brake beside a stuck one):
     # w_rel stays 0, so they cannot re-stick or slip on; they give their sliding torque (see _settle)
     held: frozenset[int] = frozenset()
+    # groups joined by differentials: (members, momentum projection on them, the rigid groups merged)
+    general: list = field(default_factory=list)
 
 
 @dataclass
@@ -190,6 +193,7 @@ class Model:
         self.compliant: list[SpringDamper | ElastoBacklash] = []
         self.clutches: list[Clutch] = []
         self.sources: list[Torque | SpeedDependentTorque] = []
+        self.diffs: list[Differential] = []
         for comp in components:
             if isinstance(comp, Inertia):
                 bodies.append(comp)
@@ -204,10 +208,19 @@ class Model:
                 self.clutches.append(comp)
             elif isinstance(comp, (Torque, SpeedDependentTorque)):
                 self.sources.append(comp)
+            elif isinstance(comp, Differential):
+                self.diffs.append(comp)
             else:
                 raise ModelError(f"unknown component {comp!r}")
         for part in [*self.gears, *self.compliant, *self.clutches]:
             for body in (part.a, part.b):
+                if isinstance(body, Fixed):
+                    if body not in self.fixed:
+                        self.fixed.append(body)
+                elif body not in bodies:
+                    bodies.append(body)
+        for d in self.diffs:
+            for body in (d.carrier, d.left, d.right):
                 if isinstance(body, Fixed):
                     if body not in self.fixed:
                         self.fixed.append(body)
@@ -220,7 +233,7 @@ class Model:
                 bodies.append(s.body)
         self.bodies = bodies
         names = [b.name for b in bodies] + [p.name for p in [*self.gears, *self.compliant, *self.clutches,
-                                                              *self.sources]]
+                                                              *self.sources, *self.diffs]]
         if len(set(names)) != len(names):
             raise ModelError(f"component names must be unique: {names}")
         # internal body list: inertias, then one ground node if any Fixed flange is used
@@ -331,10 +344,10 @@ class Model:
                     queue.append(q)
             is_ground = root == self.ig
             Jg = float(sum(r[k] ** 2 * self.J0[k] for k in members))
-            if not is_ground:
-                if Jg <= 0.0:
-                    raise ModelError(f"bodies {self._names(members)} have no inertia and are not tied "
-                                     "rigidly to one (put an Inertia there)")
+            if not is_ground and Jg <= 0.0 and not self.diffs:
+                raise ModelError(f"bodies {self._names(members)} have no inertia and are not tied "
+                                 "rigidly to one (put an Inertia there)")
+            if not is_ground and Jg > 0.0:
                 for k in members:
                     for j in members:
                         M[k, j] = r[k] * r[j] / Jg
@@ -359,15 +372,84 @@ class Model:
             groups.append(members)
             group_J.append(Jg)
             grounded.append(is_ground)
+        general = self._differential_groups(groups, r, group_J, grounded, M, N_stuck, N_gear) if self.diffs else []
         sliding = [j for j, k in enumerate(key) if k in (FORWARD, BACKWARD)]
         group_of = {k: g for g, members in enumerate(groups) for k in members}
         held = frozenset(j for j in sliding if group_of[self.ia_cl[j]] == group_of[self.ib_cl[j]])
         mode = _Mode(key=key, M=M, sliding=sliding, slide_sign=np.array([float(key[j]) for j in sliding]),
                      held=held,
                      stuck=stuck, N_stuck=N_stuck, N_gear=N_gear, groups=groups, ratios=r.copy(),
-                     group_J=group_J, grounded=grounded)
+                     group_J=group_J, grounded=grounded, general=general)
         self._modes[key] = mode
         return mode
+
+    def _differential_groups(self, groups, r, group_J, grounded, M, N_stuck, N_gear) -> list[tuple]:
+        """Rigid groups joined by differentials, as groups with several degrees of freedom (fills M,
+        corrects N_stuck and N_gear in place; returns (members, projection, group indices) of each).
+
+        Each rigid group g moves with one coordinate q_g (w_k = r_k q_g; a grounded group has none), so
+        the speeds of the joined groups are w = B q. A differential asks 2 w_c = w_l + w_r: rows C q = 0,
+        whence q = N z and w = P z with P = B N. Then a = P (P^T J P)^-1 P^T T (the constrained Newton
+        equations), and the differential's own torque lambda follows from each rigid group's balance,
+        C^T lambda = B^T (J a - T): it acts on the bodies as D^T lambda (D the rows 2 e_c - e_l - e_r),
+        which the constraint torques of the stuck clutches and gears inside the groups must include.
+        """
+        n = self.n
+        group_of = {k: g for g, members in enumerate(groups) for k in members}
+        joined = list(range(len(groups)))
+
+        def root(g):
+            while joined[g] != g:
+                g = joined[g]
+            return g
+
+        for d in self.diffs:
+            ids = [group_of[self._idx(b)] for b in (d.carrier, d.left, d.right)]
+            for g in ids[1:]:
+                joined[root(g)] = root(ids[0])
+        out = []
+        correction = np.eye(n)
+        for top in sorted({root(g) for g in range(len(groups))}):
+            gs = [g for g in range(len(groups)) if root(g) == top]
+            ds = [d for d in self.diffs if root(group_of[self._idx(d.carrier)]) == top]
+            if not ds:
+                if any(group_J[g] <= 0.0 and not grounded[g] for g in gs):
+                    g = next(g for g in gs if group_J[g] <= 0.0 and not grounded[g])
+                    raise ModelError(f"bodies {self._names(groups[g])} have no inertia and are not tied "
+                                     "rigidly to one (put an Inertia there)")
+                continue
+            members = [k for g in gs for k in groups[g]]
+            free = [g for g in gs if not grounded[g]]
+            B = np.zeros((n, len(free)))
+            for col, g in enumerate(free):
+                for k in groups[g]:
+                    B[k, col] = r[k]
+            D = np.zeros((len(ds), n))
+            for i, d in enumerate(ds):
+                D[i, self._idx(d.carrier)] += 2.0
+                D[i, self._idx(d.left)] -= 1.0
+                D[i, self._idx(d.right)] -= 1.0
+            C = D @ B
+            from scipy.linalg import null_space  # only models with a differential need it
+
+            Nz = null_space(C) if C.size else np.eye(len(free))
+            P = B @ Nz
+            JP = P.T @ (self.J0[:, None] * P)
+            if P.shape[1] and np.linalg.cond(JP) > 1e12:
+                raise ModelError(f"bodies {self._names(members)} joined by a differential have no inertia "
+                                 "in some direction of motion (put an Inertia on each output)")
+            Msub = P @ np.linalg.solve(JP, P.T) if P.shape[1] else np.zeros((n, n))
+            for k in members:
+                for j in members:
+                    M[k, j] = Msub[k, j]
+            L = np.linalg.pinv(C.T) @ B.T  # lambda = L (J a - T)
+            correction -= D.T @ L
+            Pi = (Msub * self.J0[None, :])[np.ix_(members, members)]  # w <- P (P^T J P)^-1 P^T J w
+            out.append((members, Pi, gs))
+        if out:
+            N_stuck[:] = N_stuck @ correction
+            N_gear[:] = N_gear @ correction
+        return out
 
     def _names(self, idxs) -> list[str]:
         return [self.bodies[i].name if i != self.ig else "fixed" for i in idxs]
@@ -524,8 +606,15 @@ class Model:
         for k in range(n):
             body.append(f"T{k} = " + (f"0.0 {' '.join(terms[k])}" if terms[k] else "0.0"))
         acc = ["0.0"] * n  # grounded groups do not move
+        merged = {g for _, _, gs in mode.general for g in gs}
+        for members, _, _ in mode.general:  # joined by a differential: a = M T on the members
+            for k in members:
+                row = [(j, float(mode.M[k, j])) for j in members if mode.M[k, j] != 0.0]
+                for j, v in row:
+                    ns[f"m{k}_{j}"] = v
+                acc[k] = "(0.0 " + " ".join(f"+ m{k}_{j} * T{j}" for j, _ in row) + ")"
         for g, (members, g_J, gnd) in enumerate(zip(mode.groups, mode.group_J, mode.grounded)):
-            if gnd:
+            if gnd or g in merged:
                 continue
             ns[f"J{g}"] = g_J
             if len(members) == 1:
@@ -603,8 +692,11 @@ class Model:
         mode = self._compile(tuple(new))
         # momentum-conserving common speed of each rigid group (removes drift and O(tol) w_rel)
         x = x.copy()
-        for members, Jg, gnd in zip(mode.groups, mode.group_J, mode.grounded):
-            if len(members) == 1 and not gnd:
+        merged = {g for _, _, gs in mode.general for g in gs}
+        for members, Pi, _ in mode.general:
+            x[members] = Pi @ x[members]
+        for g, (members, Jg, gnd) in enumerate(zip(mode.groups, mode.group_J, mode.grounded)):
+            if (len(members) == 1 and not gnd) or g in merged:
                 continue
             r = mode.ratios[members]
             wg = 0.0 if gnd else float(np.sum(r * self.J0[members] * x[members]) / Jg)

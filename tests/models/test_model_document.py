@@ -319,3 +319,38 @@ def test_random_damage_to_valid_documents_is_always_a_named_problem_never_a_cras
             compile_document(d, values)
         except DocumentInvalid as err:
             assert err.errors and all(isinstance(e.message, str) for e in err.errors)
+
+
+def differential_document():
+    """A driven axle: engine -> final drive -> open differential -> two wheels, the right one on ice
+    (a weak brake: rolling resistance) and the left one held by a strong brake at first."""
+    return {"name": "axle", "components": [
+        {"name": "engine", "type": "Inertia", "parameters": {"J": 0.2}},
+        {"name": "Me", "type": "ConstantTorque", "parameters": {"tau_constant": 50}},
+        {"name": "final_drive", "type": "IdealGear", "parameters": {"ratio": 4}},
+        {"name": "case", "type": "Inertia", "parameters": {"J": 0.0}},
+        {"name": "diff", "type": "Differential"},
+        {"name": "left", "type": "Inertia", "parameters": {"J": 10.0}},
+        {"name": "right", "type": "Inertia", "parameters": {"J": 10.0}},
+        {"name": "hold", "type": "Brake", "parameters": {"fn_max": 500, "mu_pos": 1}}],
+        "connections": [["Me.flange", "engine.flange_a"], ["engine.flange_b", "final_drive.flange_a"],
+                        ["final_drive.flange_b", "case.flange_a"], ["case.flange_b", "diff.carrier"],
+                        ["diff.left", "left.flange_a"], ["diff.right", "right.flange_a"],
+                        ["left.flange_b", "hold.flange_a"]],
+        "outputs": ["engine.w", "case.w", "left.w", "right.w", "hold.tau", "hold.mode"],
+        "experiment": {"stop_time": 1.0, "tolerance": 1e-8, "interval": 1e-3}}
+
+
+def test_open_differential_splits_the_torque_equally():
+    """Left wheel held: the right turns at twice the case speed and both get half the case torque (the
+    brake holds the left's half); the energy balance closes."""
+    res, t, out = compile_document(differential_document()).simulate()
+    assert np.all(out["left.w"] == 0.0) and out["hold.mode"][-1] == STUCK
+    assert np.allclose(out["right.w"], 2 * out["case.w"], atol=1e-9)
+    assert np.allclose(out["engine.w"], 4 * out["case.w"], atol=1e-9)
+    # case torque 4*Me minus what accelerates the engine; each output gets half: tau = J_r a_r on the right
+    a_r = out["right.w"][-1] / t[-1]
+    J_eff_engine = 0.2 * (4 / 2) ** 2  # engine seen at the right wheel (w_e = 4 w_case = 2 w_r)
+    assert a_r == pytest.approx(50 * 2 / (10.0 + J_eff_engine), rel=1e-6)
+    assert out["hold.tau"][-1] == pytest.approx(10.0 * a_r, rel=1e-6)  # the held side's half, MSL sign
+    assert res.energy_balance()["relative_error"] < 1e-6

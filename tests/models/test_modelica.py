@@ -83,3 +83,14 @@ def test_import_of_something_else_names_the_line():
     with pytest.raises(DocumentInvalid) as err:
         from_modelica("model X\n  Modelica.Mechanics.Translational.Components.Mass m(m = 1);\nequation\nend X;\n")
     assert err.value.errors[0].loc == ("line 2",) and "not a class this importer reads" in err.value.errors[0].message
+
+
+def test_a_differential_is_an_ideal_planetary_and_comes_back():
+    from tests.models.test_model_document import differential_document
+
+    doc = differential_document()
+    text = to_modelica(doc)
+    parse_modelica(text)
+    assert "Modelica.Mechanics.Rotational.Components.IdealPlanetary diff(ratio = -2.0)" in text
+    assert "connect(case.flange_b, diff.ring);" in text and "connect(diff.sun, left.flange_a);" in text
+    assert from_modelica(text) == explicit(doc)
