@@ -25,6 +25,7 @@ export function readValue(text, spec = {}) {
   const v = parseNumber(s);
   if (Number.isNaN(v)) return { error: "a number (e.g. 12.5) or $name of one of your parameters" };
   if (spec.min !== null && spec.min !== undefined && (spec.min_exclusive ? v <= spec.min : v < spec.min)) return { error: `must be ${spec.min_exclusive ? ">" : "≥"} ${fmt(spec.min, 6)}` };
+  if (spec.min_abs && Math.abs(v) < spec.min_abs) return { error: `|value| must be ≥ ${fmt(spec.min_abs, 6)}` };
   if (spec.nonzero && v === 0) return { error: "must not be 0" };
   if (spec.max !== null && spec.max !== undefined && v > spec.max) return { error: `must be ≤ ${fmt(spec.max, 6)}` };
   return { value: v };

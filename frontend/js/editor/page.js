@@ -34,14 +34,18 @@ function loadPalette() {
   return palettePromise;
 }
 
-/** A saved model answer: {document, ...} or the bare document; null when none is saved (404). */
-async function getDocument(path) {
+/**
+ * A saved model: {doc, names}. The answer is {document, names?, ...} (names: every "$name" the document may
+ * use, with this user's values) or the bare document; doc is null when none is saved (null or 404).
+ */
+async function getSaved(path) {
   try {
     const res = await api.get(path);
-    if (!res) return null;
-    return res.document !== undefined ? res.document : res.components ? res : null;
+    if (!res) return { doc: null, names: null };
+    const doc = res.document !== undefined ? res.document : res.components ? res : null;
+    return { doc, names: Array.isArray(res.names) ? res.names : null };
   } catch (e) {
-    if (e.status === 404) return null;
+    if (e.status === 404) return { doc: null, names: null };
     throw e;
   }
 }
@@ -70,14 +74,16 @@ export async function modelAssignmentView({ id, which, user }) {
   const crumbs = [h("a", { href: "#/courses" }, "Courses"), " / ", h("a", { href: `#/assignments/${id}` }, assignment.title), " / Model"];
   // the course's teachers get the starting / reference models and the students' models (as the lab page)
   const teaches = isStaff() && ["teacher", "admin", undefined].includes(assignment.my_role);
-  if (teaches || which || user) return teacherPage({ id, which: which || "starting", user, assignment, palette, base, crumbs });
+  if (teaches) return teacherPage({ id, which: which === "reference" ? "reference" : "starting", user, assignment, palette, base, crumbs });
+  // a student has one model here (any further part of the address is ignored)
   const me = await api.get(`/assignments/${id}/me`);
-  const doc = (await getDocument(`/assignments/${id}/model`)) || (await getDocument(`/assignments/${id}/starting-model`));
+  const saved = await getSaved(`/assignments/${id}/model`); // the starting model until the student saves one
+  const doc = saved.doc;
   const tasks = (me.tasks || []).filter((t) => t.kind === "model");
   return editorPage({
     title: `${assignment.title}: my model`, crumbs,
     note: doc ? null : "Start by dragging components from the library onto the diagram (or press a library button to add one).",
-    palette, params: me.parameters || [], doc: doc || emptyDocument(assignment.title),
+    palette, params: saved.names || me.parameters || [], doc: doc || emptyDocument(assignment.title),
     save: async (d) => { await api.put(`/assignments/${id}/model`, { document: d }); return "Saved."; },
     draftKey: `vdlab:model-draft:${id}:${session.user ? session.user.id : "me"}`,
     run: { assignment: Number(id) }, assignmentId: Number(id), tasks, me,
@@ -99,7 +105,7 @@ async function teacherPage({ id, which, user, assignment, palette, base, crumbs 
   append(switcher, h("label.visually-hidden", { for: "model-student" }, "A student's saved model"), pick);
   const params = (lab && lab.parameters) || [];
   if (user) {
-    const doc = await getDocument(`/assignments/${id}/models/${user}`);
+    const { doc } = await getSaved(`/assignments/${id}/models/${user}`);
     const who = students.find((s) => String(s.id) === String(user));
     return editorPage({
       title: `${assignment.title}: ${who ? who.name || who.username : `student ${user}`}'s model`, crumbs, switcher, readonly: true,
@@ -108,12 +114,12 @@ async function teacherPage({ id, which, user, assignment, palette, base, crumbs 
     });
   }
   const path = which === "reference" ? "reference-model" : "starting-model";
-  const doc = await getDocument(`/assignments/${id}/${path}`);
+  const { doc, names } = await getSaved(`/assignments/${id}/${path}`);
   return editorPage({
     title: `${assignment.title}: ${which === "reference" ? "reference" : "starting"} model`, crumbs, switcher,
     note: which === "reference" ? "Model answers are graded against what this model does, with each student's parameters. Use $names for the students' parameters."
       : "Students start from this model. Use $names for the students' own parameters.",
-    palette, params, doc: doc || emptyDocument(assignment.title),
+    palette, params: names || params, doc: doc || emptyDocument(assignment.title),
     save: async (d) => { await api.put(`/assignments/${id}/${path}`, { document: d }); return `${humanize(which)} model saved.`; },
     draftKey: `vdlab:model-draft:${id}:${path}:${session.user ? session.user.id : "me"}`,
     run: { assignment: null },
@@ -174,6 +180,7 @@ function editorPage(cfg) {
     const b = h("button.palette-item", { type: "button", disabled: readonly, title: spec.doc || spec.type, "aria-label": `Add ${spec.title || spec.type}`, dataset: { type: spec.type, testid: `palette-${spec.type}` } },
       glyphIcon(spec), h("span", spec.title || spec.type));
     let drag = null;
+    let draggedAt = 0;
     b.addEventListener("pointerdown", (ev) => {
       if (ev.button !== 0 || readonly) return;
       drag = { x: ev.clientX, y: ev.clientY, moved: false, ghost: null, id: ev.pointerId };
@@ -196,7 +203,7 @@ function editorPage(cfg) {
       drag = null;
       if (d.ghost) d.ghost.remove();
       if (!d.moved) return; // a press: the click handler adds it
-      b.dataset.dragged = "1";
+      draggedAt = Date.now(); // the click that follows this drag is not a press
       const r = canvas.el.getBoundingClientRect();
       if (!drop || ev.clientX < r.left || ev.clientX > r.right || ev.clientY < r.top || ev.clientY > r.bottom) { announce("Drop the component on the diagram."); return; }
       const p = canvas.clientToModel(ev.clientX, ev.clientY);
@@ -205,7 +212,7 @@ function editorPage(cfg) {
     b.addEventListener("pointerup", (ev) => end(ev, true));
     b.addEventListener("pointercancel", (ev) => end(ev, false));
     b.addEventListener("click", () => {
-      if (b.dataset.dragged) { delete b.dataset.dragged; return; }
+      if (Date.now() - draggedAt < 600) { draggedAt = 0; return; }
       const p = freeSpot(model.doc);
       addComponent(spec, p.x, p.y);
     });
