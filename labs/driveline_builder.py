@@ -36,14 +36,8 @@ from labs.base import (
 )
 from labs.clutch_start import ClutchStartParameters, model_parameters
 from models.rotational import ModelError
-from models.rotational.document import (
-    SCHEMA_NAME,
-    VERSION,
-    CompiledDocument,
-    DocumentInvalid,
-    canonical,
-    compile_document,
-)
+from models.rotational.catalog import SCHEMA_NAME, VERSION
+from models.rotational.document import CompiledDocument, DocumentInvalid, canonical, compile_document
 
 LAB_ID = "driveline-builder"
 MAX_EVENT_MESSAGES = 50

@@ -19,6 +19,7 @@ from backend import model_documents as store
 from backend.db.tables import ModelDocumentRow
 from backend.deps import DB, MAX_ID, CurrentUser, IdPath, get_assignment_for, is_staff
 from backend.errors import ERRORS, ApiError
+from models.rotational import catalog
 from models.rotational import document as doc
 from models.rotational import modelica
 
@@ -79,14 +80,14 @@ class SavedModelOut(BaseModel):
 @router.get("/model-documents/schema", response_model=JsonSchemaOut, responses={**ERRORS})
 def schema(_user: CurrentUser) -> dict[str, Any]:
     """The JSON Schema of a model document (version 1)."""
-    return doc.json_schema()
+    return catalog.json_schema()
 
 
 @router.get("/model-documents/components", responses={**ERRORS})
 def components(_user: CurrentUser) -> list[dict[str, Any]]:
     """The palette: per component type its flanges, parameters (unit, default, range, kind), outputs and
     equations (markdown with KaTeX maths, from the component's docstring)."""
-    return doc.palette()
+    return catalog.palette()
 
 
 @router.post("/model-documents/validate", response_model=ValidateOut, responses={**ERRORS})

@@ -17,7 +17,8 @@ from __future__ import annotations
 import re
 from typing import Any, Mapping
 
-from models.rotational.document import SCHEMA_NAME, SIGNALS, TYPES, VERSION, DocumentInvalid, ValidationError
+from models.rotational.catalog import SCHEMA_NAME, SIGNALS, TYPES, VERSION
+from models.rotational.document import DocumentInvalid, ValidationError
 
 MSL_SIGNAL_PARAMS = {"value": "k", "start_time": "startTime"}  # document field -> MSL block parameter
 SIGNAL_INPUT = {"Clutch": ("normal_force", "f_normalized"), "Brake": ("normal_force", "f_normalized"),

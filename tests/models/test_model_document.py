@@ -14,15 +14,8 @@ from labs.clutch_start import ClutchStartParameters, VehicleStartInputs, model_p
 from labs.driveline_builder import baseline_document
 from models.rotational import STUCK, Clutch, Inertia
 from models.rotational.analytic import clutch_start
-from models.rotational.document import (
-    MAX_COMPONENTS,
-    TYPES,
-    DocumentInvalid,
-    canonical,
-    compile_document,
-    json_schema,
-    palette,
-)
+from models.rotational.catalog import MAX_COMPONENTS, TYPES, json_schema, palette
+from models.rotational.document import DocumentInvalid, canonical, compile_document
 from tests.models.test_rotational import coupled_clutches
 
 GOLDEN = Path(__file__).parents[1] / "labs" / "golden" / "clutch_start_before_documents.json"
