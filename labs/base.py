@@ -387,6 +387,9 @@ class Task:
     ``kind == "design"``: the answer is an object validated by ``design_inputs``, graded by
     ``grade_design(params, design) -> DesignGrade`` (partial credit); ``reference`` may give an
     example design for teachers.
+    ``kind == "model"``: the answer is a model document, graded by ``model`` (a
+    :class:`labs.model_answers.ModelTask`) by simulating it with the student's parameters and comparing
+    its outputs with the reference model's.
     """
 
     id: str
@@ -394,12 +397,13 @@ class Task:
     unit: str = "-"
     rtol: float = 0.01
     atol: float = 0.0
-    kind: Literal["numeric", "design"] = "numeric"
+    kind: Literal["numeric", "design", "model"] = "numeric"
     reference: Callable[[Any], Any] | None = None
     design_inputs: type[BaseModel] | None = None
     grade_design: Callable[[Any, Any], DesignGrade] | None = None
     weight: float = 1.0
     hint: str = ""
+    model: Any = None  # kind "model": a labs.model_answers.ModelTask (the answer is a model document)
 
 
 # --------------------------------------------------------------------------------------------
@@ -438,6 +442,9 @@ class Lab:
     # A cheap experiment, run once with the defaults by a process that forks a child per run (the queue's
     # `vdlab worker`), so compiled kernels are loaded before the fork instead of in every child.
     warm_up: str | None = None
+    # Labs whose assignments may run this lab's experiments (they share this lab's parameter set): the
+    # driveline builder runs a clutch-start student's own model with that student's parameters.
+    assignments_of: tuple[str, ...] = ()
 
     def experiment(self, experiment_id: str) -> Experiment:
         for e in self.experiments:

@@ -17,6 +17,7 @@ from models.rotational.components import (
     Clutch,
     Constant,
     ConstantTorque,
+    Differential,
     ElastoBacklash,
     Fixed,
     Function,
@@ -26,6 +27,7 @@ from models.rotational.components import (
     Ramp,
     RampTorque,
     Signal,
+    Sine,
     SpeedDependentTorque,
     SpringDamper,
     Step,
@@ -36,8 +38,8 @@ from models.rotational.components import (
 from models.rotational.solver import BACKWARD, FORWARD, FREE, STUCK, Model, ModelError, Result, mode_name
 
 __all__ = [
-    "BACKLASH_EPS", "Brake", "Clutch", "Constant", "ConstantTorque", "ElastoBacklash", "Fixed", "Function",
-    "IdealGear", "Inertia", "QuadraticSpeedDependentTorque", "Ramp", "RampTorque", "Signal",
+    "BACKLASH_EPS", "Brake", "Clutch", "Constant", "ConstantTorque", "Differential", "ElastoBacklash", "Fixed", "Function",
+    "IdealGear", "Inertia", "QuadraticSpeedDependentTorque", "Ramp", "RampTorque", "Signal", "Sine",
     "SpeedDependentTorque", "SpringDamper", "Step", "TableTorque", "TimeTable", "Torque",
     "BACKWARD", "FORWARD", "FREE", "STUCK", "Model", "ModelError", "Result", "mode_name",
 ]

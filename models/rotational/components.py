@@ -103,6 +103,30 @@ class Ramp(Signal):
 
 
 @dataclass
+class Sine(Signal):
+    """``y = offset + (0 if t < start_time else amplitude*sin(2*pi*f*(t - start_time) + phase))``."""
+
+    amplitude: float = 1.0
+    f: float = 1.0
+    phase: float = 0.0
+    offset: float = 0.0
+    start_time: float = 0.0
+
+    def __post_init__(self) -> None:
+        self.breakpoints = (float(self.start_time),) if self.start_time > 0 else ()
+
+    def __call__(self, t):
+        t = np.asarray(t, dtype=float)
+        wave = self.amplitude * np.sin(2 * np.pi * self.f * (t - self.start_time) + self.phase)
+        return self.offset + np.where(t < self.start_time, 0.0, wave)
+
+    def at(self, t: float) -> float:
+        if t < self.start_time:
+            return self.offset
+        return self.offset + self.amplitude * math.sin(2 * math.pi * self.f * (t - self.start_time) + self.phase)
+
+
+@dataclass
 class TimeTable(Signal):
     """Linear interpolation in a table ``(times, values)``; constant outside it."""
 
@@ -399,15 +423,31 @@ def QuadraticSpeedDependentTorque(name: str, body: Body, tau_nominal: float, w_n
     return SpeedDependentTorque(name, body, lambda t, w: tau_nominal * w * abs(w) / w_nominal**2)
 
 
+@dataclass(eq=False)
+class Differential:
+    """Open differential without inertia or losses (as ``IdealPlanetary(ratio = -2)``: ring = carrier).
+
+    $$2\\,\\omega_c = \\omega_l + \\omega_r,\\qquad \\tau_l = \\tau_r = -\\tfrac{1}{2}\\,\\tau_c$$
+
+    The carrier (driven, e.g. by the final drive) splits its torque equally between the left and right
+    outputs, whatever their speeds; a clutch between the outputs makes it a limited-slip differential.
+    """
+
+    name: str
+    carrier: Body
+    left: Body
+    right: Body
+
+
 Element = IdealGear | SpringDamper | ElastoBacklash | Clutch
 Source = Torque | SpeedDependentTorque
 
 BACKLASH_EPS = 1e-10  # |b| below this: plain spring-damper (MSL bEps)
 
 __all__ = [
-    "Signal", "Constant", "Step", "Ramp", "TimeTable", "Function", "as_signal",
+    "Signal", "Constant", "Step", "Ramp", "Sine", "TimeTable", "Function", "as_signal",
     "Inertia", "Fixed", "IdealGear", "SpringDamper", "ElastoBacklash", "Clutch", "Brake",
-    "Torque", "ConstantTorque", "RampTorque", "TableTorque", "SpeedDependentTorque",
+    "Torque", "ConstantTorque", "RampTorque", "Differential", "TableTorque", "SpeedDependentTorque",
     "QuadraticSpeedDependentTorque", "BACKLASH_EPS",
 ]
 

@@ -11,6 +11,7 @@ import { createPlayer } from "../anim/player.js";
 import { createAnimation, resolve } from "../anim/index.js";
 import { diagramView } from "./diagram.js";
 import { isStaff } from "../session.js";
+import { modelEditorLink, modelTaskBody } from "../editor/links.js"; // the model editor (issue 23)
 
 const PLOT_POINTS = 6000; // samples per dataset the page draws (GET /runs/{id}/data?max_points=)
 
@@ -68,7 +69,8 @@ export function labPage(ctx) {
     h("h1", assignment ? assignment.title : lab.title),
     h("p.muted", assignment ? `${lab.title} · ${dueText(assignment.due_at)}` : lab.summary || ""),
     me ? attemptsBadge(me) : ctx.mode === "sandbox" ? h("p.badge", "Sandbox: ungraded, every parameter editable") : null,
-    teacherNotes(lab));
+    teacherNotes(lab),
+    modelEditorLink(ctx)); // the model editor (issue 23)
   const tablist = h("div.tabs", { role: "tablist", "aria-label": "Lab sections" });
   const panels = {};
   const buttons = {};
@@ -193,7 +195,10 @@ function experimentView(ctx, exp) {
     paramsBox = h("section.card.params-card", h("h2", "Parameters"),
       h("p.hint", "Every parameter is editable here; empty fields use the lab's defaults."), paramsForm.el);
   }
-  const inputsForm = paramForm(exp.inputs || [], { prefix: "inputs" });
+  // An object input (the driveline builder's model document) has no form field: it is built in the
+  // model editor (issue 23); a run from here sends its default, untouched.
+  const objectInputs = (exp.inputs || []).filter((s) => s.type === "object");
+  const inputsForm = paramForm((exp.inputs || []).filter((s) => s.type !== "object"), { prefix: "inputs" });
   linkSweepUnit(inputsForm, exp, lab);
   noteSweepTotal(inputsForm, exp, lab);
   const runBtn = h("button.btn.primary.run", { type: "submit", dataset: { testid: "run" } }, "Run");
@@ -211,6 +216,7 @@ function experimentView(ctx, exp) {
     h("h2", exp.title || humanize(exp.id)),
     exp.description ? renderMarkdown(h("div.hint"), exp.description) : null,
     inputsForm.el,
+    objectInputs.length ? h("p.hint", { dataset: { testid: "example-model-note" } }, "Run simulates the lab's example model; build your own in the model editor (the button above).") : null,
     h("div.run-row", runBtn, progress, status, toAnimation), err);
   const runsList = h("div.runs-list");
   const runsCard = h("section.card.runs-card", h("h2", "My runs"), h("p.hint", "Tick runs to overlay them in the plots."), runsList);
@@ -233,7 +239,7 @@ function experimentView(ctx, exp) {
   function runTitle(r) {
     // A switch reads as its name when on and is left out when off ("Flexible shaft", never
     // "Flexible shaft false").
-    const parts = Object.entries(r.inputs || {}).filter(([, v]) => v !== false).map(([k, v]) => {
+    const parts = Object.entries(r.inputs || {}).filter(([, v]) => v !== false && !(v && typeof v === "object" && !Array.isArray(v))).map(([k, v]) => {
       const spec = (exp.inputs || []).find((s) => s.name === k);
       if (v === true) return humanize(k);
       const val = typeof v === "number" ? fmt(v) : Array.isArray(v) ? v.map((x) => fmt(x)).join(", ") : String(v);
@@ -363,7 +369,8 @@ function experimentView(ctx, exp) {
       status.textContent = "Fix the fields marked in red.";
       return;
     }
-    const body = { lab: lab.id, experiment: exp.id, inputs: inp.values, parameters: par.values, assignment: graded ? Number(assignment.id) : null };
+    const inputs = { ...Object.fromEntries(objectInputs.map((o) => [o.name, o.default])), ...inp.values };
+    const body = { lab: lab.id, experiment: exp.id, inputs, parameters: par.values, assignment: graded ? Number(assignment.id) : null };
     if (graded) delete body.parameters;
     // Run stays focusable while the run is followed (a disabled button drops the keyboard focus to
     // the page body): it is marked aria-disabled and a second press is ignored.
@@ -701,7 +708,13 @@ function taskView(task, n, saved, save, ctx) {
   let raw;
   let answer;
   let setError;
-  if (task.kind === "design") {
+  if (task.kind === "model") {
+    // a model answer is built and submitted in the model editor (issue 23); its result shows here
+    append(el, modelTaskBody(task, n, ctx), err, feedback);
+    raw = () => null;
+    answer = () => ({ value: undefined });
+    setError = (m) => { err.textContent = m || ""; };
+  } else if (task.kind === "design") {
     const specs = designSpecs(task.design_schema);
     const values = saved && typeof saved === "object" ? saved : {};
     const f = paramForm(specs, { values, prefix: `answers.${task.id}` });
