@@ -290,6 +290,8 @@ def data_json(result: Result, signals: Iterable[str] | None = None, max_points: 
             "rows": list(m.rows),
             "cols": list(m.cols),
             "values": [finite_list(row) for row in np.atleast_2d(np.asarray(m.values, dtype=float))],
+            # a state matrix (A or A:<system>) comes with its eigenvalues, for the page's table
+            **({"eigen": eigen_rows(m.values, m.rows)} if m.name.partition(":")[0] == "A" else {}),
         }
         for m in result.matrices
         if picked is None or m.name in picked
@@ -369,6 +371,37 @@ def matrix_csv(result: Result, name: str) -> str:
     raise DataSelectionError("matrix", f"unknown matrix {name!r}; valid: {valid}")
 
 
+def dslin_stem(system: str) -> str:
+    """The file stem of one system's dslin.mat: "dslin", or "dslin_T_p_0.4_s" for system "T_p 0.4 s"
+    (a run with several systems downloads several files; each says which it holds)."""
+    slug = "".join(c if c.isalnum() or c in "._-" else "_" for c in system).strip("_")
+    return f"dslin_{slug}" if slug else "dslin"
+
+
+def eigen_rows(A: np.ndarray, states: Sequence[str], top: int = 3) -> list[dict[str, Any]]:
+    """The eigenvalues of a state matrix, least stable first, a complex pair once (positive imaginary
+    part): value, damping ratio, natural frequency and the states that take part most (participation
+    factors |v_ki w_ik| of the right and left eigenvectors, the largest ones down to half the largest)."""
+    A = np.asarray(A, dtype=float)
+    if A.ndim != 2 or A.shape[0] != A.shape[1] or not A.size or not np.all(np.isfinite(A)):
+        return []
+    lam, V = np.linalg.eig(A)
+    W = np.linalg.pinv(V)  # rows: left eigenvectors
+    share = np.abs(V * W.T)
+    share = share / np.maximum(share.sum(axis=0, keepdims=True), 1e-300)
+    out = []
+    for k in np.lexsort((lam.imag, -lam.real)):
+        z = lam[k]
+        if z.imag < -1e-12 * max(1.0, abs(z)):
+            continue
+        wn = float(abs(z))
+        col = share[:, k]
+        order = [int(i) for i in np.argsort(-col)[:top] if col[i] >= 0.5 * col.max()]
+        out.append({"real": float(z.real), "imag": float(max(z.imag, 0.0)), "damping": float(-z.real / wn) if wn > 0 else 0.0,
+                    "natural_frequency": wn, "dominant_states": [str(states[i]) for i in order if i < len(states)]})
+    return out
+
+
 def data_mat(result: Result, system: str | None = None) -> tuple[bytes, str]:
     """(file bytes, file stem). A run with a state space (matrices A, B, C, D whose rows and
     columns name states, inputs and outputs) gives Dymola's dslin.mat for ``system`` (default: the
@@ -385,8 +418,11 @@ def data_mat(result: Result, system: str | None = None) -> tuple[bytes, str]:
     groups = state_space_groups(result)
     if groups:
         names = list(groups)
-        if system is None or system == "":
+        if not system and len(names) == 1:
             system = names[0]
+        elif not system:  # never one of several silently: the caller names the one it wants
+            raise DataSelectionError("system", f"this run has {len(names)} state spaces; name one with system=: "
+                                               + ", ".join(repr(n) for n in names))
         if system not in groups:
             raise DataSelectionError("system", f"unknown system {system!r}; valid: "
                                                + ", ".join(repr(n) for n in names))
@@ -394,7 +430,7 @@ def data_mat(result: Result, system: str | None = None) -> tuple[bytes, str]:
         sys = control.ss(g["A"].values, g["B"].values, g["C"].values, g["D"].values, states=list(g["A"].rows),
                          inputs=list(g["B"].cols), outputs=list(g["C"].rows))
         try:
-            return dslin_bytes(sys), "dslin"
+            return dslin_bytes(sys), dslin_stem(system)
         except ValueError as exc:  # a name MATLAB v4 cannot hold (not latin-1)
             raise DataSelectionError("format", str(exc)) from None
     if system:

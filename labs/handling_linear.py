@@ -481,8 +481,7 @@ def run_bicycle(p: HandlingParameters, i: BicycleInputs, progress) -> Result:
             f"(the same 1.75 % error as {PHASE_DEPARTURE_DEG:g} deg of phase) at {v:g} m/s",
             "" if mag_dep is not None else "the magnitudes stay together over the range")
         rows.append([v, g_b, g_c, dmag, part])
-        if n == 0:
-            res.matrices += _state_space_matrices(bs, f"bicycle {v:g} m/s")
+        res.matrices += _state_space_matrices(bs, f"bicycle {v:g} m/s")
         progress((n + 1) / len(i.speeds))
     res.metrics["stability_factor"] = Metric(bike.stability_factor(), "s^2/m^2", "stability factor K of the bicycle")
     vch = bike.characteristic_speed()
@@ -579,8 +578,9 @@ def linearise_points(p: HandlingParameters, i: LineariseInputs) -> int:
 
 def bicycle_points(p: HandlingParameters, i: BicycleInputs) -> int:
     n_bike = len(BICYCLE_STATES)
-    per_speed = 2 * i.points * BODE_COLUMNS + _pole_points(N_STATES) + _pole_points(n_bike)  # complex and bicycle
-    return len(i.speeds) * per_speed + _state_space_points(n_bike, 1, VEHICLE_OUTPUTS)  # the first speed's bicycle
+    per_speed = (2 * i.points * BODE_COLUMNS + _pole_points(N_STATES) + _pole_points(n_bike)  # complex and bicycle
+                 + _state_space_points(n_bike, 1, VEHICLE_OUTPUTS))  # the bicycle's state space at each speed
+    return len(i.speeds) * per_speed
 
 
 def driver_loop_points(p: HandlingParameters, i: DriverLoopInputs) -> int:

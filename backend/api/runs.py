@@ -136,11 +136,20 @@ class DataDataset(BaseModel):
     series: list[DataSeries]
 
 
+class DataEigen(BaseModel):
+    real: float
+    imag: float  # >= 0: a complex pair is listed once
+    damping: float
+    natural_frequency: float  # rad/s
+    dominant_states: list[str]  # the states with the largest participation factors
+
+
 class DataMatrix(BaseModel):
     name: str
     rows: list[str]
     cols: list[str]
     values: list[list[float | None]]
+    eigen: list[DataEigen] | None = None  # state matrices (A, A:<system>) only
 
 
 class RunData(BaseModel):
@@ -326,7 +335,7 @@ def get_run_data(run_id: IdPath, db: DB, user: CurrentUser,
                                                             "k-th sample: a view for drawing a long run)"),
                  system: str | None = Query(None, max_length=200,
                                             description="mat: which state space when a run has several (the name "
-                                                        "after ':' in A:<name>; default: the first)"),
+                                                        "after ':' in A:<name>); required then: a 422 lists them"),
                  matrix: str | None = Query(None, max_length=200,
                                             description="csv: one matrix by name (e.g. A) instead of a dataset")) -> Response:
     """The arrays of a finished run. Non-finite numbers are null in JSON and empty cells in CSV."""
@@ -339,7 +348,7 @@ def get_run_data(run_id: IdPath, db: DB, user: CurrentUser,
     try:
         if format == "mat":
             blob, stem = data_mat(result, system)
-            filename = f"{stem}.mat" if stem == "dslin" else f"run-{run.id}-{run.lab_id}-{run.experiment_id}.mat"
+            filename = f"{stem}.mat" if stem.startswith("dslin") else f"run-{run.id}-{run.lab_id}-{run.experiment_id}.mat"
             return Response(blob, media_type="application/x-matlab-data",
                             headers={"Content-Disposition": f'attachment; filename="{filename}"'})
         if format == "csv" and matrix:

@@ -1,5 +1,5 @@
 // Plots drawn from a lab's declared plots (plotly.js, served locally at /vendor/plotly.min.js).
-import { humanize, unitText } from "./format.js";
+import { fmt, humanize, unitText } from "./format.js";
 
 const PALETTE = ["#1f5fa8", "#d9480f", "#2b8a3e", "#862e9c", "#c2255c", "#0b7285", "#e67700", "#495057"];
 const DASHES = ["solid", "dash", "dot", "dashdot", "longdash", "longdashdot"];
@@ -175,10 +175,75 @@ export function drawPlot(div, plot, runs) {
   }
   div.dataset.plotId = plot.id;
   div.style.height = `${layout.height}px`;
-  div.setAttribute("role", "img");
-  div.setAttribute("aria-label", `${plot.title || plot.id}: ${traces.map((t) => t.name).join("; ")}`);
+  labelFigure(div, `${plot.title || plot.id}: ${traces.map((t) => t.name).join("; ")}`);
   const narrow = (div.clientWidth || 800) < 560;
   return window.Plotly.newPlot(div, traces, layout, narrow ? { ...PLOT_CONFIG, displayModeBar: false } : PLOT_CONFIG);
+}
+
+/**
+ * A plot's name for assistive technology. role=figure, not img: a figure may hold plotly's tool-bar
+ * buttons (an img's content is presentational, and buttons inside one are "nested-interactive").
+ */
+export function labelFigure(div, label) {
+  div.setAttribute("role", "figure");
+  div.setAttribute("aria-label", label);
+}
+
+/**
+ * A matrix as a heatmap: colour = sign(a) · log10 |a| (decades above the smallest non-zero entry),
+ * so a 1e-3 coupling and a 1e4 stiffness are both seen; the exact value on hover; row and column
+ * names on the axes. m: {name, rows, cols, values}.
+ */
+export function buildHeatmap(m, opts = {}) {
+  const values = m.values || [];
+  const abs = values.flat().filter((v) => typeof v === "number" && v !== 0).map(Math.abs);
+  const lo = abs.length ? Math.floor(Math.log10(Math.min(...abs))) : 0;
+  const hi = abs.length ? Math.ceil(Math.log10(Math.max(...abs))) : 1;
+  const span = Math.max(1, hi - lo + 1);
+  const z = values.map((row) => row.map((v) => (typeof v !== "number" ? null : v === 0 ? 0 : Math.sign(v) * (Math.log10(Math.abs(v)) - lo + 1))));
+  const text = values.map((row) => row.map((v) => fmt(v, 6)));
+  const step = Math.max(1, Math.ceil(span / 4));
+  const ticks = [];
+  for (let k = span; k >= 1; k -= step) ticks.push(k);
+  const tickvals = [...ticks.map((k) => -k), 0, ...ticks.slice().reverse()];
+  const ticktext = tickvals.map((k) => (k === 0 ? "0" : `${k < 0 ? "−" : ""}1e${lo + Math.abs(k) - 1}`));
+  const width = opts.width || 800;
+  const narrow = width < 560;
+  const cell = narrow ? 11 : 16;
+  const rows = m.rows || [];
+  const cols = m.cols || [];
+  const longest = (names) => Math.max(3, ...names.map((n) => String(n).length));
+  const left = Math.min(narrow ? 90 : 140, 12 + longest(rows) * 6.5);
+  const bottom = Math.min(narrow ? 90 : 140, 12 + longest(cols) * 6.5);
+  const height = Math.max(220, 40 + bottom + rows.length * cell);
+  const trace = {
+    type: "heatmap", z, text, x: cols.map(String), y: rows.map(String), zmin: -span, zmax: span, xgap: 1, ygap: 1,
+    colorscale: [[0, "#08306b"], [0.3, "#6baed6"], [0.5, "#ffffff"], [0.7, "#fc9272"], [1, "#67000d"]],
+    colorbar: { tickvals, ticktext, thickness: 12, len: 0.9, title: { text: "sign · |a|", side: "right" } },
+    hovertemplate: `${m.name}[%{y}, %{x}] = %{text}<extra></extra>`,
+    hoverongaps: false,
+  };
+  const layout = {
+    height,
+    margin: { l: left, r: 10, t: 10, b: bottom },
+    xaxis: { tickangle: -60, tickfont: { size: narrow ? 8 : 10 }, automargin: false, side: "bottom", type: "category" },
+    yaxis: { autorange: "reversed", tickfont: { size: narrow ? 8 : 10 }, automargin: false, type: "category" },
+    paper_bgcolor: "rgba(0,0,0,0)", plot_bgcolor: "#f1f3f5",
+    font: { family: "system-ui, -apple-system, Segoe UI, Roboto, sans-serif", size: 11, color: "#1d2530" },
+  };
+  return { traces: [trace], layout };
+}
+
+export function drawHeatmap(div, m, label) {
+  const { traces, layout } = buildHeatmap(m, { width: div.clientWidth || 800 });
+  if (!window.Plotly) {
+    div.textContent = "plotly.js did not load";
+    return Promise.resolve(div);
+  }
+  div.style.height = `${layout.height}px`;
+  labelFigure(div, label);
+  const narrow = (div.clientWidth || 800) < 560;
+  return window.Plotly.react(div, traces, layout, narrow ? { ...PLOT_CONFIG, displayModeBar: false } : PLOT_CONFIG);
 }
 
 /** The vertical time cursor (a layout shape) at x = t. */

@@ -10,6 +10,7 @@ import { drawPlot, setCursor, purge } from "../plots.js";
 import { createPlayer } from "../anim/player.js";
 import { createAnimation, resolve } from "../anim/index.js";
 import { diagramView } from "./diagram.js";
+import { matrixCards, dslinStem } from "./matrices.js";
 import { isStaff } from "../session.js";
 
 const PLOT_POINTS = 6000; // samples per dataset the page draws (GET /runs/{id}/data?max_points=)
@@ -220,12 +221,13 @@ function experimentView(ctx, exp) {
   const runs = [];         // Run objects, newest first
   const selected = new Set();
   const dataCache = new Map();
-  let plotDivs = [];
+  let plotDivs = [];       // the declared plots, in order
+  let heatDivs = [];       // the matrices' heatmaps
   let anim = null;
   let player = null;
   let left = false;        // the page changed: stop following runs
   let running = false;     // a run started here is being followed (Run is inert meanwhile)
-  onLeave(() => { left = true; if (player) player.destroy(); if (anim && anim.destroy) anim.destroy(); plotDivs.forEach(purge); });
+  onLeave(() => { left = true; if (player) player.destroy(); if (anim && anim.destroy) anim.destroy(); plotDivs.forEach(purge); heatDivs.forEach(purge); });
 
   function runLabel(r) {
     return `#${r.id}`;
@@ -264,7 +266,9 @@ function experimentView(ctx, exp) {
     anim = null;
     toAnimation.hidden = true;
     plotDivs.forEach(purge);
+    heatDivs.forEach(purge);
     plotDivs = [];
+    heatDivs = [];
     clear(results);
     if (!chosen.length) return;
     const datas = await Promise.all(chosen.map(loadData));
@@ -282,7 +286,9 @@ function experimentView(ctx, exp) {
     else if (metricCount > 6) append(results, metricsCard, dl);
     else append(results, h("div.two-col", metricsCard, dl));
     for (const t of tables) append(results, tableCard(t, exp, lab));
-    for (const m of primary.data.matrices || []) append(results, matrixCard(m));
+    const mats = matrixCards(primary.run, primary.data.matrices || []);
+    append(results, mats.cards);
+    heatDivs = mats.plots;
     if ((primary.run.messages || []).length) append(results, h("div.notice", primary.run.messages.map((m) => renderInline(h("p"), m))));
     const plots = exp.plots && exp.plots.length ? exp.plots : defaultPlots(primary.data);
     for (const p of plots) {
@@ -291,7 +297,7 @@ function experimentView(ctx, exp) {
       plotDivs.push(div);
     }
     // draw once every card is in place, so each plot gets its final width
-    await Promise.all(plots.map((p, k) => drawPlot(plotDivs[k], p, overlay)));
+    await Promise.all([...plots.map((p, k) => drawPlot(plotDivs[k], p, overlay)), ...mats.cards.map((c) => c.draw())]);
     if (exp.animation) buildAnimation(animCard, exp.animation, primary, plots);
   }
   function buildAnimation(card, spec, primary, plots) {
@@ -482,7 +488,7 @@ function downloads(exp, primary) {
   const matRow = !matrices.length ? null : h("li", h("span.muted", "MATLAB: "),
     systems.length
       ? systems.map((sys, k) => [k ? " " : null, link(`/runs/${run.id}/data?format=mat${sys ? `&system=${encodeURIComponent(sys)}` : ""}`,
-        `dslin.mat${sys ? ` (${sys})` : ""}`, `mat-${k}`)])
+        `${dslinStem(sys)}.mat`, `mat-${k}`)])
       : link(`/runs/${run.id}/data?format=mat`, "matrices (.mat)", "mat-0"));
   return h("section.card.downloads", h("h2", "Download"), h("p.hint", `Run #${run.id}.`),
     h("ul.plain", rows,
@@ -543,12 +549,6 @@ function noteSweepTotal(form, exp, lab) {
   if (!duration || !max || !form.fields.some((f) => f.spec.type === "array")) return;
   duration.hintEl.append(` A sweep simulates every value: number of values × duration ≤ ${fmt(max)} s in total.`);
   duration.hintEl.dataset.testid = "sweep-total";
-}
-
-function matrixCard(m) {
-  return h("section.card", h("h2", `Matrix ${m.name}`), h("div.table-wrap", h("table.data.matrix",
-    h("thead", h("tr", h("th"), (m.cols || []).map((c) => h("th", { scope: "col" }, c)))),
-    h("tbody", (m.values || []).map((row, i) => h("tr", h("th", { scope: "row" }, (m.rows || [])[i] ?? i), row.map((v) => h("td.num", fmt(v)))))))));
 }
 
 // ----------------------------------------------------------------------------------- Evaluate
