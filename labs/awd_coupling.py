@@ -523,8 +523,9 @@ PLOTS_CYCLE = [
     Plot("coupling_speeds", "Coupling input and output speed (paper fig. 10)", "time",
          ["prop_front_speed", "prop_rear_speed"], y2=["prop_speed_difference"]),
     Plot("coupling_torque", "Coupling torque", "time", ["coupling_torque", "coupling_capacity"]),
-    Plot("loss_powers", "Loss powers (stacked)", "time", LOSS_POWERS),
+    Plot("loss_powers", "Loss powers (stacked)", "time", LOSS_POWERS, mode="stacked"),
     Plot("energies", "Cumulative energy per part", "time", [f"E_{n}" for n in ENERGY_NAMES]),
+    Plot("energy_parts", "Energy lost per part over the cycle", "time", [f"E_{n}" for n in LOSS_NAMES], mode="bars"),
     Plot("route", "Route (x-y) and the car's path", "time", ["y", "route_y"], x="x"),
 ]
 PLOTS_CORNER = [
@@ -580,6 +581,7 @@ LAB = Lab(
     ],
     tasks=TASKS,
     text_file=TEXTS_DIR / "awd-coupling.md",
+    parts=ENERGY_NAMES,  # each part one colour in the power, energy and bar plots
     diagram=[
         {"id": "engine", "kind": "Engine", "label": "engine: full-load torque over speed, idle 85 rad/s"},
         {"id": "gearbox", "kind": "Gearbox", "label": "gearbox i_g (5 gears, shift schedule), eta_g"},

@@ -245,7 +245,9 @@ class Plot:
     log_x: bool = False
     log_y: bool = False
     x: str | None = None  # default: the dataset's x
-    mode: Literal["lines", "markers"] = "lines"  # "markers": points, e.g. a pole map (real vs imaginary part)
+    # "markers": points, e.g. a pole map (real vs imaginary part); "stacked": areas stacked on each other
+    # (loss powers adding up to the total); "bars": each series' last value as a bar (energy per part)
+    mode: Literal["lines", "markers", "stacked", "bars"] = "lines"
 
 
 @dataclass
@@ -431,6 +433,9 @@ class Lab:
     tasks: Sequence[Task]
     text_file: Path | None = None  # markdown with '## Explore', '## Execute', '## Evaluate'
     diagram: list[dict[str, str]] = field(default_factory=list)  # components for the Explore view
+    # The lab's parts ("gearbox", "coupling"): a series named after one (P_gearbox, E_gearbox) has the
+    # part's colour in every plot of the lab, so a part is recognised from plot to plot.
+    parts: Sequence[str] = ()
     # A cheap experiment, run once with the defaults by a process that forks a child per run (the queue's
     # `vdlab worker`), so compiled kernels are loaded before the fork instead of in every child.
     warm_up: str | None = None

@@ -56,7 +56,7 @@ class PlotOut(BaseModel):
     y2: list[str] = []
     log_x: bool = False
     log_y: bool = False
-    mode: Literal["lines", "markers"] = "lines"
+    mode: Literal["lines", "markers", "stacked", "bars"] = "lines"
 
 
 class AnimationOut(BaseModel):
@@ -127,6 +127,7 @@ class LabDetail(BaseModel):
     tasks: list[TaskOut]
     texts: dict[str, str]
     diagram: list[dict[str, str]]
+    parts: list[str] = []  # series named after a part keep its colour in every plot
     limits: RunLimits
 
 
@@ -179,6 +180,7 @@ def lab_detail(lab: Lab, hide_hidden: bool) -> dict[str, Any]:
         # a lab text's "Teachers" section (notes on sources, grading) is for staff only
         "texts": {k: v for k, v in lab.texts().items() if not (hide_hidden and k == "teachers")},
         "diagram": [dict(d) for d in lab.diagram],
+        "parts": list(lab.parts),
     }
 
 

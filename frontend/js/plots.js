@@ -1,7 +1,32 @@
 // Plots drawn from a lab's declared plots (plotly.js, served locally at /vendor/plotly.min.js).
 import { fmt, humanize, unitText } from "./format.js";
 
-const PALETTE = ["#1f5fa8", "#d9480f", "#2b8a3e", "#862e9c", "#c2255c", "#0b7285", "#e67700", "#495057"];
+// 12 colours told apart on white and by most colour-vision deficiencies in pairs of neighbours (a
+// part of a lab keeps its colour in every plot, so 11 loss parts need 11 different ones)
+export const PALETTE = ["#1f5fa8", "#d9480f", "#2b8a3e", "#862e9c", "#f59f00", "#0b7285", "#c2255c", "#8c564b",
+  "#74b816", "#495057", "#4dabf7", "#f783ac"];
+const RUN_PATTERNS = ["", "/", "x", ".", "\\", "+"];
+
+/**
+ * The part a series belongs to, for a lab that names its parts (lab.parts: "gearbox", "coupling"):
+ * "P_gearbox", "E_gearbox", "loss_gearbox" -> "gearbox". Null when it names no part.
+ */
+export function partOf(name, parts) {
+  if (!parts || !parts.length) return null;
+  const n = String(name);
+  return parts.find((p) => n === p || n.endsWith(`_${p}`)) ?? null;
+}
+
+/** The colour of a lab's part: the same in every plot of the lab (the part's place in lab.parts). */
+export function partColour(part, parts) {
+  const i = (parts || []).indexOf(part);
+  return i < 0 ? null : PALETTE[i % PALETTE.length];
+}
+
+function lastFinite(values) {
+  for (let i = (values || []).length - 1; i >= 0; i--) if (typeof values[i] === "number" && Number.isFinite(values[i])) return values[i];
+  return null;
+}
 const DASHES = ["solid", "dash", "dot", "dashdot", "longdash", "longdashdot"];
 
 function findSeries(ds, name) {
@@ -85,6 +110,9 @@ export function buildFigure(plot, runs, opts = {}) {
   let xSeries = null;
   const allNames = [...(plot.y || []), ...(plot.y2 || [])];
   const colourKeys = [...new Set(allNames.map(colourKey))];
+  if (plot.mode === "bars") return buildBars(plot, runs, opts);
+  // many parts over several runs: one panel per run (one colour per part), never 20 tangled lines
+  const smallMultiples = runs.length > 1 && (plot.mode === "stacked" || allNames.length > 6);
   runs.forEach((run, ri) => {
     const datasets = (run.data.datasets || []).filter((d) => d.name === plot.dataset);
     const sweep = datasets.length > 1;
@@ -103,7 +131,9 @@ export function buildFigure(plot, runs, opts = {}) {
         const ref = isReference(name);
         const ov = overlayOf(ds);
         const gi = groups.indexOf(ov.group);
-        const colour = !sweep && /^ideal/.test(name) && ri === 0 ? "#343a40"
+        const part = partOf(name, opts.parts);
+        const colour = part !== null && !sweep ? partColour(part, opts.parts)
+          : !sweep && /^ideal/.test(name) && ri === 0 ? "#343a40"
           : sweep && gi >= 0 ? PALETTE[(gi + ri * groups.length) % PALETTE.length]
           : sweep ? PALETTE[(di + ri * datasets.length) % PALETTE.length]
           : PALETTE[(colourKeys.indexOf(colourKey(name)) + ri * 3) % PALETTE.length];
@@ -112,15 +142,19 @@ export function buildFigure(plot, runs, opts = {}) {
         const parts = [seriesLabel(s)];
         if (sweep) parts.push(ds.label || `#${di + 1}`);
         if (runs.length > 1) parts.push(`run ${run.label}`);
+        const stacked = plot.mode === "stacked";
+        const multiple = smallMultiples ? ri : 0;  // this run's panel
         traces.push({
+          ...(stacked ? { stackgroup: `run${ri}`, fillcolor: colour + "cc", line: { color: colour, width: 0.6 } } : {}),
+          ...(smallMultiples ? { legendgroup: s.name, showlegend: ri === 0 } : {}),
           type: "scatter",
           mode: plot.mode === "markers" ? "markers" : "lines",
           ...(plot.mode === "markers" ? { marker: { color: colour, size: 8, symbol: ["x", "circle-open", "diamond-open", "square-open"][(di + ri) % 4] } } : {}),
           x: x.values,
           y: s.values,
-          name: parts.join(" · "),
-          yaxis: axis,
-          line: { color: colour, dash, width: ref && !sweep ? 1.5 : 2 },
+          name: smallMultiples ? seriesLabel(s) : parts.join(" · "),
+          yaxis: multiple ? `y${multiple + 1}` : axis,
+          ...(stacked ? {} : { line: { color: colour, dash: smallMultiples ? "solid" : dash, width: ref && !sweep ? 1.5 : 2 } }),
           hovertemplate: `%{y:.4~g} ${unitText(s.unit)}<extra>${parts.join(" · ").replace(/</g, "&lt;")}</extra>`,
           meta: { series: s.name, run: run.label, dataset: ds.name, sweep_index: sweep ? di : null },
         });
@@ -132,9 +166,10 @@ export function buildFigure(plot, runs, opts = {}) {
   const uniq = (list) => [...new Map(list.map((s) => [s.name, s])).values()];
   const width = opts.width || 800;
   const narrow = width < 560;
-  const rows = legendRows(traces.map((t) => t.name), width - 20);
+  const rows = legendRows(traces.filter((t) => t.showlegend !== false).map((t) => t.name), width - 20);
   const legendPx = rows * 19 + 6;
-  const plotPx = narrow ? 240 : 280;
+  const panels = smallMultiples ? runs.length : 1;
+  const plotPx = (narrow ? 240 : 280) + (panels - 1) * (narrow ? 170 : 190);
   const top = 44;
   const axisPx = 52; // tick labels + x-axis title under the plot
   const height = top + plotPx + axisPx + legendPx + 8;
@@ -159,16 +194,71 @@ export function buildFigure(plot, runs, opts = {}) {
     font: { family: "system-ui, -apple-system, Segoe UI, Roboto, sans-serif", size: 12, color: "#1d2530" },
     shapes: [],
   };
-  if (plot.y2 && plot.y2.length) {
+  if (smallMultiples) {
+    // one panel per run, top to bottom, sharing the x axis; each y axis says which run it shows
+    const gap = 0.06;
+    const h = (1 - gap * (panels - 1)) / panels;
+    runs.forEach((run, ri) => {
+      const key = ri ? `yaxis${ri + 1}` : "yaxis";
+      const top = 1 - ri * (h + gap);
+      layout[key] = { ...layout.yaxis, domain: [top - h, top], title: { text: `run ${run.label}<br>[${[...new Set(yUsed.map((s) => unitText(s.unit) || "–"))].join(", ")}]` } };
+      if (ri) layout[key].matches = undefined;
+    });
+    layout.hovermode = "x";
+  }
+  if (plot.y2 && plot.y2.length && !smallMultiples) {
     layout.yaxis2 = { title: { text: y2Text }, overlaying: "y", side: "right", tickmode: "auto", type: plot.log_y ? "log" : "linear", zeroline: false, showgrid: false };
   }
   return { traces, layout, xName: xSeries ? xSeries.name : null };
 }
 
+/**
+ * "bars": each series' last value (the energy of each part over the whole cycle) as a bar in its
+ * part's colour; several runs side by side (grouped), each run with its own fill pattern.
+ */
+function buildBars(plot, runs, opts) {
+  const width = opts.width || 800;
+  const narrow = width < 560;
+  const names = plot.y || [];
+  let unit = "";
+  const traces = runs.map((run, ri) => {
+    const ds = (run.data.datasets || []).find((d) => d.name === plot.dataset);
+    const found = names.map((n) => findSeries(ds, n));
+    const s0 = found.find(Boolean);
+    unit = unit || (s0 ? unitText(s0.unit) : "");
+    const labels = names.map((n, i) => (found[i] ? seriesLabel(found[i]) : humanize(n)).replace(/^(energy|power|loss): /i, ""));
+    return {
+      type: "bar", x: labels, y: found.map((s) => (s ? lastFinite(s.values) : null)), name: `run ${run.label}`,
+      marker: { color: names.map((n, i) => partColour(partOf(n, opts.parts), opts.parts) || PALETTE[i % PALETTE.length]),
+        pattern: { shape: RUN_PATTERNS[ri % RUN_PATTERNS.length], fgcolor: "#ffffff", size: 7 }, line: { color: "#1d2530", width: 0.6 } },
+      hovertemplate: `%{x}: %{y:.4~g} ${unit}<extra>run ${String(run.label).replace(/</g, "&lt;")}</extra>`,
+      meta: { run: run.label, dataset: plot.dataset },
+    };
+  });
+  const bottom = narrow ? 120 : 110;
+  return {
+    traces,
+    xName: null,
+    layout: {
+      height: 44 + (narrow ? 240 : 280) + bottom + 30,
+      title: { text: plot.title || "", font: { size: narrow ? 13 : 15 }, x: 0, xref: "container", xanchor: "left", y: 1, yref: "container", yanchor: "top", pad: { t: 10, l: 12 } },
+      barmode: "group",
+      margin: { l: narrow ? 56 : 70, r: 20, t: 44, b: bottom },
+      xaxis: { tickangle: -35, automargin: false },
+      yaxis: { title: { text: `${titleStem(plot.title)} [${unit || "–"}]` }, zeroline: true },
+      legend: { orientation: "h", x: 0, y: 1, yanchor: "bottom", font: { size: 11 } },
+      showlegend: runs.length > 1,
+      hovermode: "closest",
+      paper_bgcolor: "rgba(0,0,0,0)", plot_bgcolor: "#ffffff",
+      font: { family: "system-ui, -apple-system, Segoe UI, Roboto, sans-serif", size: 12, color: "#1d2530" },
+    },
+  };
+}
+
 export const PLOT_CONFIG = { responsive: true, displaylogo: false, modeBarButtonsToRemove: ["lasso2d", "select2d"] };
 
-export function drawPlot(div, plot, runs) {
-  const { traces, layout } = buildFigure(plot, runs, { width: div.clientWidth || 800 });
+export function drawPlot(div, plot, runs, opts = {}) {
+  const { traces, layout } = buildFigure(plot, runs, { ...opts, width: div.clientWidth || 800 });
   if (!window.Plotly) {
     div.textContent = "plotly.js did not load";
     return Promise.resolve(div);

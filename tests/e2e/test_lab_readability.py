@@ -31,9 +31,17 @@ def _run(page, experiment, fill=None, timeout=120_000):
     page.select_option("[data-testid=experiment-select]", experiment)
     view = page.locator(f".experiment[data-experiment={experiment}]")
     view.locator("[data-testid=run]").wait_for()
+    first = not view.locator(".runs input[type=checkbox]").count()
+    if first:
+        assert not view.locator("[data-testid=to-animation]").is_visible()  # no run yet: nothing to go to
     for name, value in (fill or {}).items():
-        view.locator(f"[name='inputs.{name}']").fill(value)
+        field = view.locator(f".inputs-card [data-name={name}]")
+        if field.locator("select").count():
+            field.locator("select").select_option(value)
+        else:
+            field.locator("input").fill(value)
     view.locator("[data-testid=run]").click()
+    page.wait_for_function("v => / done/.test(v.querySelector('.status').textContent)", arg=view.element_handle(), timeout=timeout)
     view.locator(".downloads").wait_for(timeout=timeout)
     page.wait_for_timeout(300)  # plots drawn
     return view
@@ -52,6 +60,7 @@ def test_matrices_read_as_heatmap_eigenvalues_and_a_scrolling_box(live_server, n
     page = _student(live_server, new_page, size, "handling-linear")
     for experiment, bound in (("linearise", 9000 if size == DESKTOP else 11000), ("driver-loop", 12000 if size == DESKTOP else 14000)):
         view = _run(page, experiment)
+        assert not view.locator("[data-testid=to-animation]").is_visible()  # this experiment has no animation
         card = view.locator("[data-testid^=matrices-]").first
         heat = card.locator("[data-testid=heatmap]")
         fig = heat.evaluate("d => ({type: d.data[0].type, x: d.data[0].x.length, y: d.data[0].y.length, "
@@ -77,3 +86,47 @@ def test_matrices_read_as_heatmap_eigenvalues_and_a_scrolling_box(live_server, n
         links.nth(1).click()
     assert dl.value.suggested_filename.startswith("dslin_T_p_") and dl.value.suggested_filename.endswith("_s.mat")
     shot(page, f"matrices-{size[0]}")
+
+
+def test_the_animation_link_comes_with_an_animation(live_server, new_page):
+    page = _student(live_server, new_page, DESKTOP, "handling-linear")
+    view = _run(page, "step-steer")
+    link = view.locator("[data-testid=to-animation]")
+    link.wait_for(state="visible")
+    link.click()
+    assert page.evaluate("() => document.activeElement.dataset.testid") == "anim-play"
+
+
+SHORT_CYCLE = {"cycle": "custom", "custom_time": "0, 8, 20, 28", "custom_speed": "0, 9, 9, 0"}
+
+
+def _figure(view, plot_id):
+    return view.locator(f"[data-testid=plot-{plot_id}]").evaluate(
+        "d => ({data: d.data.map(t => ({name: t.name, type: t.type, stack: t.stackgroup || null, yaxis: t.yaxis || 'y',"
+        " colour: t.line && t.fillcolor ? t.line.color : (t.line ? t.line.color : t.marker.color), series: t.meta && t.meta.series,"
+        " n: (t.y || []).length})), axes: Object.keys(d.layout).filter(k => k.startsWith('yaxis'))})")
+
+
+def test_loss_powers_stacked_one_colour_per_part_and_bars_per_run(live_server, new_page):
+    page = _student(live_server, new_page, DESKTOP, "awd-coupling")
+    view = _run(page, "urban-cycle", {**SHORT_CYCLE, "coupling_mode": "off"})
+    powers = _figure(view, "loss_powers")
+    assert len(powers["data"]) >= 10 and all(t["stack"] for t in powers["data"])
+    colours = [t["colour"] for t in powers["data"]]
+    assert len(set(colours)) == len(colours)  # 10 parts, 10 colours
+    energies = {t["series"]: t["colour"] for t in _figure(view, "energies")["data"]}
+    for t in powers["data"]:  # a part has one colour in every plot: P_gearbox and E_gearbox alike
+        assert energies["E_" + t["series"][2:]] == t["colour"]
+    bars = _figure(view, "energy_parts")
+    assert [t["type"] for t in bars["data"]] == ["bar"]
+    assert bars["data"][0]["colour"] == [energies["E_" + t["series"][2:]] for t in powers["data"]]
+    assert "null" not in view.locator(".runs-list").inner_text()  # "Custom time null" never
+    # a second run overlaid: the stacked powers as one panel per run, the bars grouped by run
+    _run(page, "urban-cycle", {**SHORT_CYCLE, "coupling_mode": "locked"})
+    view.locator(".runs-list input[type=checkbox]").nth(1).check()
+    page.wait_for_function("() => document.querySelector('.experiment[data-experiment=urban-cycle] [data-testid=plot-energy_parts]')"
+                           ".data.length === 2")
+    powers = _figure(view, "loss_powers")
+    assert {t["yaxis"] for t in powers["data"]} == {"y", "y2"} and len(powers["axes"]) == 2
+    assert len(_figure(view, "energy_parts")["data"]) == 2
+    shot(page, "awd-loss-powers")

@@ -235,7 +235,7 @@ function experimentView(ctx, exp) {
   function runTitle(r) {
     // A switch reads as its name when on and is left out when off ("Flexible shaft", never
     // "Flexible shaft false").
-    const parts = Object.entries(r.inputs || {}).filter(([, v]) => v !== false).map(([k, v]) => {
+    const parts = Object.entries(r.inputs || {}).filter(([, v]) => v !== false && v !== null && v !== undefined).map(([k, v]) => {
       const spec = (exp.inputs || []).find((s) => s.name === k);
       if (v === true) return humanize(k);
       const val = typeof v === "number" ? fmt(v) : Array.isArray(v) ? v.map((x) => fmt(x)).join(", ") : String(v);
@@ -297,7 +297,7 @@ function experimentView(ctx, exp) {
       plotDivs.push(div);
     }
     // draw once every card is in place, so each plot gets its final width
-    await Promise.all([...plots.map((p, k) => drawPlot(plotDivs[k], p, overlay)), ...mats.cards.map((c) => c.draw())]);
+    await Promise.all([...plots.map((p, k) => drawPlot(plotDivs[k], p, overlay, { parts: lab.parts })), ...mats.cards.map((c) => c.draw())]);
     if (exp.animation) buildAnimation(animCard, exp.animation, primary, plots);
   }
   function buildAnimation(card, spec, primary, plots) {
