@@ -130,3 +130,20 @@ def test_loss_powers_stacked_one_colour_per_part_and_bars_per_run(live_server, n
     assert {t["yaxis"] for t in powers["data"]} == {"y", "y2"} and len(powers["axes"]) == 2
     assert len(_figure(view, "energy_parts")["data"]) == 2
     shot(page, "awd-loss-powers")
+
+
+@SIZES
+def test_torque_flow_is_a_drawing_that_fits_a_phone(live_server, new_page, size):
+    page = _student(live_server, new_page, size, "awd-coupling")
+    page.goto(f"{live_server.url}/#/sandbox/awd-coupling/explore")
+    fig = page.locator("[data-testid=text-diagram]")
+    fig.wait_for()
+    assert fig.locator("svg g.component").count() >= 8
+    assert fig.locator("svg path[marker-end]").count() >= 8  # the branches are arrows
+    assert not page.locator(".prose pre").count()  # no ASCII art left
+    box = fig.locator("svg").bounding_box()
+    assert box["x"] >= 0 and box["x"] + box["width"] <= size[0]
+    assert _no_sideways_scroll(page)
+    # every label fits its box (nothing cut at the card's edge)
+    assert fig.evaluate("f => [...f.querySelectorAll('.diagram-label')].every(l => l.scrollHeight <= l.clientHeight + 1)")
+    fig.screenshot(path=str(shot.__globals__["ARTIFACTS"] / f"awd-flow-{size[0]}.png"))

@@ -9,7 +9,7 @@ import { paramForm, paramTable, paramField } from "../forms.js";
 import { drawPlot, setCursor, purge } from "../plots.js";
 import { createPlayer } from "../anim/player.js";
 import { createAnimation, resolve } from "../anim/index.js";
-import { diagramView } from "./diagram.js";
+import { diagramView, flowView } from "./diagram.js";
 import { matrixCards, dslinStem } from "./matrices.js";
 import { isStaff } from "../session.js";
 
@@ -140,9 +140,19 @@ function buildExplore(panel, lab) {
   const texts = lab.texts || {};
   const text = h("div.prose");
   renderMarkdown(text, [texts.intro, texts.explore].filter(Boolean).join("\n\n") || lab.summary || "");
-  append(panel, h("div.explore-grid",
+  // a ```diagram block in the text is where the lab's diagram is drawn (its words are the caption);
+  // otherwise the diagram stands beside the text
+  const spots = [...text.querySelectorAll("pre > code.language-diagram")];
+  const hasDiagram = lab.diagram && lab.diagram.length;
+  for (const code of spots) {
+    const caption = code.textContent.trim();
+    code.parentElement.replaceWith(hasDiagram
+      ? h("figure.diagram-figure", { dataset: { testid: "text-diagram" } }, flowView(lab.diagram, caption), caption ? h("figcaption.hint", caption) : null)
+      : h("p", caption));
+  }
+  append(panel, h(spots.length || !hasDiagram ? "div.explore-grid.single" : "div.explore-grid",
     h("article.card", text),
-    lab.diagram && lab.diagram.length ? h("aside.card", h("h2", "The model"), diagramView(lab.diagram),
+    hasDiagram && !spots.length ? h("aside.card", h("h2", "The model"), diagramView(lab.diagram),
       h("p.hint", "The components of the model and how they connect.")) : null));
 }
 
