@@ -1,13 +1,17 @@
 // Numbers with sensible significant figures, units, dates.
 
+export const NOISE_FLOOR = 1e-12;
+
 /** A number with `sig` significant figures, no trailing zeros, exponent only when very large/small. */
 export function fmt(value, sig = 4) {
   if (value === null || value === undefined) return "—";
   if (typeof value === "boolean") return value ? "yes" : "no";
   if (typeof value !== "number") return String(value);
   if (!Number.isFinite(value)) return String(value);
-  if (value === 0) return "0";
   const abs = Math.abs(value);
+  // below any signal's resolution (a float's rounding of a quantity that is zero: "1.3e-17 deg" of roll
+  // driving straight, "1.6e-100 kJ" of kinetic energy at rest): it is 0, and shown so
+  if (value === 0 || abs < NOISE_FLOOR) return "0";
   if (abs >= 1e6 || abs < 1e-3) {
     const [m, e] = value.toExponential(sig - 1).split("e");
     return `${trimZeros(m)}e${Number(e)}`;

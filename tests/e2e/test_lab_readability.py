@@ -15,12 +15,19 @@ pytestmark = pytest.mark.e2e
 DESKTOP, PHONE = (1360, 900), (390, 844)
 SIZES = pytest.mark.parametrize("size", [DESKTOP, PHONE], ids=["desktop", "phone"])
 _n = itertools.count(1)
+PATIENCE_MS = 60_000  # 2 cores shared by many: a page load may take longer than the fixture's 20 s
+
+
+def _page(new_page, size=DESKTOP):
+    page, _log = new_page(viewport=size)
+    page.context.set_default_timeout(PATIENCE_MS)
+    return page
 
 
 def _student(live_server, new_page, size, lab):
     name = f"reader{next(_n)}"
     make_person(live_server.app, "student", name, "pw-reader-secret")
-    page, log = new_page(viewport=size)
+    page = _page(new_page, size)
     sign_in(page, live_server.url, name, "pw-reader-secret")
     page.goto(f"{live_server.url}/#/sandbox/{lab}/execute")
     page.wait_for_selector("[data-testid=experiment-select]")
@@ -147,3 +154,82 @@ def test_torque_flow_is_a_drawing_that_fits_a_phone(live_server, new_page, size)
     # every label fits its box (nothing cut at the card's edge)
     assert fig.evaluate("f => [...f.querySelectorAll('.diagram-label')].every(l => l.scrollHeight <= l.clientHeight + 1)")
     fig.screenshot(path=str(shot.__globals__["ARTIFACTS"] / f"awd-flow-{size[0]}.png"))
+
+
+# every word of at most 12 letters on one line: a Range over the word has one box (a word broken
+# mid-word has two); hidden elements have none and are skipped
+BROKEN_WORDS = """() => {
+  const out = [];
+  const walker = document.createTreeWalker(document.querySelector('main'), NodeFilter.SHOW_TEXT);
+  const clipped = (e) => { for (; e && e !== document.body; e = e.parentElement) if (getComputedStyle(e).clip !== 'auto') return true; return false; };
+  for (let n = walker.nextNode(); n; n = walker.nextNode()) {
+    if (clipped(n.parentElement)) continue;  // visually hidden text (for screen readers) has no lines
+    for (const m of n.textContent.matchAll(/\\p{L}{2,12}/gu)) {
+      const r = document.createRange();
+      r.setStart(n, m.index); r.setEnd(n, m.index + m[0].length);
+      const boxes = [...r.getClientRects()].filter(b => b.width > 0);
+      if (boxes.length > 1 && new Set(boxes.map(b => Math.round(b.top))).size > 1) out.push(m[0]);
+    }
+  }
+  return out;
+}"""
+
+
+def _assignment(live_server, new_page, lab, values):
+    from tests.conftest import enrol
+    from tests.e2e.test_course_flow import api_json
+
+    k = next(_n)
+    teacher = make_person(live_server.app, "teacher", f"teacher{k}", "pw-reader-secret")
+    student = make_person(live_server.app, "student", f"student{k}", "pw-reader-secret")
+    t_page = _page(new_page)
+    sign_in(t_page, live_server.url, teacher.username, teacher.password)
+    res = api_json(t_page, "POST", "/courses", {"code": f"VD{k}", "title": "Vehicle dynamics"})
+    assert res["status"] == 201, res
+    cid = res["body"]["id"]
+    enrol(live_server.app, cid, student, "student")
+    res = api_json(t_page, "POST", f"/courses/{cid}/assignments", {"lab": lab, "title": "Handling, unlimited"})
+    assert res["status"] == 201, res
+    aid = res["body"]["id"]
+    res = api_json(t_page, "PUT", f"/assignments/{aid}/parameters/{student.id}", {"values": values})
+    assert res["status"] == 200, res
+    return t_page, teacher, student, cid, aid
+
+
+def test_inputs_start_at_the_task_settings_and_words_stay_whole(live_server, new_page):
+    t_page, teacher, student, cid, aid = _assignment(live_server, new_page, "handling-linear",
+                                                     {"task_speed": 25.0, "task_driver_lag": 0.1, "task_steering_angle": 12.0})
+    for size in (DESKTOP, PHONE):
+        page = _page(new_page, size)
+        sign_in(page, live_server.url, student.username, student.password)
+        page.goto(f"{live_server.url}/#/assignments/{aid}/execute")
+        page.wait_for_selector("[data-testid=experiment-select]")
+        for experiment, expected in (("driver-loop", {"speed": "25", "driver_lag": "0.1"}),
+                                     ("steady-cornering", {"speed": "25", "steering_wheel_angle": "12"})):
+            page.select_option("[data-testid=experiment-select]", experiment)
+            view = page.locator(f".experiment[data-experiment={experiment}]")
+            for name, value in expected.items():
+                assert view.locator(f".inputs-card [data-name={name}] input").input_value() == value, (experiment, name)
+            note = view.locator("[data-testid=task-defaults]").inner_text().replace("\xa0", " ")
+            assert "25 m/s" in note and "task speed" in note
+        assert page.evaluate(BROKEN_WORDS) == [], size
+        if size == DESKTOP:  # values that are zero read 0, never 1e-17; no "null" anywhere
+            view = _run(page, "straight-ahead")
+            text = view.locator("[data-testid=metrics]").inner_text()
+            assert "null" not in text and not any(t in text for t in ("e-1", "e-2", "e-3", "e-9")), text
+        page.goto(f"{live_server.url}/#/courses/{cid}")
+        page.wait_for_selector("main h1")
+        page.wait_for_load_state("networkidle")
+        assert page.evaluate(BROKEN_WORDS) == [], size
+        shot(page, f"course-{size[0]}")
+    for where in (f"#/teach/assignments/{aid}/gradebook", f"#/teach/assignments/{aid}/edit"):
+        for size in (DESKTOP, PHONE):
+            t_page.set_viewport_size({"width": size[0], "height": size[1]})
+            t_page.goto(f"{live_server.url}/{where}")
+            t_page.wait_for_selector("main h1")
+            t_page.wait_for_load_state("networkidle")
+            assert t_page.evaluate(BROKEN_WORDS) == [], (where, size)
+            # a tolerance's placeholder is read whole
+            cut = t_page.evaluate("() => [...document.querySelectorAll('input[placeholder^=default]')].filter(i => i.scrollWidth > i.clientWidth"
+                                  " || i.clientWidth < i.placeholder.length * 6.5).map(i => i.placeholder)")
+            assert cut == [], (where, size, cut)

@@ -204,7 +204,11 @@ function experimentView(ctx, exp) {
     paramsBox = h("section.card.params-card", h("h2", "Parameters"),
       h("p.hint", "Every parameter is editable here; empty fields use the lab's defaults."), paramsForm.el);
   }
-  const inputsForm = paramForm(exp.inputs || [], { prefix: "inputs" });
+  // a student's experiment starts at the assignment's task settings where a task names one (the
+  // teacher's task speed for "speed"), so the first run answers the task's question, not another
+  const fromTasks = graded ? taskSettingDefaults(exp.inputs || [], me.parameters || []) : {};
+  const inputsForm = paramForm(exp.inputs || [], { prefix: "inputs",
+    values: Object.keys(fromTasks).length ? Object.fromEntries(Object.entries(fromTasks).map(([k, v]) => [k, v.value])) : undefined });
   linkSweepUnit(inputsForm, exp, lab);
   noteSweepTotal(inputsForm, exp, lab);
   const runBtn = h("button.btn.primary.run", { type: "submit", dataset: { testid: "run" } }, "Run");
@@ -221,6 +225,10 @@ function experimentView(ctx, exp) {
   const form = h("form.card.inputs-card", { novalidate: true },
     h("h2", exp.title || humanize(exp.id)),
     exp.description ? renderMarkdown(h("div.hint"), exp.description) : null,
+    Object.keys(fromTasks).length ? h("p.notice.task-defaults", { dataset: { testid: "task-defaults" } },
+      "Set to your assignment's task settings: ",
+      Object.entries(fromTasks).map(([k, v], i) => `${i ? ", " : ""}${humanize(k).toLowerCase()} ${withUnit(v.value, v.unit)} (${humanize(v.param).toLowerCase()})`).join(""),
+      ". Change them to explore; the tasks ask about these.") : null,
     inputsForm.el,
     h("div.run-row", runBtn, progress, status, toAnimation), err);
   const runsList = h("div.runs-list");
@@ -436,6 +444,29 @@ function experimentView(ctx, exp) {
   })();
   renderRunsList();
   return root;
+}
+
+/**
+ * {input name: {value, unit, param}} for the inputs a task setting of the student's parameters fixes:
+ * parameter "task_speed" sets input "speed", "task_steering_angle" sets "steering_wheel_angle" (the
+ * parameter's words after "task", in order, among the input's), "task_driver_lag" sets "driver_lag";
+ * only where both are numbers in the same unit.
+ */
+export function taskSettingDefaults(inputs, parameters) {
+  const out = {};
+  const tasks = parameters.filter((p) => /^task_/.test(p.name) && typeof p.value === "number");
+  for (const spec of inputs) {
+    if (spec.type !== "number" && spec.type !== "integer") continue;
+    const words = spec.name.split("_");
+    const match = tasks.find((p) => {
+      const want = p.name.slice(5).split("_");
+      let k = 0;
+      for (const w of words) if (w === want[k]) k += 1;
+      return k === want.length && words.includes(want[want.length - 1]) && (p.unit || "-") === (spec.unit || "-");
+    });
+    if (match) out[spec.name] = { value: match.value, unit: spec.unit, param: match.name };
+  }
+  return out;
 }
 
 function defaultPlots(data) {
