@@ -518,6 +518,7 @@ METRICS = [MetricSpec("engine_work", "kJ", "engine work")] + [
     MetricSpec("max_prop_speed_difference_split", "rad/s"), MetricSpec("patch_arrival_error", "m")]
 
 LOSS_POWERS = [f"P_{n}" for n in LOSS_NAMES]
+ROUTE_LABELS = {"y": "car's path", "route_y": "route (lane centre)"}
 PLOTS_CYCLE = [
     Plot("speed", "Speed and reference over the cycle", "time", ["speed", "speed_ref"]),
     Plot("coupling_speeds", "Coupling input and output speed (paper fig. 10)", "time",
@@ -526,7 +527,7 @@ PLOTS_CYCLE = [
     Plot("loss_powers", "Loss powers (stacked)", "time", LOSS_POWERS, mode="stacked"),
     Plot("energies", "Cumulative energy per part", "time", [f"E_{n}" for n in ENERGY_NAMES]),
     Plot("energy_parts", "Energy lost per part over the cycle", "time", [f"E_{n}" for n in LOSS_NAMES], mode="bars"),
-    Plot("route", "Route (x-y) and the car's path", "time", ["y", "route_y"], x="x"),
+    Plot("route", "Route (x-y) and the car's path", "time", ["y", "route_y"], x="x", labels=ROUTE_LABELS),
 ]
 PLOTS_CORNER = [
     Plot("coupling_speeds", "Coupling input and output speed on split friction (paper fig. 10)", "time",
@@ -539,7 +540,7 @@ PLOTS_CORNER = [
     Plot("yaw", "Yaw rate, body slip angle, lateral deviation", "time", ["yaw_rate", "body_slip_angle"],
          y2=["lateral_deviation"]),
     Plot("speed", "Speed and reference", "time", ["speed", "speed_ref"]),
-    Plot("route", "Path through the corner", "time", ["y", "route_y"], x="x"),
+    Plot("route", "Path through the corner", "time", ["y", "route_y"], x="x", labels=ROUTE_LABELS),
 ]
 ANIMATION = Animation(
     kind="car-route", dataset="time",

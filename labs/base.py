@@ -248,6 +248,7 @@ class Plot:
     # "markers": points, e.g. a pole map (real vs imaginary part); "stacked": areas stacked on each other
     # (loss powers adding up to the total); "bars": each series' last value as a bar (energy per part)
     mode: Literal["lines", "markers", "stacked", "bars"] = "lines"
+    labels: dict[str, str] = field(default_factory=dict)  # legend names by series, where the series' own label is terse
 
 
 @dataclass

@@ -769,7 +769,7 @@ LAB = Lab(
                                y=["road_wheel_angle_fl", "road_wheel_angle_fr", "road_wheel_angle_rl", "road_wheel_angle_rr"]),
                           Plot(id="loads", title="Tyre normal forces", dataset="time",
                                y=[f"normal_force_{w}" for w in WHEELS]),
-                          Plot(id="path", title="Path", dataset="time", x="x", y=["y"])],
+                          Plot(id="path", title="Path", dataset="time", x="x", y=["y"], labels={"y": "car's path"})],
                    animation=Animation(kind="vehicle-roll", dataset="time",
                                        signals={"x": "x", "y": "y", "yaw": "heading", "roll": "roll_angle",
                                                 "steer_fl": "road_wheel_angle_fl", "steer_fr": "road_wheel_angle_fr",

@@ -57,6 +57,7 @@ class PlotOut(BaseModel):
     log_x: bool = False
     log_y: bool = False
     mode: Literal["lines", "markers", "stacked", "bars"] = "lines"
+    labels: dict[str, str] = {}
 
 
 class AnimationOut(BaseModel):

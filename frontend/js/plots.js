@@ -139,7 +139,7 @@ export function buildFigure(plot, runs, opts = {}) {
           : PALETTE[(colourKeys.indexOf(colourKey(name)) + ri * 3) % PALETTE.length];
         const refDash = /^ideal/.test(name) ? "dot" : /^(band|corridor)/.test(name) ? "dash" : "dashdot";
         const dash = sweep && ov.dash ? ov.dash : sweep ? DASHES[si % DASHES.length] : ref ? refDash : DASHES[ri % DASHES.length];
-        const parts = [seriesLabel(s)];
+        const parts = [(plot.labels && plot.labels[s.name]) || seriesLabel(s)];
         if (sweep) parts.push(ds.label || `#${di + 1}`);
         if (runs.length > 1) parts.push(`run ${run.label}`);
         const stacked = plot.mode === "stacked";
@@ -194,6 +194,19 @@ export function buildFigure(plot, runs, opts = {}) {
     font: { family: "system-ui, -apple-system, Segoe UI, Roboto, sans-serif", size: 12, color: "#1d2530" },
     shapes: [],
   };
+  // an x-y plot of positions (a route, a path): one metre is as long across as up, so a 90-degree
+  // corner looks like one (not a hockey stick); the y axis says it is y
+  const lengthUnit = (u) => ["m", "km", "mm"].includes(u);
+  if (plot.x && xSeries && lengthUnit(xSeries.unit) && yUsed.length && yUsed.every((s) => s.unit === xSeries.unit) && !(plot.y2 || []).length) {
+    layout.yaxis.scaleanchor = "x";
+    layout.yaxis.scaleratio = 1;
+    layout.yaxis.title = { text: `y [${unitText(xSeries.unit)}]` };
+    layout.xaxis.constrain = "domain";
+    layout.yaxis.constrain = "domain";
+    layout.hovermode = "closest";
+    layout.height += 120; // a map needs room both ways
+    layout.legend.y = -(axisPx + 2) / (plotPx + 120);
+  }
   if (smallMultiples) {
     // one panel per run, top to bottom, sharing the x axis; each y axis says which run it shows
     const gap = 0.06;

@@ -233,3 +233,19 @@ def test_inputs_start_at_the_task_settings_and_words_stay_whole(live_server, new
             cut = t_page.evaluate("() => [...document.querySelectorAll('input[placeholder^=default]')].filter(i => i.scrollWidth > i.clientWidth"
                                   " || i.clientWidth < i.placeholder.length * 6.5).map(i => i.placeholder)")
             assert cut == [], (where, size, cut)
+
+
+@SIZES
+def test_route_plots_are_to_scale_with_named_legends(live_server, new_page, size):
+    page = _student(live_server, new_page, size, "awd-coupling")
+    view = _run(page, "split-mu-corner", timeout=180_000)
+    route = view.locator("[data-testid=plot-route]").evaluate(
+        "d => ({names: d.data.map(t => t.name), anchor: d.layout.yaxis.scaleanchor,"
+        " px: [d._fullLayout.xaxis._m, d._fullLayout.yaxis._m]})")
+    assert route["names"] == ["car's path", "route (lane centre)"]
+    assert route["anchor"] == "x"
+    px_x, px_y = route["px"]
+    assert abs(abs(px_y) / px_x - 1) < 0.02  # one metre as long across as up
+    assert _no_sideways_scroll(page)
+    text = view.inner_text()
+    assert "null" not in text
