@@ -21,7 +21,7 @@ function binLabel(edges, i) {
 
 function plot(div, traces, layout) {
   if (!window.Plotly) { div.textContent = "plotly.js did not load"; return; }
-  div.setAttribute("role", "img");
+  div.setAttribute("role", "figure"); // not img: it holds plotly's tool-bar buttons
   window.Plotly.newPlot(div, traces, { height: 280, margin: { t: 30, r: 10, b: 60, l: 50 }, ...layout }, PLOT_CONFIG);
 }
 
@@ -41,7 +41,7 @@ function parameterPlot(task, name, points) {
     y: pts.map((p) => p.submitted), text: pts.map((p) => p.student), marker: { color, symbol, size: 9 } });
   requestAnimationFrame(() => plot(div, [
     { type: "scatter", mode: "markers", name: "reference", x: refs.map((p) => p.x), y: refs.map((p) => p.reference),
-      text: refs.map((p) => p.student), marker: { color: "#999", symbol: "line-ew-open", size: 14 } },
+      text: refs.map((p) => p.student), marker: { color: "#6c757d", symbol: "line-ew-open", size: 14 } },
     trace(ok, "correct", "#1b7f3b", "circle"), trace(bad, "wrong", "#b3261e", "x"),
   ], { title: { text: `Last answer against ${name}`, font: { size: 13 } }, xaxis: { title: name }, yaxis: { title: task.unit } }));
   return div;

@@ -105,9 +105,13 @@ export function labPage(ctx) {
     }
     if (!built[id]) { built[id] = true; builders[id](); }
     document.dispatchEvent(new CustomEvent("vdlab:tab", { detail: { tab: id } }));
-    window.dispatchEvent(new Event("resize")); // plots drawn while hidden get their size
+    window.dispatchEvent(new Event("resize")); // plots drawn while hidden get their size (and equations their names)
   }
   select(tabId);
+  // a display equation wider than its box scrolls sideways: the keyboard reaches it and it has a name
+  const onResize = () => requestAnimationFrame(() => nameScrollingEquations(page));
+  window.addEventListener("resize", onResize);
+  onLeave(() => window.removeEventListener("resize", onResize));
   handleSubroutes((path) => {
     const prefix = ctx.base.slice(1);
     if (!path.startsWith(prefix + "/") && path !== prefix) return false;
@@ -116,7 +120,25 @@ export function labPage(ctx) {
     select(rest || "explore");
     return true;
   });
-  return h("div.lab-page", { dataset: { lab: lab.id } }, head, tablist, ...TABS.map((t) => panels[t.id]));
+  const page = h("div.lab-page", { dataset: { lab: lab.id } }, head, tablist, ...TABS.map((t) => panels[t.id]));
+  setTimeout(onResize, 0); // once the page is in the document and laid out
+  return page;
+}
+
+/** Display equations that scroll (wider than the screen): focusable, a region named "Equation". */
+export function nameScrollingEquations(root) {
+  for (const eq of root.querySelectorAll(".katex-display")) {
+    const scrolls = eq.scrollWidth > eq.clientWidth + 1;
+    if (scrolls && !eq.hasAttribute("tabindex")) {
+      eq.tabIndex = 0;
+      eq.setAttribute("role", "region");
+      eq.setAttribute("aria-label", "Equation (scrolls sideways)");
+    } else if (!scrolls && eq.getAttribute("role") === "region") {
+      eq.removeAttribute("tabindex");
+      eq.removeAttribute("role");
+      eq.removeAttribute("aria-label");
+    }
+  }
 }
 
 /** The lab text's "Teachers" section (the server sends it to staff only), folded. */
