@@ -70,6 +70,9 @@ class HandlingParameters(ParameterSet):
         return self
 
 
+# a yaw-rate gain is yaw rate per steering-wheel angle: (rad/s)/rad, not the bare 1/s it reduces to
+YAW_GAIN_UNIT = "(rad/s)/rad"
+
 def car_parameters(p: HandlingParameters, road_mu: float = 1.0) -> CarParameters:
     return CarParameters(wheelbase=p.wheelbase, sprung_mass=p.sprung_mass, sprung_yaw_inertia=p.sprung_yaw_inertia,
                          unsprung_mass_front=p.unsprung_mass_front, unsprung_mass_rear=p.unsprung_mass_rear,
@@ -414,7 +417,7 @@ def run_linearise(p: HandlingParameters, i: LineariseInputs, progress) -> Result
         metrics={
             "trim_residual": _trim_metric(op),
             "states": Metric(int(sys.nstates), "-", "number of states"),
-            "yaw_rate_gain": Metric(float(gain[0, 0]), "1/s", "steady-state yaw rate / steering-wheel angle (D - C A^-1 B)"),
+            "yaw_rate_gain": Metric(float(gain[0, 0]), YAW_GAIN_UNIT, "steady-state yaw rate / steering-wheel angle (D - C A^-1 B)"),
             "lateral_acceleration_gain": Metric(float(gain[1, 0]), "m/s^2/rad",
                                                 "steady-state lateral acceleration / steering-wheel angle"),
             "linearisation_error": Metric(lin.error, "-", "largest Richardson error estimate / largest entry of [A B; C D]"),
@@ -463,8 +466,8 @@ def run_bicycle(p: HandlingParameters, i: BicycleInputs, progress) -> Result:
         part = phase_parting_frequency(w, bc[0].phase_deg, bb[0].phase_deg)
         g_b, g_c = bike.yaw_rate_gain(v), float(dc_gain(lin)[0, 0])
         tag = f"{v:g}".replace(".", "_")
-        res.metrics[f"bicycle_yaw_rate_gain_{tag}"] = Metric(g_b, "1/s", f"bicycle steady-state yaw-rate gain at {v:g} m/s")
-        res.metrics[f"complex_yaw_rate_gain_{tag}"] = Metric(g_c, "1/s", f"complex model's yaw-rate gain at {v:g} m/s")
+        res.metrics[f"bicycle_yaw_rate_gain_{tag}"] = Metric(g_b, YAW_GAIN_UNIT, f"bicycle steady-state yaw-rate gain at {v:g} m/s")
+        res.metrics[f"complex_yaw_rate_gain_{tag}"] = Metric(g_c, YAW_GAIN_UNIT, f"complex model's yaw-rate gain at {v:g} m/s")
         res.metrics[f"max_magnitude_difference_below_1_{tag}"] = Metric(
             dmag, "dB", f"largest |yaw-rate magnitude difference| below 1 rad/s at {v:g} m/s",
             "" if dmag is not None else "the frequency range starts above 1 rad/s")
@@ -488,7 +491,7 @@ def run_bicycle(p: HandlingParameters, i: BicycleInputs, progress) -> Result:
     res.metrics["characteristic_speed"] = Metric(vch, "m/s", "characteristic speed 1/sqrt(K)",
                                                  "" if vch else "K <= 0: the bicycle is not understeered")
     res.tables.append(Table("speeds", ["speed", "bicycle_gain", "complex_gain", "max_dmag_below_1", "phase_parting"],
-                            ["m/s", "1/s", "1/s", "dB", "rad/s"], rows))
+                            ["m/s", YAW_GAIN_UNIT, YAW_GAIN_UNIT, "dB", "rad/s"], rows))
     return res
 
 
@@ -727,7 +730,7 @@ LAB = Lab(
                    description="Trim straight ahead at a speed, linearise (central differences with step control), "
                                "eigenvalues, Bode diagrams of yaw rate and lateral acceleration, dslin.mat.",
                    inputs=LineariseInputs, run=run_linearise, output_points=linearise_points, output_inputs=("points",),
-                   metrics=[MetricSpec("trim_residual", "-"), MetricSpec("yaw_rate_gain", "1/s"),
+                   metrics=[MetricSpec("trim_residual", "-"), MetricSpec("yaw_rate_gain", YAW_GAIN_UNIT),
                             MetricSpec("lateral_acceleration_gain", "m/s^2/rad")],
                    plots=_BODE_YAW + _BODE_AY + [_POLES]),
         Experiment(id="straight-ahead", title="Straight ahead",

@@ -359,15 +359,17 @@ export async function parametersView({ id }) {
   append(page, csvImportForm(id, lab, () => load()));
   rerollAll.addEventListener("click", async () => {
     if (!confirm("Draw new parameters for every student? They get fresh attempts; earlier answers stay graded against the old sets.")) return;
-    try { const r = await api.post(`/assignments/${id}/reroll`, { student_id: null }); status.textContent = `New sets drawn for ${r.rerolled ?? "every"} student(s).`; load(); } catch (e) { status.textContent = e.message; }
-  });
-  gen.addEventListener("click", async () => {
-    try {
-      const r = await api.post(`/assignments/${id}/parameters/generate`, {});
-      status.textContent = `Created ${r.created ?? 0} set(s); ${r.existing ?? 0} existed already.`;
+    await whileBusy(rerollAll, status, "Drawing new sets… (a lab with a simulation per reference takes a while)", async () => {
+      const r = await api.post(`/assignments/${id}/reroll`, { student_id: null });
+      status.textContent = `New sets drawn for ${r.rerolled ?? "every"} student(s).`;
       load();
-    } catch (e) { status.textContent = e.message; }
+    });
   });
+  gen.addEventListener("click", () => whileBusy(gen, status, "Generating the missing sets… (each student's reference answers are computed: this can take a while)", async () => {
+    const r = await api.post(`/assignments/${id}/parameters/generate`, {});
+    status.textContent = `Created ${r.created ?? 0} set(s); ${r.existing ?? 0} existed already.`;
+    load();
+  }));
   const params = lab.parameters || [];
   const tasks = (lab.tasks || []).filter((t) => t.kind !== "design");
   let sets = [];
@@ -610,4 +612,20 @@ export async function studentAsView({ id, student }) {
     h("tbody", subs.map((s) => h("tr", h("td", s.attempt), h("td", fmtDate(s.created_at)), h("td.num", fmtScore(s.score))))))
     : h("p.empty", "No submissions yet.")));
   return page;
+}
+
+/**
+ * A teacher action that may take seconds (generating every student's set runs the lab's reference
+ * simulations): the button says busy and ignores a second press (aria-disabled keeps its focus), the
+ * status line says what is happening, an error lands there too.
+ */
+async function whileBusy(button, status, text, fn) {
+  if (button.getAttribute("aria-disabled") === "true") return;
+  button.setAttribute("aria-disabled", "true");
+  button.setAttribute("aria-busy", "true");
+  status.textContent = text;
+  try { await fn(); } catch (e) { status.textContent = e.message; } finally {
+    button.removeAttribute("aria-disabled");
+    button.removeAttribute("aria-busy");
+  }
 }
