@@ -548,7 +548,8 @@ ANIMATION = Animation(
              **{f"slip_{w}": f"slip_{w}" for w in WHEELS}, **{f"torque_{w}": f"drive_torque_{w}" for w in WHEELS},
              "speed": "speed", "coupling_torque": "coupling_torque"},
     options={"route_dataset": "route", "route_x": "route_x", "route_y": "route_y", "patch_dataset": "patch",
-             "length": 4.4, "width": 1.8, "wheelbase": 2.65, "track": 1.55})
+             "length": 4.4, "width": 1.8, "wheelbase": 2.65, "track": 1.55,
+             "events": [{"label": "gear shift", "signal": "gear"}]})
 
 LAB = Lab(
     id="awd-coupling",

@@ -491,7 +491,8 @@ PLOTS = [
 ANIMATION = Animation(kind="driveline", dataset="time",
                       signals={"angle_engine": "phi_1", "angle_vehicle": "phi_2",
                                "omega_engine": "omega_1", "omega_vehicle": "omega_2", "shaft_twist": "shaft_twist",
-                               "clutch_torque": "clutch_torque", "backlash_gap": "backlash_gap"})
+                               "clutch_torque": "clutch_torque", "backlash_gap": "backlash_gap"},
+                      options={"events": [{"label": "lock-up", "metric": "lockup_time"}]})
 
 # The fewest series one vehicle start returns (some switches add signals) and its time grid give a
 # lower bound of the result's size: the service refuses a run over its output limit before simulating

@@ -6,9 +6,13 @@
 //   slip_fl/slip_fr/slip_rl/slip_rr (-), torque_fl/torque_fr/torque_rl/torque_rr (N m).
 // Options: route_dataset, route_x, route_y (a dataset of the run holding the route's polyline),
 //   patch_dataset (a dataset with patch_x, patch_y, patch_heading at the patch's two ends and the
-//   station of each end as x; mu_left, mu_right), length, width, wheelbase, track (m), view (m across).
+//   station of each end as x; mu_left, mu_right), length, width, wheelbase, track (m), view (m across,
+//   default 28: the car about a sixth of the view). The view follows the car; the whole route is an
+//   inset with the car on it; the numbers and the colour legend are text under the drawing (never
+//   over the car). The moment the car reaches the patch is an event the player can jump to.
 import { autoCanvas, pick, maxAbs } from "./index.js";
 import { fmt } from "../format.js";
+import { h, append } from "../dom.js";
 
 function finite(v, d = 0) { return Number.isFinite(v) ? v : d; }
 
@@ -54,7 +58,7 @@ export function carRoute(host, ctx) {
   const Wd = Number(options.width) || 1.8;
   const wb = Number(options.wheelbase) || 2.65;
   const track = Number(options.track) || 1.55;
-  const view = Number(options.view) || 60;
+  const view = Number(options.view) || 28;
   const laneW = 3.5;
   const n = times.length;
   let index = 0;
@@ -118,9 +122,6 @@ export function carRoute(host, ctx) {
         });
         g.stroke();
       }
-      const [lx, ly] = toPx(bands.left[0][0], bands.left[0][1]);
-      g.fillStyle = "#0b3d6b"; g.font = "12px system-ui, sans-serif"; g.textAlign = "left";
-      g.fillText(`split friction: μ left ${fmt(patch.muL, 2)}, right ${fmt(patch.muR, 2)}`, lx + 8, ly - 8);
     }
     // path driven so far (the last 40 s)
     g.strokeStyle = "#ffd43b"; g.lineWidth = 2; g.lineCap = "round";
@@ -158,19 +159,82 @@ export function carRoute(host, ctx) {
       g.restore();
     }
     g.restore();
-    // readout
-    g.fillStyle = "rgba(255,255,255,0.92)";
-    g.fillRect(8, 8, 330, 80);
-    g.fillStyle = "#1d2530"; g.textAlign = "left"; g.font = "12px system-ui, sans-serif";
-    g.fillText(`t = ${fmt(times[i], 4)} s   speed ${SPEED ? fmt(SPEED.values[i], 3) : "-"} ${SPEED ? SPEED.unit || "" : ""}`, 16, 26);
-    g.fillText(`coupling torque ${TC ? fmt(TC.values[i], 3) : "-"} N·m`, 16, 44);
-    g.fillText(`drive torque FL ${fmt(torques[0] ? torques[0].values[i] : NaN, 3)}  FR ${fmt(torques[1] ? torques[1].values[i] : NaN, 3)}`, 16, 62);
-    g.fillText(`RL ${fmt(torques[2] ? torques[2].values[i] : NaN, 3)}  RR ${fmt(torques[3] ? torques[3].values[i] : NaN, 3)} N·m; wheels: green grip, red slip`, 16, 80);
+    drawInset(g, W, H, cx, cy);
+    readout.speed.textContent = SPEED ? `${fmt(SPEED.values[i], 3)} ${SPEED.unit || ""}` : "–";
+    readout.coupling.textContent = TC ? `${fmt(TC.values[i], 3)} N·m` : "–";
+    wheels.forEach((w, k) => {
+      readout[w].textContent = `${fmt(torques[k] ? torques[k].values[i] : NaN, 3)} N·m, slip ${fmt(slips[k] ? slips[k].values[i] : NaN, 2)}`;
+      readout[`${w}-dot`].style.background = slipColour(slips[k] ? slips[k].values[i] : 0);
+    });
     const maxSlip = Math.max(...slips.map((s) => Math.abs(finite(s ? s.values[i] : 0))));
     surface.canvas.setAttribute("aria-label", `The car on its route at t = ${fmt(times[i], 3)} s, largest wheel slip ${fmt(maxSlip, 2)}`);
     host.dataset.maxSlip = String(maxSlip);
   }
+  // the whole route, small, in the top right corner, with the patch and the car on it
+  let bounds = null;
+  for (let k = 0; k < rx.length; k++) {
+    if (!Number.isFinite(rx[k]) || !Number.isFinite(ry[k])) continue;
+    bounds = bounds ? [Math.min(bounds[0], rx[k]), Math.min(bounds[1], ry[k]), Math.max(bounds[2], rx[k]), Math.max(bounds[3], ry[k])]
+      : [rx[k], ry[k], rx[k], ry[k]];
+  }
+  function drawInset(g, W, H, cx, cy) {
+    if (!bounds) return;
+    const bw = Math.min(150, W * 0.28);
+    const bh = Math.min(110, H * 0.34);
+    const x0 = W - bw - 8;
+    const y0 = 8;
+    const sc = Math.min((bw - 12) / Math.max(1, bounds[2] - bounds[0]), (bh - 12) / Math.max(1, bounds[3] - bounds[1]));
+    const ox = x0 + (bw - sc * (bounds[2] - bounds[0])) / 2;
+    const oy = y0 + (bh + sc * (bounds[3] - bounds[1])) / 2;
+    const at = (x, y) => [ox + (x - bounds[0]) * sc, oy - (y - bounds[1]) * sc];
+    g.fillStyle = "rgba(255,255,255,0.9)"; g.strokeStyle = "#8a96a3"; g.lineWidth = 1;
+    g.fillRect(x0, y0, bw, bh); g.strokeRect(x0, y0, bw, bh);
+    g.strokeStyle = "#5b6470"; g.lineWidth = 1.5; g.beginPath();
+    for (let k = 0; k < rx.length; k += Math.max(1, Math.floor(rx.length / 600))) {
+      const [px, py] = at(rx[k], ry[k]);
+      if (k === 0) g.moveTo(px, py); else g.lineTo(px, py);
+    }
+    g.stroke();
+    if (bands) {
+      g.strokeStyle = "#1c7ed6"; g.lineWidth = 4; g.beginPath();
+      bands.left.forEach(([x, y], k) => { const [px, py] = at(x, y); if (k === 0) g.moveTo(px, py); else g.lineTo(px, py); });
+      g.stroke();
+    }
+    const [px, py] = at(cx, cy);
+    g.fillStyle = "#d9480f"; g.beginPath(); g.arc(px, py, 4, 0, 2 * Math.PI); g.fill();
+  }
+  // numbers and legend as text under the drawing
+  const readout = {};
+  const item = (key, label) => {
+    readout[key] = h("span.num");
+    return h("div", h("dt", label), h("dd", readout[key]));
+  };
+  const wheelItem = (w) => {
+    readout[w] = h("span.num");
+    readout[`${w}-dot`] = h("span.swatch", { "aria-hidden": "true" });
+    return h("div", h("dt", readout[`${w}-dot`], ` ${w.toUpperCase()}`), h("dd", readout[w]));
+  };
+  append(host, h("dl.anim-readout", { dataset: { testid: "anim-readout" } }, item("speed", "speed"), item("coupling", "coupling torque"),
+    wheels.map(wheelItem)),
+  h("p.anim-legend", { dataset: { testid: "anim-legend" } },
+    h("span.swatch.ramp", { "aria-hidden": "true" }), " wheel colour: green grip (slip 0) to red (|slip| ≥ 0.1); ",
+    h("span.swatch", { style: { background: "#2b8a3e" }, "aria-hidden": "true" }), " drive torque, ",
+    h("span.swatch", { style: { background: "#868e96" }, "aria-hidden": "true" }), " braking torque",
+    patch ? [" · ", h("span.swatch", { style: { background: muColour(patch.muL) }, "aria-hidden": "true" }), h("span.swatch", { style: { background: muColour(patch.muR) }, "aria-hidden": "true" }),
+      ` split-friction patch: μ left ${fmt(patch.muL, 2)}, right ${fmt(patch.muR, 2)} (blue in the route inset)`] : null));
+  // the event: the car reaching the patch (nearest to the patch's first point)
+  const events = [];
+  if (bands && X && Y) {
+    const [px, py] = bands.left[0];
+    let best = 0;
+    let bestD = Infinity;
+    for (let k = 0; k < n; k++) {
+      const d = (X.values[k] - px) ** 2 + (Y.values[k] - py) ** 2;
+      if (d < bestD) { bestD = d; best = k; }
+    }
+    if (bestD < 25) events.push({ label: "split-friction patch", t: times[best] });
+  }
   surface.onResize(() => draw(index));
   draw(0);
-  return { draw, destroy: () => surface.destroy() };
+  return { draw, events, destroy: () => surface.destroy() };
 }

@@ -6,9 +6,11 @@
 //   speed (m/s), x, y (m), yaw (rad).
 // Options: angle_unit ("deg" or "rad", for roll and steer), track, wheelbase, cg_height (m; the
 //   dataset's meta of the same names wins, so each run draws its own car),
-//   roll_scale and steer_scale (drawing exaggeration; default 4 and 3, printed on the canvas).
+//   roll_scale and steer_scale (drawing exaggeration; default 4 and 3, said in the readout).
+// The numbers are text under the drawing (never over the car, never colliding on a phone).
 import { autoCanvas, pick, maxAbs } from "./index.js";
 import { fmt } from "../format.js";
+import { h, append } from "../dom.js";
 
 function finite(v, d = 0) { return Number.isFinite(v) ? v : d; }
 
@@ -34,6 +36,13 @@ export function vehicleRoll(host, ctx) {
   const loadMax = Math.max(1, ...LOADS.map((s) => (s ? maxAbs(s.values) : 0)));
   const ayMax = AY ? Math.max(0.5, maxAbs(AY.values)) : 1;
   let index = 0;
+  const out = {};
+  const item = (key, label) => { out[key] = h("span.num"); return h("div", h("dt", label), h("dd", out[key])); };
+  append(host, h("dl.anim-readout", { dataset: { testid: "anim-readout" } },
+    item("roll", "roll (left: from behind)"), item("ay", "lateral acceleration"), item("steer", "steer (right: from above)"),
+    item("speed", "speed"), item("loadsLeft", "left tyre loads, front / rear"), item("loadsRight", "right tyre loads, front / rear")),
+  h("p.anim-legend", h("span.swatch", { style: { background: "#ff922b" }, "aria-hidden": "true" }), " front and ",
+    h("span.swatch", { style: { background: "#ffd43b" }, "aria-hidden": "true" }), " rear tyre load bars under each wheel; the yellow line is the path so far."));
 
   function rearView(g, x0, w, H, i) {
     const scale = Math.min(w / (track * 2.2), H / 2.4);
@@ -57,8 +66,7 @@ export function vehicleRoll(host, ctx) {
       g.fillRect(px - barW, groundY + 4, barW, room * Math.max(0, front) / loadMax);
       g.fillStyle = "#ffd43b"; // rear
       g.fillRect(px, groundY + 4, barW, room * Math.max(0, load) / loadMax);
-      g.fillStyle = "#f1f3f5"; g.font = "11px system-ui, sans-serif"; g.textAlign = "center";
-      g.fillText(`${fmt(front / 1000, 3)} / ${fmt(load / 1000, 3)} kN`, px, H - 4);
+      out[side < 0 ? "loadsLeft" : "loadsRight"].textContent = `${fmt(front / 1000, 3)} / ${fmt(load / 1000, 3)} kN`;
     }
     // body, rolled about the roll axis (drawn at a quarter of the CG height), exaggerated
     g.save();
@@ -92,10 +100,8 @@ export function vehicleRoll(host, ctx) {
         g.closePath(); g.fill();
       }
     }
-    g.fillStyle = "#1d2530"; g.textAlign = "left"; g.font = "12px system-ui, sans-serif";
-    g.fillText(`from behind: roll ${fmt(phi * 180 / Math.PI, 3)}° (drawn ×${rollScale})`, x0 + 8, 18);
-    if (AY) g.fillText(`a_y ${fmt(finite(AY.values[i]), 3)} m/s²`, x0 + 8, 34);
-    g.fillText("tyre loads: front (orange) / rear (yellow)", x0 + 8, 50);
+    out.roll.textContent = `${fmt(phi * 180 / Math.PI, 3)}° (drawn ×${rollScale})`;
+    out.ay.textContent = AY ? `${fmt(finite(AY.values[i]), 3)} m/s²` : "–";
   }
 
   function topView(g, x0, w, H, i) {
@@ -137,11 +143,10 @@ export function vehicleRoll(host, ctx) {
       g.fillRect(-ww / 2, -wl / 2, ww, wl);
       g.restore();
     }
-    g.fillStyle = "#1d2530"; g.textAlign = "left"; g.font = "12px system-ui, sans-serif";
     const dl = SFL ? finite(SFL.values[i]) * toRad * 180 / Math.PI : 0;
     const dr = SFR ? finite(SFR.values[i]) * toRad * 180 / Math.PI : 0;
-    g.fillText(`from above: steer FL ${fmt(dl, 3)}°, FR ${fmt(dr, 3)}° (drawn ×${steerScale})`, x0 + 8, 18);
-    if (SPEED) g.fillText(`speed ${fmt(SPEED.values[i], 3)} m/s`, x0 + 8, 34);
+    out.steer.textContent = `FL ${fmt(dl, 3)}°, FR ${fmt(dr, 3)}° (drawn ×${steerScale})`;
+    out.speed.textContent = SPEED ? `${fmt(SPEED.values[i], 3)} m/s` : "–";
   }
 
   function draw(i) {

@@ -357,7 +357,7 @@ function experimentView(ctx, exp) {
         pending = true;
         requestAnimationFrame(() => { pending = false; synced.forEach((d) => setCursor(d, lastT)); });
       }
-    }, { speed: Number(spec.options && spec.options.playback_speed) || 0.25 });
+    }, { speed: Number(spec.options && spec.options.playback_speed), events: [...animationEvents(spec, primary), ...((anim && anim.events) || [])] });
     append(card, player.el);
     toAnimation.hidden = false;
   }
@@ -466,6 +466,33 @@ function experimentView(ctx, exp) {
   })();
   renderRunsList();
   return root;
+}
+
+/**
+ * The moments a lab's animation can jump to (Animation.options.events): {label, metric} is a time a
+ * metric of the run holds (the lock-up); {label, signal} every change of a signal of the animation's
+ * dataset (a gear shift; at most the first 6).
+ */
+export function animationEvents(spec, primary) {
+  const out = [];
+  const ds = (primary.data.datasets || []).find((d) => d.name === spec.dataset);
+  for (const e of (spec.options && spec.options.events) || []) {
+    if (e.metric) {
+      const m = (primary.run.metrics || {})[e.metric];
+      if (m && typeof m.value === "number") out.push({ label: e.label, t: m.value });
+    } else if (e.signal && ds) {
+      const s = (ds.series || []).find((x) => x.name === e.signal);
+      if (!s) continue;
+      let n = 0;
+      for (let i = 1; i < s.values.length && n < 6; i++) {
+        if (s.values[i] !== s.values[i - 1] && s.values[i] !== null && s.values[i - 1] !== null) {
+          out.push({ label: `${e.label} ${fmt(s.values[i - 1])}→${fmt(s.values[i])}`, t: ds.x.values[i] });
+          n += 1;
+        }
+      }
+    }
+  }
+  return out;
 }
 
 /**
