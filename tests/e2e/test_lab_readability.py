@@ -233,6 +233,14 @@ def test_inputs_start_at_the_task_settings_and_words_stay_whole(live_server, new
             cut = t_page.evaluate("() => [...document.querySelectorAll('input[placeholder^=default]')].filter(i => i.scrollWidth > i.clientWidth"
                                   " || i.clientWidth < i.placeholder.length * 6.5).map(i => i.placeholder)")
             assert cut == [], (where, size, cut)
+    # Generate (seconds for a lab whose references simulate): busy at once, a second press ignored
+    t_page.goto(f"{live_server.url}/#/teach/assignments/{aid}/parameters")
+    t_page.wait_for_selector("[data-testid=generate]")
+    busy = t_page.evaluate("() => { const b = document.querySelector('[data-testid=generate]'); b.click();"
+                           " return [b.getAttribute('aria-disabled'), document.querySelector('[data-testid=sets-status]').textContent]; }")
+    assert busy[0] == "true" and busy[1].startswith("Generating"), busy
+    t_page.wait_for_function("() => /Created/.test(document.querySelector('[data-testid=sets-status]').textContent)")
+    assert t_page.locator("[data-testid=generate]").get_attribute("aria-disabled") is None
 
 
 @SIZES
@@ -249,3 +257,54 @@ def test_route_plots_are_to_scale_with_named_legends(live_server, new_page, size
     assert _no_sideways_scroll(page)
     text = view.inner_text()
     assert "null" not in text
+
+
+FRAME = "() => { const c = document.querySelector('[data-testid=anim-3d] canvas'); const u = c.toDataURL(); let h = 0;" \
+        " for (let i = 0; i < u.length; i += 7) h = (h * 31 + u.charCodeAt(i)) | 0; return [h, c.parentElement.dataset.frame]; }"
+
+
+def _open_3d(page, view):
+    view.locator("[data-testid=anim-3d-toggle]").click()
+    page.wait_for_function("() => ['ready', 'failed', 'no-webgl'].includes(document.querySelector('[data-testid=anim-3d]').dataset.state)")
+    return view.locator("[data-testid=anim-3d]").get_attribute("data-state")
+
+
+@pytest.mark.parametrize("size,lab,experiment", [(DESKTOP, "awd-coupling", "split-mu-corner"), (PHONE, "handling-linear", "step-steer")],
+                         ids=["awd-desktop", "handling-phone"])
+def test_animation_plays_at_real_time_multiples_jumps_to_events_and_in_3d(live_server, new_page, size, lab, experiment):
+    page = _student(live_server, new_page, size, lab)
+    view = _run(page, experiment, timeout=180_000)
+    rates = view.locator("[data-testid=anim-rate] option").evaluate_all("os => os.map(o => Number(o.value))")
+    assert {1, 10, 60} <= set(rates)
+    # the numbers and the legend are text under the drawing, not painted over the car
+    canvas = view.locator(".anim-stage canvas").bounding_box()
+    readout = view.locator("[data-testid=anim-readout]").bounding_box()
+    assert readout["y"] >= canvas["y"] + canvas["height"] - 1
+    if lab == "awd-coupling":
+        jump = view.locator("[data-testid=anim-jump]", has_text="split-friction patch")
+        assert jump.count() == 1
+        jump.click()
+        t = float(view.locator(".player").get_attribute("data-time"))
+        assert t > 1.0  # the patch is met well into the run, and the player went there
+        assert "split-friction patch" in view.locator("[data-testid=anim-legend]").inner_text()
+    assert _open_3d(page, view) == "ready"
+    before = page.evaluate(FRAME)
+    view.locator("[data-testid=anim-play]").click()
+    page.wait_for_timeout(1500)
+    view.locator("[data-testid=anim-play]").click()  # pause
+    after = page.evaluate(FRAME)
+    assert after[1] != before[1] and after[0] != before[0], (before, after)  # the frames moved on
+    assert _no_sideways_scroll(page)
+    shot(page, f"anim-3d-{lab}-{size[0]}")
+
+
+def test_the_3d_view_falls_back_to_2d_without_webgl(live_server, new_page):
+    page = _student(live_server, new_page, DESKTOP, "handling-linear")
+    page.add_init_script("""(() => { const get = HTMLCanvasElement.prototype.getContext;
+      HTMLCanvasElement.prototype.getContext = function (kind, ...rest) { return /webgl/.test(kind) ? null : get.call(this, kind, ...rest); }; })()""")
+    page.reload()
+    page.wait_for_selector("[data-testid=experiment-select]")
+    view = _run(page, "step-steer")
+    assert _open_3d(page, view) == "no-webgl"
+    assert view.locator("[data-testid=anim-3d-fallback]").is_visible()
+    assert view.locator(".anim-stage canvas").is_visible()  # the 2D drawing stays

@@ -9,10 +9,12 @@ import { paramForm, paramTable, paramField } from "../forms.js";
 import { drawPlot, setCursor, purge } from "../plots.js";
 import { createPlayer } from "../anim/player.js";
 import { createAnimation, resolve } from "../anim/index.js";
+import { webglAvailable } from "../anim/webgl.js";
 import { diagramView, flowView } from "./diagram.js";
 import { matrixCards, dslinStem } from "./matrices.js";
 import { isStaff } from "../session.js";
 
+const VIEW_3D_KINDS = new Set(["car-route", "vehicle-roll"]); // a car on a road: also drawn in 3D
 const PLOT_POINTS = 6000; // samples per dataset the page draws (GET /runs/{id}/data?max_points=)
 
 const TABS = [
@@ -347,11 +349,13 @@ function experimentView(ctx, exp) {
     const stage = h("div.anim-stage");
     append(card, stage);
     anim = createAnimation(spec.kind, stage, r);
+    let view3d = null;
     const synced = plotDivs.filter((d, i) => plots[i].dataset === spec.dataset && !plots[i].x);
     let pending = false;
     let lastT = null;
     player = createPlayer(r.times, (i, t) => {
       anim.draw(i, t);
+      if (view3d) view3d.draw(i);
       lastT = t;
       if (!pending) {
         pending = true;
@@ -359,6 +363,38 @@ function experimentView(ctx, exp) {
       }
     }, { speed: Number(spec.options && spec.options.playback_speed), events: [...animationEvents(spec, primary), ...((anim && anim.events) || [])] });
     append(card, player.el);
+    if (VIEW_3D_KINDS.has(spec.kind)) {
+      // the same run in 3D, built only when asked for (three.js is loaded then); without WebGL the
+      // 2D drawing above stands alone and the page says so
+      const host3d = h("div.anim-3d-host", { dataset: { testid: "anim-3d" } });
+      const open3d = h("button.btn.small", { type: "button", "aria-expanded": "false", dataset: { testid: "anim-3d-toggle" } }, "Show the 3D view");
+      open3d.addEventListener("click", async () => {
+        if (view3d || host3d.dataset.state) { host3d.hidden = !host3d.hidden; open3d.setAttribute("aria-expanded", String(!host3d.hidden)); return; }
+        open3d.setAttribute("aria-expanded", "true");
+        if (!webglAvailable()) {
+          host3d.dataset.state = "no-webgl";
+          append(host3d, h("p.notice", { dataset: { testid: "anim-3d-fallback" } }, "This browser cannot draw 3D (WebGL is off or missing): the drawing above shows the same run."));
+          return;
+        }
+        host3d.dataset.state = "loading";
+        try {
+          const { createCar3d } = await import("../anim/car3d.js");
+          const v = await createCar3d(host3d, r);
+          if (!anim) { v.destroy(); return; } // the results changed meanwhile
+          view3d = v;
+          view3d.draw(Number(player.el.dataset.index) || 0);
+          host3d.dataset.state = "ready";
+          append(host3d, h("p.anim-legend", "3D: the car from behind, the camera following it; the body's roll and pitch as simulated (not exaggerated), ",
+            "wheels coloured by how hard each tyre works (green grip, red slip), the split-friction patch's halves lighter where the friction is lower."));
+        } catch (e) {
+          host3d.dataset.state = "failed";
+          append(host3d, h("p.error", `The 3D view could not start: ${e.message}`));
+        }
+      });
+      append(card, h("div.anim-3d-row", open3d), host3d);
+      const prevDestroy = anim.destroy;
+      anim.destroy = () => { if (prevDestroy) prevDestroy(); if (view3d) view3d.destroy(); view3d = null; };
+    }
     toAnimation.hidden = false;
   }
 
