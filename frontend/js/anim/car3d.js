@@ -83,10 +83,10 @@ export async function createCar3d(host, ctx) {
   const camera = new THREE.PerspectiveCamera(50, 2, 0.1, 600);
 
   // world (x, y) -> three (x, 0, -y): y up in three, so the road is the x-z plane
-  const grass = new THREE.Mesh(new THREE.PlaneGeometry(4000, 4000), new THREE.MeshLambertMaterial({ color: 0x9fbf8a }));
+  const grass = new THREE.Mesh(new THREE.PlaneGeometry(800, 800), new THREE.MeshLambertMaterial({ color: 0x9fbf8a }));
   grass.rotation.x = -Math.PI / 2;
   scene.add(grass);
-  const grid = new THREE.GridHelper(2000, 400, 0x7f9f6e, 0x8fb07c);
+  const grid = new THREE.GridHelper(400, 80, 0x7f9f6e, 0x8fb07c);
   grid.position.y = 0.005;
   scene.add(grid);
 
@@ -184,6 +184,10 @@ export async function createCar3d(host, ctx) {
     const y = fin(Y[i]);
     const psi = fin(PSI[i]);
     car.position.set(x, 0, -y);
+    // the ground goes with the car (a route may lie kilometres from the origin), on whole grid cells
+    // so the grid lines stay put under the car
+    grass.position.set(Math.round(x / 5) * 5, 0, -Math.round(y / 5) * 5);
+    grid.position.set(grass.position.x, 0.005, grass.position.z);
     car.rotation.y = psi;
     body.rotation.x = ROLL ? fin(ROLL[i]) * deg : 0;
     body.rotation.z = PITCH ? -fin(PITCH[i]) * deg : 0;
