@@ -134,7 +134,7 @@ def test_lab_detail_for_a_teacher_has_everything(client, teacher):
     assert exp["signals"] == [{"name": "z", "unit": "m", "label": "body travel"}]
     assert exp["metrics"] == [{"name": "peak", "unit": "m", "label": "peak travel"}]
     assert exp["plots"] == [{"id": "travel", "title": "Body travel", "dataset": "time", "x": None, "y": ["z"],
-                             "y2": ["a"], "log_x": False, "log_y": True, "mode": "lines"}]
+                             "y2": ["a"], "log_x": False, "log_y": True, "mode": "lines", "labels": {}}]
     assert exp["animation"] == {"kind": "quarter-car", "dataset": "time", "signals": {"body": "z"},
                                 "options": {"scale": 2.0}}
 
