@@ -298,13 +298,16 @@ export function labelFigure(div, label) {
  * names on the axes. m: {name, rows, cols, values}.
  */
 export function buildHeatmap(m, opts = {}) {
-  const values = m.values || [];
+  // entries below 1e-12 of the largest are a difference quotient's rounding: zero, not a colour
+  const raw = m.values || [];
+  const biggest = Math.max(0, ...raw.flat().filter((v) => typeof v === "number").map(Math.abs));
+  const values = raw.map((row) => row.map((v) => (typeof v === "number" && Math.abs(v) < biggest * 1e-12 ? 0 : v)));
   const abs = values.flat().filter((v) => typeof v === "number" && v !== 0).map(Math.abs);
   const lo = abs.length ? Math.floor(Math.log10(Math.min(...abs))) : 0;
   const hi = abs.length ? Math.ceil(Math.log10(Math.max(...abs))) : 1;
   const span = Math.max(1, hi - lo + 1);
   const z = values.map((row) => row.map((v) => (typeof v !== "number" ? null : v === 0 ? 0 : Math.sign(v) * (Math.log10(Math.abs(v)) - lo + 1))));
-  const text = values.map((row) => row.map((v) => fmt(v, 6)));
+  const text = raw.map((row) => row.map((v) => fmt(v, 6)));
   const step = Math.max(1, Math.ceil(span / 4));
   const ticks = [];
   for (let k = span; k >= 1; k -= step) ticks.push(k);
