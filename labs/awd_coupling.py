@@ -709,14 +709,16 @@ METRICS = [MetricSpec("engine_work", "kJ", "engine work")] + [
     MetricSpec("speed_rms_error_equal_tracking", "km/h"), MetricSpec("distance_error_at_rejoin", "m")] + [MetricSpec(n, u) for n, u, _ in SPLIT_METRICS]
 
 LOSS_POWERS = [f"P_{n}" for n in LOSS_NAMES]
+ROUTE_LABELS = {"y": "car's path", "route_y": "route (lane centre)"}
 PLOTS_CYCLE = [
     Plot("speed", "Speed and reference over the cycle", "time", ["speed", "speed_ref"]),
     Plot("coupling_speeds", "Coupling input and output speed (paper fig. 10)", "time",
          ["prop_front_speed", "prop_rear_speed"], y2=["prop_speed_difference"]),
     Plot("coupling_torque", "Coupling torque", "time", ["coupling_torque", "coupling_capacity"]),
-    Plot("loss_powers", "Loss powers (stacked)", "time", LOSS_POWERS),
+    Plot("loss_powers", "Loss powers (stacked)", "time", LOSS_POWERS, mode="stacked"),
     Plot("energies", "Cumulative energy per part", "time", [f"E_{n}" for n in ENERGY_NAMES]),
-    Plot("route", "Route (x-y) and the car's path", "time", ["y", "route_y"], x="x"),
+    Plot("energy_parts", "Energy lost per part over the cycle", "time", [f"E_{n}" for n in LOSS_NAMES], mode="bars"),
+    Plot("route", "Route (x-y) and the car's path", "time", ["y", "route_y"], x="x", labels=ROUTE_LABELS),
 ]
 PLOTS_CORNER = [
     Plot("coupling_speeds", "Coupling input and output speed on split friction (paper fig. 10)", "time",
@@ -729,7 +731,7 @@ PLOTS_CORNER = [
     Plot("yaw", "Yaw rate, body slip angle, lateral deviation", "time", ["yaw_rate", "body_slip_angle"],
          y2=["lateral_deviation"]),
     Plot("speed", "Speed and reference", "time", ["speed", "speed_ref"]),
-    Plot("route", "Path through the corner", "time", ["y", "route_y"], x="x"),
+    Plot("route", "Path through the corner", "time", ["y", "route_y"], x="x", labels=ROUTE_LABELS),
 ]
 ANIMATION = Animation(
     kind="car-route", dataset="time",
@@ -737,7 +739,8 @@ ANIMATION = Animation(
              **{f"slip_{w}": f"slip_{w}" for w in WHEELS}, **{f"torque_{w}": f"drive_torque_{w}" for w in WHEELS},
              "speed": "speed", "coupling_torque": "coupling_torque"},
     options={"route_dataset": "route", "route_x": "route_x", "route_y": "route_y", "patch_dataset": "patch",
-             "length": 4.4, "width": 1.8, "wheelbase": 2.65, "track": 1.55})
+             "length": 4.4, "width": 1.8, "wheelbase": 2.65, "track": 1.55,
+             "events": [{"label": "gear shift", "signal": "gear"}]})
 
 LAB = Lab(
     id="awd-coupling",
@@ -779,15 +782,21 @@ LAB = Lab(
     ],
     tasks=TASKS,
     text_file=TEXTS_DIR / "awd-coupling.md",
+    parts=ENERGY_NAMES,  # each part one colour in the power, energy and bar plots
     diagram=[
-        {"id": "engine", "kind": "Engine", "label": "engine: full-load torque over speed, idle 85 rad/s"},
-        {"id": "gearbox", "kind": "Gearbox", "label": "gearbox i_g (5 gears, shift schedule), eta_g"},
-        {"id": "front_diff", "kind": "OpenDifferential", "label": "front differential i_f, eta_f (open)"},
-        {"id": "ptu", "kind": "IdealGear", "label": "power take-off (ratio i_r) to the front propshaft"},
-        {"id": "coupling", "kind": "Coupling", "label": "coupling: off / on demand (T_pre + k_w max(|dw| - dw_0, 0)^n, lag tau_p) / locked; "
-                                                        "plates in series with the shafts' compliance"},
-        {"id": "rear_diff", "kind": "OpenDifferential", "label": "rear differential i_r, eta_r (open)"},
-        {"id": "wheels", "kind": "Wheel", "label": "four wheels: inertia, Magic Formula tyres with relaxation"},
+        {"id": "engine", "kind": "Engine", "label": "engine: full-load torque over speed, idle 85 rad/s", "to": "gearbox"},
+        {"id": "gearbox", "kind": "Gearbox", "label": "gearbox i_g (5 gears, shift schedule), eta_g", "to": "front_diff"},
+        {"id": "front_diff", "kind": "OpenDifferential", "label": "front differential i_f, eta_f (open)",
+         "to": "front_wheels,ptu"},
+        {"id": "front_wheels", "kind": "Wheel", "label": "front wheels: inertia, Magic Formula tyres", "to": "body"},
+        {"id": "ptu", "kind": "IdealGear", "label": "power take-off (ratio i_r): front propshaft w_pf", "to": "coupling"},
+        {"id": "coupling", "kind": "Coupling", "label": "coupling: off / on demand (T_pre + k_w max(|dw| - dw_0, 0)^n, "
+                                                        "lag tau_p) / locked; plates in series with the shafts' compliance",
+         "to": "rear_diff"},
+        {"id": "rear_diff", "kind": "OpenDifferential", "label": "rear propshaft w_pr, rear differential i_r, eta_r (open)",
+         "to": "rear_wheels"},
+        {"id": "rear_wheels", "kind": "Wheel", "label": "rear wheels: inertia, Magic Formula tyres with relaxation",
+         "to": "body"},
         {"id": "body", "kind": "Body", "label": "planar body: x, y, yaw; load transfer; drag"},
     ],
 )

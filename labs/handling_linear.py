@@ -71,6 +71,10 @@ class HandlingParameters(ParameterSet):
         return self
 
 
+# a yaw-rate gain is yaw rate per steering-wheel angle: (rad/s)/rad, not the bare 1/s it reduces to
+YAW_GAIN_UNIT = "(rad/s)/rad"
+
+
 def car_parameters(p: HandlingParameters, road_mu: float = 1.0, off: tuple[str, ...] = ()) -> CarParameters:
     """The model's car for a parameter set, with the effects named in ``off`` switched off (a model variant)."""
     return variant(CarParameters(wheelbase=p.wheelbase, sprung_mass=p.sprung_mass, sprung_yaw_inertia=p.sprung_yaw_inertia,
@@ -448,7 +452,7 @@ def run_linearise(p: HandlingParameters, i: LineariseInputs, progress) -> Result
         metrics={
             "trim_residual": _trim_metric(op),
             "states": Metric(int(sys.nstates), "-", "number of states"),
-            "yaw_rate_gain": Metric(float(gain[0, 0]), "1/s", "steady-state yaw rate / steering-wheel angle (D - C A^-1 B)"),
+            "yaw_rate_gain": Metric(float(gain[0, 0]), YAW_GAIN_UNIT, "steady-state yaw rate / steering-wheel angle (D - C A^-1 B)"),
             "lateral_acceleration_gain": Metric(float(gain[1, 0]), "m/s^2/rad",
                                                 "steady-state lateral acceleration / steering-wheel angle"),
             "yaw_rate_delay": Metric(1e3 * float(low_frequency_delay(sys)[0, 0]), "ms",
@@ -503,8 +507,8 @@ def run_bicycle(p: HandlingParameters, i: BicycleInputs, progress) -> Result:
             1e3 * float(low_frequency_delay(lin)[0, 0] - low_frequency_delay(bs)[0, 0]), "ms",
             f"the complex model's low-frequency yaw-rate group delay minus the bicycle's at {v:g} m/s "
             "(the extra phase lag per rad/s, at low frequency)")
-        res.metrics[f"bicycle_yaw_rate_gain_{tag}"] = Metric(g_b, "1/s", f"bicycle steady-state yaw-rate gain at {v:g} m/s")
-        res.metrics[f"complex_yaw_rate_gain_{tag}"] = Metric(g_c, "1/s", f"complex model's yaw-rate gain at {v:g} m/s")
+        res.metrics[f"bicycle_yaw_rate_gain_{tag}"] = Metric(g_b, YAW_GAIN_UNIT, f"bicycle steady-state yaw-rate gain at {v:g} m/s")
+        res.metrics[f"complex_yaw_rate_gain_{tag}"] = Metric(g_c, YAW_GAIN_UNIT, f"complex model's yaw-rate gain at {v:g} m/s")
         res.metrics[f"max_magnitude_difference_below_1_{tag}"] = Metric(
             dmag, "dB", f"largest |yaw-rate magnitude difference| below 1 rad/s at {v:g} m/s",
             "" if dmag is not None else "the frequency range starts above 1 rad/s")
@@ -521,15 +525,14 @@ def run_bicycle(p: HandlingParameters, i: BicycleInputs, progress) -> Result:
             f"(the same 1.75 % error as {PHASE_DEPARTURE_DEG:g} deg of phase) at {v:g} m/s",
             "" if mag_dep is not None else "the magnitudes stay together over the range")
         rows.append([v, g_b, g_c, dmag, part])
-        if n == 0:
-            res.matrices += _state_space_matrices(bs, f"bicycle {v:g} m/s")
+        res.matrices += _state_space_matrices(bs, f"bicycle {v:g} m/s")
         progress((n + 1) / len(i.speeds))
     res.metrics["stability_factor"] = Metric(bike.stability_factor(), "s^2/m^2", "stability factor K of the bicycle")
     vch = bike.characteristic_speed()
     res.metrics["characteristic_speed"] = Metric(vch, "m/s", "characteristic speed 1/sqrt(K)",
                                                  "" if vch else "K <= 0: the bicycle is not understeered")
     res.tables.append(Table("speeds", ["speed", "bicycle_gain", "complex_gain", "max_dmag_below_1", "phase_parting"],
-                            ["m/s", "1/s", "1/s", "dB", "rad/s"], rows))
+                            ["m/s", YAW_GAIN_UNIT, YAW_GAIN_UNIT, "dB", "rad/s"], rows))
     return res
 
 
@@ -619,8 +622,9 @@ def linearise_points(p: HandlingParameters, i: LineariseInputs) -> int:
 
 def bicycle_points(p: HandlingParameters, i: BicycleInputs) -> int:
     n_bike = len(BICYCLE_STATES)
-    per_speed = 2 * i.points * BODE_COLUMNS + _pole_points(N_STATES) + _pole_points(n_bike)  # complex and bicycle
-    return len(i.speeds) * per_speed + _state_space_points(n_bike, 1, VEHICLE_OUTPUTS)  # the first speed's bicycle
+    per_speed = (2 * i.points * BODE_COLUMNS + _pole_points(N_STATES) + _pole_points(n_bike)  # complex and bicycle
+                 + _state_space_points(n_bike, 1, VEHICLE_OUTPUTS))  # the bicycle's state space at each speed
+    return len(i.speeds) * per_speed
 
 
 def driver_loop_points(p: HandlingParameters, i: DriverLoopInputs) -> int:
@@ -767,7 +771,7 @@ LAB = Lab(
                    description="Trim straight ahead at a speed, linearise (central differences with step control), "
                                "eigenvalues, Bode diagrams of yaw rate and lateral acceleration, dslin.mat.",
                    inputs=LineariseInputs, run=run_linearise, output_points=linearise_points, output_inputs=("points",),
-                   metrics=[MetricSpec("trim_residual", "-"), MetricSpec("yaw_rate_gain", "1/s"),
+                   metrics=[MetricSpec("trim_residual", "-"), MetricSpec("yaw_rate_gain", YAW_GAIN_UNIT),
                             MetricSpec("lateral_acceleration_gain", "m/s^2/rad")],
                    plots=_BODE_YAW + _BODE_AY + [_POLES]),
         Experiment(id="straight-ahead", title="Straight ahead",
@@ -809,7 +813,7 @@ LAB = Lab(
                                y=["road_wheel_angle_fl", "road_wheel_angle_fr", "road_wheel_angle_rl", "road_wheel_angle_rr"]),
                           Plot(id="loads", title="Tyre normal forces", dataset="time",
                                y=[f"normal_force_{w}" for w in WHEELS]),
-                          Plot(id="path", title="Path", dataset="time", x="x", y=["y"])],
+                          Plot(id="path", title="Path", dataset="time", x="x", y=["y"], labels={"y": "car's path"})],
                    animation=Animation(kind="vehicle-roll", dataset="time",
                                        signals={"x": "x", "y": "y", "yaw": "heading", "roll": "roll_angle",
                                                 "steer_fl": "road_wheel_angle_fl", "steer_fr": "road_wheel_angle_fr",

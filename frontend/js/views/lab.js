@@ -9,10 +9,13 @@ import { paramForm, paramTable, paramField } from "../forms.js";
 import { drawPlot, setCursor, purge } from "../plots.js";
 import { createPlayer } from "../anim/player.js";
 import { createAnimation, resolve } from "../anim/index.js";
-import { diagramView } from "./diagram.js";
+import { webglAvailable } from "../anim/webgl.js";
+import { diagramView, flowView } from "./diagram.js";
+import { matrixCards, dslinStem } from "./matrices.js";
 import { isStaff } from "../session.js";
 import { modelEditorLink, modelTaskBody } from "../editor/links.js"; // the model editor (issue 23)
 
+const VIEW_3D_KINDS = new Set(["car-route", "vehicle-roll"]); // a car on a road: also drawn in 3D
 const PLOT_POINTS = 6000; // samples per dataset the page draws (GET /runs/{id}/data?max_points=)
 
 const TABS = [
@@ -106,9 +109,13 @@ export function labPage(ctx) {
     }
     if (!built[id]) { built[id] = true; builders[id](); }
     document.dispatchEvent(new CustomEvent("vdlab:tab", { detail: { tab: id } }));
-    window.dispatchEvent(new Event("resize")); // plots drawn while hidden get their size
+    window.dispatchEvent(new Event("resize")); // plots drawn while hidden get their size (and equations their names)
   }
   select(tabId);
+  // a display equation wider than its box scrolls sideways: the keyboard reaches it and it has a name
+  const onResize = () => requestAnimationFrame(() => nameScrollingEquations(page));
+  window.addEventListener("resize", onResize);
+  onLeave(() => window.removeEventListener("resize", onResize));
   handleSubroutes((path) => {
     const prefix = ctx.base.slice(1);
     if (!path.startsWith(prefix + "/") && path !== prefix) return false;
@@ -117,7 +124,25 @@ export function labPage(ctx) {
     select(rest || "explore");
     return true;
   });
-  return h("div.lab-page", { dataset: { lab: lab.id } }, head, tablist, ...TABS.map((t) => panels[t.id]));
+  const page = h("div.lab-page", { dataset: { lab: lab.id } }, head, tablist, ...TABS.map((t) => panels[t.id]));
+  setTimeout(onResize, 0); // once the page is in the document and laid out
+  return page;
+}
+
+/** Display equations that scroll (wider than the screen): focusable, a region named "Equation". */
+export function nameScrollingEquations(root) {
+  for (const eq of root.querySelectorAll(".katex-display")) {
+    const scrolls = eq.scrollWidth > eq.clientWidth + 1;
+    if (scrolls && !eq.hasAttribute("tabindex")) {
+      eq.tabIndex = 0;
+      eq.setAttribute("role", "region");
+      eq.setAttribute("aria-label", "Equation (scrolls sideways)");
+    } else if (!scrolls && eq.getAttribute("role") === "region") {
+      eq.removeAttribute("tabindex");
+      eq.removeAttribute("role");
+      eq.removeAttribute("aria-label");
+    }
+  }
 }
 
 /** The lab text's "Teachers" section (the server sends it to staff only), folded. */
@@ -141,9 +166,19 @@ function buildExplore(panel, lab) {
   const texts = lab.texts || {};
   const text = h("div.prose");
   renderMarkdown(text, [texts.intro, texts.explore].filter(Boolean).join("\n\n") || lab.summary || "");
-  append(panel, h("div.explore-grid",
+  // a ```diagram block in the text is where the lab's diagram is drawn (its words are the caption);
+  // otherwise the diagram stands beside the text
+  const spots = [...text.querySelectorAll("pre > code.language-diagram")];
+  const hasDiagram = lab.diagram && lab.diagram.length;
+  for (const code of spots) {
+    const caption = code.textContent.trim();
+    code.parentElement.replaceWith(hasDiagram
+      ? h("figure.diagram-figure", { dataset: { testid: "text-diagram" } }, flowView(lab.diagram, caption), caption ? h("figcaption.hint", caption) : null)
+      : h("p", caption));
+  }
+  append(panel, h(spots.length || !hasDiagram ? "div.explore-grid.single" : "div.explore-grid",
     h("article.card", text),
-    lab.diagram && lab.diagram.length ? h("aside.card", h("h2", "The model"), diagramView(lab.diagram),
+    hasDiagram && !spots.length ? h("aside.card", h("h2", "The model"), diagramView(lab.diagram),
       h("p.hint", "The components of the model and how they connect.")) : null));
 }
 
@@ -198,7 +233,12 @@ function experimentView(ctx, exp) {
   // An object input (the driveline builder's model document) has no form field: it is built in the
   // model editor (issue 23); a run from here sends its default, untouched.
   const objectInputs = (exp.inputs || []).filter((s) => s.type === "object");
-  const inputsForm = paramForm((exp.inputs || []).filter((s) => s.type !== "object"), { prefix: "inputs" });
+  const formInputs = (exp.inputs || []).filter((s) => s.type !== "object");
+  // a student's experiment starts at the assignment's task settings where a task names one (the
+  // teacher's task speed for "speed"), so the first run answers the task's question, not another
+  const fromTasks = graded ? taskSettingDefaults(formInputs, me.parameters || []) : {};
+  const inputsForm = paramForm(formInputs, { prefix: "inputs",
+    values: Object.keys(fromTasks).length ? Object.fromEntries(Object.entries(fromTasks).map(([k, v]) => [k, v.value])) : undefined });
   linkSweepUnit(inputsForm, exp, lab);
   noteSweepTotal(inputsForm, exp, lab);
   const runBtn = h("button.btn.primary.run", { type: "submit", dataset: { testid: "run" } }, "Run");
@@ -215,6 +255,10 @@ function experimentView(ctx, exp) {
   const form = h("form.card.inputs-card", { novalidate: true },
     h("h2", exp.title || humanize(exp.id)),
     exp.description ? renderMarkdown(h("div.hint"), exp.description) : null,
+    Object.keys(fromTasks).length ? h("p.notice.task-defaults", { dataset: { testid: "task-defaults" } },
+      "Set to your assignment's task settings: ",
+      Object.entries(fromTasks).map(([k, v], i) => `${i ? ", " : ""}${humanize(k).toLowerCase()} ${withUnit(v.value, v.unit)} (${humanize(v.param).toLowerCase()})`).join(""),
+      ". Change them to explore; the tasks ask about these.") : null,
     inputsForm.el,
     objectInputs.length ? h("p.hint", { dataset: { testid: "example-model-note" } }, "Run simulates the lab's example model; build your own in the model editor (the button above).") : null,
     h("div.run-row", runBtn, progress, status, toAnimation), err);
@@ -226,12 +270,13 @@ function experimentView(ctx, exp) {
   const runs = [];         // Run objects, newest first
   const selected = new Set();
   const dataCache = new Map();
-  let plotDivs = [];
+  let plotDivs = [];       // the declared plots, in order
+  let heatDivs = [];       // the matrices' heatmaps
   let anim = null;
   let player = null;
   let left = false;        // the page changed: stop following runs
   let running = false;     // a run started here is being followed (Run is inert meanwhile)
-  onLeave(() => { left = true; if (player) player.destroy(); if (anim && anim.destroy) anim.destroy(); plotDivs.forEach(purge); });
+  onLeave(() => { left = true; if (player) player.destroy(); if (anim && anim.destroy) anim.destroy(); plotDivs.forEach(purge); heatDivs.forEach(purge); });
 
   function runLabel(r) {
     return `#${r.id}`;
@@ -239,7 +284,8 @@ function experimentView(ctx, exp) {
   function runTitle(r) {
     // A switch reads as its name when on and is left out when off ("Flexible shaft", never
     // "Flexible shaft false").
-    const parts = Object.entries(r.inputs || {}).filter(([, v]) => v !== false && !(v && typeof v === "object" && !Array.isArray(v))).map(([k, v]) => {
+    const parts = Object.entries(r.inputs || {}).filter(([, v]) => v !== false && v !== null && v !== undefined
+      && !(typeof v === "object" && !Array.isArray(v))).map(([k, v]) => {
       const spec = (exp.inputs || []).find((s) => s.name === k);
       if (v === true) return humanize(k);
       const val = typeof v === "number" ? fmt(v) : Array.isArray(v) ? v.map((x) => fmt(x)).join(", ") : String(v);
@@ -270,7 +316,9 @@ function experimentView(ctx, exp) {
     anim = null;
     toAnimation.hidden = true;
     plotDivs.forEach(purge);
+    heatDivs.forEach(purge);
     plotDivs = [];
+    heatDivs = [];
     clear(results);
     if (!chosen.length) return;
     const datas = await Promise.all(chosen.map(loadData));
@@ -288,7 +336,9 @@ function experimentView(ctx, exp) {
     else if (metricCount > 6) append(results, metricsCard, dl);
     else append(results, h("div.two-col", metricsCard, dl));
     for (const t of tables) append(results, tableCard(t, exp, lab));
-    for (const m of primary.data.matrices || []) append(results, matrixCard(m));
+    const mats = matrixCards(primary.run, primary.data.matrices || []);
+    append(results, mats.cards);
+    heatDivs = mats.plots;
     if ((primary.run.messages || []).length) append(results, h("div.notice", primary.run.messages.map((m) => renderInline(h("p"), m))));
     const plots = exp.plots && exp.plots.length ? exp.plots : defaultPlots(primary.data);
     for (const p of plots) {
@@ -297,7 +347,7 @@ function experimentView(ctx, exp) {
       plotDivs.push(div);
     }
     // draw once every card is in place, so each plot gets its final width
-    await Promise.all(plots.map((p, k) => drawPlot(plotDivs[k], p, overlay)));
+    await Promise.all([...plots.map((p, k) => drawPlot(plotDivs[k], p, overlay, { parts: lab.parts })), ...mats.cards.map((c) => c.draw())]);
     if (exp.animation) buildAnimation(animCard, exp.animation, primary, plots);
   }
   function buildAnimation(card, spec, primary, plots) {
@@ -307,18 +357,52 @@ function experimentView(ctx, exp) {
     const stage = h("div.anim-stage");
     append(card, stage);
     anim = createAnimation(spec.kind, stage, r);
+    let view3d = null;
     const synced = plotDivs.filter((d, i) => plots[i].dataset === spec.dataset && !plots[i].x);
     let pending = false;
     let lastT = null;
     player = createPlayer(r.times, (i, t) => {
       anim.draw(i, t);
+      if (view3d) view3d.draw(i);
       lastT = t;
       if (!pending) {
         pending = true;
         requestAnimationFrame(() => { pending = false; synced.forEach((d) => setCursor(d, lastT)); });
       }
-    }, { speed: Number(spec.options && spec.options.playback_speed) || 0.25 });
+    }, { speed: Number(spec.options && spec.options.playback_speed), events: [...animationEvents(spec, primary), ...((anim && anim.events) || [])] });
     append(card, player.el);
+    if (VIEW_3D_KINDS.has(spec.kind)) {
+      // the same run in 3D, built only when asked for (three.js is loaded then); without WebGL the
+      // 2D drawing above stands alone and the page says so
+      const host3d = h("div.anim-3d-host", { dataset: { testid: "anim-3d" } });
+      const open3d = h("button.btn.small", { type: "button", "aria-expanded": "false", dataset: { testid: "anim-3d-toggle" } }, "Show the 3D view");
+      open3d.addEventListener("click", async () => {
+        if (view3d || host3d.dataset.state) { host3d.hidden = !host3d.hidden; open3d.setAttribute("aria-expanded", String(!host3d.hidden)); return; }
+        open3d.setAttribute("aria-expanded", "true");
+        if (!webglAvailable()) {
+          host3d.dataset.state = "no-webgl";
+          append(host3d, h("p.notice", { dataset: { testid: "anim-3d-fallback" } }, "This browser cannot draw 3D (WebGL is off or missing): the drawing above shows the same run."));
+          return;
+        }
+        host3d.dataset.state = "loading";
+        try {
+          const { createCar3d } = await import("../anim/car3d.js");
+          const v = await createCar3d(host3d, r);
+          if (!anim) { v.destroy(); return; } // the results changed meanwhile
+          view3d = v;
+          view3d.draw(Number(player.el.dataset.index) || 0);
+          host3d.dataset.state = "ready";
+          append(host3d, h("p.anim-legend", "3D: the car from behind, the camera following it; the body's roll and pitch as simulated (not exaggerated), ",
+            "wheels coloured by how hard each tyre works (green grip, red slip), the split-friction patch's halves lighter where the friction is lower."));
+        } catch (e) {
+          host3d.dataset.state = "failed";
+          append(host3d, h("p.error", `The 3D view could not start: ${e.message}`));
+        }
+      });
+      append(card, h("div.anim-3d-row", open3d), host3d);
+      const prevDestroy = anim.destroy;
+      anim.destroy = () => { if (prevDestroy) prevDestroy(); if (view3d) view3d.destroy(); view3d = null; };
+    }
     toAnimation.hidden = false;
   }
 
@@ -429,6 +513,56 @@ function experimentView(ctx, exp) {
   return root;
 }
 
+/**
+ * The moments a lab's animation can jump to (Animation.options.events): {label, metric} is a time a
+ * metric of the run holds (the lock-up); {label, signal} every change of a signal of the animation's
+ * dataset (a gear shift; at most the first 6).
+ */
+export function animationEvents(spec, primary) {
+  const out = [];
+  const ds = (primary.data.datasets || []).find((d) => d.name === spec.dataset);
+  for (const e of (spec.options && spec.options.events) || []) {
+    if (e.metric) {
+      const m = (primary.run.metrics || {})[e.metric];
+      if (m && typeof m.value === "number") out.push({ label: e.label, t: m.value });
+    } else if (e.signal && ds) {
+      const s = (ds.series || []).find((x) => x.name === e.signal);
+      if (!s) continue;
+      let n = 0;
+      for (let i = 1; i < s.values.length && n < 6; i++) {
+        if (s.values[i] !== s.values[i - 1] && s.values[i] !== null && s.values[i - 1] !== null) {
+          out.push({ label: `${e.label} ${fmt(s.values[i - 1])}→${fmt(s.values[i])}`, t: ds.x.values[i] });
+          n += 1;
+        }
+      }
+    }
+  }
+  return out;
+}
+
+/**
+ * {input name: {value, unit, param}} for the inputs a task setting of the student's parameters fixes:
+ * parameter "task_speed" sets input "speed", "task_steering_angle" sets "steering_wheel_angle" (the
+ * parameter's words after "task", in order, among the input's), "task_driver_lag" sets "driver_lag";
+ * only where both are numbers in the same unit.
+ */
+export function taskSettingDefaults(inputs, parameters) {
+  const out = {};
+  const tasks = parameters.filter((p) => /^task_/.test(p.name) && typeof p.value === "number");
+  for (const spec of inputs) {
+    if (spec.type !== "number" && spec.type !== "integer") continue;
+    const words = spec.name.split("_");
+    const match = tasks.find((p) => {
+      const want = p.name.slice(5).split("_");
+      let k = 0;
+      for (const w of words) if (w === want[k]) k += 1;
+      return k === want.length && words.includes(want[want.length - 1]) && (p.unit || "-") === (spec.unit || "-");
+    });
+    if (match) out[spec.name] = { value: match.value, unit: spec.unit, param: match.name };
+  }
+  return out;
+}
+
 function defaultPlots(data) {
   // A lab that declares no plots still gets one figure per dataset.
   return (data.datasets || []).filter((d, i, all) => all.findIndex((x) => x.name === d.name) === i)
@@ -489,7 +623,7 @@ function downloads(exp, primary) {
   const matRow = !matrices.length ? null : h("li", h("span.muted", "MATLAB: "),
     systems.length
       ? systems.map((sys, k) => [k ? " " : null, link(`/runs/${run.id}/data?format=mat${sys ? `&system=${encodeURIComponent(sys)}` : ""}`,
-        `dslin.mat${sys ? ` (${sys})` : ""}`, `mat-${k}`)])
+        `${dslinStem(sys)}.mat`, `mat-${k}`)])
       : link(`/runs/${run.id}/data?format=mat`, "matrices (.mat)", "mat-0"));
   return h("section.card.downloads", h("h2", "Download"), h("p.hint", `Run #${run.id}.`),
     h("ul.plain", rows,
@@ -550,12 +684,6 @@ function noteSweepTotal(form, exp, lab) {
   if (!duration || !max || !form.fields.some((f) => f.spec.type === "array")) return;
   duration.hintEl.append(` A sweep simulates every value: number of values × duration ≤ ${fmt(max)} s in total.`);
   duration.hintEl.dataset.testid = "sweep-total";
-}
-
-function matrixCard(m) {
-  return h("section.card", h("h2", `Matrix ${m.name}`), h("div.table-wrap", h("table.data.matrix",
-    h("thead", h("tr", h("th"), (m.cols || []).map((c) => h("th", { scope: "col" }, c)))),
-    h("tbody", (m.values || []).map((row, i) => h("tr", h("th", { scope: "row" }, (m.rows || [])[i] ?? i), row.map((v) => h("td.num", fmt(v)))))))));
 }
 
 // ----------------------------------------------------------------------------------- Evaluate
