@@ -88,7 +88,7 @@ def _start_again(sessionmaker_: sessionmaker[Session], settings: Settings, execu
         lab = get_lab(o.lab_id)
         experiment = lab.experiment(o.experiment_id)
         payload = make_payload(o.id, lab, experiment.id, o.parameters or {}, o.inputs or {},
-                               settings.max_output_points, user_id=o.user_id)
+                               settings.max_output_points, owner=o.user_id)
         executor.start(o.id, payload, getattr(experiment, "wall_time_s", None))
     except (LabError, ExecutorUnavailable) as exc:
         store_outcome(sessionmaker_, o.id, {"status": STATUS_FAILED, "finished_at": utcnow(),
