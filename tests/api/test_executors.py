@@ -91,7 +91,7 @@ def test_start_up_takes_over_only_the_runs_of_owners_that_stopped_beating(databa
         assert rows[ids[3]].error == retried_out_message(2) and rows[ids[3]].finished_at
         # the stale instance is forgotten, the live one kept
         assert {i.id for i in db.scalars(select(ServiceInstance))} == {"live", "me"}
-    assert [(run_id, p["lab"], p["user_id"]) for run_id, p in executor.started] == \
+    assert [(run_id, p["lab"], p["owner"]) for run_id, p in executor.started] == \
         [(ids[2], "clutch-start", user.id), (ids[4], "clutch-start", user.id)]
 
 
