@@ -192,6 +192,27 @@ async def draw_once(lab: Lab, secret: str, assignment: Assignment, student_id: i
     return await asyncio.shield(shared)  # one asker giving up does not cancel the others' draw
 
 
+def is_stale(lab: Lab, row: ParameterSetRow) -> bool:
+    """The set's reference answers were computed by an older version of the lab's model (a version change
+    moves the answers: awd-coupling 3's coupling law, say), so grading against them would be wrong."""
+    return row.model_version != lab.version
+
+
+def store_refreshed_answers(db: Session, assignment: Assignment, row: ParameterSetRow, lab: Lab,
+                            answers: dict[str, Any]) -> ParameterSetRow:
+    """Store ``answers`` (the current model's, for the set's unchanged values) on a stale set, audited with
+    the old answers and version; a set another request refreshed meanwhile is left as it is."""
+    row = lock_parameter_set(db, row)
+    if not is_stale(lab, row):
+        return row
+    old_version = row.model_version
+    before = _apply(row, lab, dict(row.values), row.source, answers)
+    audit(db, None, "parameters.references_recomputed", assignment, row.student_id,
+          {"from_version": old_version, "to_version": lab.version, "before": before["reference_answers"]})
+    db.flush()
+    return row
+
+
 def lock_parameter_set(db: Session, row: ParameterSetRow) -> ParameterSetRow:
     """The row again, locked until the caller's transaction ends, with what is committed now.
 

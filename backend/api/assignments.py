@@ -25,7 +25,7 @@ from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
 import labs
-from backend import accounts, admission, exports, grading, grading_models, params
+from backend import accounts, admission, exports, grading, grading_models, params, reference_pool
 from backend.db.tables import Assignment, AuditEntry, Membership, ParameterSetRow, Submission, User
 from backend.deps import DB, MAX_ID, CurrentUser, IdPath, get_assignment_for, get_course_for, is_staff
 from backend.api.labs import TaskOut, task_out
@@ -517,6 +517,17 @@ async def my_parameter_set(assignment_id: IdPath, request: Request, user: Curren
             return stored
 
         row = await run_in_threadpool(store)
+    elif params.is_stale(lab, row):  # answers of an older model version: recomputed once, before any grading
+        values = dict(row.values)
+        answers = await admission.without_slot(request.state,
+                                               run_in_threadpool(reference_pool.reference_answers, lab, values))
+
+        def refresh() -> ParameterSetRow:
+            stored = params.store_refreshed_answers(db, a, row, lab, answers)
+            db.commit()
+            return stored
+
+        row = await run_in_threadpool(refresh)
     return MySet(a, role, row)
 
 

@@ -331,3 +331,31 @@ def test_overrides_valid_alone_but_not_together_are_422():
     with pytest.raises(ApiError) as e:
         params.validate_overrides(lab, {"low": 9, "high": 2})
     assert e.value.status_code == 422 and "low must not exceed high" in str(e.value.detail)
+
+
+def test_answers_of_an_older_model_version_are_recomputed_before_grading(app, client, people, fake_lab):
+    """A lab version change moves its reference answers (awd-coupling 3's coupling law): a set stored by
+    the older version is recomputed on the student's next access, values kept, audited, and a submission
+    is graded against the new answers, never the stale ones."""
+    r = client.post(f"{API}/courses", headers=people["teacher"].headers, json={"code": "CV1", "title": "c"})
+    cid = r.json()["id"]
+    enrol(app, cid, people["alice"], "student")
+    r = client.post(f"{API}/courses/{cid}/assignments", headers=people["teacher"].headers,
+                    json={"lab": FAKE_LAB.id, "title": "A"})
+    aid = r.json()["id"]
+    assert client.get(f"{API}/assignments/{aid}/me", headers=people["alice"].headers).status_code == 200
+    with app.state.sessionmaker() as db:
+        row = db.scalar(select(ParameterSetRow).where(ParameterSetRow.assignment_id == aid))
+        values, right = dict(row.values), dict(row.reference_answers)
+        row.model_version = "6"  # as the older model stored it
+        row.reference_answers = {**right, "brake_force": right["brake_force"] * 2}
+        db.commit()
+    ok = client.post(f"{API}/assignments/{aid}/submissions", headers=people["alice"].headers,
+                     json={"answers": {"brake_force": f"{right['brake_force']} N"}})
+    assert ok.status_code == 201, ok.text
+    with app.state.sessionmaker() as db:
+        row = db.scalar(select(ParameterSetRow).where(ParameterSetRow.assignment_id == aid))
+        assert row.model_version == FAKE_LAB.version and row.values == values and row.reference_answers == right
+        entry = db.scalar(select(AuditEntry).where(AuditEntry.action == "parameters.references_recomputed"))
+        assert entry.details["from_version"] == "6" and entry.details["to_version"] == FAKE_LAB.version
+    assert ok.json()["results"]["brake_force"]["correct"]
