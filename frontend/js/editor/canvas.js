@@ -15,15 +15,15 @@ const MIN_VIEW = { w: 600, h: 300 };
 /** Where a flange sits on its component's frame (relative to the frame's corner). */
 export function flangeOffset(type, flange, index = 0) {
   const mid = GLYPH_AT.y + 20;
-  if (flange === "flange_a") return { x: 6, y: mid, side: "left" };
-  if (flange === "flange_b") return { x: BOX.w - 6, y: mid, side: "right" };
-  if (flange === "support") return { x: BOX.w / 2, y: BOX.h - 18, side: "bottom" };
+  if (flange === "flange_a" || flange === "left") return { x: 6, y: mid, side: "left" };
+  if (flange === "flange_b" || flange === "right") return { x: BOX.w - 6, y: mid, side: "right" };
+  if (flange === "support" || flange === "carrier") return { x: BOX.w / 2, y: BOX.h, side: "bottom" }; // on the frame, under the name
   if (flange === "flange") {
     if (/^Fixed$/.test(type)) return { x: BOX.w / 2, y: 2, side: "top" };
     if (/Sensor$/.test(type)) return { x: 6, y: mid, side: "left" };
     return { x: BOX.w - 6, y: mid, side: "right" };
   }
-  return { x: 20 + 20 * index, y: BOX.h - 18, side: "bottom" }; // any further flange (flange_c of a differential...)
+  return { x: 20 + 20 * index, y: BOX.h, side: "bottom" }; // any further flange (flange_c of a differential...)
 }
 
 /** A position for a new component that overlaps none: the first free cell of a grid, row by row. */
