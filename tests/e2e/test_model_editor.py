@@ -281,6 +281,13 @@ def test_keyboard_only(live_server, course, new_page):
 
     names = [_key_add(page, kind) for kind in ("Inertia", "Clutch", "Inertia")]
     assert names == ["inertia1", "clutch1", "inertia2"]
+    # the focused component draws a visible ring (its halo), and every control of the editor has a name
+    assert page.evaluate("() => getComputedStyle(document.activeElement.querySelector('.halo')).stroke") not in ("none", "")
+    unnamed = page.evaluate("""() => [...document.querySelectorAll('.model-editor :is(input, select, textarea, button, [tabindex])')]
+        .filter(el => !el.hidden && el.type !== 'hidden' && el.tabIndex >= 0)
+        .filter(el => !(el.getAttribute('aria-label') || (el.labels && el.labels.length) || el.textContent.trim()))
+        .map(el => el.outerHTML.slice(0, 80))""")
+    assert not unnamed, unnamed
     # arrow keys move the focused component
     before = page.locator("[data-testid=comp-inertia2]").get_attribute("transform")
     page.keyboard.press("ArrowDown")
