@@ -269,6 +269,8 @@ def _key_set(page, comp: str, values: dict) -> None:
         _tab_to(page, f"param-{comp}-{param}")
         page.keyboard.type(text)
         page.keyboard.press("Tab")
+    page.keyboard.press("Escape")  # back to the component on the diagram
+    page.wait_for_function("(c) => document.activeElement && document.activeElement.dataset.testid === c", arg=f"comp-{comp}")
 
 
 def test_keyboard_only(live_server, course, new_page):
@@ -312,9 +314,9 @@ def test_keyboard_only(live_server, course, new_page):
                  (f"{spring}.flange_b", f"{hub}.flange_a"), (f"{hub}.flange_b", f"{lash}.flange_a"),
                  (f"{lash}.flange_b", "inertia2.flange_a")):
         _key_connect(page, a, b)
-    _key_set(page, disc, {"J": "$disc_inertia"})
-    _key_set(page, hub, {"J": "0.01"})
+    _key_set(page, disc, {"J": "$disc_inertia"})  # in the diagram's order: each a few Tabs on from the last
     _key_set(page, spring, {"c": "$shaft_stiffness", "d": "$shaft_damping"})
+    _key_set(page, hub, {"J": "0.01"})
     _key_set(page, lash, {"c": "1e5", "b": "$backlash"})
     _tab_to(page, "run-model")
     page.keyboard.press("Enter")

@@ -165,6 +165,10 @@ function editorPage(cfg) {
     onRename: (next) => { canvas.select(next, { quiet: true }); },
   });
   inspector.show(null);
+  // Escape in the form goes back to the component on the diagram (where Enter opened it)
+  inspectorHost.addEventListener("keydown", (ev) => {
+    if (ev.key === "Escape" && inspector.current) { ev.preventDefault(); canvas.focusComponent(inspector.current); }
+  });
 
   // ---- the palette: press a button to add (keyboard), or drag it onto the diagram
   const paletteEl = h("section.card.palette", { "aria-label": "Component library" }, h("h2", "Library"),
@@ -516,7 +520,7 @@ function editorPage(cfg) {
       h("div.card-head", h("h2", "Diagram"), toolbar),
       canvasHost,
       h("p.hint.keys", readonly ? "Tab to a component and press Enter to see its parameters." :
-        "Keyboard: Tab to a component; Enter opens its form, arrow keys move it, Delete removes it. On a flange, Enter starts a connection and Enter on a second flange makes it. Ctrl+Z undoes, Ctrl+Y redoes."),
+        "Keyboard: Tab to a component; Enter opens its form (Escape comes back), arrow keys move it, Delete removes it. On a flange, Enter starts a connection and Enter on a second flange makes it. Ctrl+Z undoes, Ctrl+Y redoes."),
       status, errorsBox),
     inspectorHost),
   h("section.card.experiment-card", h("h2", "Experiment"), expFields), submitHost, runHost);
