@@ -6,7 +6,7 @@
 # README "More than one machine"), each with VDLAB_DATABASE_URL=postgresql+psycopg://... and
 # VDLAB_QUEUE_URL=redis://...:
 #   web process:  vdlab serve --host 0.0.0.0 --port 8000 --proxy-headers --forwarded-allow-ips '*'
-#   worker:       vdlab worker -n 2          (runs from the queue; psycopg, rq and redis are dependencies)
+#   worker:       vdlab worker -n 2          (runs from the queue; psycopg and redis are dependencies)
 FROM python:3.11-slim
 
 ENV PYTHONUNBUFFERED=1 \

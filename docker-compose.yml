@@ -108,7 +108,7 @@ services:
   worker:
     profiles: ["scale"]
     image: vdlab:latest
-    # -n: worker processes in this container, each running one run at a time (about one core each)
+    # -n: simulation processes in this container, long-lived, one run at a time each (about one core each)
     command: ["vdlab", "worker", "-n", "2"]
     environment: *scale-env
     deploy:
