@@ -48,10 +48,10 @@ def looked_up_in_login(params: Mapping[str, Any]) -> dict[str, str | None]:
             "deployment_id": _short(params.get("lti_deployment_id"))}
 
 
-def wants_json(accept: str) -> bool:
-    """An API client that asked for JSON (a browser's navigation asks for text/html, or */*)."""
-    accept = accept.lower()
-    return "application/json" in accept and "text/html" not in accept
+def wants_page(accept: str) -> bool:
+    """A person's browser: its navigations and form posts (the LMS's auto-submitted launch) ask for
+    text/html; API clients (JSON, or */*) keep the JSON error."""
+    return "text/html" in accept.lower()
 
 
 def refused(exc: ApiError, step: str, looked_up: Mapping[str, str | None], accept: str):
@@ -60,7 +60,7 @@ def refused(exc: ApiError, step: str, looked_up: Mapping[str, str | None], accep
     log.warning("LTI %s refused (%s %s): %s; looked up: issuer=%r client_id=%r deployment_id=%r", step,
                 exc.status_code, exc.code, message, looked_up.get("issuer"), looked_up.get("client_id"),
                 looked_up.get("deployment_id"))
-    if wants_json(accept):
+    if not wants_page(accept):
         return exc
     return HTMLResponse(page(step, message, looked_up, exc.code), status_code=exc.status_code,
                         headers=exc.headers)

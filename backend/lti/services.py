@@ -59,8 +59,12 @@ class ExactLinkConnector(ServiceConnector):
     Link relations are case-insensitive (RFC 8288), the URL is not."""
 
     _NEXT = re.compile(r'<([^>]*)>\s*;[^,]*?\brel\s*=\s*"?next"?', re.IGNORECASE)
+    MAX_PAGES = 1000  # pylti1p3 follows next links without end: an LMS that always sends one would hang us
 
     def make_service_request(self, *args: Any, **kwargs: Any):  # type: ignore[override]
+        self._pages = getattr(self, "_pages", 0) + 1
+        if self._pages > self.MAX_PAGES:
+            raise ValueError(f"the LMS sent more than {self.MAX_PAGES} pages (a next link that never ends?)")
         out = super().make_service_request(*args, **kwargs)
         link = next((v for k, v in out["headers"].items() if k.lower() == "link"), "")
         match = self._NEXT.search(str(link).replace("\n", " "))

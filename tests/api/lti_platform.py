@@ -188,8 +188,8 @@ class TestPlatform:
         that was lowercased), and the Link header to the next page."""
         u = urlparse(url)
         cursor = (parse_qs(u.query).get("PageCursor") or [None])[0]
-        if cursor is not None and cursor not in self.cursors:
-            return None, {}
+        if (cursor is not None and cursor not in self.cursors) or (u.query and cursor is None):
+            return None, {}  # a cursor it never gave out (or "pagecursor=...": a lowercased link)
         start = self.cursors.get(cursor, 0) if cursor else 0
         page = entries[start:start + self.page_size]
         if start + self.page_size >= len(entries):

@@ -236,6 +236,9 @@ def matrix(app, people, w) -> list[Row]:
             data={"iss": "https://unregistered.test", "login_hint": "x"}),
         Row("POST", "/lti/launch", _exp(anon=401, alice=401, bob=401, other_teacher=401, teacher=401, admin=401),
             data={"id_token": "a.b.c", "state": "state-none"}),
+        # a launch's one-time code (a launch without third-party cookies) is the credential: none, 401
+        Row("POST", "/lti/session", _exp(anon=401, alice=401, bob=401, other_teacher=401, teacher=401, admin=401),
+            json={"code": "not-a-code-anyone-was-given"}),
         # a deep-linking launch belongs to the teacher who made it: anyone else, 404
         Row("GET", "/lti/deep-link/{launch_id}", _exp(alice=404, bob=404, other_teacher=404, teacher=404, admin=404),
             ids={"launch_id": "no-such-launch"}),

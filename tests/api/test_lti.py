@@ -28,7 +28,7 @@ def platform(app, client, people):
     return p
 
 
-def browser(app, accept: str = "application/json") -> TestClient:
+def browser(app, accept: str = "*/*") -> TestClient:
     """One person's browser (its own cookie jar). JSON refusals by default (what these tests read);
     ``accept=BROWSER_ACCEPT`` for what a browser's form post asks for (a refusal is then a page)."""
     return TestClient(app, headers={"Accept": accept})
