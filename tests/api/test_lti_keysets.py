@@ -13,7 +13,7 @@ from fastapi.testclient import TestClient
 from sqlalchemy import func, select
 
 from backend.db.tables import LtiLaunchState, LtiUser
-from backend.lti import keysets, launch as lti_launch
+from backend.lti import launch as lti_launch
 from tests.api import lti_platform as lp
 from tests.api.test_lti import API, _reject, browser, launch, platform  # noqa: F401 (fixture)
 
@@ -110,6 +110,8 @@ def test_login_states_bounded_per_client_address(app, platform, monkeypatch):
 
 
 def test_cache_refetch_interval_and_failures_unit():
+    from backend.lti import keysets
+
     now = [1000.0]
     cache = keysets.KeySetCache(clock=lambda: now[0])
 
