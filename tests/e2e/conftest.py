@@ -154,7 +154,9 @@ def new_page(browser):
 
     def make(viewport=(1360, 900)):
         ctx = browser.new_context(viewport={"width": viewport[0], "height": viewport[1]}, accept_downloads=True)
-        ctx.set_default_timeout(20_000)
+        # generous: the machine may be shared (a page load under a load average of 20 took > 20 s);
+        # a test that waits for something that never comes still fails, only later
+        ctx.set_default_timeout(60_000)
         contexts.append(ctx)
         page = ctx.new_page()
         log = ConsoleLog(page)

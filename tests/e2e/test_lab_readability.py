@@ -15,12 +15,10 @@ pytestmark = pytest.mark.e2e
 DESKTOP, PHONE = (1360, 900), (390, 844)
 SIZES = pytest.mark.parametrize("size", [DESKTOP, PHONE], ids=["desktop", "phone"])
 _n = itertools.count(1)
-PATIENCE_MS = 60_000  # 2 cores shared by many: a page load may take longer than the fixture's 20 s
 
 
 def _page(new_page, size=DESKTOP):
     page, _log = new_page(viewport=size)
-    page.context.set_default_timeout(PATIENCE_MS)
     return page
 
 
