@@ -36,9 +36,6 @@ def _run(page, experiment, fill=None, timeout=120_000):
     page.select_option("[data-testid=experiment-select]", experiment)
     view = page.locator(f".experiment[data-experiment={experiment}]")
     view.locator("[data-testid=run]").wait_for()
-    first = not view.locator(".runs input[type=checkbox]").count()
-    if first:
-        assert not view.locator("[data-testid=to-animation]").is_visible()  # no run yet: nothing to go to
     for name, value in (fill or {}).items():
         field = view.locator(f".inputs-card [data-name={name}]")
         if field.locator("select").count():
@@ -63,6 +60,8 @@ def _no_sideways_scroll(page):
 @SIZES
 def test_matrices_read_as_heatmap_eigenvalues_and_a_scrolling_box(live_server, new_page, size):
     page = _student(live_server, new_page, size, "handling-linear")
+    page.select_option("[data-testid=experiment-select]", "linearise")
+    assert not page.locator("[data-testid=to-animation]:visible").count()  # no run yet: nothing to go to
     for experiment, bound in (("linearise", 9000 if size == DESKTOP else 11000), ("driver-loop", 12000 if size == DESKTOP else 14000)):
         view = _run(page, experiment)
         assert not view.locator("[data-testid=to-animation]").is_visible()  # this experiment has no animation
@@ -95,6 +94,8 @@ def test_matrices_read_as_heatmap_eigenvalues_and_a_scrolling_box(live_server, n
 
 def test_the_animation_link_comes_with_an_animation(live_server, new_page):
     page = _student(live_server, new_page, DESKTOP, "handling-linear")
+    page.select_option("[data-testid=experiment-select]", "step-steer")
+    assert not page.locator("[data-testid=to-animation]:visible").count()  # before a run: nothing to go to
     view = _run(page, "step-steer")
     link = view.locator("[data-testid=to-animation]")
     link.wait_for(state="visible")
