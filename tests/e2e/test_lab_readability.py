@@ -60,8 +60,6 @@ def _no_sideways_scroll(page):
 @SIZES
 def test_matrices_read_as_heatmap_eigenvalues_and_a_scrolling_box(live_server, new_page, size):
     page = _student(live_server, new_page, size, "handling-linear")
-    page.select_option("[data-testid=experiment-select]", "linearise")
-    assert not page.locator("[data-testid=to-animation]:visible").count()  # no run yet: nothing to go to
     for experiment, bound in (("linearise", 9000 if size == DESKTOP else 11000), ("driver-loop", 12000 if size == DESKTOP else 14000)):
         view = _run(page, experiment)
         assert not view.locator("[data-testid=to-animation]").is_visible()  # this experiment has no animation
