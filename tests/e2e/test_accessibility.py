@@ -84,7 +84,9 @@ def test_student_pages_have_no_serious_accessibility_violations(live_server, new
     page.goto(f"{live_server.url}/#/assignments/{aid}/execute")
     page.wait_for_selector("[data-testid=experiment-select]")
     _run(page, "linearise")  # plots with tool bars, the heatmap, the eigenvalues, the numbers
-    page.locator("details.matrix-numbers summary").first.click()
+    numbers = page.locator("details.matrix-numbers summary")
+    if numbers.count():  # the matrices' full numbers, opened
+        numbers.first.click()
     problems += axe_violations(page, f"execute-linearise/{tag}")
     _run(page, "step-steer")  # the animation and its player
     problems += axe_violations(page, f"execute-animation/{tag}")

@@ -62,7 +62,6 @@ def test_matrices_read_as_heatmap_eigenvalues_and_a_scrolling_box(live_server, n
     page = _student(live_server, new_page, size, "handling-linear")
     for experiment, bound in (("linearise", 9000 if size == DESKTOP else 11000), ("driver-loop", 12000 if size == DESKTOP else 14000)):
         view = _run(page, experiment)
-        assert not view.locator("[data-testid=to-animation]").is_visible()  # this experiment has no animation
         card = view.locator("[data-testid^=matrices-]").first
         heat = card.locator("[data-testid=heatmap]")
         fig = heat.evaluate("d => ({type: d.data[0].type, x: d.data[0].x.length, y: d.data[0].y.length, "
@@ -81,6 +80,7 @@ def test_matrices_read_as_heatmap_eigenvalues_and_a_scrolling_box(live_server, n
         # no state name broken over lines: each row header is one line
         assert box.evaluate("b => [...b.querySelectorAll('tbody th')].every(th => th.getBoundingClientRect().height < 30)")
         assert _no_sideways_scroll(page)
+        assert not view.locator("[data-testid=to-animation]").is_visible()  # this experiment has no animation
     # driver-loop: one dslin.mat per system, named after it
     links = view.locator("[data-testid^=matrix-mat-]")
     assert links.count() == 3
