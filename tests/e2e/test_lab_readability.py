@@ -15,12 +15,10 @@ pytestmark = pytest.mark.e2e
 DESKTOP, PHONE = (1360, 900), (390, 844)
 SIZES = pytest.mark.parametrize("size", [DESKTOP, PHONE], ids=["desktop", "phone"])
 _n = itertools.count(1)
-PATIENCE_MS = 60_000  # 2 cores shared by many: a page load may take longer than the fixture's 20 s
 
 
 def _page(new_page, size=DESKTOP):
     page, _log = new_page(viewport=size)
-    page.context.set_default_timeout(PATIENCE_MS)
     return page
 
 
@@ -38,9 +36,6 @@ def _run(page, experiment, fill=None, timeout=120_000):
     page.select_option("[data-testid=experiment-select]", experiment)
     view = page.locator(f".experiment[data-experiment={experiment}]")
     view.locator("[data-testid=run]").wait_for()
-    first = not view.locator(".runs input[type=checkbox]").count()
-    if first:
-        assert not view.locator("[data-testid=to-animation]").is_visible()  # no run yet: nothing to go to
     for name, value in (fill or {}).items():
         field = view.locator(f".inputs-card [data-name={name}]")
         if field.locator("select").count():
@@ -67,7 +62,6 @@ def test_matrices_read_as_heatmap_eigenvalues_and_a_scrolling_box(live_server, n
     page = _student(live_server, new_page, size, "handling-linear")
     for experiment, bound in (("linearise", 9000 if size == DESKTOP else 11000), ("driver-loop", 12000 if size == DESKTOP else 14000)):
         view = _run(page, experiment)
-        assert not view.locator("[data-testid=to-animation]").is_visible()  # this experiment has no animation
         card = view.locator("[data-testid^=matrices-]").first
         heat = card.locator("[data-testid=heatmap]")
         fig = heat.evaluate("d => ({type: d.data[0].type, x: d.data[0].x.length, y: d.data[0].y.length, "
@@ -86,6 +80,7 @@ def test_matrices_read_as_heatmap_eigenvalues_and_a_scrolling_box(live_server, n
         # no state name broken over lines: each row header is one line
         assert box.evaluate("b => [...b.querySelectorAll('tbody th')].every(th => th.getBoundingClientRect().height < 30)")
         assert _no_sideways_scroll(page)
+        assert not view.locator("[data-testid=to-animation]").is_visible()  # this experiment has no animation
     # driver-loop: one dslin.mat per system, named after it
     links = view.locator("[data-testid^=matrix-mat-]")
     assert links.count() == 3
@@ -97,6 +92,8 @@ def test_matrices_read_as_heatmap_eigenvalues_and_a_scrolling_box(live_server, n
 
 def test_the_animation_link_comes_with_an_animation(live_server, new_page):
     page = _student(live_server, new_page, DESKTOP, "handling-linear")
+    page.select_option("[data-testid=experiment-select]", "step-steer")
+    assert not page.locator("[data-testid=to-animation]:visible").count()  # before a run: nothing to go to
     view = _run(page, "step-steer")
     link = view.locator("[data-testid=to-animation]")
     link.wait_for(state="visible")
