@@ -442,7 +442,10 @@ def _metrics(car: AwdCar, ref: Reference, route: Route, res: SimulationResult, w
                                           "distance error when the cycle reaches the patch")
     else:
         m["patch_arrival_error"] = Metric(None, "m", "distance error when the cycle reaches the patch",
-                                          note="the patch is outside this window")
+                                          note=(f"the cycle reaches the patch at {t_patch:.1f} s, before this run "
+                                                f"starts ({t[0]:.1f} s)") if t_patch < t[0] else
+                                          (f"the cycle reaches the patch at {t_patch:.1f} s, after this run ends "
+                                           f"({t[-1]:.1f} s)"))
     return m
 
 
