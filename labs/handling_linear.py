@@ -763,7 +763,9 @@ LAB = Lab(
     title="Handling: linearisation, bicycle model and a preview driver",
     summary="Linearise a 31-state car about straight running, find the parameters of a bicycle model by virtual "
             "experiments, compare both in Bode diagrams over speed, and close a preview-driver loop around the car.",
-    version="2",  # 2: load-dependent MF 5.2 lateral relaxation lengths (answers moved ~1e-3..1e-2)
+    # 3: model variants and every bicycle speed's state space kept (cached runs are not served again);
+    # 2: load-dependent MF 5.2 lateral relaxation lengths (answers moved ~1e-3..1e-2)
+    version="3",
     warm_up="step-steer",  # loads the compiled car (models/vehicles/handling_kernel.py)
     parameters=HandlingParameters,
     experiments=[  # in the course's order: linearise (5.1), then the virtual experiments (5.2), ...
