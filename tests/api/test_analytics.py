@@ -136,17 +136,24 @@ def test_students_get_no_analytics(client, people, graded_class):
             assert r.status_code == 403, r.text
 
 
-@pytest.mark.parametrize("factor, category", [
-    (-1.0, "sign"), (1000.0, "power_of_ten"), (0.01, "power_of_ten"), (60 / (2 * math.pi), "rpm_vs_rad_s"),
-    (2 * math.pi / 60, "rpm_vs_rad_s"), (3.6, "kmh_vs_ms"), (1 / 3.6, "kmh_vs_ms"), (180 / math.pi, "deg_vs_rad"),
-    (2 * math.pi, "hz_vs_rad_s"), (9.81, "g_vs_ms2"), (1.3, None),
+@pytest.mark.parametrize("factor, category, unit", [
+    (-1.0, "sign", "rad/s"), (1000.0, "power_of_ten", "rad/s"), (0.01, "power_of_ten", "N"),
+    (60 / (2 * math.pi), "rpm_vs_rad_s", "rad/s"), (2 * math.pi / 60, "rpm_vs_rad_s", "rad/s"),
+    (3.6, "kmh_vs_ms", "m/s"), (1 / 3.6, "kmh_vs_ms", "km/h"), (180 / math.pi, "deg_vs_rad", "rad"),
+    (2 * math.pi, "hz_vs_rad_s", "rad/s"), (9.81, "g_vs_ms2", "m/s^2"), (100.0, "percent_vs_fraction", "-"),
+    (1.3, None, "rad/s"),
+    # a slip the task's unit cannot make is no slip: km/h for an angular speed, g for a force
+    (3.6, None, "rad/s"), (9.81, None, "N"),
 ])
-def test_slip_categories_are_the_graders_hints(factor, category):
+def test_slip_categories_are_the_graders_hints(factor, category, unit):
+    """Analytics counts through the grader's own slip hints, which offer a unit slip only where the
+    task's unit makes it possible."""
     reference = 123.4
-    assert analytics.slip_of(reference * factor, reference, {"rtol": 0.01, "atol": 0.0}, "rad/s") == category
+    assert analytics.slip_of(reference * factor, reference, {"rtol": 0.01, "atol": 0.0}, unit) == category
 
 
 def test_every_slip_category_can_be_reached():
-    reached = {analytics.slip_of(10.0 * f, 10.0, {"rtol": 0.01}, "m/s")
-               for f in (-1, 1e3, 60 / (2 * math.pi), 2 * math.pi, 3.6, 180 / math.pi, 9.81)}
+    cases = [(-1, "m/s"), (1e3, "m/s"), (60 / (2 * math.pi), "rad/s"), (2 * math.pi, "rad/s"), (3.6, "m/s"),
+             (180 / math.pi, "rad"), (9.81, "m/s^2"), (100.0, "-")]
+    reached = {analytics.slip_of(10.0 * f, 10.0, {"rtol": 0.01}, unit) for f, unit in cases}
     assert reached == {c for _p, c in analytics.SLIP_CATEGORIES}
