@@ -229,8 +229,11 @@ async def launch(request: Request, db: DB, settings: SettingsDep,
     http, key_sets = http_session(request.app.state), key_set_cache(request.app.state)
     wanted = await run_in_threadpool(lti_launch.key_set_wanted, db, id_token)
     if wanted is not None and key_sets.needs_fetch(*wanted):
+        async def fetch() -> dict:  # started only once the slot is given back (inside without_slot)
+            return await asyncio.wrap_future(key_sets.fetch(wanted[0], http))
+
         try:
-            await admission.without_slot(request.state, asyncio.wrap_future(key_sets.fetch(wanted[0], http)))
+            await admission.without_slot(request.state, fetch())
         except LtiException:
             pass  # the signature check below refuses the launch, saying why
     return await run_in_threadpool(_launch, request, db, settings, id_token, state, http, key_sets)

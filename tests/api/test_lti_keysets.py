@@ -6,6 +6,7 @@ and a client address keeps a bounded number of them."""
 from __future__ import annotations
 
 import threading
+import time
 from datetime import datetime, timedelta, timezone
 
 import jwt as pyjwt
@@ -65,6 +66,10 @@ def test_no_admission_slot_held_while_the_key_set_is_fetched(app, platform):
     worker.start()
     try:
         assert in_fetch.wait(20)
+        for _ in range(100):  # bounded: the slot is given back before the fetch starts
+            if gate.busy == 0:
+                break
+            time.sleep(0.05)
         assert gate.busy == 0  # the launch waits for the platform holding no slot
         assert TestClient(app).get(f"{API}/health").status_code == 200
     finally:
