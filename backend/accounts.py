@@ -106,10 +106,13 @@ def create_user(
     name: str = "",
     email: str = "",
     password: str | None = None,
+    one_time: tuple[str, str] | None = None,
 ) -> tuple[User, str | None]:
     """Create an account. Returns (user, generated one-time password or None when one was given).
 
-    A generated password is marked ``must_change_password``. Duplicate username -> 409.
+    A generated password is marked ``must_change_password``. Duplicate username -> 409. ``one_time``
+    is a generated (password, hash) made beforehand by :func:`one_time_credentials`, so that the slow
+    hash is not computed inside the caller's write transaction.
     """
     username = normalize_username(username)
     if problem := username_problem(username):
@@ -123,18 +126,26 @@ def create_user(
         raise _invalid("name", problem)
     if problem := email_problem(email):
         raise _invalid("email", problem)
-    generated = None
-    if password is None:
+    generated = password_hash = None
+    if one_time is not None:
+        generated, password_hash = one_time
+    elif password is None:
         password = generated = new_password()
     elif problem := password_problem(password):
         raise _invalid("password", problem)
     if find_user(db, username) is not None:
         raise ApiError(409, f"the username {username!r} is taken", fields=[{"field": "username", "message": "taken"}])
-    user = User(username=username, name=name, email=email, role=role, password_hash=hash_password(password),
-                must_change_password=generated is not None)
+    user = User(username=username, name=name, email=email, role=role,
+                password_hash=password_hash or hash_password(password), must_change_password=generated is not None)
     db.add(user)
     db.flush()
     return user, generated
+
+
+def one_time_credentials() -> tuple[str, str]:
+    """A generated one-time password and its hash (Argon2: slow; compute it before a write transaction)."""
+    password = new_password()
+    return password, hash_password(password)
 
 
 def set_password(db: Session, user: User, password: str) -> None:
@@ -196,8 +207,10 @@ def add_member(
     *,
     name: str = "",
     email: str = "",
+    one_time: tuple[str, str] | None = None,
 ) -> AddResult:
-    """Enrol ``username`` in ``course`` with ``role``, creating a student account if it is new.
+    """Enrol ``username`` in ``course`` with ``role``, creating a student account if it is new
+    (with ``one_time`` credentials when the caller made them beforehand).
 
     - A new account gets the global role of its course role and a one-time password. Only an admin
       (or ``actor=None``: the CLI) may create a new *teacher* account this way; a teacher adds
@@ -214,7 +227,7 @@ def add_member(
         if role == "teacher" and actor is not None and actor.role != "admin":
             raise ApiError(403, f"there is no account {normalize_username(username)!r}; only an admin can create "
                                 "teacher accounts (add an existing account as a co-teacher)")
-        user, password = create_user(db, username, role, name=name, email=email)
+        user, password = create_user(db, username, role, name=name, email=email, one_time=one_time)
         created_account = True
     row = membership(db, course.id, user.id)
     if row is None:
@@ -307,8 +320,12 @@ def import_roster(db: Session, course: Course, data: bytes | str) -> RosterRepor
         seen[username] = line_no
         plan.append((line_no, username, name, email))
 
+    # The new accounts' one-time passwords are hashed before the first write: Argon2 takes ~0.4 s a
+    # hash, and on SQLite the write lock is held from a transaction's first INSERT to its commit
+    # (backend.db.session), so hashing between inserts would hold everyone's writes for the roster.
+    fresh = {username: one_time_credentials() for _n, username, _na, _e in plan if find_user(db, username) is None}
     for line_no, username, name, email in plan:
-        result = add_member_keep_role(db, course, username, name=name, email=email)
+        result = add_member_keep_role(db, course, username, name=name, email=email, one_time=fresh.get(username))
         user = result.membership.user if result.membership.user is not None else db.get(User, result.membership.user_id)
         if result.created_account:
             report.created.append({"line": line_no, "username": username, "name": user.name, "password": result.password})
@@ -318,14 +335,15 @@ def import_roster(db: Session, course: Course, data: bytes | str) -> RosterRepor
     return report
 
 
-def add_member_keep_role(db: Session, course: Course, username: str, *, name: str = "", email: str = "") -> AddResult:
+def add_member_keep_role(db: Session, course: Course, username: str, *, name: str = "", email: str = "",
+                         one_time: tuple[str, str] | None = None) -> AddResult:
     """Enrol as a student unless already a member (then nothing changes)."""
     user = find_user(db, username)
     if user is not None:
         row = membership(db, course.id, user.id)
         if row is not None:
             return AddResult(row)
-    return add_member(db, None, course, username, "student", name=name, email=email)
+    return add_member(db, None, course, username, "student", name=name, email=email, one_time=one_time)
 
 
 # --------------------------------------------------------------------------------------------

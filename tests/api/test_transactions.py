@@ -125,3 +125,31 @@ def test_a_roster_sync_that_fails_half_way_stores_nothing(app, lms_course, monke
     r = teacher.post(f"{API}/courses/{course_id}/lti/roster-sync", headers=csrf(teacher))
     assert r.status_code == 200 and r.json()["new_memberships"] == LEARNERS, r.text
     assert _members(app, course_id) == LEARNERS + 1
+
+
+def test_a_roster_csv_hashes_the_new_passwords_before_its_first_write(app, client, people, monkeypatch):
+    """The CSV roster import computes every new account's one-time password hash (Argon2, ~0.4 s in
+    production) before the transaction's first write, not between inserts with the write lock held."""
+    from backend import accounts
+
+    teacher = people["teacher"]
+    r = client.post(f"{API}/courses", headers=teacher.headers, json={"code": "CSV1", "title": "c"})
+    cid = r.json()["id"]
+    tracker = WriteTracker(app.state.sessionmaker.kw["bind"])
+    hashed_while_writing = []
+    real_hash = accounts.hash_password
+
+    def watched_hash(password: str) -> str:
+        hashed_while_writing.append(bool(tracker.writing))
+        return real_hash(password)
+
+    monkeypatch.setattr(accounts, "hash_password", watched_hash)
+    csv = "username,name,email\n" + "".join(f"csv{i},Learner {i},\n" for i in range(20))
+    try:
+        r = client.post(f"{API}/courses/{cid}/members.csv", headers=teacher.headers,
+                        files={"file": ("roster.csv", csv.encode(), "text/csv")})
+    finally:
+        tracker.close()
+    assert r.status_code == 200, r.text
+    assert len(r.json()["created"]) == 20
+    assert len(hashed_while_writing) == 20 and not any(hashed_while_writing)
