@@ -21,6 +21,7 @@ from typing import Any, Iterator
 
 import pytest
 
+from labs.driveline_builder import baseline_document
 from tests.conftest import enrol, login, make_user
 
 API = "/api/v1"
@@ -89,6 +90,7 @@ def bodies(w, people) -> dict[tuple[str, str], dict[str, Any]]:
     assignment = {"lab": "clutch-start", "title": "T", "description": "d", "due_at": "2099-01-01T00:00:00Z",
                   "max_attempts": 1000, "tolerances": {"vehicle_inertia": {"rtol": 0.01, "atol": 0.0}},
                   "parameter_overrides": {"vehicle_mass": {"low": 1200, "high": 1300, "step": 50}, "gear_ratio": 11}}
+    model = baseline_document()
     return {
         ("POST", "/auth/token"): {"data": {"username": "alice", "password": people["alice"].password}, "as": None},
         ("POST", "/auth/login"): {"json": {"username": "alice", "password": people["alice"].password}, "as": None},
@@ -129,6 +131,15 @@ def bodies(w, people) -> dict[tuple[str, str], dict[str, Any]]:
         ("POST", "/courses/{course_id}/lti/roster-sync"): {"json": None, "as": "teacher"},
         ("POST", "/assignments/{assignment_id}/lti/scores/resend"): {"json": None, "as": "teacher"},
         ("DELETE", "/lti/platforms/{platform_id}"): {"json": None, "as": "admin"},
+        ("POST", "/lti/session"): {"json": {"code": "no-such-session-code"}, "as": None},
+        # model documents (issue 23): the paper's baseline, as a student and as the course's teacher
+        ("POST", "/model-documents/validate"): {"json": {"document": model, "assignment": w["assignment_id"]},
+                                                "as": "alice"},
+        ("POST", "/model-documents/modelica"): {"json": {"document": model}, "as": "alice"},
+        ("POST", "/model-documents/from-modelica"): {"json": {"source": "model M\nend M;"}, "as": "alice"},
+        ("PUT", "/assignments/{assignment_id}/model"): {"json": {"document": model}, "as": "alice"},
+        ("PUT", "/assignments/{assignment_id}/starting-model"): {"json": {"document": model}, "as": "teacher"},
+        ("PUT", "/assignments/{assignment_id}/reference-model"): {"json": {"document": model}, "as": "teacher"},
     }
 
 
