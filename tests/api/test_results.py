@@ -93,8 +93,14 @@ def test_data_json_nulls_non_finite_and_keeps_values_exact():
     assert ratio == [None, 1.0, None, 0.1 + 0.2, 1e-300]
     assert back["datasets"][0]["x"] == {"name": "time", "unit": "s", "values": [0.0, 0.25, 0.5, 0.75, 1.0]}
     assert back["datasets"][1]["label"] == "second" and back["datasets"][1]["meta"]["sweep_value"] == 0.5
+    eigen = back["matrices"][0].pop("eigen")
     assert back["matrices"] == [{"name": "A", "rows": ["x", "v"], "cols": ["x", "v"],
                                  "values": [[0.0, 1.0], [-4.0, -0.4]]}]
+    # x'' + 0.4 x' + 4 x = 0: omega_n = 2, zeta = 0.4 / (2 omega_n) = 0.1, lambda = -0.2 +- j sqrt(3.96),
+    # the conjugate pair listed once
+    assert [e["imag"] for e in eigen] == pytest.approx([3.96 ** 0.5])
+    assert all(e["real"] == pytest.approx(-0.2) and e["damping"] == pytest.approx(0.1)
+               and e["natural_frequency"] == pytest.approx(2.0) for e in eigen)
 
 
 def test_data_json_signals_pick_series():

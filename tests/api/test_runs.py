@@ -333,7 +333,9 @@ def test_matrices_in_run_and_data(client, users):
     run = post_run(client, alice, experiment="linear", parameters={"time_constant": 0.25}).json()
     assert run["matrices"] == [{"name": "A", "rows": ["y"], "cols": ["y"]}]
     data = client.get(f"{API}/runs/{run['id']}/data", headers=alice.headers).json()
-    assert data["matrices"] == [{"name": "A", "rows": ["y"], "cols": ["y"], "values": [[-4.0]]}]
+    assert data["matrices"] == [{"name": "A", "rows": ["y"], "cols": ["y"], "values": [[-4.0]],
+                                 "eigen": [{"real": -4.0, "imag": 0.0, "damping": 1.0, "natural_frequency": 4.0,
+                                            "dominant_states": ["y"]}]}]
 
 
 def test_a_lab_exception_is_a_failed_run_not_a_500(client, users):
@@ -649,7 +651,10 @@ def test_data_of_an_unfinished_run_is_409(client, users):
     poll(client, alice, r.json()["id"])
 
 
-def test_runs_left_unfinished_by_a_previous_server_are_failed_on_start(settings):
+def test_runs_left_unfinished_by_a_previous_server_are_taken_over_on_start(settings):
+    """A server that died left a queued and a running run behind (no live owner): the next one to start
+    runs the queued run and runs the running one again (its lost execution counted), never fails them
+    for nothing that was wrong with them (issue 20)."""
     app = create_app(settings)
     alice = make_user(app, "student")
     with app.state.sessionmaker() as db:
@@ -658,10 +663,15 @@ def test_runs_left_unfinished_by_a_previous_server_are_failed_on_start(settings)
                        status=status, model_version="7", cache_key="x" * 64))
         db.commit()
     with TestClient(app):
-        with app.state.sessionmaker() as db:
-            rows = db.query(Run).order_by(Run.id).all()
-            assert [r.status for r in rows] == ["failed", "failed", "done"]
-            assert "server restarted" in rows[0].error and rows[0].finished_at is not None
+        deadline = time.monotonic() + 60
+        while True:
+            with app.state.sessionmaker() as db:
+                rows = db.query(Run).order_by(Run.id).all()
+            if all(r.status not in ("queued", "running") for r in rows) or time.monotonic() > deadline:
+                break
+            time.sleep(0.1)
+        assert [r.status for r in rows] == ["done", "done", "done"], [r.error for r in rows]
+        assert rows[1].executions >= 1  # the running one's lost execution is counted
 
 
 # --------------------------------------------------------------------------------------------
