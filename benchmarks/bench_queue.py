@@ -42,6 +42,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from benchmarks.bench_runs import pct, seed_user  # noqa: E402
+from benchmarks.bench_runs import tree_cpu_s  # noqa: E402
 from benchmarks.load_class import RawHTTP, Server  # noqa: E402
 
 READY = b"listening on queue"
@@ -51,24 +52,7 @@ PROCESSES = 2  # simulation processes in every mode: 2 workers of 1, or one pool
 def cpu_s(pid: int) -> float:
     """CPU seconds of ``pid`` and its live descendants, with the children each of them reaped
     (PostgreSQL backends and replaced pool processes that ended during the measurement count)."""
-    children: dict[int, list[int]] = {}
-    for entry in os.listdir("/proc"):
-        if entry.isdigit():
-            try:
-                stat = Path(f"/proc/{entry}/stat").read_text().rsplit(")", 1)[1].split()
-            except OSError:
-                continue
-            children.setdefault(int(stat[1]), []).append(int(entry))
-    total, todo = 0.0, [pid]
-    while todo:
-        p = todo.pop()
-        try:
-            f = Path(f"/proc/{p}/stat").read_text().rsplit(")", 1)[1].split()
-        except OSError:
-            continue
-        total += sum(int(x) for x in f[11:15]) / os.sysconf("SC_CLK_TCK")
-        todo += children.get(p, [])
-    return total
+    return tree_cpu_s(pid, with_reaped=True)
 
 
 class Worker:

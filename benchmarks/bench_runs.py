@@ -69,8 +69,9 @@ def proc_cpu_s(pid: int) -> float:
     return (int(f[11]) + int(f[12])) / os.sysconf("SC_CLK_TCK")
 
 
-def tree_cpu_s(pid: int) -> float:
-    """CPU seconds (user + system) of ``pid`` and every live descendant (the workers)."""
+def tree_cpu_s(pid: int, with_reaped: bool = False) -> float:
+    """CPU seconds (user + system) of ``pid`` and every live descendant (the workers); ``with_reaped``
+    adds the children each of them reaped (processes that ended during the measurement)."""
     children: dict[int, list[int]] = {}
     for entry in os.listdir("/proc"):
         if entry.isdigit():
@@ -86,7 +87,7 @@ def tree_cpu_s(pid: int) -> float:
             f = Path(f"/proc/{p}/stat").read_text().rsplit(")", 1)[1].split()
         except OSError:
             continue
-        total += (int(f[11]) + int(f[12])) / os.sysconf("SC_CLK_TCK")
+        total += sum(int(x) for x in f[11:15 if with_reaped else 13]) / os.sysconf("SC_CLK_TCK")
         todo += children.get(p, [])
     return total
 
