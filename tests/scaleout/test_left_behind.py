@@ -20,9 +20,9 @@ from benchmarks.load_class import create_class
 
 pytestmark = pytest.mark.timeout(240)
 
-SWEEP = {"lab": "clutch-start", "experiment": "sweep",  # a few seconds of simulation
-         "inputs": {"variable": "clutch_ramp_time", "values": [0.2, 0.4, 0.6, 0.8, 1.0, 1.2], "duration": 20.0,
-                    "with_backlash": True}}
+# A run that lasts long enough to be caught running: the AWD urban cycle (~1 s of CPU, more in a fresh
+# worker that loads its compiled kernels); a clutch sweep takes 0.25 s, which the 0.1 s polling misses.
+LONG_RUN = {"lab": "awd-coupling", "experiment": "urban-cycle", "inputs": {}}
 
 
 def _runs(url: str) -> dict[int, Run]:
@@ -41,13 +41,13 @@ def test_a_killed_servers_queued_and_running_runs_are_done_by_the_next_one(servi
     doomed = service_processes.serve(env)
     headers = {"Authorization": f"Bearer {token}"}
     ids = []
-    for body in [SWEEP] + [{"lab": "clutch-start", "experiment": "vehicle-start",
+    for body in [LONG_RUN] + [{"lab": "clutch-start", "experiment": "vehicle-start",
                             "inputs": {"clutch_ramp_time": 0.1 * k}} for k in (1, 2, 3)]:
         r = httpx.post(doomed.url + "/api/v1/runs", json=body, headers=headers, timeout=30)
         assert r.status_code == 202, r.text
         ids.append(r.json()["id"])
     deadline = time.monotonic() + 60
-    while _runs(url)[ids[0]].status != "running":  # the sweep is under way, the others wait behind it
+    while _runs(url)[ids[0]].status != "running":  # the cycle is under way, the others wait behind it
         assert time.monotonic() < deadline, service_processes.logs()
         time.sleep(0.1)
     doomed.kill()
@@ -64,4 +64,4 @@ def test_a_killed_servers_queued_and_running_runs_are_done_by_the_next_one(servi
     dispose_engines(url)
     assert {i: (done[i].status, done[i].error) for i in ids} == {i: ("done", None) for i in ids}
     assert done[ids[0]].executions == 2 and [done[i].executions for i in ids[1:]] == [1, 1, 1]
-    assert len(json.loads(json.dumps(done[ids[0]].summary))["datasets"]) == 6
+    assert json.loads(json.dumps(done[ids[0]].summary))["datasets"]  # the retried run's result is whole

@@ -245,7 +245,8 @@ def clutch_bodies(n: int, offset: int = 0) -> list[dict]:
 
 def test_500_runs_over_two_web_processes_and_two_workers_all_finish_each_executed_once(
         postgres_url, redis_url, service_processes):
-    env = queue_env(postgres_url, redis_url)
+    # one user's 500 runs: above the per-user cap of queued runs (fair share, tested on its own)
+    env = queue_env(postgres_url, redis_url, VDLAB_MAX_QUEUED_RUNS_PER_USER="1000")
     webs = [service_processes.serve(env) for _ in range(2)]
     # Two worker commands of two simulation processes each.
     start_workers(service_processes, env, 2, per_process=2)
