@@ -60,7 +60,9 @@ def _no_sideways_scroll(page):
 @SIZES
 def test_matrices_read_as_heatmap_eigenvalues_and_a_scrolling_box(live_server, new_page, size):
     page = _student(live_server, new_page, size, "handling-linear")
-    for experiment, bound in (("linearise", 9000 if size == DESKTOP else 11000), ("driver-loop", 12000 if size == DESKTOP else 14000)):
+    # page budgets (before: 12,785 and 40,901 px on the desktop, state names one letter per line); on a
+    # phone linearise also stacks the model-variant switches and its metrics in one column
+    for experiment, bound in (("linearise", 9000 if size == DESKTOP else 13000), ("driver-loop", 12000 if size == DESKTOP else 16000)):
         view = _run(page, experiment)
         card = view.locator("[data-testid^=matrices-]").first
         heat = card.locator("[data-testid=heatmap]")
