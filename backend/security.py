@@ -27,9 +27,18 @@ def hash_password(password: str) -> str:
     return _hasher.hash(password)
 
 
+UNUSABLE_PREFIX = "!"  # never the start of a hash pwdlib writes (those start with "$")
+
+
+def unusable_password_hash() -> str:
+    """A stored password hash that no password matches, for an account that signs in elsewhere (an LMS's
+    user): no Argon2 to compute (~0.4 s), so making such accounts costs nothing inside a transaction."""
+    return UNUSABLE_PREFIX + secrets.token_urlsafe(16)
+
+
 def verify_password(password: str, password_hash: str | None) -> bool:
-    if password_hash is None:
-        _hasher.verify(password, _DUMMY_HASH)
+    if password_hash is None or password_hash.startswith(UNUSABLE_PREFIX):
+        _hasher.verify(password, _DUMMY_HASH)  # the same time as a real check: no oracle of the account kind
         return False
     return _hasher.verify(password, password_hash)
 

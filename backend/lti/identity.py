@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import hashlib
 import re
-import secrets
 from typing import Any, Iterable
 
 from sqlalchemy import select
@@ -31,7 +30,7 @@ from sqlalchemy.orm import Session
 from backend import accounts
 from backend.db.races import create_or_winner
 from backend.db.tables import Course, LtiContext, LtiPlatform, LtiUser, Membership, User
-from backend.security import hash_password
+from backend.security import unusable_password_hash
 
 # Hand-written, not pylti1p3's roles.py: its StudentRole/StaffRole count institution roles, and it reads
 # a sub-role (membership/Mentor#X) by its sub-role name alone, without the principal role it belongs to.
@@ -97,9 +96,9 @@ def _clean_email(value: Any) -> str:
 
 
 def new_password_hash() -> str:
-    """The password hash of an LTI account: of a random password nobody knows (the LMS signs them in).
-    Slow (Argon2): compute it before a write transaction opens (``password_hash`` of :func:`person`)."""
-    return hash_password(secrets.token_urlsafe(32))
+    """The password hash of an LTI account: one no password matches (the LMS signs them in; an admin
+    can still set a password with `vdlab user set-password`). Cheap: no Argon2 inside any transaction."""
+    return unusable_password_hash()
 
 
 def person(db: Session, platform: LtiPlatform, sub: str, name: Any, email: Any, role: str,

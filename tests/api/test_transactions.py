@@ -15,7 +15,7 @@ from sqlalchemy import event, func, select
 
 from backend.config import Settings
 from backend.db.races import create_or_winner
-from backend.db.tables import Course, Membership
+from backend.db.tables import Course, LtiUser, Membership, User
 from backend.lti import identity
 from tests.api import lti_platform as lp
 from tests.api.test_lti import browser, csrf, launch, platform  # noqa: F401 (fixture)
@@ -87,24 +87,34 @@ class WriteTracker:
 
 
 def test_a_roster_sync_of_200_learners_succeeds_with_no_hash_inside_a_write_transaction(app, lms_course, monkeypatch):
+    """200 new LMS accounts in one sync, with the heartbeat committing every 20 ms: all or nothing, and no
+    Argon2 hash at all (an LMS user's account gets a password hash no password matches: the LMS signs
+    them in), so nothing slow runs while the sync's write transaction holds SQLite's write lock."""
+    from backend import security
+
     teacher, course_id = lms_course
     tracker = WriteTracker(app.state.sessionmaker.kw["bind"])
-    hashed_while_writing = []
-    real_hash = identity.hash_password
+    hashed = []
+    real_hash = security.hash_password
 
     def watched_hash(password: str) -> str:
-        hashed_while_writing.append(bool(tracker.writing))
+        hashed.append(bool(tracker.writing))
         return real_hash(password)
 
-    monkeypatch.setattr(identity, "hash_password", watched_hash)
+    monkeypatch.setattr(security, "hash_password", watched_hash)
     try:
         r = teacher.post(f"{API}/courses/{course_id}/lti/roster-sync", headers=csrf(teacher))
     finally:
         tracker.close()
     assert r.status_code == 200, r.text
     assert r.json() == {"members": LEARNERS + 1, "new_accounts": LEARNERS, "new_memberships": LEARNERS, "inactive": 0}
-    assert len(hashed_while_writing) == LEARNERS and not any(hashed_while_writing)
+    assert hashed == []
     assert _members(app, course_id) == LEARNERS + 1
+    with app.state.sessionmaker() as db:
+        learner = db.scalar(select(User).join(LtiUser, LtiUser.user_id == User.id).where(LtiUser.sub == "s-7"))
+        assert learner.password_hash.startswith(security.UNUSABLE_PREFIX)
+        assert not security.verify_password("", learner.password_hash)
+        assert not security.verify_password(learner.password_hash, learner.password_hash)
 
 
 def test_a_roster_sync_that_fails_half_way_stores_nothing(app, lms_course, monkeypatch):
