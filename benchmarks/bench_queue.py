@@ -1,7 +1,7 @@
 """Queue mode against the embedded pool, the issue 24 table: throughput, latency, server CPU and Redis per run.
 
-Run: .venv/bin/python benchmarks/bench_queue.py [--runs 200] [--clients 16] [--sequential 20] [--rounds 2]
-                                                [--other-runs 24]
+Run: .venv/bin/python benchmarks/bench_queue.py [--runs 200] [--clients 16] [--sequential 50] [--rounds 2]
+                                                [--other-runs 90]
 
 Three modes, alternated ``--rounds`` times in one run (the machine is shared: compare the ratios of one
 run, and read the load printed with each round):
@@ -167,9 +167,11 @@ def measure(urls: list[str], token: str, meter: Meter, args, first: int) -> dict
         host, port = urls[0].removeprefix("http://").split(":")
         conn = RawHTTP(host, int(port))
         try:
-            for k in range(6):  # warm: the processes, the connections
+            # warm: the processes, the connections, the database's caches (a server in use has run many
+            # runs; with 6 the first sequential runs still paid for the warm-up)
+            for k in range(20):
                 await one_run(conn, headers, CLUTCH, first + k)
-            single = [await one_run(conn, headers, CLUTCH, first + 10 + k) for k in range(args.sequential)]
+            single = [await one_run(conn, headers, CLUTCH, first + 20 + k) for k in range(args.sequential)]
         finally:
             await conn.close()
         meter.start()
@@ -196,8 +198,9 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--runs", type=int, default=200)
     ap.add_argument("--clients", type=int, default=16)
-    ap.add_argument("--sequential", type=int, default=20)
-    ap.add_argument("--other-runs", type=int, default=24)
+    ap.add_argument("--sequential", type=int, default=50)
+    # enough that the CPU per run is not the clock-tick quantisation of ~8 processes (10 ms each)
+    ap.add_argument("--other-runs", type=int, default=90)
     ap.add_argument("--rounds", type=int, default=2)
     args = ap.parse_args()
 
