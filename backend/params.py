@@ -31,7 +31,7 @@ from typing import Any, Iterable, Mapping
 
 import numpy as np
 from pydantic import ValidationError
-from sqlalchemy import select
+from sqlalchemy import select, update
 from sqlalchemy.orm import Session
 
 import labs
@@ -162,34 +162,52 @@ class ParameterSetMissing(Exception):
 
 
 # A draw shared by every request of the same student and assignment that asks while it runs, and for
-# DRAW_SHARED_S after (until the first of them has stored it): 16 POST /runs and 12 first opens of one
+# SHARED_S after (until the first of them has stored it): 16 POST /runs and 12 first opens of one
 # student made 28 draws, each simulating its reference answers (issue 20). A roll-0 draw is deterministic
 # (seed from the secret, assignment and student; the overrides are in the key), so sharing it changes no
-# value. Per process and event loop: other web processes draw on their own, and the unique key of the
-# stored row still decides (get_or_create_parameter_set).
-DRAW_SHARED_S = 10.0
-_draws_in_flight: dict[tuple, asyncio.Future] = {}
+# value. The same holds for recomputing a stale set's reference answers (:func:`refresh_once`). Per
+# process and event loop: other web processes compute on their own, and the stored row still decides
+# (get_or_create_parameter_set's unique key; store_refreshed_answers's row lock).
+SHARED_S = 10.0
+_in_flight: dict[tuple, asyncio.Future] = {}
+
+
+async def _once(key: tuple, start) -> Any:
+    """``await start()``, shared with every concurrent caller of the same ``key`` (and for SHARED_S after
+    it succeeded); a failure is not shared with later callers."""
+    loop = asyncio.get_running_loop()
+    key = (id(loop), *key)
+    shared = _in_flight.get(key)
+    if shared is None:
+        shared = asyncio.ensure_future(start())
+        _in_flight[key] = shared
+
+        def forget(done: asyncio.Future) -> None:
+            if done.cancelled() or done.exception() is not None:
+                _in_flight.pop(key, None)
+            else:
+                loop.call_later(SHARED_S, _in_flight.pop, key, None)
+
+        shared.add_done_callback(forget)
+    return await asyncio.shield(shared)  # one caller giving up does not cancel the others' computation
 
 
 async def draw_once(lab: Lab, secret: str, assignment: Assignment, student_id: int) -> tuple[str, dict, dict]:
     """The roll-0 draw of this student (``backend.reference_pool``), shared with concurrent askers."""
-    loop = asyncio.get_running_loop()
     overrides = dict(assignment.parameter_overrides or {})
-    key = (id(loop), assignment.id, student_id, json.dumps(overrides, sort_keys=True, default=str))
-    shared = _draws_in_flight.get(key)
-    if shared is None:
-        shared = asyncio.ensure_future(reference_pool.serving().draw(lab, secret, assignment.id, overrides,
-                                                                     student_id, 0))
-        _draws_in_flight[key] = shared
+    key = ("draw", assignment.id, student_id, json.dumps(overrides, sort_keys=True, default=str))
+    return await _once(key, lambda: reference_pool.serving().draw(lab, secret, assignment.id, overrides,
+                                                                  student_id, 0))
 
-        def forget(done: asyncio.Future) -> None:
-            if done.cancelled() or done.exception() is not None:
-                _draws_in_flight.pop(key, None)  # a failed draw is not shared with later askers
-            else:
-                loop.call_later(DRAW_SHARED_S, _draws_in_flight.pop, key, None)
 
-        shared.add_done_callback(forget)
-    return await asyncio.shield(shared)  # one asker giving up does not cancel the others' draw
+async def refresh_once(lab: Lab, row: ParameterSetRow) -> dict[str, Any]:
+    """The current model's reference answers for a stale set's values (:func:`is_stale`), computed once
+    for concurrent requests of the same set (two tabs opened after an upgrade)."""
+    from anyio import to_thread
+
+    values = dict(row.values)
+    key = ("refresh", row.id, lab.id, lab.version, json.dumps(values, sort_keys=True, default=str))
+    return await _once(key, lambda: to_thread.run_sync(reference_pool.reference_answers, lab, values))
 
 
 def is_stale(lab: Lab, row: ParameterSetRow) -> bool:
@@ -201,16 +219,22 @@ def is_stale(lab: Lab, row: ParameterSetRow) -> bool:
 def store_refreshed_answers(db: Session, assignment: Assignment, row: ParameterSetRow, lab: Lab,
                             answers: dict[str, Any]) -> ParameterSetRow:
     """Store ``answers`` (the current model's, for the set's unchanged values) on a stale set, audited with
-    the old answers and version; a set another request refreshed meanwhile is left as it is."""
-    row = lock_parameter_set(db, row)
-    if not is_stale(lab, row):
-        return row
-    old_version = row.model_version
-    before = _apply(row, lab, dict(row.values), row.source, answers)
-    audit(db, None, "parameters.references_recomputed", assignment, row.student_id,
-          {"from_version": old_version, "to_version": lab.version, "before": before["reference_answers"]})
-    db.flush()
-    return row
+    the old answers and version; a set another request refreshed (or a teacher changed) meanwhile is left
+    as it is. A compare-and-set on the stored version, not lock-then-check: on SQLite a read takes no lock
+    before the transaction's first write, so concurrent refreshers all saw the set stale and each wrote
+    and audited it. Every write of a set's values stores the current version, so a re-roll meanwhile
+    fails the comparison too."""
+    old_version, before = row.model_version, dict(row.reference_answers)
+    changed = db.execute(update(ParameterSetRow)
+                         .where(ParameterSetRow.id == row.id, ParameterSetRow.model_version == old_version)
+                         .values(reference_answers=answers, model_version=lab.version, updated_at=_now())
+                         .execution_options(synchronize_session=False)).rowcount
+    if changed:
+        audit(db, None, "parameters.references_recomputed", assignment, row.student_id,
+              {"from_version": old_version, "to_version": lab.version, "before": before})
+        db.flush()
+    return db.scalars(select(ParameterSetRow).where(ParameterSetRow.id == row.id)
+                      .execution_options(populate_existing=True)).one()
 
 
 def lock_parameter_set(db: Session, row: ParameterSetRow) -> ParameterSetRow:

@@ -25,12 +25,13 @@ from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
 import labs
-from backend import accounts, admission, exports, grading, grading_models, params, reference_pool
+from backend import accounts, admission, exports, grading, grading_models, params
 from backend.db.tables import Assignment, AuditEntry, Membership, ParameterSetRow, Submission, User
 from backend.deps import DB, MAX_ID, CurrentUser, IdPath, get_assignment_for, get_course_for, is_staff
 from backend.api.labs import TaskOut, task_out
 from backend.api.uploads import CsvUpload, csv_request_body
 from backend.lti import services as lti_services
+from backend.lti import identity as lti_identity
 from backend.lti.identity import OBSERVER
 from backend.errors import ERRORS, ApiError
 from labs.base import Lab, LabError
@@ -147,6 +148,9 @@ class AssignmentOut(BaseModel):
     # for students only (in lists and /me): their own progress
     my_best_score: float | None = None
     attempts_used: int | None = None
+    my_role: Literal["admin", "teacher", "student", "observer"] | None = Field(
+        None, description="my role in the assignment's course (one assignment and /me; 'observer': an LMS Mentor, "
+                          "read-only, sees their mentees' progress at /assignments/{id}/mentees)")
 
 
 class AssignmentPage(BaseModel):
@@ -440,7 +444,7 @@ def list_assignments(course_id: IdPath, request: Request, user: CurrentUser, db:
 @router.get("/assignments/{assignment_id}", response_model=AssignmentOut, responses={**ERRORS})
 def get_assignment(assignment_id: IdPath, user: CurrentUser, db: DB) -> AssignmentOut:
     a, role = get_assignment_for(db, user, assignment_id)
-    return _assignment_out(_maybe_lab(a.lab_id), a, staff=is_staff(role))
+    return _assignment_out(_maybe_lab(a.lab_id), a, staff=is_staff(role), my_role=role)
 
 
 @router.patch("/assignments/{assignment_id}", response_model=AssignmentOut, responses={**ERRORS})
@@ -518,9 +522,7 @@ async def my_parameter_set(assignment_id: IdPath, request: Request, user: Curren
 
         row = await run_in_threadpool(store)
     elif params.is_stale(lab, row):  # answers of an older model version: recomputed once, before any grading
-        values = dict(row.values)
-        answers = await admission.without_slot(request.state,
-                                               run_in_threadpool(reference_pool.reference_answers, lab, values))
+        answers = await admission.without_slot(request.state, params.refresh_once(lab, row))
 
         def refresh() -> ParameterSetRow:
             stored = params.store_refreshed_answers(db, a, row, lab, answers)
@@ -544,7 +546,7 @@ def my_assignment(assignment_id: IdPath, request: Request, user: CurrentUser, db
     subs = _my_submissions(db, a.id, user.id)
     used, left, best = _progress(a, subs, row.roll)
     return MyAssignment(
-        assignment=_assignment_out(lab, a, staff=is_staff(role), my_best_score=best, attempts_used=used),
+        assignment=_assignment_out(lab, a, staff=is_staff(role), my_best_score=best, attempts_used=used, my_role=role),
         parameters=params.visible_specs_with_values(lab, row.values),
         tasks=_tasks_out(lab, a),
         attempts_used=used, attempts_left=left, best_score=best,
@@ -744,6 +746,28 @@ def gradebook_csv(assignment_id: IdPath, user: CurrentUser, db: DB) -> Response:
     a, _ = get_assignment_for(db, user, assignment_id, "teacher")
     return Response(exports.gradebook_csv(_gradebook(db, a)), media_type="text/csv; charset=utf-8",
                     headers={"Content-Disposition": f'attachment; filename="assignment-{a.id}-gradebook.csv"'})
+
+
+class MenteeProgressOut(BaseModel):
+    tasks: list[str]
+    scoring: ScoringPolicy = grading.DEFAULT_SCORING
+    rows: list[GradebookRow] = Field(description="the gradebook's rows of the caller's mentees; answers left out")
+    not_here: int = Field(description="mentees the LMS named who are no student of this course in vdlab (yet): "
+                                      "they have not opened vdlab, or are not enrolled here")
+
+
+@router.get("/assignments/{assignment_id}/mentees", response_model=MenteeProgressOut, responses={**ERRORS})
+def mentee_progress(assignment_id: IdPath, user: CurrentUser, db: DB) -> MenteeProgressOut:
+    """An observer's (LMS Mentor's) view: the progress of the students the LMS named as theirs at their
+    last launch (``role_scope_mentor``): attempts, best score and per task the credited result, as the
+    gradebook shows it, without the answers themselves. Nobody else's row; 403 for other roles."""
+    a, _ = get_assignment_for(db, user, assignment_id, OBSERVER)
+    students, not_here = lti_identity.mentees(db, a.course_id, user.id)
+    lab = _maybe_lab(a.lab_id)
+    book = exports.build_gradebook(db, a, students, [t.id for t in lab.tasks] if lab else [])
+    for row in book["rows"]:
+        row["tasks"] = {t: {**cell, "answer": None} for t, cell in row["tasks"].items()}
+    return MenteeProgressOut(**book, not_here=not_here)
 
 
 @router.get("/assignments/{assignment_id}/audit", response_model=AuditPage, responses={**ERRORS})

@@ -359,3 +359,48 @@ def test_answers_of_an_older_model_version_are_recomputed_before_grading(app, cl
         entry = db.scalar(select(AuditEntry).where(AuditEntry.action == "parameters.references_recomputed"))
         assert entry.details["from_version"] == "6" and entry.details["to_version"] == FAKE_LAB.version
     assert ok.json()["results"]["brake_force"]["correct"]
+
+
+def test_a_stale_set_is_recomputed_once_for_concurrent_opens(app, client, people, fake_lab, monkeypatch):
+    """Two tabs (here 6 requests) opened together after a model upgrade share one recomputation of the
+    set's reference answers (params.refresh_once), as first draws do; each gets the fresh answers."""
+    import threading
+    import time
+
+    from backend import reference_pool
+
+    r = client.post(f"{API}/courses", headers=people["teacher"].headers, json={"code": "CV2", "title": "c"})
+    cid = r.json()["id"]
+    enrol(app, cid, people["alice"], "student")
+    aid = client.post(f"{API}/courses/{cid}/assignments", headers=people["teacher"].headers,
+                      json={"lab": FAKE_LAB.id, "title": "A"}).json()["id"]
+    assert client.get(f"{API}/assignments/{aid}/me", headers=people["alice"].headers).status_code == 200
+    with app.state.sessionmaker() as db:
+        row = db.scalar(select(ParameterSetRow).where(ParameterSetRow.assignment_id == aid))
+        right = dict(row.reference_answers)
+        row.model_version, row.reference_answers = "6", {**right, "brake_force": 1.0}
+        db.commit()
+    calls = []
+    original = reference_pool.reference_answers
+
+    def slow(lab, values):
+        calls.append(1)
+        time.sleep(0.5)  # long enough that every request below asks while it runs
+        return original(lab, values)
+
+    monkeypatch.setattr(reference_pool, "reference_answers", slow)
+    codes = []
+    with TestClient(app) as served:  # one event loop for every request, as in a server (this file's client has none)
+        def open_me():
+            codes.append(served.get(f"{API}/assignments/{aid}/me", headers=people["alice"].headers).status_code)
+
+        threads = [threading.Thread(target=open_me) for _ in range(6)]
+        for t in threads:
+            t.start()
+        for t in threads:
+            t.join(30)
+    assert codes == [200] * 6 and len(calls) == 1, (codes, calls)
+    with app.state.sessionmaker() as db:
+        row = db.scalar(select(ParameterSetRow).where(ParameterSetRow.assignment_id == aid))
+        assert row.reference_answers == right and row.model_version == FAKE_LAB.version
+        assert len(db.scalars(select(AuditEntry).where(AuditEntry.action == "parameters.references_recomputed")).all()) == 1
