@@ -294,6 +294,20 @@ class LtiUser(Base):
     user_id: Mapped[int] = mapped_column(ForeignKey("users.id", ondelete="CASCADE"), index=True)
 
 
+class LtiMentee(Base):
+    """A student an observer (LMS Mentor) mentors in a course, as the LMS named them at the observer's
+    last launch (the ``role_scope_mentor`` claim: the mentees' LMS user ids). Kept by LMS id, not by
+    account: a mentee who has not opened vdlab yet has no account, and is found once they have."""
+
+    __tablename__ = "lti_mentees"
+    __table_args__ = (UniqueConstraint("course_id", "observer_id", "platform_id", "mentee_sub"),)
+    id: Mapped[int] = mapped_column(primary_key=True)
+    course_id: Mapped[int] = mapped_column(ForeignKey("courses.id", ondelete="CASCADE"), index=True)
+    observer_id: Mapped[int] = mapped_column(ForeignKey("users.id", ondelete="CASCADE"), index=True)
+    platform_id: Mapped[int] = mapped_column(ForeignKey("lti_platforms.id", ondelete="CASCADE"))
+    mentee_sub: Mapped[str] = mapped_column(String(255))
+
+
 class LtiContext(Base):
     """An LMS course (context) mapped to a vdlab course, with the service URLs its launches carried."""
 

@@ -16,6 +16,8 @@
   too (nothing says they may submit). The highest wins (teacher > student > observer). The LMS is the
   truth for the course role at each launch and roster sync; the global role of a new account is
   teacher for a course teacher, student otherwise. The table is in docs/LTI.md.
+- Mentees: an observer's launch may name the students they mentor (``role_scope_mentor``); kept per
+  course and observer (:func:`remember_mentees`), read by :func:`mentees` for their progress.
 """
 
 from __future__ import annotations
@@ -24,12 +26,12 @@ import hashlib
 import re
 from typing import Any, Iterable
 
-from sqlalchemy import select
+from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
 from backend import accounts
 from backend.db.races import create_or_winner
-from backend.db.tables import Course, LtiContext, LtiPlatform, LtiUser, Membership, User
+from backend.db.tables import Course, LtiContext, LtiMentee, LtiPlatform, LtiUser, Membership, User
 from backend.security import unusable_password_hash
 
 # Hand-written, not pylti1p3's roles.py: its StudentRole/StaffRole count institution roles, and it reads
@@ -40,6 +42,7 @@ TEACHER_ROLES = frozenset({"Instructor", "Administrator", "ContentDeveloper", "T
 STUDENT_ROLES = frozenset({"Learner", "Member", "Manager", "Officer"})
 OBSERVER_ROLES = frozenset({"Mentor"})
 OBSERVER = "observer"  # the course role of a read-only member (LMS Mentor): sees, never submits
+MAX_MENTEES = 500  # LMS ids kept per observer and course (a parent has a few; an advisor a cohort)
 _RANK = {"teacher": 3, "student": 2, OBSERVER: 1}
 
 
@@ -165,3 +168,40 @@ def enrol(db: Session, course_id: int, user: User, role: str) -> bool:
             return True
     row.role = role  # the LMS decides, also over what a concurrent launch stored
     return False
+
+
+def remember_mentees(db: Session, platform: LtiPlatform, course_id: int, user: User, role: str,
+                     claim: Any) -> None:
+    """Keep the students this observer mentors in the course, as the launch's ``role_scope_mentor``
+    claim names them (LMS user ids, LTI 1.3 core section 5.4.4); the LMS is the truth at every launch,
+    so the set is replaced, and cleared for anyone who is not (or no longer) an observer here. Ids
+    that are not short strings are dropped; at most MAX_MENTEES are kept."""
+    wanted: set[str] = set()
+    if role == OBSERVER and isinstance(claim, list):
+        for sub in claim:
+            if isinstance(sub, str) and 0 < len(sub) <= 255 and len(wanted) < MAX_MENTEES:
+                wanted.add(sub)
+    rows = db.scalars(select(LtiMentee).where(LtiMentee.course_id == course_id, LtiMentee.observer_id == user.id,
+                                              LtiMentee.platform_id == platform.id)).all()
+    have = {r.mentee_sub: r for r in rows}
+    for sub, row in have.items():
+        if sub not in wanted:
+            db.delete(row)
+    for sub in sorted(wanted - set(have)):
+        db.add(LtiMentee(course_id=course_id, observer_id=user.id, platform_id=platform.id, mentee_sub=sub))
+    db.flush()
+
+
+def mentees(db: Session, course_id: int, observer_id: int) -> tuple[list[User], int]:
+    """(the observer's mentees who are students of the course, by name; how many more the LMS named
+    who are not: they have not opened vdlab yet, or are no student here). Nobody else's progress."""
+    named = db.scalar(select(func.count(LtiMentee.id)).where(LtiMentee.course_id == course_id,
+                                                            LtiMentee.observer_id == observer_id)) or 0
+    students = list(db.scalars(
+        select(User).join(LtiUser, LtiUser.user_id == User.id)
+        .join(LtiMentee, (LtiMentee.platform_id == LtiUser.platform_id) & (LtiMentee.mentee_sub == LtiUser.sub))
+        .join(Membership, (Membership.user_id == User.id) & (Membership.course_id == course_id))
+        .where(LtiMentee.course_id == course_id, LtiMentee.observer_id == observer_id,
+               Membership.role == "student")
+        .order_by(User.name, User.id)).unique())
+    return students, named - len(students)

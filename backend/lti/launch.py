@@ -204,6 +204,7 @@ def handle_launch(db: Session, params: Mapping[str, Any], cookies: Mapping[str, 
         raise _rejected("vdlab needs a context (a course) in the launch")
     ctx = identity.context_course(db, platform, deployment_id, context)
     identity.enrol(db, ctx.course_id, user, role)
+    identity.remember_mentees(db, platform, ctx.course_id, user, role, data.get(CLAIM + "role_scope_mentor"))
     _remember_services(ctx, data)
     if launch.is_deep_link_launch():
         if role != "teacher":

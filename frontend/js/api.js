@@ -34,6 +34,9 @@ export function setBearer(token) {
   } catch { /* storage blocked: memory only */ }
 }
 
+/** Whether requests sign in with a bearer token (links to the API then carry no credentials). */
+export function hasBearer() { return Boolean(bearer); }
+
 export function csrfToken() {
   const m = document.cookie.split(";").map((c) => c.trim()).find((c) => c.startsWith("vdlab_csrf="));
   if (m) return decodeURIComponent(m.slice("vdlab_csrf=".length));

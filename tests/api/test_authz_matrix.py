@@ -228,6 +228,9 @@ def matrix(app, people, w) -> list[Row]:
         Row("GET", "/assignments/{assignment_id}/gradebook", staff_only(), ids={"assignment_id": truck}),
         Row("GET", "/assignments/{assignment_id}/gradebook.csv", staff_only(), ids={"assignment_id": truck}),
         Row("GET", "/assignments/{assignment_id}/audit", staff_only(), ids={"assignment_id": truck}),
+        # an observer's (LMS Mentor's) mentees: nobody else has any (tests/api/test_lti_mentors.py)
+        Row("GET", "/assignments/{assignment_id}/mentees", _exp(alice=403, bob=403, other_teacher=404, teacher=403),
+            ids={"assignment_id": truck}),
         # --- model documents (issue 23): a student's own model, the teacher's starting and reference models
         Row("GET", "/model-documents/schema", signed_in()),
         Row("GET", "/model-documents/components", signed_in()),

@@ -10,6 +10,7 @@ from __future__ import annotations
 import html
 import socket
 import threading
+from pathlib import Path
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
 from urllib.parse import parse_qs, urlencode, urlparse
 
@@ -164,6 +165,21 @@ def test_launch_in_the_lms_iframe_without_third_party_cookies(live_server, cooki
             host_cookies = [c["name"] for c in ctx.cookies() if c["domain"] in ("127.0.0.1", "localhost")]
             assert "vdlab_session" not in host_cookies, host_cookies
             shot(page, "21-lti-iframe-no-third-party-cookies")
+            # a download link works in the frame too: the click fetches the file with the token (a plain
+            # link would carry no credentials: 401)
+            run = tool.evaluate("""async () => (await import('/js/api.js')).api.post('/runs?wait=30',
+                {lab: 'clutch-start', experiment: 'vehicle-start', inputs: {duration: 1.0}})""")
+            assert run["status"] == "done", run
+            with page.expect_download() as download:
+                tool.evaluate("""async (path) => {
+                    const { downloadLink } = await import('/js/download.js');
+                    const a = downloadLink(path, 'CSV', { name: 'run.csv' });
+                    document.body.append(a);
+                    a.click();
+                }""", f"/runs/{run['id']}/data?format=csv")
+            csv = Path(download.value.path()).read_text()
+            assert csv.splitlines()[0].startswith("time") and len(csv.splitlines()) > 10, csv[:300]
+            assert download.value.suggested_filename.endswith(".csv")
             assert not log.errors, log.errors
         finally:
             ctx.close()

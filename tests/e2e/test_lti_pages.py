@@ -83,3 +83,64 @@ def test_register_platform_and_deep_link(live_server, new_page):
     t_page.wait_for_selector("text=1 added here")
     t_page.wait_for_selector("[data-testid=roster] >> text=Lms Student")
     shot(t_page, "13-lti-roster-sync")
+
+
+def test_an_observer_sees_the_progress_of_their_mentees(live_server, new_page):
+    """Issue 21: a Mentor's launch names the students they mentor (role_scope_mentor); their assignment
+    page shows those students' attempts and results, nobody else's, and says they cannot submit."""
+    import labs
+    from fastapi.testclient import TestClient
+
+    if "clutch-start" not in labs.registry():
+        pytest.skip("the clutch-start lab is not installed")
+    app = live_server.app
+    tc = TestClient(app)
+    platform = lp.TestPlatform(tool_jwks=lambda: tc.get("/api/v1/lti/jwks").json())
+    app.state.lti_http = lp.tool_session(platform)
+    app.state.lti_send_in_background = False
+    make_person(app, "admin", "admin_obs", "pw-admin-obs-secret")
+    admin = tc.post("/api/v1/auth/token", data={"username": "admin_obs", "password": "pw-admin-obs-secret"})
+    headers = {"Authorization": f"Bearer {admin.json()['access_token']}"}
+    assert tc.post("/api/v1/lti/platforms", json=platform.registration(), headers=headers).status_code in (201, 409)
+    app.state.lti_key_sets = None  # another test's platform had another key at the same JWKS URL
+
+    def launch(sub: str, roles: list[str], **claims) -> TestClient:
+        b = TestClient(app)
+        auth = lp.start_login(b)
+        token = platform.id_token(auth["nonce"], sub, roles, **claims)
+        r = b.post("/api/v1/lti/launch", data={"id_token": token, "state": auth["state"]}, follow_redirects=False)
+        assert r.status_code == 303, r.text
+        return b
+
+    teacher = TestClient(app)
+    auth = lp.start_login(teacher)
+    token = platform.id_token(auth["nonce"], "t-obs", [lp.ROLE + "Instructor"], message_type="LtiDeepLinkingRequest")
+    r = teacher.post("/api/v1/lti/launch", data={"id_token": token, "state": auth["state"]}, follow_redirects=False)
+    launch_id = r.headers["location"].rsplit("/", 1)[-1]
+    r = teacher.post(f"/api/v1/lti/deep-link/{launch_id}", headers={"X-CSRF-Token": teacher.cookies.get("vdlab_csrf")},
+                     json={"lab": "clutch-start", "title": "Clutch from the LMS"})
+    assert r.status_code == 200, r.text
+    aid = r.json()["assignment_id"]
+    custom = {"assignment_id": str(aid)}
+    kid = launch("s-obs-kid", [lp.ROLE + "Learner"], custom=custom)
+    r = kid.post(f"/api/v1/assignments/{aid}/submissions", headers={"X-CSRF-Token": kid.cookies.get("vdlab_csrf")},
+                 json={"answers": {"vehicle_inertia": "1 kg m^2"}})
+    assert r.status_code == 201, r.text
+    launch("s-obs-other", [lp.ROLE + "Learner"], custom=custom)  # a classmate nobody named
+    parent = launch("p-obs", [lp.ROLE + "Mentor"], custom=custom, **{lp.CLAIM + "role_scope_mentor": ["s-obs-kid"]})
+
+    page, _log = new_page()
+    host = urlparse(live_server.url).hostname
+    page.context.add_cookies([{"name": n, "value": parent.cookies.get(n), "domain": host, "path": "/"}
+                              for n in ("vdlab_session", "vdlab_csrf")])
+    page.goto(f"{live_server.url}/#/assignments/{aid}")
+    page.wait_for_selector("[data-testid=mentees]")
+    card = page.inner_text("[data-testid=mentee-progress]")
+    assert "Person s-obs-kid" in card and "Person s-obs-other" not in card, card
+    assert "not submit" in card
+    row = page.inner_text("[data-testid=mentees] tbody tr")
+    assert "\t1\t" in row or " 1 " in row or "\n1\n" in row, row  # one attempt
+    page.click("#tab-evaluate")
+    assert page.is_disabled("[data-testid=submit-answers]")  # the API would refuse it: 403 observer_read_only
+    assert "only its students submit" in page.inner_text("#panel-evaluate")
+    shot(page, "21-observer-mentees")

@@ -8,6 +8,7 @@ import { fmt } from "../format.js";
 import { PLOT_CONFIG } from "../plots.js";
 import { renderInline } from "../markdown.js";
 import { scoreLogCard } from "./lti.js";
+import { downloadLink } from "../download.js";
 
 function pct(x) { return x === null || x === undefined ? "–" : `${Math.round(x * 100)} %`; }
 
@@ -92,7 +93,7 @@ export async function analyticsView({ id }, header) {
   const [assignment, data] = await Promise.all([api.get(`/assignments/${id}`), api.get(`/assignments/${id}/analytics`)]);
   const page = h("section", header(assignment),
     h("p.muted", `${data.students} students · ${data.with_parameter_set} with a parameter set · ${data.submitting} have submitted`),
-    h("div.actions", h("a.btn", { href: api.url(`/assignments/${id}/analytics.csv`), download: `analytics-${id}.csv`, dataset: { testid: "analytics-csv" } }, "Export analytics CSV")));
+    h("div.actions", downloadLink(`/assignments/${id}/analytics.csv`, "Export analytics CSV", { name: `analytics-${id}.csv`, testid: "analytics-csv", tag: "a.btn" })));
   data.tasks.forEach((t, i) => append(page, taskCard(t, i, data)));
   append(page, await scoreLogCard(id));
   return page;

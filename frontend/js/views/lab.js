@@ -12,8 +12,10 @@ import { createAnimation, resolve } from "../anim/index.js";
 import { webglAvailable } from "../anim/webgl.js";
 import { diagramView, flowView } from "./diagram.js";
 import { matrixCards, dslinStem } from "./matrices.js";
+import { menteeProgress } from "./mentees.js";
 import { isStaff } from "../session.js";
 import { modelEditorLink, modelTaskBody } from "../editor/links.js"; // the model editor (issue 23)
+import { downloadLink } from "../download.js";
 
 const VIEW_3D_KINDS = new Set(["car-route", "vehicle-roll"]); // a car on a road: also drawn in 3D
 const PLOT_POINTS = 6000; // samples per dataset the page draws (GET /runs/{id}/data?max_points=)
@@ -58,7 +60,9 @@ export async function assignmentLabView({ id, tab }) {
     return labPage({ mode: "assignment", lab, tab, base: `#/assignments/${id}`, assignment, me });
   }
   const [lab, me] = await Promise.all([getLab(labId), api.get(`/assignments/${id}/me`)]);
-  return labPage({ mode: "assignment", lab, tab, base: `#/assignments/${id}`, assignment: me.assignment || assignment, me });
+  const page = labPage({ mode: "assignment", lab, tab, base: `#/assignments/${id}`, assignment: me.assignment || assignment, me });
+  if (assignment.my_role === "observer") page.insertBefore(menteeProgress(assignment, lab), page.querySelector(".tabs"));
+  return page;
 }
 
 /** The tabbed page. ctx: {mode, lab, tab, base, assignment?, me?, readonly?} */
@@ -71,7 +75,7 @@ export function labPage(ctx) {
       assignment ? (assignment.title || lab.title) : lab.title),
     h("h1", assignment ? assignment.title : lab.title),
     h("p.muted", assignment ? `${lab.title} · ${dueText(assignment.due_at)}` : lab.summary || ""),
-    me ? attemptsBadge(me) : ctx.mode === "sandbox" ? h("p.badge", "Sandbox: ungraded, every parameter editable") : null,
+    me && !isObserver(ctx) ? attemptsBadge(me) : ctx.mode === "sandbox" ? h("p.badge", "Sandbox: ungraded, every parameter editable") : null,
     teacherNotes(lab),
     modelEditorLink(ctx)); // the model editor (issue 23)
   const tablist = h("div.tabs", { role: "tablist", "aria-label": "Lab sections" });
@@ -151,6 +155,11 @@ export function teacherNotes(lab) {
   if (!text) return null;
   return h("details.notice.teacher-notes", { dataset: { testid: "teacher-notes" } },
     h("summary", "Notes for teachers"), renderMarkdown(h("div"), text));
+}
+
+/** An LMS Mentor looking at an assignment: sees it (and their mentees' progress), never submits. */
+function isObserver(ctx) {
+  return (ctx.assignment || {}).my_role === "observer";
 }
 
 function attemptsBadge(me) {
@@ -605,7 +614,7 @@ function downloads(exp, primary) {
   }
   const allPlotted = [...new Set(Object.values(plotted).flatMap((s) => [...s]))];
   const datasetNames = [...new Set((primary.data.datasets || []).map((d) => d.name))];
-  const link = (href, text, testid) => h("a.btn.small", { href: api.url(href), download: "", dataset: { testid } }, text);
+  const link = (href, text, testid) => downloadLink(href, text, { testid });
   const all = primary.data.datasets || [];
   const rows = datasetNames.flatMap((d) => {
     const sig = plotted[d] ? [...plotted[d]].join(",") : null;
@@ -749,8 +758,10 @@ function buildEvaluate(panel, ctx) {
   const taskViews = tasks.map((task, n) => taskView(task, n, saved[task.id], save, ctx));
   const summary = h("div.summary", { role: "status", "aria-live": "polite", dataset: { testid: "submission-summary" } });
   const err = h("p.error", { role: "alert" });
-  const submit = h("button.btn.primary", { type: "submit", disabled: !graded || (me && me.attempts_left === 0), dataset: { testid: "submit-answers" } }, "Submit answers");
-  const attemptsNote = h("p.hint", graded ? attemptsText(me) : "Sandbox: tasks are shown for practice; they are graded only in an assignment.");
+  const observer = isObserver(ctx);
+  const submit = h("button.btn.primary", { type: "submit", disabled: !graded || observer || (me && me.attempts_left === 0), dataset: { testid: "submit-answers" } }, "Submit answers");
+  const attemptsNote = h("p.hint", observer ? "You observe this course (LMS Mentor): only its students submit answers."
+    : graded ? attemptsText(me) : "Sandbox: tasks are shown for practice; they are graded only in an assignment.");
   const form = h("form.tasks", { novalidate: true }, h("ol.task-list", taskViews.map((t) => t.el)), err, h("div.run-row", submit, attemptsNote), summary);
   append(panel, form);
   const history = h("section.card.history");

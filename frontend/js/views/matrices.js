@@ -2,9 +2,9 @@
 // heatmap of each matrix, the eigenvalues with the states that make each mode, the full numbers in a
 // box that scrolls on its own (a 31x31 table never sets the page's height) and the downloads.
 import { h, append, clear, uniqueId } from "../dom.js";
-import { api } from "../api.js";
 import { fmt } from "../format.js";
 import { drawHeatmap } from "../plots.js";
+import { downloadLink } from "../download.js";
 
 const LETTERS = ["A", "B", "C", "D"];
 
@@ -36,7 +36,7 @@ export function dslinStem(system) {
   return s ? `dslin_${s}` : "dslin";
 }
 
-const dl = (href, text, testid) => h("a.btn.small", { href: api.url(href), download: "", dataset: { testid } }, text);
+const dl = (href, text, testid) => downloadLink(href, text, { testid });
 
 /** "−0.52 ± 3.1i" */
 function complexText(e) {

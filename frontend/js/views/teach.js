@@ -6,7 +6,9 @@ import { navigate } from "../router.js";
 import { parseNumber, symbolNode, boundsText, paramForm } from "../forms.js";
 import { renderInline } from "../markdown.js";
 import { teacherNotes } from "./lab.js";
+import { gradeCell, plainPrompt, taskHeader, taskLegend } from "./gradecells.js";
 import { analyticsView } from "./analytics.js";
+import { downloadLink } from "../download.js";
 
 const courseCodes = new Map();
 
@@ -22,20 +24,6 @@ function crumbs(course, assignment, here) {
     h("a", { href: "#/courses" }, "Courses"), " / ",
     courseLink ? [courseLink, " / "] : null,
     assignment ? [h("span", assignment.title), " / "] : null, here);
-}
-
-/** Column headers for tasks: "Task 1", numbered as on the student's Evaluate tab, prompt as title. */
-function taskHeader(t, i, extra = null) {
-  return h("th", { scope: "col", title: plainPrompt(t), dataset: { task: t.id } }, `Task\u00a0${i + 1}`, extra);
-}
-
-function plainPrompt(t) {
-  return String(t.prompt || t.id).replace(/\$/g, "").replace(/\\[a-zA-Z]+/g, (m) => m.slice(1));
-}
-
-/** What "Task n" means, with the prompts rendered like on the Evaluate tab. */
-function taskLegend(tasks) {
-  return tasks.length ? h("ol.task-legend.hint", { "aria-label": "Tasks" }, tasks.map((t) => h("li", renderInline(h("span"), t.prompt || t.id)))) : null;
 }
 
 function teacherTabs(id, current) {
@@ -354,7 +342,7 @@ export async function parametersView({ id }) {
   const gen = h("button.btn.primary", { type: "button", dataset: { testid: "generate" } }, "Generate missing sets");
   const rerollAll = h("button.btn.ghost", { type: "button", dataset: { testid: "reroll-all" } }, "Re-roll everyone…");
   append(page, h("div.actions", gen,
-    h("a.btn", { href: api.url(`/assignments/${id}/parameters.csv`), download: "" }, "Download CSV"),
+    downloadLink(`/assignments/${id}/parameters.csv`, "Download CSV", { name: `parameters-${id}.csv`, tag: "a.btn" }),
     rerollAll, h("a.btn.ghost", { href: `#/teach/assignments/${id}/audit` }, "Audit log")), status, host, editorHost);
   append(page, csvImportForm(id, lab, () => load()));
   rerollAll.addEventListener("click", async () => {
@@ -509,8 +497,8 @@ export async function gradebookView({ id }) {
   const page = h("section", crumbs(assignment.course_id, assignment, "Gradebook"), h("h1", `Gradebook: ${assignment.title}`), teacherTabs(id, "gradebook"),
     h("p.muted", `${lab.title} · ${dueText(assignment.due_at)} · ${assignment.max_attempts ?? "unlimited"} attempts · score: ${(SCORING_LABEL[book.scoring || assignment.scoring] || "best result per task").toLowerCase()}`),
     h("div.actions",
-      h("a.btn", { href: api.url(`/assignments/${id}/gradebook.csv`), download: `gradebook-${id}.csv`, dataset: { testid: "gradebook-csv" } }, "Export gradebook CSV"),
-      h("a.btn.ghost", { href: api.url(`/assignments/${id}/parameters.csv`), download: `parameters-${id}.csv` }, "Export parameter sets CSV")));
+      downloadLink(`/assignments/${id}/gradebook.csv`, "Export gradebook CSV", { name: `gradebook-${id}.csv`, testid: "gradebook-csv", tag: "a.btn" }),
+      downloadLink(`/assignments/${id}/parameters.csv`, "Export parameter sets CSV", { name: `parameters-${id}.csv`, tag: "a.btn.ghost" })));
   append(page, teacherNotes(lab));
   const rows = book.rows || [];
   if (!rows.length) { append(page, h("p.empty.card", "No students in this course yet.")); return page; }
@@ -525,13 +513,7 @@ export async function gradebookView({ id }) {
         h("th", { scope: "row" }, st.name || st.username, h("div.muted", st.username)),
         h("td.num", r.attempts ?? 0),
         h("td.num.score", fmtScore(r.best_score)),
-        tasks.map((t) => {
-          const c = (r.tasks || {})[t.id];
-          if (!c || c.correct === null || c.correct === undefined) return h("td.cell.none", "·");
-          const from = c.attempt ? ` (attempt ${c.attempt})` : ""; // which attempt the credit comes from
-          return h("td.cell", { class: c.correct ? "ok" : "bad", title: c.answer !== undefined && c.answer !== null ? `answer${from}: ${typeof c.answer === "object" ? JSON.stringify(c.answer) : c.answer}` : "" },
-            c.correct ? "✔" : "✘", c.score !== undefined && !c.correct && c.score > 0 ? ` ${Math.round(c.score * 100)}%` : "");
-        }),
+        tasks.map((t) => gradeCell((r.tasks || {})[t.id])),
         h("td.num", runsN),
         h("td.actions",
           h("button.btn.small", { type: "button", "aria-label": `Details of ${st.name || st.username}`, onclick: () => showDetail(r) }, "Details"), " ",
