@@ -167,7 +167,7 @@ class ParameterSetMissing(Exception):
 # (seed from the secret, assignment and student; the overrides are in the key), so sharing it changes no
 # value. The same holds for recomputing a stale set's reference answers (:func:`refresh_once`). Per
 # process and event loop: other web processes compute on their own, and the stored row still decides
-# (get_or_create_parameter_set's unique key; store_refreshed_answers's row lock).
+# (get_or_create_parameter_set's unique key; store_refreshed_answers's compare-and-set).
 SHARED_S = 10.0
 _in_flight: dict[tuple, asyncio.Future] = {}
 
