@@ -35,7 +35,10 @@ Grading (:func:`grade_numeric`)
     forces) for any unit, and where the task's unit allows it rpm vs rad/s (60/2π), Hz vs rad/s (2π),
     km/h vs m/s (3.6), degrees vs radians (180/π), g vs m/s² (9.81), % vs fraction (100).
     Angular speed vs frequency is converted with 2π rad per cycle (pint alone would take
-    1 rad/s = 1 Hz); a plain 1/s or 1/min for an angular speed is refused as ambiguous.
+    1 rad/s = 1 Hz); a plain 1/s or 1/min for an angular speed is refused as ambiguous. A unit whose
+    angles cancel, a yaw-rate gain in ``(rad/s)/rad`` (:func:`is_angle_ratio`), takes ``(deg/s)/deg``,
+    ``rad/s/rad`` and ``1/s`` as the same number, ``(deg/s)/rad`` times pi/180, and refuses ``deg/s``
+    (an angle left over) and ``Hz``; its slip hint is degrees vs radians.
 
 Several attempts (:func:`credited`)
     The assignment's scoring policy (:data:`SCORING_POLICIES`): each task's best result over all
@@ -215,7 +218,10 @@ def describe_unit(unit: str) -> str:
         dim = _parse_units(unit, False).dimensionality
     except Exception:  # noqa: BLE001 - a lab's own unit text that pint does not know
         return unit
-    return f"{unit} ({_dimension_name(dim).split(' ', 1)[1]})"
+    what = _dimension_name(dim).split(" ", 1)[1]
+    if is_angle_ratio(unit):
+        what = "angular speed per angle" if dim == _PER_TIME() else f"{what} per angle"
+    return f"{unit} ({what})"
 
 
 def convert(value: float, from_unit: str, to_unit: str, original: str = "") -> float:
@@ -236,12 +242,16 @@ def convert(value: float, from_unit: str, to_unit: str, original: str = "") -> f
     if source.dimensionality != target.dimensionality:
         raise ParseError(f"{original!r} is {_dimension_name(source.dimensionality)}; "
                          f"this task wants {describe_unit(to_unit)}")
-    if source.dimensionality == _PER_TIME() and _is_angular(source) != _is_angular(target):
+    per_angle = is_angle_ratio(to_unit)
+    if source.dimensionality == _PER_TIME() and not per_angle and _is_angular(source) != _is_angular(target):
         return _convert_angular(value, source, target, original, to_unit)
     if _angle_power(source) != _angle_power(target):
         wanted = "a plain number" if to_unit.strip() in NO_UNIT else to_unit.strip()
-        raise ParseError(f"{original!r}: this task wants {wanted} "
-                         f"({_ANGLE_TEXT.get(_angle_power(target), 'with an angle')}), not {from_unit.strip()}")
+        what = "an angle over an angle: give both, e.g. (deg/s)/deg" if per_angle else \
+            _ANGLE_TEXT.get(_angle_power(target), "with an angle")
+        raise ParseError(f"{original!r}: this task wants {wanted} ({what}), not {from_unit.strip()}")
+    if per_angle and _is_hertz(source):
+        raise ParseError(f"{original!r} is ambiguous: Hz counts cycles, not radians; this task wants {to_unit.strip()}")
     try:
         out = ureg().Quantity(value, source).to(target).magnitude
     except Exception as exc:  # noqa: BLE001  # pragma: no cover - guarded by the dimension check above
@@ -270,7 +280,31 @@ def _PER_TIME():  # noqa: N802 - a constant, built lazily with the registry
 
 
 def _is_angular(units) -> bool:
-    return any(name in _ANGLE_NAMES for name in getattr(units, "_units", {}))
+    """An angle is left in the unit (rad/s, rpm, N/rad; not (rad/s)/rad, where the angles cancel)."""
+    return _angle_power(units) != 0
+
+
+@lru_cache(maxsize=256)
+def is_angle_ratio(unit: str) -> bool:
+    """The unit names angles that cancel: a yaw-rate gain in (rad/s)/rad, (deg/s)/deg.
+
+    pint cancels rad/rad at once ((rad/s)/rad reads as 1/s), so the unit's own words are looked at:
+    such a task takes (deg/s)/deg, rad/s/rad or 1/s alike, (deg/s)/rad with its factor pi/180, but
+    not deg/s (an angular speed) and not Hz (cycles are no radians)."""
+    try:
+        units = _parse_units(unit, False)
+    except Exception:  # noqa: BLE001 - a lab's own unit text pint does not know
+        return False
+    if _angle_power(units) != 0:
+        return False
+    reg = ureg()
+    for word in set(re.findall(r"[A-Za-z_]+|°", _unit_text(unit))):
+        try:
+            if any(name in _ANGLE_NAMES for name in reg.parse_units(word)._units):
+                return True
+        except Exception:  # noqa: BLE001 - a part pint does not read on its own
+            continue
+    return False
 
 
 def _angle_power(units) -> int:
@@ -301,7 +335,8 @@ def _convert_angular(value: float, source, target, original: str, to_unit: str) 
 
 def _example_units(unit: str) -> str:
     examples = {"N": "N, kN", "m/s": "m/s, km/h", "rad/s": "rad/s, rpm", "rad": "rad, deg", "kg": "kg, t",
-                "m": "m, mm, km", "s": "s, ms", "N*m": "Nm, kNm", "Nm": "Nm, kNm", "m/s^2": "m/s^2, g"}
+                "m": "m, mm, km", "s": "s, ms", "N*m": "Nm, kNm", "Nm": "Nm, kNm", "m/s^2": "m/s^2, g",
+                "(rad/s)/rad": "(rad/s)/rad, (deg/s)/deg, 1/s"}
     return examples.get(unit.strip(), unit)
 
 
@@ -386,7 +421,7 @@ _NAMED_SLIPS = [
     ({"speed"}, 3.6,
      "km/h vs m/s: your answer is 3.6 times the expected value (1 m/s = 3.6 km/h)",
      "km/h vs m/s: your answer is 1/3.6 of the expected value (1 km/h = 1/3.6 m/s)"),
-    ({"angle"}, 180 / math.pi,
+    ({"angle", "angle_ratio"}, 180 / math.pi,
      "degrees vs radians: your answer is 180/π ≈ 57.3 times the expected value",
      "degrees vs radians: your answer is π/180 ≈ 0.0175 times the expected value"),
     ({"acceleration"}, 9.81,
@@ -401,7 +436,8 @@ _POWERS_OF_TEN = (1, 2, 3, 4, 5, 6, -1, -2, -3, -4, -5, -6)
 
 def _unit_kind(unit: str) -> str | None:
     """What the task's unit measures, for the slips it allows: angular_speed (rad/s, rpm), frequency
-    (Hz), speed, angle (rad, deg), acceleration, ratio (-, %), force (N, kN, Nm); None otherwise."""
+    (Hz), speed, angle (rad, deg), angle_ratio ((rad/s)/rad), acceleration, ratio (-, %), force (N, kN,
+    Nm); None otherwise."""
     if unit.strip() in ("", "-", "1"):
         return "ratio"
     try:
@@ -409,6 +445,8 @@ def _unit_kind(unit: str) -> str | None:
     except Exception:  # noqa: BLE001 - a lab's own unit text pint does not know: powers of ten only
         return None
     reg, dim = ureg(), units.dimensionality
+    if is_angle_ratio(unit):  # (rad/s)/rad: the gain given per degree instead of per radian
+        return "angle_ratio"
     if dim == _PER_TIME():
         return "angular_speed" if _is_angular(units) else "frequency" if _is_hertz(units) else None
     if not dim:

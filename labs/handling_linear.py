@@ -71,7 +71,9 @@ class HandlingParameters(ParameterSet):
         return self
 
 
-# a yaw-rate gain is yaw rate per steering-wheel angle: (rad/s)/rad, not the bare 1/s it reduces to
+# a yaw-rate gain is yaw rate per steering-wheel angle: (rad/s)/rad, not the bare 1/s it reduces to; the
+# grader reads its angles as cancelling ((deg/s)/deg, rad/s/rad and 1/s are the same number, (deg/s)/rad
+# is converted), so the unit changed from 1/s without moving any stored reference answer
 YAW_GAIN_UNIT = "(rad/s)/rad"
 
 
@@ -729,7 +731,7 @@ TASKS = [
          "(point masses at the wheel centres).", unit="kg m^2", rtol=0.03, reference=unsprung_yaw_inertia,
          hint="$\\sum m_u (x^2 + y^2)$ over the four wheels, $x = f$ or $b$, $y$ = half the track."),
     Task("bicycle_yaw_rate_gain", "The bicycle's steady-state yaw-rate gain $r/\\delta_H$ at the teacher's speed, with "
-         "your parameters.", unit="1/s", rtol=0.03, reference=lambda p: reference_bicycle(p).yaw_rate_gain(p.task_speed),
+         "your parameters.", unit=YAW_GAIN_UNIT, rtol=0.03, reference=lambda p: reference_bicycle(p).yaw_rate_gain(p.task_speed),
          hint="$v/(L (1 + K v^2))/i_s$ with $K = m (b C_{34} - f C_{12})/(C_{12} C_{34} L^2)$."),
     Task("phase_parting_frequency", "The lowest frequency where the yaw-rate phases of the bicycle and the linearised "
          "complex model differ by 10 degrees, at the teacher's speed.", unit="rad/s", rtol=0.15,

@@ -467,11 +467,11 @@ NAMED_SLIPS = [
     ("rpm vs rad/s", 60 / (2 * math.pi), {"rad/s", "rpm"}),
     ("Hz vs rad/s", 2 * math.pi, {"rad/s", "rpm", "Hz"}),
     ("km/h vs m/s", 3.6, {"m/s", "km/h"}),
-    ("degrees vs radians", 180 / math.pi, {"rad", "deg"}),
+    ("degrees vs radians", 180 / math.pi, {"rad", "deg", "(rad/s)/rad"}),  # a gain per degree, not per radian
     ("g vs m/s²", 9.81, {"m/s^2"}),
     ("% vs fraction", 100.0, {"-", "%"}),
 ]
-SLIP_UNITS = ["rad/s", "rpm", "Hz", "m/s", "km/h", "rad", "deg", "m/s^2", "-", "%", "N", "kg", "1/s", "J"]
+SLIP_UNITS = ["rad/s", "rpm", "Hz", "m/s", "km/h", "rad", "deg", "m/s^2", "-", "%", "N", "kg", "1/s", "J", "(rad/s)/rad"]
 
 
 @pytest.mark.parametrize("prefix, factor, units", NAMED_SLIPS)
@@ -562,6 +562,38 @@ def test_common_ways_of_writing_units(raw, unit, value):
 def test_a_unit_of_another_dimension_or_angle_says_which_unit_is_wanted(raw, unit, expected):
     with pytest.raises(ParseError, match=re.escape(expected)):
         parse_answer(raw, unit)
+
+
+GAIN = "(rad/s)/rad"  # a yaw-rate gain (handling-linear's bicycle_yaw_rate_gain)
+
+
+@pytest.mark.parametrize("raw, value", [
+    ("0.87 (rad/s)/rad", 0.87), ("0.87 rad/s/rad", 0.87), ("0.87 (deg/s)/deg", 0.87), ("0,87 1/s", 0.87),
+    ("0.87 (°/s)/°", 0.87), ("0.87", 0.87), ("0.87 (rad/s) / rad", 0.87),
+    ("49.85 (deg/s)/rad", 49.85 * math.pi / 180), ("0.01518 (rad/s)/deg", 0.01518 * 180 / math.pi),
+])
+def test_a_gain_per_angle_takes_its_angles_in_any_unit_that_cancels(raw, value):
+    # before: (deg/s)/rad and (rad/s)/deg were "ambiguous for an angular speed"
+    assert parse_answer(raw, GAIN) == pytest.approx(value, rel=1e-12)
+
+
+@pytest.mark.parametrize("raw, expected", [
+    ("50 deg/s", "this task wants (rad/s)/rad (an angle over an angle"),  # an angle is left over
+    ("0.87 rad/s", "this task wants (rad/s)/rad (an angle over an angle"),
+    ("0.87 rad", "is a plain number (or an angle); this task wants (rad/s)/rad"),
+    ("0.87 Hz", "ambiguous: Hz counts cycles"),
+    ("3 m/s", "this task wants (rad/s)/rad (angular speed per angle)"),
+])
+def test_a_gain_per_angle_refuses_what_is_not_one_naming_the_unit(raw, expected):
+    with pytest.raises(ParseError, match=re.escape(expected)):
+        parse_answer(raw, GAIN)
+
+
+def test_angle_ratios_are_told_from_units_with_an_angle():
+    from backend.grading import is_angle_ratio
+
+    assert all(is_angle_ratio(u) for u in (GAIN, "rad/s/rad", "(deg/s)/deg", "(deg/s)/rad", "rad/rad"))
+    assert not any(is_angle_ratio(u) for u in ("1/s", "rad/s", "Hz", "N/rad", "m/s^2/rad", "-", "N", "foo bar"))
 
 
 def test_every_real_task_unit_accepts_its_own_unit_text_and_refuses_another_angle():

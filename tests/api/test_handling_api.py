@@ -115,3 +115,38 @@ def test_a_matrix_downloads_as_csv_with_its_names(client, setup):
     assert [float(row[1]) for row in rows[1:]] == [v[0] for v in b["values"]]
     r = client.get(f"{API}/runs/{run['id']}/data?format=csv&matrix=Q", headers=alice.headers)
     assert r.status_code == 422 and "matrix" in r.text
+
+
+def test_the_yaw_rate_gain_task_grades_every_spelling_of_its_unit(client, app, setup):
+    """bicycle_yaw_rate_gain is in (rad/s)/rad (it was 1/s): the stored reference is the same number, and
+    (rad/s)/rad, rad/s/rad, (deg/s)/deg, 1/s and (deg/s)/rad (times pi/180) all grade it; deg/s is a 422
+    naming the wanted unit, costing no attempt."""
+    from labs import get_lab
+
+    aid, alice = setup
+    task = get_lab(LAB_ID).task("bicycle_yaw_rate_gain")
+    assert task.unit == "(rad/s)/rad"
+    me = client.get(f"{API}/assignments/{aid}/me", headers=alice.headers).json()
+    assert next(t for t in me["tasks"] if t["id"] == task.id)["unit"] == "(rad/s)/rad"
+    from backend.db.tables import ParameterSetRow
+
+    with app.state.sessionmaker() as db:
+        row = db.query(ParameterSetRow).filter_by(assignment_id=aid, student_id=alice.id).one()
+        ref, values = row.reference_answers[task.id], dict(row.values)
+    # the stored reference is the model's number for the set, whatever the unit's text says
+    assert ref == pytest.approx(get_lab(LAB_ID).reference_answers(values)[task.id], rel=1e-12)
+    spellings = [f"{ref:.6g} (rad/s)/rad", f"{ref:.6g} rad/s/rad", f"{ref:.6g} (deg/s)/deg", f"{ref:.6g} 1/s",
+                 f"{ref * 180 / math.pi:.6g} (deg/s)/rad", f"{ref:.6g}".replace(".", ",")]
+    for n, raw in enumerate(spellings, 1):
+        r = client.post(f"{API}/assignments/{aid}/submissions", headers=alice.headers, json={"answers": {task.id: raw}})
+        assert r.status_code == 201, (raw, r.text)
+        result = r.json()["results"][task.id]
+        assert result["correct"] and result["unit"] == "(rad/s)/rad", (raw, result)
+        assert r.json()["attempt"] == n
+    r = client.post(f"{API}/assignments/{aid}/submissions", headers=alice.headers,
+                    json={"answers": {task.id: f"{math.degrees(ref):.6g} deg/s"}})
+    assert r.status_code == 422, r.text
+    field = r.json()["error"]["fields"][0]
+    assert field["field"] == f"answers.{task.id}" and "this task wants (rad/s)/rad" in field["message"], field
+    me = client.get(f"{API}/assignments/{aid}/me", headers=alice.headers).json()
+    assert me["attempts_used"] == len(spellings)  # the 422 cost no attempt

@@ -242,6 +242,19 @@ def test_inputs_start_at_the_task_settings_and_words_stay_whole(live_server, new
     assert t_page.locator("[data-testid=generate]").get_attribute("aria-disabled") is None
 
 
+def test_the_yaw_rate_gain_task_says_its_unit(live_server, new_page):
+    # (rad/s)/rad, as the gain's metrics are labelled (it read 1/s)
+    page = _student(live_server, new_page, PHONE, "handling-linear")
+    page.goto(f"{live_server.url}/#/sandbox/handling-linear/evaluate")
+    answer = page.locator("[data-testid=answer-bicycle_yaw_rate_gain]")
+    answer.wait_for()
+    unit_id = answer.get_attribute("aria-describedby").split()[0]
+    assert page.locator(f"[id='{unit_id}']").inner_text() == "(rad/s)/rad"
+    hint = page.locator(f"[id='{answer.get_attribute('aria-describedby').split()[1]}']").inner_text()
+    assert "Answer in (rad/s)/rad" in hint
+    assert _no_sideways_scroll(page)
+
+
 @SIZES
 def test_route_plots_are_to_scale_with_named_legends(live_server, new_page, size):
     page = _student(live_server, new_page, size, "awd-coupling")
