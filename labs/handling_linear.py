@@ -315,6 +315,14 @@ def run_straight(p: HandlingParameters, i: StraightInputs, progress) -> Result:
     return res
 
 
+# Steady cornering gives every angle in rad beside the yaw rate in rad/s: what a student does with it is
+# the course's bicycle formulas, alpha_f = delta - beta - f r/v and C = F_y/alpha in N/rad (the tasks'
+# unit), which take radians; beta in degrees beside r in rad/s invited a factor 57.3 in f r/v. The
+# time histories (step steer, sine steer) stay in degrees: they are read off plots, not put into formulas.
+# The steering-wheel angle is set in degrees (as the teacher's task angle is).
+CORNERING_ANGLE_UNIT = "rad"
+
+
 def run_cornering(p: HandlingParameters, i: CorneringInputs, progress) -> Result:
     op = cornering(p, i.speed, i.steering_wheel_angle)
     info = op.info
@@ -322,16 +330,17 @@ def run_cornering(p: HandlingParameters, i: CorneringInputs, progress) -> Result
     res = Result()
     _wheel_metrics(res, "lateral_force", info["Fy"], "N", "tyre lateral force (wheel axes)")
     _wheel_metrics(res, "normal_force", info["Fz"], "N", "tyre normal force")
-    _wheel_metrics(res, "road_wheel_angle", np.degrees(info["delta"]), "deg", "road-wheel angle")
-    res.metrics["body_slip_angle"] = Metric(math.degrees(math.atan2(vy, vx)), "deg", "body slip angle beta at the CG")
+    _wheel_metrics(res, "road_wheel_angle", info["delta"], CORNERING_ANGLE_UNIT, "road-wheel angle")
+    res.metrics["body_slip_angle"] = Metric(math.atan2(vy, vx), CORNERING_ANGLE_UNIT, "body slip angle beta at the CG")
     res.metrics["yaw_rate"] = Metric(float(r), "rad/s", "yaw rate")
     res.metrics["lateral_acceleration"] = Metric(float(vx * r), "m/s^2", "lateral acceleration v r")
     res.metrics["speed"] = Metric(float(vx), "m/s", "forward speed")
-    res.metrics["roll_angle"] = Metric(math.degrees(op.x[3]), "deg", "body roll angle")
+    res.metrics["roll_angle"] = Metric(float(op.x[3]), CORNERING_ANGLE_UNIT, "body roll angle")
     res.metrics["trim_residual"] = _trim_metric(op)
-    res.tables.append(Table("wheels", ["wheel", "lateral_force", "normal_force", "road_wheel_angle"], ["-", "N", "N", "deg"],
+    res.tables.append(Table("wheels", ["wheel", "lateral_force", "normal_force", "road_wheel_angle"],
+                            ["-", "N", "N", CORNERING_ANGLE_UNIT],
                             [[WHEEL_LABEL[w], float(info["Fy"][k]), float(info["Fz"][k]),
-                              float(np.degrees(info["delta"][k]))] for k, w in enumerate(WHEELS)]))
+                              float(info["delta"][k])] for k, w in enumerate(WHEELS)]))
     if abs(vx * r) > 3.0:
         res.messages.append(f"Lateral acceleration {vx * r:.2f} m/s^2 is beyond the tyres' linear range (about 3 m/s^2): "
                             "cornering stiffnesses found here are secant values.")
@@ -765,9 +774,11 @@ LAB = Lab(
     title="Handling: linearisation, bicycle model and a preview driver",
     summary="Linearise a 31-state car about straight running, find the parameters of a bicycle model by virtual "
             "experiments, compare both in Bode diagrams over speed, and close a preview-driver loop around the car.",
+    # 4: steady cornering's angles in rad (outputs only: cached runs are not served again; the reference
+    #    answers do not move, a stale set recomputes the same numbers);
     # 3: model variants and every bicycle speed's state space kept (cached runs are not served again);
     # 2: load-dependent MF 5.2 lateral relaxation lengths (answers moved ~1e-3..1e-2)
-    version="3",
+    version="4",
     warm_up="step-steer",  # loads the compiled car (models/vehicles/handling_kernel.py)
     parameters=HandlingParameters,
     experiments=[  # in the course's order: linearise (5.1), then the virtual experiments (5.2), ...
@@ -784,10 +795,11 @@ LAB = Lab(
                    metrics=[MetricSpec(f"normal_force_{w}", "N") for w in WHEELS] + [MetricSpec("trim_residual", "-")]),
         Experiment(id="steady-cornering", title="Steady cornering",
                    description="The steady state at a constant small steering-wheel angle: per-tyre lateral forces, "
-                               "body slip angle, yaw rate, lateral acceleration.",
+                               "body slip angle, yaw rate, lateral acceleration (angles in rad, as the bicycle "
+                               "formulas take them).",
                    inputs=CorneringInputs, run=run_cornering, output_points=no_output_points,
                    metrics=[MetricSpec(f"lateral_force_{w}", "N") for w in WHEELS]
-                   + [MetricSpec("body_slip_angle", "deg"), MetricSpec("yaw_rate", "rad/s"),
+                   + [MetricSpec("body_slip_angle", CORNERING_ANGLE_UNIT), MetricSpec("yaw_rate", "rad/s"),
                       MetricSpec("lateral_acceleration", "m/s^2")]),
         Experiment(id="sine-steer", title="Sinusoidal steering on ice",
                    description="A sinusoidal steering-wheel angle on a road with almost no friction: road-wheel angles "

@@ -13,7 +13,7 @@ from pydantic import ValidationError
 
 from backend.results import data_mat, pack, summarize, unpack
 from labs import get_lab
-from labs.handling_linear import WHEELS, HandlingParameters
+from labs.handling_linear import WHEELS, HandlingParameters, axle_distances, cornering
 from models.linear import read_dslin
 
 LAB = get_lab("handling-linear")
@@ -40,7 +40,8 @@ def identified():
     sw = p.task_steering_angle
     r = _run("steady-cornering", {"speed": SPEED, "steering_wheel_angle": sw})
     ay, yr = r.metric("lateral_acceleration"), r.metric("yaw_rate")
-    beta = math.radians(r.metric("body_slip_angle"))
+    assert r.metrics["body_slip_angle"].unit == "rad"  # as the formulas take it, beside r in rad/s
+    beta = r.metric("body_slip_angle")
     delta = math.radians(sw) / i_s
     C12 = m * ay * b / L / (delta - beta - f * yr / SPEED)
     C34 = m * ay * f / L / (-beta + b * yr / SPEED)
@@ -159,6 +160,31 @@ def test_linearise_exports_dslin_that_reads_back_into_the_same_system():
     gain = r.metric("yaw_rate_gain")
     sc = _run("steady-cornering", {"speed": 25.0, "steering_wheel_angle": 2.0})
     assert sc.metric("yaw_rate") / math.radians(2.0) == pytest.approx(gain, rel=0.02)
+
+
+def test_steady_cornering_gives_its_angles_in_one_unit_with_the_yaw_rate():
+    """Body slip in rad beside the yaw rate in rad/s (it was degrees): every angle of the experiment in
+    rad, declared as returned, and the same physical quantity as before (the trim's atan2(v_y, v_x))."""
+    p = HandlingParameters()
+    r = _run("steady-cornering", {"speed": 25.0, "steering_wheel_angle": 10.0})
+    angles = {n: m.unit for n, m in r.metrics.items() if "angle" in n}
+    assert set(angles) >= {"body_slip_angle", "roll_angle"} | {f"road_wheel_angle_{w}" for w in WHEELS}
+    assert set(angles.values()) == {"rad"}, angles
+    assert r.metrics["yaw_rate"].unit == "rad/s"
+    (wheels,) = r.tables
+    assert wheels.units[wheels.columns.index("road_wheel_angle")] == "rad"
+    declared = {m.name: m.unit for m in LAB.experiment("steady-cornering").metrics}
+    assert all(r.metrics[n].unit == u for n, u in declared.items()), declared
+    op = cornering(p, 25.0, 10.0)
+    assert r.metric("body_slip_angle") == pytest.approx(math.atan2(op.x[1], op.x[0]), rel=1e-12)
+    # the road wheels turn by delta_H / i_s less the steering compliance's give (in rad, as beta): a
+    # degree-valued angle would be 57 times this
+    mean_front = 0.5 * (r.metric("road_wheel_angle_fl") + r.metric("road_wheel_angle_fr"))
+    assert 0.5 < mean_front / (math.radians(10.0) / p.steering_ratio) < 1.0
+    # the rear axle's slip angle -beta + b r / v is small and positive in a left turn, as the formulas say
+    _f, b = axle_distances(p)
+    alpha_r = -r.metric("body_slip_angle") + b * r.metric("yaw_rate") / 25.0
+    assert 0 < alpha_r < math.radians(2)
 
 
 def test_step_steer_returns_the_animation_signals():
