@@ -418,6 +418,9 @@ def run_step_steer(p: HandlingParameters, i: StepSteerInputs, progress) -> Resul
         Series("body_slip_angle", "deg", np.degrees(np.arctan2(x[1], x[0])), "body slip angle"),
         Series("roll_angle", "deg", np.degrees(x[3]), "body roll angle (+ = left side up)"),
         Series("pitch_angle", "deg", np.degrees(x[5]), "body pitch angle (+ = nose down)"),
+        # the model's heave state: the sprung CG's height from the static (straight-running) one, z up,
+        # as the 3D view draws it (frontend/js/anim/car3d.js)
+        Series("heave", "m", x[7], "body heave at the sprung centre of gravity (from static, + = up)"),
         Series("speed", "m/s", x[0], "forward speed"),
         Series("x", "m", tr.path["x"], "position x"),
         Series("y", "m", tr.path["y"], "position y"),
@@ -600,7 +603,7 @@ def run_driver_loop(p: HandlingParameters, i: DriverLoopInputs, progress) -> Res
 # --------------------------------------------------------------------------------------------
 
 SINE_STEER_COLUMNS = 1 + 6  # time + the six series of run_sine_steer
-STEP_STEER_COLUMNS = 1 + 10 + 3 * len(WHEELS)  # time + ten body series + angle, normal and lateral force per wheel
+STEP_STEER_COLUMNS = 1 + 11 + 3 * len(WHEELS)  # time + eleven body series + angle, normal and lateral force per wheel
 VEHICLE_OUTPUTS = 2  # yaw rate and lateral acceleration per steering-wheel angle (_vehicle_outputs)
 BODE_COLUMNS = 1 + 2 * VEHICLE_OUTPUTS  # frequency + magnitude and phase of each output
 
@@ -774,8 +777,8 @@ LAB = Lab(
     title="Handling: linearisation, bicycle model and a preview driver",
     summary="Linearise a 31-state car about straight running, find the parameters of a bicycle model by virtual "
             "experiments, compare both in Bode diagrams over speed, and close a preview-driver loop around the car.",
-    # 4: steady cornering's angles in rad (outputs only: cached runs are not served again; the reference
-    #    answers do not move, a stale set recomputes the same numbers);
+    # 4: steady cornering's angles in rad, step steer records the heave (outputs only: cached runs are not
+    #    served again; the reference answers do not move, a stale set recomputes the same numbers);
     # 3: model variants and every bicycle speed's state space kept (cached runs are not served again);
     # 2: load-dependent MF 5.2 lateral relaxation lengths (answers moved ~1e-3..1e-2)
     version="4",
@@ -835,7 +838,8 @@ LAB = Lab(
                                                 "steer_fl": "road_wheel_angle_fl", "steer_fr": "road_wheel_angle_fr",
                                                 "load_fl": "normal_force_fl", "load_fr": "normal_force_fr",
                                                 "load_rl": "normal_force_rl", "load_rr": "normal_force_rr",
-                                                "speed": "speed", "lateral_acceleration": "lateral_acceleration"},
+                                                "speed": "speed", "lateral_acceleration": "lateral_acceleration",
+                                                "pitch": "pitch_angle", "heave": "heave"},
                                        options={"wheelbase": 2.55, "track": 1.48, "cg_height": 0.55,
                                                 "angle_unit": "deg"}),
                    duration=lambda i: float(i.duration)),

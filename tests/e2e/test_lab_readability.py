@@ -285,7 +285,8 @@ def _open_3d(page, view):
                          ids=["awd-desktop", "handling-phone"])
 def test_animation_plays_at_real_time_multiples_jumps_to_events_and_in_3d(live_server, new_page, size, lab, experiment):
     page = _student(live_server, new_page, size, lab)
-    view = _run(page, experiment, timeout=180_000)
+    # handling: a large step, so the heave (0.5 mm: the model has no jacking) is drawn (x100, said so)
+    view = _run(page, experiment, fill={"steering_wheel_angle": "120"} if lab == "handling-linear" else None, timeout=180_000)
     rates = view.locator("[data-testid=anim-rate] option").evaluate_all("os => os.map(o => Number(o.value))")
     assert {1, 10, 60} <= set(rates)
     # the numbers and the legend are text under the drawing, not painted over the car
@@ -300,12 +301,26 @@ def test_animation_plays_at_real_time_multiples_jumps_to_events_and_in_3d(live_s
         assert t > 1.0  # the patch is met well into the run, and the player went there
         assert "split-friction patch" in view.locator("[data-testid=anim-legend]").inner_text()
     assert _open_3d(page, view) == "ready"
+    if lab == "handling-linear":
+        view.locator("[data-testid=anim-rate]").select_option("1")  # real time: past the step at 0.5 s
     before = page.evaluate(FRAME)
     view.locator("[data-testid=anim-play]").click()
     page.wait_for_timeout(1500)
     view.locator("[data-testid=anim-play]").click()  # pause
     after = page.evaluate(FRAME)
     assert after[1] != before[1] and after[0] != before[0], (before, after)  # the frames moved on
+    legend = view.locator("[data-testid=anim-3d-legend]").inner_text()
+    lift = [float(view.locator("[data-testid=anim-3d]").get_attribute("data-body-lift"))]
+    if lab == "handling-linear":  # the body heaves (down: the car pitches as it slows), drawn x100
+        assert "roll and pitch as simulated" in legend and "heave (+ = up) drawn ×100" in legend, legend
+        view.locator("[data-testid=anim-play]").click()
+        page.wait_for_timeout(700)
+        view.locator("[data-testid=anim-play]").click()
+        lift.append(float(view.locator("[data-testid=anim-3d]").get_attribute("data-body-lift")))
+        assert lift[0] < -1e-3 and lift[1] != lift[0], lift  # at least a millimetre as drawn, and moving
+    else:  # the AWD car is planar: said, and its body stays level
+        assert "planar (no roll, pitch or heave)" in legend, legend
+        assert lift == [0.0]
     assert _no_sideways_scroll(page)
     shot(page, f"anim-3d-{lab}-{size[0]}")
 

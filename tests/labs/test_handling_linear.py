@@ -195,6 +195,14 @@ def test_step_steer_returns_the_animation_signals():
         d.get(name)
     assert r.metric("final_yaw_rate") > 0
     assert np.max(np.abs(d.get("roll_angle").values)) > 0.1
+    # the body's heave for the 3D view: the model's heave state, m from static, z up; 0 before the step,
+    # then a fraction of a millimetre (no jacking in this model: the car pitches as it slows)
+    heave = d.get("heave")
+    assert heave.unit == "m"
+    h = np.asarray(heave.values)
+    t = np.asarray(d.x.values)
+    assert np.max(np.abs(h[t <= 0.5])) < 1e-6
+    assert 1e-6 < np.max(np.abs(h)) < 1e-3
 
 
 @pytest.mark.parametrize("experiment,inputs,field", [

@@ -211,3 +211,75 @@ def test_what_makes_the_phase_lag_at_low_frequency(monkeypatch):
     assert _extra_lag_ms(replace(P, toe_gain_front=0.0, toe_gain_rear=0.0)) - base > 1.0  # roll steer: a lead
     monkeypatch.setattr(hc, "lateral_relaxation_length", lambda Fz, R0, Fz0: np.full(np.shape(Fz), 1e-3))
     assert base - _extra_lag_ms(P) > 5.0
+
+
+# --------------------------------------------------------------------------------------------
+# heave (state 7: the sprung CG's height from static, z up), which the handling lab records and the
+# 3D view draws
+# --------------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("speed", [5.0, 30.0])
+def test_straight_running_is_the_static_heave(speed):
+    op = trim_car(P, speed)
+    assert abs(op.x[STATES.index("heave")]) < 1e-6
+    assert np.max(np.abs(op.x[9:13])) < 1e-6  # the wheels sit at their static travel too
+
+
+def test_a_vertical_force_on_the_body_sinks_it_on_the_springs_in_series(monkeypatch):
+    """A force F down on the sprung body at its CG (a load put in the car): the body sinks and pitches
+    on the suspension springs in series with the tyres, k_i = k_s k_t/(k_s + k_t). The expected z and
+    theta solve the body's vertical and pitch balances (with the weight's pitch moment m_s g h_s theta),
+    independently of the model's integration: sum dF_i = F, sum x_i dF_i = m_s g h_s theta, dF_i = -k_i (z - x_i theta)."""
+    import models.vehicles.handling_car as hc
+
+    F = 1000.0
+
+    class Loaded(hc.HandlingCar):
+        def evaluate(self, x, u, details=True):
+            dx, info = super().evaluate(x, u, details)
+            dx = dx.copy()
+            dx[STATES.index("heave_rate")] -= F / self.p.sprung_mass
+            return dx, info
+
+    monkeypatch.setattr(hc, "HandlingCar", Loaded)
+    op = trim_car(P, 20.0)
+    assert op.trim.residual <= 1e-8
+    z, theta = op.x[STATES.index("heave")], op.x[STATES.index("pitch")]
+    kt = P.tyre_vertical_stiffness
+    ks = np.array([P.spring_front] * 2 + [P.spring_rear] * 2)
+    k = ks * kt / (ks + kt)
+    xs = np.array([P.sprung_cg_to_front] * 2 + [P.sprung_cg_to_front - P.wheelbase] * 2)
+    # -K z + Kx theta = F;  Kx z - (Kxx - m_s g h_s) theta = 0
+    M = np.array([[-k.sum(), (k * xs).sum()], [(k * xs).sum(), -(k * xs**2).sum() + P.sprung_mass * G * P.sprung_cg_height]])
+    z_expected, theta_expected = np.linalg.solve(M, [F, 0.0])
+    assert z < 0  # z up: a load sinks the body
+    assert z == pytest.approx(z_expected, rel=1e-4)
+    assert theta == pytest.approx(theta_expected, rel=1e-3)
+    # about -F / sum k (the pitch moves it by a few per cent only)
+    assert z == pytest.approx(-F / k.sum(), rel=0.1)
+
+
+def test_steady_cornering_heaves_only_by_the_pitch_of_the_centripetal_acceleration(op30):
+    """No jacking in this model (the roll-centre forces reach the axles as a vertical pair), linear springs
+    alike left and right: roll and load transfer leave the body's height alone. What moves it is the
+    body-x part of the centripetal acceleration, a_x = -v_y r (the car turns with a body slip angle):
+    the sprung mass pitches on the axles' springs, and the uneven front and rear springs turn that
+    pitch into a little heave. Expected from the statics of the symmetric parts alone,
+    k_f (z - x_f theta) + k_r (z - x_r theta) = 0 (the weight still carried) and
+    2 x_f k_f (z - x_f theta) + 2 x_r k_r (z - x_r theta) + m_s g h_s theta = m_s h_s a_x (pitch)."""
+    op = trim_car(P, 30.0, math.radians(30.0), guess=op30)
+    assert op.trim.residual <= 1e-8
+    vx, vy, r = op.x[:3]
+    z, theta = op.x[STATES.index("heave")], op.x[STATES.index("pitch")]
+    assert op.x[3] > 0.01  # it does roll
+    kt = P.tyre_vertical_stiffness
+    kf, kr = (ks * kt / (ks + kt) for ks in (P.spring_front, P.spring_rear))
+    xf, xr = P.sprung_cg_to_front, P.sprung_cg_to_front - P.wheelbase
+    ms, hs = P.sprung_mass, P.sprung_cg_height
+    M = np.array([[kf + kr, -(kf * xf + kr * xr)],
+                  [2 * (xf * kf + xr * kr), -2 * (kf * xf**2 + kr * xr**2) + ms * G * hs]])
+    z_expected, theta_expected = np.linalg.solve(M, [0.0, ms * hs * (-vy * r)])
+    assert theta == pytest.approx(theta_expected, rel=1e-3)
+    assert z == pytest.approx(z_expected, rel=1e-3)
+    assert 0 < abs(z) < 2e-4  # a tenth of a millimetre at a_y = 4 m/s^2: small, as a car without jacking

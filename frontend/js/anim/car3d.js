@@ -8,8 +8,44 @@
 // pitch_angle (deg, + = left side up / nose down), heave (m), road_wheel_angle_fl/fr (deg),
 // slip_<w> (-) or lateral_force_<w> with normal_force_<w> (N), w_<w> (rad/s) or speed (m/s).
 // Options as car-route's: route_dataset, route_x, route_y, patch_dataset, length, width, wheelbase, track.
+//
+// Roll and pitch are drawn as simulated (a few degrees read well at true size). Heave is a fraction of
+// a millimetre in the handling car (it has no jacking forces: see labs/texts/handling-linear.md): at
+// true size it would not show, so it is drawn times the largest 1-2-5 factor up to x100 that keeps the
+// run's largest heave within HEAVE_DRAWN, and the caption says the factor (as the 2D roll drawing says
+// its own). Below HEAVE_VISIBLE it is not drawn at all (x100 would still be under a centimetre) and
+// the caption says how small it was. A run without a body motion (the AWD car is planar: no roll,
+// pitch or heave) is drawn level, and the caption says which motions are shown.
+import { maxAbs } from "./index.js";
 
 const WHEELS = ["fl", "fr", "rl", "rr"];
+const HEAVE_DRAWN = 0.08; // m
+const HEAVE_FACTORS = [1, 2, 5, 10, 20, 50, 100];
+const HEAVE_VISIBLE = 1e-4; // m
+
+/** The drawing's factor for a heave history: the largest 1-2-5 step that keeps it within HEAVE_DRAWN. */
+export function heaveFactor(values) {
+  const m = values ? maxAbs(values) : 0;
+  if (!(m >= HEAVE_VISIBLE)) return 0;
+  return HEAVE_FACTORS.filter((f) => f * m <= HEAVE_DRAWN).pop() || 1;
+}
+
+/** What the 3D view shows of the body, in words (its legend). */
+export function bodyCaption({ roll, pitch, heave, heaveFactor: k, heaveMax }) {
+  const angles = [roll && "roll", pitch && "pitch"].filter(Boolean);
+  if (!angles.length && !heave) {
+    return "the body is drawn level: this model is planar (no roll, pitch or heave), so the path, heading, steering and wheel spin are what moves";
+  }
+  const parts = [];
+  if (angles.length) parts.push(`the body's ${angles.join(" and ")} as simulated (not exaggerated)`);
+  const mm = `${(heaveMax * 1000).toPrecision(2)} mm`;
+  if (heave && k > 1) parts.push(`its heave (+ = up) drawn ×${k} (at most ${mm})`);
+  else if (heave && k === 1) parts.push("its heave (+ = up) as simulated");
+  else if (heave) parts.push(`its heave too small to draw (at most ${mm})`);
+  const missing = [!roll && "roll", !pitch && "pitch", !heave && "heave"].filter(Boolean);
+  if (missing.length) parts.push(`no ${missing.join(" or ")} (not in this model)`);
+  return parts.join(", ");
+}
 
 function series(ds, name) {
   if (!ds) return null;
@@ -38,6 +74,7 @@ export async function createCar3d(host, ctx) {
   const ROLL = series(ds, "roll_angle");
   const PITCH = series(ds, "pitch_angle");
   const HEAVE = series(ds, "heave");
+  const heaveK = heaveFactor(HEAVE);
   const STEER = ["fl", "fr"].map((w) => series(ds, `road_wheel_angle_${w}`));
   const SLIP = WHEELS.map((w) => series(ds, `slip_${w}`));
   const FY = WHEELS.map((w) => series(ds, `lateral_force_${w}`));
@@ -191,7 +228,7 @@ export async function createCar3d(host, ctx) {
     car.rotation.y = psi;
     body.rotation.x = ROLL ? fin(ROLL[i]) * deg : 0;
     body.rotation.z = PITCH ? -fin(PITCH[i]) * deg : 0;
-    body.position.y = HEAVE ? fin(HEAVE[i]) : 0;
+    body.position.y = HEAVE ? heaveK * fin(HEAVE[i]) : 0;
     wheels.forEach((wh, k) => {
       wh.pivot.rotation.y = k < 2 && STEER[k] ? fin(STEER[k][i]) * deg : 0;
       wh.spinner.rotation.z = -spin[k][i];
@@ -203,14 +240,19 @@ export async function createCar3d(host, ctx) {
     camera.lookAt(x + Math.cos(psi) * 4, 0.8, -(y + Math.sin(psi) * 4));
     renderer.render(scene, camera);
     host.dataset.frame = String(i);
+    host.dataset.bodyLift = body.position.y.toFixed(5); // m as drawn (tests: the body moves vertically)
   }
   const ro = new ResizeObserver(() => { fit(); draw(index); });
   ro.observe(canvas);
   fit();
   draw(0);
+  const patchText = patch ? ", the split-friction patch's halves lighter where the friction is lower" : "";
+  const caption = `3D: the car from behind, the camera following it; ${bodyCaption({ roll: !!ROLL, pitch: !!PITCH, heave: !!HEAVE,
+    heaveFactor: heaveK, heaveMax: HEAVE ? maxAbs(HEAVE) : 0 })}; wheels coloured by how hard each tyre works (green grip, red slip)${patchText}.`;
   return {
     draw,
     canvas,
+    caption,
     destroy() {
       ro.disconnect();
       renderer.dispose();

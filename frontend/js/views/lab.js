@@ -392,8 +392,7 @@ function experimentView(ctx, exp) {
           view3d = v;
           view3d.draw(Number(player.el.dataset.index) || 0);
           host3d.dataset.state = "ready";
-          append(host3d, h("p.anim-legend", "3D: the car from behind, the camera following it; the body's roll and pitch as simulated (not exaggerated), ",
-            "wheels coloured by how hard each tyre works (green grip, red slip), the split-friction patch's halves lighter where the friction is lower."));
+          append(host3d, h("p.anim-legend", { dataset: { testid: "anim-3d-legend" } }, view3d.caption));
         } catch (e) {
           host3d.dataset.state = "failed";
           append(host3d, h("p.error", `The 3D view could not start: ${e.message}`));
