@@ -142,13 +142,45 @@ export function paramField(spec, opts = {}) {
   return { el: row, name: spec.name, spec, input, unitEl: unit, hintEl: hint, read, setError, setValue };
 }
 
+/** A phone's width (the CSS's one-column breakpoint). */
+export const onPhone = () => typeof window !== "undefined" && window.matchMedia("(max-width: 640px)").matches;
+
+const SWITCH_GROUP = 3; // this many on/off fields in a row are one group
+
+/**
+ * The fields' elements, with every run of SWITCH_GROUP or more consecutive on/off fields (the handling
+ * lab's model-variant effects) in one compact group: a disclosure whose summary says which are off,
+ * open on a wide screen and closed on a phone (four switches with their explanations were 520 px of
+ * a phone's page, before the Run button).
+ */
+function groupSwitches(fields) {
+  const out = [];
+  for (let i = 0; i < fields.length;) {
+    let j = i;
+    while (j < fields.length && kindOf(fields[j].spec) === "boolean") j++;
+    if (j - i < SWITCH_GROUP) { out.push(...fields.slice(i, Math.max(j, i + 1)).map((f) => f.el)); i = Math.max(j, i + 1); continue; }
+    const group = fields.slice(i, j);
+    const summary = h("summary");
+    const say = () => {
+      const off = group.filter((f) => !f.read().value).map((f) => humanize(f.name).toLowerCase());
+      summary.textContent = `${group.length} switches: ${off.length ? `${off.join(", ")} off` : "all on"}`;
+    };
+    group.forEach((f) => f.input.addEventListener("change", say));
+    say();
+    out.push(h("details.switch-group", { open: !onPhone(), dataset: { testid: "switch-group" } }, summary,
+      h("div.switch-list", group.map((f) => f.el))));
+    i = j;
+  }
+  return out;
+}
+
 /**
  * A group of fields. read() -> {values, errors}; empty optional fields are left out so the
  * server's default applies. showErrors(apiError, prefix) puts each message next to its field.
  */
 export function paramForm(specs, opts = {}) {
   const fields = specs.map((s) => paramField(s, { value: opts.values ? opts.values[s.name] : undefined, readonly: opts.readonly }));
-  const el = h("div.form-grid", fields.map((f) => f.el));
+  const el = h("div.form-grid", groupSwitches(fields));
   const byName = Object.fromEntries(fields.map((f) => [f.name, f]));
   return {
     el, fields, byName,

@@ -60,10 +60,26 @@ def _no_sideways_scroll(page):
 @SIZES
 def test_matrices_read_as_heatmap_eigenvalues_and_a_scrolling_box(live_server, new_page, size):
     page = _student(live_server, new_page, size, "handling-linear")
-    # page budgets (before: 12,785 and 40,901 px on the desktop, state names one letter per line); on a
-    # phone linearise also stacks the model-variant switches and its metrics in one column
-    for experiment, bound in (("linearise", 9000 if size == DESKTOP else 13000), ("driver-loop", 12000 if size == DESKTOP else 16000)):
+    # page budgets, measured heights + ~10 % (before: 12,785 and 40,901 px on the desktop, state names one
+    # letter per line). Measured in headless Chromium after each run (sandbox, all parameters editable):
+    # desktop linearise 7,596, driver-loop 7,352; phone 8,565 and 7,883 px. The phone's driver loop was
+    # 15,329 px: the lab's instructions 3,878 (now folded on a phone), three 31-state systems in three
+    # matrix cards of 1,236 each (now one card with a System choice, 1,352), 18 metrics 1,328 (now
+    # behind "All 18 metrics" on a phone); linearise's four model-variant switches were 516 px of its
+    # inputs on a phone (now one group, folded there).
+    budgets = {"linearise": 8400 if size == DESKTOP else 9400, "driver-loop": 8100 if size == DESKTOP else 8700}
+    for experiment, bound in budgets.items():
         view = _run(page, experiment)
+        folded = size == PHONE  # the long parts are folded on a phone, open on a wide screen
+        if experiment == "linearise":
+            switches = view.locator("[data-testid=switch-group]")
+            assert switches.evaluate("d => d.open") is not folded
+            assert switches.locator("summary").inner_text() == "4 switches: all on"
+        else:
+            assert view.locator("[data-testid=metrics-all]").evaluate("d => d.open") is not folded
+            assert view.locator("[data-testid=metrics-all] summary").inner_text() == "All 18 metrics"
+            assert view.locator("[data-testid^=matrices-]").count() == 1  # one card, a system at a time
+        assert page.locator("details.text-card").evaluate("d => d.open") is not folded
         card = view.locator("[data-testid^=matrices-]").first
         heat = card.locator("[data-testid=heatmap]")
         fig = heat.evaluate("d => ({type: d.data[0].type, x: d.data[0].x.length, y: d.data[0].y.length, "
@@ -83,7 +99,12 @@ def test_matrices_read_as_heatmap_eigenvalues_and_a_scrolling_box(live_server, n
         assert box.evaluate("b => [...b.querySelectorAll('tbody th')].every(th => th.getBoundingClientRect().height < 30)")
         assert _no_sideways_scroll(page)
         assert not view.locator("[data-testid=to-animation]").is_visible()  # this experiment has no animation
-    # driver-loop: one dslin.mat per system, named after it
+    # driver-loop: the systems one at a time; the eigenvalues follow the choice
+    first = card.locator("[data-testid=eigenvalues] tbody").inner_text()
+    card.locator("[data-testid=system-select]").select_option(label="T_p 0.2 s")
+    assert card.locator("[data-testid=eigenvalues] tbody").inner_text() != first
+    assert "T_p 0.2 s" in card.locator("[data-testid=eigenvalues]").locator("..").get_attribute("aria-label")
+    # one dslin.mat per system, named after it
     links = view.locator("[data-testid^=matrix-mat-]")
     assert links.count() == 3
     with page.expect_download() as dl:

@@ -5,7 +5,7 @@ import { api, getLab, items } from "../api.js";
 import { dueText, fmt, fmtDate, fmtScore, humanize, unitLabel, unitText, withUnit } from "../format.js";
 import { renderMarkdown, renderInline } from "../markdown.js";
 import { handleSubroutes, onLeave, navigate } from "../router.js";
-import { paramForm, paramTable, paramField } from "../forms.js";
+import { onPhone, paramForm, paramTable, paramField } from "../forms.js";
 import { drawPlot, setCursor, purge } from "../plots.js";
 import { createPlayer } from "../anim/player.js";
 import { createAnimation, resolve } from "../anim/index.js";
@@ -189,7 +189,7 @@ function buildExecute(panel, ctx) {
   const texts = lab.texts || {};
   if (texts.execute) {
     const t = h("details.card.text-card", h("summary", "How to run the experiments"), renderMarkdown(h("div"), texts.execute));
-    t.open = true;
+    t.open = !onPhone(); // on a phone 3,900 px of text before the first experiment (handling): one tap away
     append(panel, t);
   }
   const exps = lab.experiments || [];
@@ -574,7 +574,7 @@ function metricsTable(exp, overlay) {
   const card = h("section.card.metrics-card", h("h2", "Metrics"));
   if (!names.length) { append(card, h("p.empty", "No metrics.")); return card; }
   const spec = Object.fromEntries((exp.metrics || []).map((m) => [m.name, m]));
-  append(card, h("div.table-wrap", h("table.metrics", { dataset: { testid: "metrics" } },
+  const table = h("div.table-wrap", h("table.metrics", { dataset: { testid: "metrics" } },
     h("thead", h("tr", h("th", { scope: "col" }, "Metric"), overlay.map((o) => h("th.num", { scope: "col" }, overlay.length > 1 ? o.label : "Value")), h("th", { scope: "col" }, "Unit"))),
     h("tbody", names.map((n) => {
       const first = overlay.map((o) => (o.run.metrics || {})[n]).find(Boolean) || {};
@@ -590,9 +590,17 @@ function metricsTable(exp, overlay) {
           return h("td.num", { title: note ? note.textContent : null }, fmt(m.value), note);
         }),
         h("td.unit", unitLabel(unit)));
-    })))));
+    }))));
+  // a long list (18 for a driver loop of three preview times, ~70 px a row on a phone): behind its
+  // count on a phone, open on a wide screen
+  if (names.length > LONG_METRICS) {
+    append(card, h("details.metrics-all", { open: !onPhone(), dataset: { testid: "metrics-all" } },
+      h("summary", `All ${names.length} metrics`), table));
+  } else append(card, table);
   return card;
 }
+
+const LONG_METRICS = 10;
 
 function downloads(exp, primary) {
   const run = primary.run;

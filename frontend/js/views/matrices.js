@@ -63,45 +63,84 @@ function numbersTable(m, title) {
       h("tbody", (m.values || []).map((row, i) => h("tr", h("th", { scope: "row" }, (m.rows || [])[i] ?? i), row.map((v) => h("td.num", fmt(v))))))));
 }
 
-/** One card per system (or per plain matrix). Returns {cards, plots: the heatmap divs (to purge)}. */
+/**
+ * One card for the run's state spaces (several systems -- a driver loop per preview time, a bicycle per
+ * speed -- behind a "System" choice, so three 31-state systems are one card's height, not three: 3,700
+ * px of a phone's page before) and one card per plain matrix. Returns {cards, plots: the heatmap divs
+ * (to purge)}.
+ */
 export function matrixCards(run, matrices) {
   const plots = [];
-  const cards = matrixGroups(matrices).map((g) => {
-    const one = g.single;
-    const title = one ? `Matrix ${one.name}` : g.system ? `State space: ${g.system}` : "State space";
-    const id = one ? slug(one.name) : slug(g.system || "ss");
-    const card = h("section.card.matrix-card", { dataset: { testid: `matrices-${id}` } }, h("h2", title));
-    const A = one ? null : g.matrices.A;
-    if (A) {
-      append(card, h("p.hint", `${(A.rows || []).length} states, ${(g.matrices.B.cols || []).length} input(s), `
-        + `${(g.matrices.C.rows || []).length} output(s). Colour: sign and size (log scale) of each entry; `
-        + "hover a cell for its value."));
-    }
-    const heat = h("div.heatmap", { dataset: { testid: "heatmap" } });
-    const numbersHost = h("div");
-    const show = (m) => {
-      drawHeatmap(heat, m, `Heatmap of matrix ${m.name}: ${(m.rows || []).length} rows (${(m.rows || []).slice(0, 4).join(", ")}…) by ${(m.cols || []).length} columns`);
-      const det = h("details.matrix-numbers", h("summary", `All numbers of ${m.name}`), numbersTable(m, m.name));
-      append(clear(numbersHost), det);
-    };
-    if (!one) {
-      const selId = uniqueId("mat");
-      const sel = h("select", { id: selId, dataset: { testid: "matrix-select" } },
-        LETTERS.map((l) => h("option", { value: l }, `${l}  (${(g.matrices[l].rows || []).length}×${(g.matrices[l].cols || []).length})`)));
-      sel.addEventListener("change", () => show(g.matrices[sel.value]));
-      append(card, h("div.field.inline", h("label", { for: selId }, "Matrix"), sel));
-    }
-    append(card, heat, numbersHost);
-    if (A && A.eigen && A.eigen.length) append(card, h("h3", "Eigenvalues of A"), eigenTable(A.eigen, title));
-    const q = (name) => `/runs/${run.id}/data?format=csv&matrix=${encodeURIComponent(name)}`;
-    const mat = one ? null : `/runs/${run.id}/data?format=mat${g.system ? `&system=${encodeURIComponent(g.system)}` : ""}`;
-    append(card, h("p.downloads-row", h("span.muted", "Download: "),
-      (one ? [one] : LETTERS.map((l) => g.matrices[l])).map((m) => [dl(q(m.name), `${m.name.split(":")[0]}.csv`, `matrix-csv-${slug(m.name)}`), " "]),
-      mat ? dl(mat, `${dslinStem(g.system)}.mat`, `matrix-mat-${id}`) : null));
-    plots.push(heat);
-    // drawn once the card is in the page (its width decides the layout)
-    card.draw = () => show(one || g.matrices.A);
-    return card;
-  });
+  const groups = matrixGroups(matrices);
+  const spaces = groups.filter((g) => !g.single);
+  const cards = groups.filter((g) => g.single).map((g) => plainCard(run, g.single, plots));
+  if (spaces.length) cards.unshift(stateSpaceCard(run, spaces, plots));
   return { cards, plots };
+}
+
+const q = (run, name) => `/runs/${run.id}/data?format=csv&matrix=${encodeURIComponent(name)}`;
+const matHref = (run, system) => `/runs/${run.id}/data?format=mat${system ? `&system=${encodeURIComponent(system)}` : ""}`;
+
+/** A heatmap with the numbers of the matrix shown under it; show(m) draws another matrix there. */
+function matrixView() {
+  const heat = h("div.heatmap", { dataset: { testid: "heatmap" } });
+  const numbersHost = h("div");
+  const show = (m) => {
+    drawHeatmap(heat, m, `Heatmap of matrix ${m.name}: ${(m.rows || []).length} rows (${(m.rows || []).slice(0, 4).join(", ")}…) by ${(m.cols || []).length} columns`);
+    append(clear(numbersHost), h("details.matrix-numbers", h("summary", `All numbers of ${m.name}`), numbersTable(m, m.name)));
+  };
+  return { heat, numbersHost, show };
+}
+
+function plainCard(run, one, plots) {
+  const card = h("section.card.matrix-card", { dataset: { testid: `matrices-${slug(one.name)}` } }, h("h2", `Matrix ${one.name}`));
+  const view = matrixView();
+  append(card, view.heat, view.numbersHost,
+    h("p.downloads-row", h("span.muted", "Download: "), dl(q(run, one.name), `${one.name}.csv`, `matrix-csv-${slug(one.name)}`)));
+  plots.push(view.heat);
+  card.draw = () => view.show(one); // drawn once the card is in the page (its width decides the layout)
+  return card;
+}
+
+function stateSpaceCard(run, spaces, plots) {
+  const several = spaces.length > 1;
+  const title = several ? "State spaces" : spaces[0].system ? `State space: ${spaces[0].system}` : "State space";
+  const card = h("section.card.matrix-card", { dataset: { testid: `matrices-${several ? "systems" : slug(spaces[0].system || "ss")}` } }, h("h2", title));
+  const view = matrixView();
+  const hint = h("p.hint");
+  const eigenHost = h("div");
+  const csvHost = h("span");
+  let g = spaces[0];
+  const letterSel = h("select", { id: uniqueId("mat"), dataset: { testid: "matrix-select" } });
+  const fillLetters = () => {
+    const keep = letterSel.value || "A";
+    append(clear(letterSel), LETTERS.map((l) => h("option", { value: l, selected: l === keep },
+      `${l}  (${(g.matrices[l].rows || []).length}×${(g.matrices[l].cols || []).length})`)));
+  };
+  const showSystem = () => {
+    const A = g.matrices.A;
+    hint.textContent = `${(A.rows || []).length} states, ${(g.matrices.B.cols || []).length} input(s), `
+      + `${(g.matrices.C.rows || []).length} output(s). Colour: sign and size (log scale) of each entry; hover a cell for its value.`;
+    fillLetters();
+    view.show(g.matrices[letterSel.value]);
+    const name = g.system ? `State space: ${g.system}` : "State space";
+    append(clear(eigenHost), A.eigen && A.eigen.length ? [h("h3", "Eigenvalues of A"), eigenTable(A.eigen, name)] : null);
+    append(clear(csvHost), LETTERS.map((l) => [dl(q(run, g.matrices[l].name), `${l}.csv`, `matrix-csv-${slug(g.matrices[l].name)}`), " "]));
+  };
+  letterSel.addEventListener("change", () => view.show(g.matrices[letterSel.value]));
+  const pickers = [];
+  if (several) {
+    const sysSel = h("select", { id: uniqueId("sys"), dataset: { testid: "system-select" } },
+      spaces.map((s, k) => h("option", { value: String(k) }, s.system || `system ${k + 1}`)));
+    sysSel.addEventListener("change", () => { g = spaces[Number(sysSel.value)]; showSystem(); });
+    pickers.push(h("div.field.inline", h("label", { for: sysSel.id }, "System"), sysSel));
+  }
+  pickers.push(h("div.field.inline", h("label", { for: letterSel.id }, "Matrix"), letterSel));
+  // every system's dslin.mat stays one click away; the CSVs are the shown system's
+  const mats = spaces.map((s) => [dl(matHref(run, s.system), `${dslinStem(s.system)}.mat`, `matrix-mat-${slug(s.system || "ss")}`), " "]);
+  append(card, hint, h("div.matrix-pickers", pickers), view.heat, view.numbersHost, eigenHost,
+    h("p.downloads-row", h("span.muted", "Download: "), csvHost, mats));
+  plots.push(view.heat);
+  card.draw = () => showSystem();
+  return card;
 }
