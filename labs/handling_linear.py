@@ -71,7 +71,9 @@ class HandlingParameters(ParameterSet):
         return self
 
 
-# a yaw-rate gain is yaw rate per steering-wheel angle: (rad/s)/rad, not the bare 1/s it reduces to
+# a yaw-rate gain is yaw rate per steering-wheel angle: (rad/s)/rad, not the bare 1/s it reduces to; the
+# grader reads its angles as cancelling ((deg/s)/deg, rad/s/rad and 1/s are the same number, (deg/s)/rad
+# is converted), so the unit changed from 1/s without moving any stored reference answer
 YAW_GAIN_UNIT = "(rad/s)/rad"
 
 
@@ -313,6 +315,14 @@ def run_straight(p: HandlingParameters, i: StraightInputs, progress) -> Result:
     return res
 
 
+# Steady cornering gives every angle in rad beside the yaw rate in rad/s: what a student does with it is
+# the course's bicycle formulas, alpha_f = delta - beta - f r/v and C = F_y/alpha in N/rad (the tasks'
+# unit), which take radians; beta in degrees beside r in rad/s invited a factor 57.3 in f r/v. The
+# time histories (step steer, sine steer) stay in degrees: they are read off plots, not put into formulas.
+# The steering-wheel angle is set in degrees (as the teacher's task angle is).
+CORNERING_ANGLE_UNIT = "rad"
+
+
 def run_cornering(p: HandlingParameters, i: CorneringInputs, progress) -> Result:
     op = cornering(p, i.speed, i.steering_wheel_angle)
     info = op.info
@@ -320,16 +330,17 @@ def run_cornering(p: HandlingParameters, i: CorneringInputs, progress) -> Result
     res = Result()
     _wheel_metrics(res, "lateral_force", info["Fy"], "N", "tyre lateral force (wheel axes)")
     _wheel_metrics(res, "normal_force", info["Fz"], "N", "tyre normal force")
-    _wheel_metrics(res, "road_wheel_angle", np.degrees(info["delta"]), "deg", "road-wheel angle")
-    res.metrics["body_slip_angle"] = Metric(math.degrees(math.atan2(vy, vx)), "deg", "body slip angle beta at the CG")
+    _wheel_metrics(res, "road_wheel_angle", info["delta"], CORNERING_ANGLE_UNIT, "road-wheel angle")
+    res.metrics["body_slip_angle"] = Metric(math.atan2(vy, vx), CORNERING_ANGLE_UNIT, "body slip angle beta at the CG")
     res.metrics["yaw_rate"] = Metric(float(r), "rad/s", "yaw rate")
     res.metrics["lateral_acceleration"] = Metric(float(vx * r), "m/s^2", "lateral acceleration v r")
     res.metrics["speed"] = Metric(float(vx), "m/s", "forward speed")
-    res.metrics["roll_angle"] = Metric(math.degrees(op.x[3]), "deg", "body roll angle")
+    res.metrics["roll_angle"] = Metric(float(op.x[3]), CORNERING_ANGLE_UNIT, "body roll angle")
     res.metrics["trim_residual"] = _trim_metric(op)
-    res.tables.append(Table("wheels", ["wheel", "lateral_force", "normal_force", "road_wheel_angle"], ["-", "N", "N", "deg"],
+    res.tables.append(Table("wheels", ["wheel", "lateral_force", "normal_force", "road_wheel_angle"],
+                            ["-", "N", "N", CORNERING_ANGLE_UNIT],
                             [[WHEEL_LABEL[w], float(info["Fy"][k]), float(info["Fz"][k]),
-                              float(np.degrees(info["delta"][k]))] for k, w in enumerate(WHEELS)]))
+                              float(info["delta"][k])] for k, w in enumerate(WHEELS)]))
     if abs(vx * r) > 3.0:
         res.messages.append(f"Lateral acceleration {vx * r:.2f} m/s^2 is beyond the tyres' linear range (about 3 m/s^2): "
                             "cornering stiffnesses found here are secant values.")
@@ -407,6 +418,9 @@ def run_step_steer(p: HandlingParameters, i: StepSteerInputs, progress) -> Resul
         Series("body_slip_angle", "deg", np.degrees(np.arctan2(x[1], x[0])), "body slip angle"),
         Series("roll_angle", "deg", np.degrees(x[3]), "body roll angle (+ = left side up)"),
         Series("pitch_angle", "deg", np.degrees(x[5]), "body pitch angle (+ = nose down)"),
+        # the model's heave state: the sprung CG's height from the static (straight-running) one, z up,
+        # as the 3D view draws it (frontend/js/anim/car3d.js)
+        Series("heave", "m", x[7], "body heave at the sprung centre of gravity (from static, + = up)"),
         Series("speed", "m/s", x[0], "forward speed"),
         Series("x", "m", tr.path["x"], "position x"),
         Series("y", "m", tr.path["y"], "position y"),
@@ -589,7 +603,7 @@ def run_driver_loop(p: HandlingParameters, i: DriverLoopInputs, progress) -> Res
 # --------------------------------------------------------------------------------------------
 
 SINE_STEER_COLUMNS = 1 + 6  # time + the six series of run_sine_steer
-STEP_STEER_COLUMNS = 1 + 10 + 3 * len(WHEELS)  # time + ten body series + angle, normal and lateral force per wheel
+STEP_STEER_COLUMNS = 1 + 11 + 3 * len(WHEELS)  # time + eleven body series + angle, normal and lateral force per wheel
 VEHICLE_OUTPUTS = 2  # yaw rate and lateral acceleration per steering-wheel angle (_vehicle_outputs)
 BODE_COLUMNS = 1 + 2 * VEHICLE_OUTPUTS  # frequency + magnitude and phase of each output
 
@@ -729,7 +743,7 @@ TASKS = [
          "(point masses at the wheel centres).", unit="kg m^2", rtol=0.03, reference=unsprung_yaw_inertia,
          hint="$\\sum m_u (x^2 + y^2)$ over the four wheels, $x = f$ or $b$, $y$ = half the track."),
     Task("bicycle_yaw_rate_gain", "The bicycle's steady-state yaw-rate gain $r/\\delta_H$ at the teacher's speed, with "
-         "your parameters.", unit="1/s", rtol=0.03, reference=lambda p: reference_bicycle(p).yaw_rate_gain(p.task_speed),
+         "your parameters.", unit=YAW_GAIN_UNIT, rtol=0.03, reference=lambda p: reference_bicycle(p).yaw_rate_gain(p.task_speed),
          hint="$v/(L (1 + K v^2))/i_s$ with $K = m (b C_{34} - f C_{12})/(C_{12} C_{34} L^2)$."),
     Task("phase_parting_frequency", "The lowest frequency where the yaw-rate phases of the bicycle and the linearised "
          "complex model differ by 10 degrees, at the teacher's speed.", unit="rad/s", rtol=0.15,
@@ -763,9 +777,11 @@ LAB = Lab(
     title="Handling: linearisation, bicycle model and a preview driver",
     summary="Linearise a 31-state car about straight running, find the parameters of a bicycle model by virtual "
             "experiments, compare both in Bode diagrams over speed, and close a preview-driver loop around the car.",
+    # 4: steady cornering's angles in rad, step steer records the heave (outputs only: cached runs are not
+    #    served again; the reference answers do not move, a stale set recomputes the same numbers);
     # 3: model variants and every bicycle speed's state space kept (cached runs are not served again);
     # 2: load-dependent MF 5.2 lateral relaxation lengths (answers moved ~1e-3..1e-2)
-    version="3",
+    version="4",
     warm_up="step-steer",  # loads the compiled car (models/vehicles/handling_kernel.py)
     parameters=HandlingParameters,
     experiments=[  # in the course's order: linearise (5.1), then the virtual experiments (5.2), ...
@@ -782,10 +798,11 @@ LAB = Lab(
                    metrics=[MetricSpec(f"normal_force_{w}", "N") for w in WHEELS] + [MetricSpec("trim_residual", "-")]),
         Experiment(id="steady-cornering", title="Steady cornering",
                    description="The steady state at a constant small steering-wheel angle: per-tyre lateral forces, "
-                               "body slip angle, yaw rate, lateral acceleration.",
+                               "body slip angle, yaw rate, lateral acceleration (angles in rad, as the bicycle "
+                               "formulas take them).",
                    inputs=CorneringInputs, run=run_cornering, output_points=no_output_points,
                    metrics=[MetricSpec(f"lateral_force_{w}", "N") for w in WHEELS]
-                   + [MetricSpec("body_slip_angle", "deg"), MetricSpec("yaw_rate", "rad/s"),
+                   + [MetricSpec("body_slip_angle", CORNERING_ANGLE_UNIT), MetricSpec("yaw_rate", "rad/s"),
                       MetricSpec("lateral_acceleration", "m/s^2")]),
         Experiment(id="sine-steer", title="Sinusoidal steering on ice",
                    description="A sinusoidal steering-wheel angle on a road with almost no friction: road-wheel angles "
@@ -821,7 +838,8 @@ LAB = Lab(
                                                 "steer_fl": "road_wheel_angle_fl", "steer_fr": "road_wheel_angle_fr",
                                                 "load_fl": "normal_force_fl", "load_fr": "normal_force_fr",
                                                 "load_rl": "normal_force_rl", "load_rr": "normal_force_rr",
-                                                "speed": "speed", "lateral_acceleration": "lateral_acceleration"},
+                                                "speed": "speed", "lateral_acceleration": "lateral_acceleration",
+                                                "pitch": "pitch_angle", "heave": "heave"},
                                        options={"wheelbase": 2.55, "track": 1.48, "cg_height": 0.55,
                                                 "angle_unit": "deg"}),
                    duration=lambda i: float(i.duration)),

@@ -60,10 +60,26 @@ def _no_sideways_scroll(page):
 @SIZES
 def test_matrices_read_as_heatmap_eigenvalues_and_a_scrolling_box(live_server, new_page, size):
     page = _student(live_server, new_page, size, "handling-linear")
-    # page budgets (before: 12,785 and 40,901 px on the desktop, state names one letter per line); on a
-    # phone linearise also stacks the model-variant switches and its metrics in one column
-    for experiment, bound in (("linearise", 9000 if size == DESKTOP else 13000), ("driver-loop", 12000 if size == DESKTOP else 16000)):
+    # page budgets, measured heights + ~10 % (before: 12,785 and 40,901 px on the desktop, state names one
+    # letter per line). Measured in headless Chromium after each run (sandbox, all parameters editable):
+    # desktop linearise 7,596, driver-loop 7,352; phone 8,565 and 7,883 px. The phone's driver loop was
+    # 15,329 px: the lab's instructions 3,878 (now folded on a phone), three 31-state systems in three
+    # matrix cards of 1,236 each (now one card with a System choice, 1,352), 18 metrics 1,328 (now
+    # behind "All 18 metrics" on a phone); linearise's four model-variant switches were 516 px of its
+    # inputs on a phone (now one group, folded there).
+    budgets = {"linearise": 8400 if size == DESKTOP else 9400, "driver-loop": 8100 if size == DESKTOP else 8700}
+    for experiment, bound in budgets.items():
         view = _run(page, experiment)
+        folded = size == PHONE  # the long parts are folded on a phone, open on a wide screen
+        if experiment == "linearise":
+            switches = view.locator("[data-testid=switch-group]")
+            assert switches.evaluate("d => d.open") is not folded
+            assert switches.locator("summary").inner_text() == "4 switches: all on"
+        else:
+            assert view.locator("[data-testid=metrics-all]").evaluate("d => d.open") is not folded
+            assert view.locator("[data-testid=metrics-all] summary").inner_text() == "All 18 metrics"
+            assert view.locator("[data-testid^=matrices-]").count() == 1  # one card, a system at a time
+        assert page.locator("details.text-card").evaluate("d => d.open") is not folded
         card = view.locator("[data-testid^=matrices-]").first
         heat = card.locator("[data-testid=heatmap]")
         fig = heat.evaluate("d => ({type: d.data[0].type, x: d.data[0].x.length, y: d.data[0].y.length, "
@@ -83,7 +99,12 @@ def test_matrices_read_as_heatmap_eigenvalues_and_a_scrolling_box(live_server, n
         assert box.evaluate("b => [...b.querySelectorAll('tbody th')].every(th => th.getBoundingClientRect().height < 30)")
         assert _no_sideways_scroll(page)
         assert not view.locator("[data-testid=to-animation]").is_visible()  # this experiment has no animation
-    # driver-loop: one dslin.mat per system, named after it
+    # driver-loop: the systems one at a time; the eigenvalues follow the choice
+    first = card.locator("[data-testid=eigenvalues] tbody").inner_text()
+    card.locator("[data-testid=system-select]").select_option(label="T_p 0.2 s")
+    assert card.locator("[data-testid=eigenvalues] tbody").inner_text() != first
+    assert "T_p 0.2 s" in card.locator("[data-testid=eigenvalues]").locator("..").get_attribute("aria-label")
+    # one dslin.mat per system, named after it
     links = view.locator("[data-testid^=matrix-mat-]")
     assert links.count() == 3
     with page.expect_download() as dl:
@@ -242,6 +263,19 @@ def test_inputs_start_at_the_task_settings_and_words_stay_whole(live_server, new
     assert t_page.locator("[data-testid=generate]").get_attribute("aria-disabled") is None
 
 
+def test_the_yaw_rate_gain_task_says_its_unit(live_server, new_page):
+    # (rad/s)/rad, as the gain's metrics are labelled (it read 1/s)
+    page = _student(live_server, new_page, PHONE, "handling-linear")
+    page.goto(f"{live_server.url}/#/sandbox/handling-linear/evaluate")
+    answer = page.locator("[data-testid=answer-bicycle_yaw_rate_gain]")
+    answer.wait_for()
+    unit_id = answer.get_attribute("aria-describedby").split()[0]
+    assert page.locator(f"[id='{unit_id}']").inner_text() == "(rad/s)/rad"
+    hint = page.locator(f"[id='{answer.get_attribute('aria-describedby').split()[1]}']").inner_text()
+    assert "Answer in (rad/s)/rad" in hint
+    assert _no_sideways_scroll(page)
+
+
 @SIZES
 def test_route_plots_are_to_scale_with_named_legends(live_server, new_page, size):
     page = _student(live_server, new_page, size, "awd-coupling")
@@ -272,7 +306,8 @@ def _open_3d(page, view):
                          ids=["awd-desktop", "handling-phone"])
 def test_animation_plays_at_real_time_multiples_jumps_to_events_and_in_3d(live_server, new_page, size, lab, experiment):
     page = _student(live_server, new_page, size, lab)
-    view = _run(page, experiment, timeout=180_000)
+    # handling: a large step, so the heave (0.5 mm: the model has no jacking) is drawn (x100, said so)
+    view = _run(page, experiment, fill={"steering_wheel_angle": "120"} if lab == "handling-linear" else None, timeout=180_000)
     rates = view.locator("[data-testid=anim-rate] option").evaluate_all("os => os.map(o => Number(o.value))")
     assert {1, 10, 60} <= set(rates)
     # the numbers and the legend are text under the drawing, not painted over the car
@@ -287,12 +322,26 @@ def test_animation_plays_at_real_time_multiples_jumps_to_events_and_in_3d(live_s
         assert t > 1.0  # the patch is met well into the run, and the player went there
         assert "split-friction patch" in view.locator("[data-testid=anim-legend]").inner_text()
     assert _open_3d(page, view) == "ready"
+    if lab == "handling-linear":
+        view.locator("[data-testid=anim-rate]").select_option("1")  # real time: past the step at 0.5 s
     before = page.evaluate(FRAME)
     view.locator("[data-testid=anim-play]").click()
     page.wait_for_timeout(1500)
     view.locator("[data-testid=anim-play]").click()  # pause
     after = page.evaluate(FRAME)
     assert after[1] != before[1] and after[0] != before[0], (before, after)  # the frames moved on
+    legend = view.locator("[data-testid=anim-3d-legend]").inner_text()
+    lift = [float(view.locator("[data-testid=anim-3d]").get_attribute("data-body-lift"))]
+    if lab == "handling-linear":  # the body heaves (down: the car pitches as it slows), drawn x100
+        assert "roll and pitch as simulated" in legend and "heave (+ = up) drawn ×100" in legend, legend
+        view.locator("[data-testid=anim-play]").click()
+        page.wait_for_timeout(700)
+        view.locator("[data-testid=anim-play]").click()
+        lift.append(float(view.locator("[data-testid=anim-3d]").get_attribute("data-body-lift")))
+        assert lift[0] < -1e-3 and lift[1] != lift[0], lift  # at least a millimetre as drawn, and moving
+    else:  # the AWD car is planar: said, and its body stays level
+        assert "planar (no roll, pitch or heave)" in legend, legend
+        assert lift == [0.0]
     assert _no_sideways_scroll(page)
     shot(page, f"anim-3d-{lab}-{size[0]}")
 
