@@ -15,7 +15,8 @@ from tests.e2e.conftest import make_person, shot, sign_in
 pytestmark = pytest.mark.e2e
 
 
-def test_register_platform_and_deep_link(live_server, new_page):
+def _test_lms(live_server):
+    """(app, an in-process client, the test LMS whose server side the tool talks to in process)."""
     import labs
     from fastapi.testclient import TestClient
 
@@ -25,6 +26,11 @@ def test_register_platform_and_deep_link(live_server, new_page):
     tc = TestClient(app)
     platform = lp.TestPlatform(tool_jwks=lambda: tc.get("/api/v1/lti/jwks").json())
     app.state.lti_http = lp.tool_session(platform)
+    return app, tc, platform
+
+
+def test_register_platform_and_deep_link(live_server, new_page):
+    app, tc, platform = _test_lms(live_server)
 
     # --- the admin registers the platform through the page
     make_person(app, "admin", "admin_lti", "pw-admin-lti-secret")
@@ -88,15 +94,9 @@ def test_register_platform_and_deep_link(live_server, new_page):
 def test_an_observer_sees_the_progress_of_their_mentees(live_server, new_page):
     """Issue 21: a Mentor's launch names the students they mentor (role_scope_mentor); their assignment
     page shows those students' attempts and results, nobody else's, and says they cannot submit."""
-    import labs
-    from fastapi.testclient import TestClient
+    from tests.api.test_lti import browser, csrf, launch
 
-    if "clutch-start" not in labs.registry():
-        pytest.skip("the clutch-start lab is not installed")
-    app = live_server.app
-    tc = TestClient(app)
-    platform = lp.TestPlatform(tool_jwks=lambda: tc.get("/api/v1/lti/jwks").json())
-    app.state.lti_http = lp.tool_session(platform)
+    app, tc, platform = _test_lms(live_server)
     app.state.lti_send_in_background = False
     make_person(app, "admin", "admin_obs", "pw-admin-obs-secret")
     admin = tc.post("/api/v1/auth/token", data={"username": "admin_obs", "password": "pw-admin-obs-secret"})
@@ -104,30 +104,25 @@ def test_an_observer_sees_the_progress_of_their_mentees(live_server, new_page):
     assert tc.post("/api/v1/lti/platforms", json=platform.registration(), headers=headers).status_code in (201, 409)
     app.state.lti_key_sets = None  # another test's platform had another key at the same JWKS URL
 
-    def launch(sub: str, roles: list[str], **claims) -> TestClient:
-        b = TestClient(app)
-        auth = lp.start_login(b)
-        token = platform.id_token(auth["nonce"], sub, roles, **claims)
-        r = b.post("/api/v1/lti/launch", data={"id_token": token, "state": auth["state"]}, follow_redirects=False)
+    def person(sub: str, roles: list[str], **claims):
+        b = browser(app)
+        r, _t, _a = launch(b, platform, sub, roles, **claims)
         assert r.status_code == 303, r.text
-        return b
+        return b, r
 
-    teacher = TestClient(app)
-    auth = lp.start_login(teacher)
-    token = platform.id_token(auth["nonce"], "t-obs", [lp.ROLE + "Instructor"], message_type="LtiDeepLinkingRequest")
-    r = teacher.post("/api/v1/lti/launch", data={"id_token": token, "state": auth["state"]}, follow_redirects=False)
+    teacher, r = person("t-obs", [lp.ROLE + "Instructor"], message_type="LtiDeepLinkingRequest")
     launch_id = r.headers["location"].rsplit("/", 1)[-1]
-    r = teacher.post(f"/api/v1/lti/deep-link/{launch_id}", headers={"X-CSRF-Token": teacher.cookies.get("vdlab_csrf")},
+    r = teacher.post(f"/api/v1/lti/deep-link/{launch_id}", headers=csrf(teacher),
                      json={"lab": "clutch-start", "title": "Clutch from the LMS"})
     assert r.status_code == 200, r.text
     aid = r.json()["assignment_id"]
     custom = {"assignment_id": str(aid)}
-    kid = launch("s-obs-kid", [lp.ROLE + "Learner"], custom=custom)
-    r = kid.post(f"/api/v1/assignments/{aid}/submissions", headers={"X-CSRF-Token": kid.cookies.get("vdlab_csrf")},
+    kid, _r = person("s-obs-kid", [lp.ROLE + "Learner"], custom=custom)
+    r = kid.post(f"/api/v1/assignments/{aid}/submissions", headers=csrf(kid),
                  json={"answers": {"vehicle_inertia": "1 kg m^2"}})
     assert r.status_code == 201, r.text
-    launch("s-obs-other", [lp.ROLE + "Learner"], custom=custom)  # a classmate nobody named
-    parent = launch("p-obs", [lp.ROLE + "Mentor"], custom=custom, **{lp.CLAIM + "role_scope_mentor": ["s-obs-kid"]})
+    person("s-obs-other", [lp.ROLE + "Learner"], custom=custom)  # a classmate nobody named
+    parent, _r = person("p-obs", [lp.ROLE + "Mentor"], custom=custom, **{lp.CLAIM + "role_scope_mentor": ["s-obs-kid"]})
 
     page, _log = new_page()
     host = urlparse(live_server.url).hostname
@@ -138,8 +133,7 @@ def test_an_observer_sees_the_progress_of_their_mentees(live_server, new_page):
     card = page.inner_text("[data-testid=mentee-progress]")
     assert "Person s-obs-kid" in card and "Person s-obs-other" not in card, card
     assert "not submit" in card
-    row = page.inner_text("[data-testid=mentees] tbody tr")
-    assert "\t1\t" in row or " 1 " in row or "\n1\n" in row, row  # one attempt
+    assert page.inner_text("[data-testid=mentees] tbody tr td.num") == "1"  # one attempt
     page.click("#tab-evaluate")
     assert page.is_disabled("[data-testid=submit-answers]")  # the API would refuse it: 403 observer_read_only
     assert "only its students submit" in page.inner_text("#panel-evaluate")
