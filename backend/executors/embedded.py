@@ -48,7 +48,7 @@ from backend.executors import ExecutorUnavailable
 from backend.executors.instances import InstanceHeartbeat, take_over_orphaned_runs
 from backend.executors.job import (PROGRESS_DB_INTERVAL_S, RUNNING_WRITE_DELAY_S, STATUS_DONE, STATUS_FAILED,
                                    STATUS_RUNNING, execute, failed, import_labs, outcome_values, store_outcome,
-                                   update_active, utcnow, wall_time_message)
+                                   update_active, utcnow, wall_limit, wall_time_message)
 
 log = logging.getLogger("vdlab.runs")
 
@@ -137,12 +137,19 @@ class FairQueue:
         tag, _, job = heapq.heappop(self._heap)
         self._now = tag
         if len(self._last_tag) > 4 * len(self._heap) + 64:  # forget users with nothing queued
-            self._last_tag = {u: t for u, t in self._last_tag.items() if t > tag}
+            # a user whose last tag is this one may still have a job queued at it (ties go by age)
+            self._last_tag = {u: t for u, t in self._last_tag.items() if t >= tag}
         return job
 
     def clear(self) -> None:
         self._heap.clear()
         self._last_tag.clear()
+
+    def drain(self) -> list[_Job]:
+        """Every queued job, in the order they would have been served; the queue is left empty."""
+        jobs = [job for _tag, _seq, job in sorted(self._heap, key=lambda e: e[:2])]
+        self.clear()
+        return jobs
 
 
 @dataclass
@@ -160,6 +167,7 @@ class EmbeddedExecutor:
     """Executes runs on ``settings.workers`` worker processes of this process."""
 
     worker_main = staticmethod(_worker_main)  # what a worker process runs (the queue's worker wraps it)
+    adopts_orphans = True  # runs of a stopped embedded server are taken over here (instances.py)
 
     def __init__(self, settings: Settings, sessionmaker_: sessionmaker[Session], *, start_method: str | None = None):
         self.settings = settings
@@ -181,8 +189,9 @@ class EmbeddedExecutor:
         self._stopping = threading.Event()
         self._thread: threading.Thread | None = None
         self.stats = {"started_workers": 0, "killed_workers": 0}
+        sweep = (lambda: take_over_orphaned_runs(sessionmaker_, settings, self)) if self.adopts_orphans else None
         self._heartbeat = InstanceHeartbeat(sessionmaker_, settings.instance_heartbeat_s, settings.instance_stale_s,
-                                            sweep=lambda: take_over_orphaned_runs(sessionmaker_, settings, self))
+                                            sweep=sweep)
         self.owner = self._heartbeat.id  # Run.runner of the runs this process executes
 
     # -- the executor interface ----------------------------------------------------------------
@@ -402,7 +411,7 @@ class EmbeddedExecutor:
 
     def _wall_limit(self, job: _Job) -> float:
         """The wall-time limit of one job: the setting, or the experiment's own limit when larger."""
-        return max(self.settings.run_wall_time_s, job.wall_limit_s or 0.0)
+        return wall_limit(self.settings, job.wall_limit_s)
 
     def _store_running(self) -> None:
         """Write status "running" for runs going longer than RUNNING_WRITE_DELAY_S."""

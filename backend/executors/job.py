@@ -51,6 +51,11 @@ def make_payload(run_id: int, lab: Lab, experiment_id: str, parameters: Mapping[
             "parameters": dict(parameters), "inputs": dict(inputs), "max_points": int(max_points), "owner": owner}
 
 
+def wall_limit(settings, experiment_limit_s: float | None) -> float:
+    """A run's wall-time limit: the setting (``run_wall_time_s``), or the experiment's own when larger."""
+    return max(settings.run_wall_time_s, experiment_limit_s or 0.0)
+
+
 def wall_time_message(limit_s: float) -> str:
     return (f"stopped after {limit_s:g} s: the wall-time limit of one run (VDLAB_RUN_WALL_TIME_S); "
             "ask for a shorter duration or a coarser setting")

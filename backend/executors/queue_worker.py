@@ -105,11 +105,19 @@ class QueuePool(EmbeddedExecutor):
     (``on_stored``), a run whose process died goes to ``on_died`` (which retries it or not)."""
 
     worker_main = staticmethod(queue_process_main)
+    # A queue worker runs only what it took from the queue (under its lease, fenced): runs an embedded
+    # server left behind are for the next embedded server to take over, not for a run outside the queue.
+    adopts_orphans = False
 
     def __init__(self, settings: Settings, sessionmaker_: sessionmaker[Session], on_stored, on_died):
         super().__init__(settings, sessionmaker_)
         self.on_stored, self.on_died = on_stored, on_died
         self._fenced: set[int] = set()
+
+    def _wall_limit(self, job) -> float:
+        """The limit the web process put in the payload (its setting or the experiment's, redis_queue
+        wall_limit), not this worker's setting again: a worker with a larger one would raise it."""
+        return job.wall_limit_s if job.wall_limit_s is not None else super()._wall_limit(job)
 
     def prestart(self) -> None:
         """Start every process now (each warms up), not at the first run."""
@@ -135,12 +143,13 @@ class QueuePool(EmbeddedExecutor):
             return free, any(not w.ready for w in self._workers)
 
     def fence(self) -> list[int]:
-        """Kill the process of every run in flight; those runs are forgotten here, not stored (another
-        worker runs them once this worker's lease has lapsed)."""
+        """Kill the process of every run in flight and drop the waiting ones; those runs (returned) are
+        forgotten here, not stored (another worker runs them once this worker's lease has lapsed)."""
         with self._lock:
             busy = [w for w in self._workers if w.job is not None]
-            self._fenced.update(job.run_id for job in self._jobs.values())
-            waiting, self._queue = list(self._queue), type(self._queue)()
+            stopped = sorted(self._jobs)
+            self._fenced.update(stopped)
+            waiting = self._queue.drain()
         for w in busy:
             try:
                 os.kill(w.process.pid, signal.SIGKILL)  # the dispatcher sees it die: _worker_died
@@ -148,7 +157,7 @@ class QueuePool(EmbeddedExecutor):
                 pass
         for job in waiting:
             self._complete(job, None)
-        return sorted(self._fenced)
+        return stopped
 
     def _complete(self, job, stored) -> None:
         super()._complete(job, stored)
@@ -346,8 +355,9 @@ class QueueWorker:
         attempt = int(payload.get("attempt", 1))
         self.stats["reclaimed"] += 1
         if attempt <= self.settings.queue_retries:
-            claim(self.sessionmaker, run_id)  # the lost execution counts
-            self.store.requeue({**payload, "attempt": attempt + 1}, holder)
+            # counted only by the maintenance pass whose requeue (a compare-and-set on the holder) won
+            if self.store.requeue({**payload, "attempt": attempt + 1}, holder):
+                claim(self.sessionmaker, run_id)  # the lost execution counts
             log.warning("run %s: its worker %s stopped; running it again (attempt %d)", run_id, holder, attempt + 1)
         else:
             store_outcome(self.sessionmaker, run_id, outcome_values(failed(lost_worker_message(attempt)), None),

@@ -48,7 +48,7 @@ from backend.config import Settings
 from backend.db.tables import Run
 from backend.executors import ExecutorUnavailable
 from backend.executors.instances import QUEUE_OWNER
-from backend.executors.job import ACTIVE
+from backend.executors.job import ACTIVE, wall_limit
 from backend.redact import mask_url
 
 log = logging.getLogger("vdlab.runs")
@@ -382,11 +382,6 @@ class QueueExecutor:
         """Queued runs stay queued: they belong to the queue, not to this process."""
         self.listener.stop()
         self.store.redis.close()
-
-
-def wall_limit(settings: Settings, experiment_limit_s: float | None) -> float:
-    """The setting, or the experiment's own limit when larger (as in the embedded pool)."""
-    return max(settings.run_wall_time_s, experiment_limit_s or 0.0)
 
 
 def check_redis(url: str) -> str | None:

@@ -234,3 +234,29 @@ def test_the_queue_worker_warms_up_each_lab_that_names_a_cheap_experiment(monkey
 
     monkeypatch.setattr(Lab, "run", broken)
     assert warm_up_labs() == []
+
+
+def test_a_fenced_queue_worker_forgets_its_waiting_runs_and_adopts_no_orphans(tmp_path):
+    """A worker that cannot renew its lease fences: every run it holds is forgotten here (another worker
+    runs it once the lease lapsed), none acknowledged as stored. The pool's fair queue was not a list:
+    fence() raised TypeError and killed nothing. Nor does a queue worker take over runs an embedded
+    server left behind (they are outside the queue: no lease, nothing to fence)."""
+    from backend.executors.embedded import _Job
+    from backend.executors.queue_worker import QueuePool
+
+    settings = Settings(database_url=f"sqlite:///{tmp_path / 'fence.db'}", workers=1, secret_key="t")
+    stored: list[int] = []
+    pool = QueuePool(settings, init_database(settings.database_url), lambda run_id, _v: stored.append(run_id),
+                     lambda payload: False)
+    try:
+        assert pool._heartbeat.sweep is None  # no take-over of embedded orphans
+        jobs = [_Job(run_id, {"run_id": run_id, "owner": owner}) for run_id, owner in ((7, 1), (8, 2), (9, 1))]
+        with pool._lock:
+            for job in jobs:
+                pool._jobs[job.run_id] = job
+                pool._queue.append(job)
+        assert pool.fence() == [7, 8, 9]
+        assert len(pool._queue) == 0 and all(job.future.done() and job.future.result() is None for job in jobs)
+        assert stored == []  # fenced runs are not acknowledged
+    finally:
+        pool.shutdown()

@@ -39,6 +39,19 @@ def test_fair_queue_serves_users_in_turn():
     assert len(q) == 0
 
 
+def test_forgetting_idle_users_keeps_one_who_still_waits():
+    """With many users the queue forgets those with nothing queued; one whose last job shares the tag
+    just served still waits, and forgetting them gave their next run that tag again: a turn ahead."""
+    q = FairQueue()
+    for user in range(100):
+        q.append(_Job(run_id=user, payload={"owner": user}))
+    q.append(_Job(run_id=1000, payload={"owner": 0}))  # user 0's second run: the next round
+    for _ in range(99):
+        q.popleft()  # users 0..98 served; user 99's first run still waits in this round
+    q.append(_Job(run_id=1099, payload={"owner": 99}))  # user 99's second run
+    assert [q.popleft().run_id for _ in range(3)] == [99, 1000, 1099]
+
+
 def test_a_classmates_run_starts_within_one_run_of_a_students_hundred_queued(app_with):
     run_s = 0.2
     app = app_with(max_queued_runs_per_user=200)
