@@ -213,7 +213,8 @@ def login_post(request: Request, db: DB, settings: SettingsDep,
 
 
 class LaunchNext(BaseModel):
-    location: str = Field(description="where the page goes on to: the app, with a one-time lti_session code")
+    location: str = Field(description="where the page goes on to: the app")
+    session_code: str = Field(description="the one-time code the page swaps for a bearer token (POST /lti/session)")
 
 
 @router.post("/lti/launch", status_code=303, response_class=Response, responses={
@@ -257,8 +258,9 @@ def _launch(request: Request, db, settings, id_token: str, state: str, http, key
     else:
         target = f"/#/courses/{result.course_id}"
     if result.via_platform_storage:  # no cookie reaches vdlab in this frame: a one-time code for the page
+        # answered to the launch page's own fetch, which swaps it (POST /lti/session); never in a URL
         code = platform_storage.issue_session_code(db, result.user.id)
-        return JSONResponse({"location": f"/?lti_session={code}{target.removeprefix('/')}"})
+        return JSONResponse({"location": target, "session_code": code})
     response = RedirectResponse(target, status_code=303)
     secret, csrf, _row = issue_token(db, result.user, "cookie", settings.token_ttl_hours)
     # inside an LMS iframe the cookie is third-party: only SameSite=None (with Secure) is sent there
@@ -272,7 +274,7 @@ def _launch(request: Request, db, settings, id_token: str, state: str, http, key
 
 class SessionCodeIn(BaseModel):
     model_config = ConfigDict(extra="forbid")
-    code: str = Field(min_length=8, max_length=200, description="the lti_session code of a launch's URL")
+    code: str = Field(min_length=8, max_length=200, description="a platform-storage launch's one-time session_code")
 
 
 class SessionOut(BaseModel):

@@ -26,6 +26,11 @@ export function setUnauthorizedHandler(fn) { onUnauthorized = fn; }
 const BEARER_KEY = "vdlab_bearer";
 let bearer = null;
 try { bearer = sessionStorage.getItem(BEARER_KEY); } catch { /* storage blocked: memory only */ }
+/** Whether this tab can keep the bearer across a page load (sessionStorage; blocked in some LMS frames). */
+export function tabStorageWorks() {
+  try { sessionStorage.setItem("vdlab_probe", "1"); sessionStorage.removeItem("vdlab_probe"); return true; } catch { return false; }
+}
+
 export function setBearer(token) {
   bearer = token || null;
   try {
@@ -78,6 +83,7 @@ export async function request(method, path, opts = {}) {
   }
   if (!resp.ok) {
     const err = await errorFrom(resp);
+    if (resp.status === 401 && bearer) setBearer(null); // expired: a password sign-in's cookie must not lose to it
     if (resp.status === 401 && !opts.quiet401) onUnauthorized(err);
     throw err;
   }

@@ -2,7 +2,10 @@
 // LMS's storage frame instead of a third-party cookie. Loaded by the two pages the server renders
 // (backend/lti/platform_storage.py): the login page puts state and nonce there and goes on to the
 // LMS's auth URL; the launch page gets them back, compares, and posts the launch again with the
-// header that says it checked (no other site can send that header).
+// header that says it checked (no other site can send that header), swaps the launch's one-time code
+// for a bearer token kept for the tab, and opens the app.
+import { api, setBearer, tabStorageWorks } from "./api.js";
+
 const data = JSON.parse(document.getElementById("lti-storage-data").textContent);
 const errorBox = document.getElementById("lti-storage-error");
 const TIMEOUT_MS = 3000;
@@ -57,7 +60,13 @@ async function launch() {
     body: new URLSearchParams({ id_token: data.id_token, state: data.state }),
   });
   const out = await resp.json().catch(() => null);
-  if (!resp.ok || !out || !out.location) throw new Error((out && out.error && out.error.message) || `${resp.status} ${resp.statusText}`);
+  if (!resp.ok || !out || !out.location || !out.session_code) throw new Error((out && out.error && out.error.message) || `${resp.status} ${resp.statusText}`);
+  // The one-time code is swapped here, by the page that did the launch, where the tab can keep the
+  // token: a code in an address could be handed to someone else, whose tab would then be signed in as
+  // the launcher (session.js takes a code from the address only where the tab keeps nothing).
+  if (!tabStorageWorks()) { location.replace(`/?lti_session=${encodeURIComponent(out.session_code)}${out.location.slice(1)}`); return; }
+  const session = await api.post("/lti/session", { code: out.session_code }, { quiet401: true });
+  setBearer(session.access_token); // kept for the tab: the app's page reads it (api.js)
   location.replace(out.location);
 }
 

@@ -54,10 +54,11 @@ def test_launch_through_platform_storage_gives_a_bearer_session_not_a_cookie(app
     r = frame.post(f"{API}/lti/launch", data={"id_token": token, "state": auth["state"]}, headers=CHECKED,
                    follow_redirects=False)
     assert r.status_code == 200, r.text
-    location = r.json()["location"]
-    assert location.startswith("/?lti_session=") and location.endswith("#/courses/" + location.rsplit("/", 1)[-1])
+    out = r.json()
+    assert out["location"].startswith("/#/courses/")  # the code is not in the address: it could be passed on
+    assert "session" not in out["location"]
     assert "vdlab_session" not in frame.cookies and "set-cookie" not in r.headers
-    code = parse_qs(urlparse(location).query)["lti_session"][0]
+    code = out["session_code"]
     r = frame.post(f"{API}/lti/session", json={"code": code})
     assert r.status_code == 200, r.text
     bearer = {"Authorization": f"Bearer {r.json()['access_token']}"}

@@ -167,8 +167,15 @@ def test_launch_in_the_lms_iframe_without_third_party_cookies(live_server, cooki
             shot(page, "21-lti-iframe-no-third-party-cookies")
             # a download link works in the frame too: the click fetches the file with the token (a plain
             # link would carry no credentials: 401)
-            run = tool.evaluate("""async () => (await import('/js/api.js')).api.post('/runs?wait=30',
-                {lab: 'clutch-start', experiment: 'vehicle-start', inputs: {duration: 1.0}})""")
+            run = tool.evaluate("""async () => {
+                const { api } = await import('/js/api.js');
+                let run = await api.post('/runs?wait=30', {lab: 'clutch-start', experiment: 'vehicle-start', inputs: {duration: 1.0}});
+                for (let k = 0; k < 60 && !['done', 'failed'].includes(run.status); k++) {
+                    await new Promise((r) => setTimeout(r, 1000));  // a first run may wait for its process
+                    run = await api.get(`/runs/${run.id}`);
+                }
+                return run;
+            }""")
             assert run["status"] == "done", run
             with page.expect_download() as download:
                 tool.evaluate("""async (path) => {
@@ -183,3 +190,40 @@ def test_launch_in_the_lms_iframe_without_third_party_cookies(live_server, cooki
             assert not log.errors, log.errors
         finally:
             ctx.close()
+
+
+def test_a_session_code_passed_on_in_an_address_signs_nobody_in(live_server, cookieless_browser):
+    """Login CSRF: someone launches vdlab from their LMS without cookies, takes the one-time code their
+    launch got and sends another person /?lti_session=<code>. Where the tab keeps storage (a normal
+    tab), the launch page swaps its code itself, so a code in the address is dropped unused."""
+    from fastapi.testclient import TestClient
+
+    from tests.api.test_lti import browser
+    from tests.api.test_lti_storage import CHECKED, storage_login
+    from tests.e2e.conftest import make_person
+
+    app = live_server.app
+    tc = TestClient(app)
+    platform = lp.TestPlatform(tool_jwks=lambda: tc.get("/api/v1/lti/jwks").json())
+    app.state.lti_http = lp.tool_session(platform)
+    app.state.lti_key_sets = None  # another test's platform had another key at the same JWKS URL
+    make_person(app, "admin", "admin_code", "pw-admin-code-secret")
+    admin = tc.post("/api/v1/auth/token", data={"username": "admin_code", "password": "pw-admin-code-secret"})
+    assert tc.post("/api/v1/lti/platforms", json=platform.registration(),
+                   headers={"Authorization": f"Bearer {admin.json()['access_token']}"}).status_code in (201, 409)
+    auth = storage_login(browser(app))
+    token = platform.id_token(auth["nonce"], "s-attacker", [lp.ROLE + "Learner"])
+    r = browser(app).post("/api/v1/lti/launch", data={"id_token": token, "state": auth["state"]}, headers=CHECKED,
+                          follow_redirects=False)
+    code = r.json()["session_code"]
+
+    ctx = cookieless_browser.new_context()  # a normal tab (top level: its storage works)
+    try:
+        page = ctx.new_page()
+        page.goto(f"{live_server.url}/?lti_session={code}#/courses")
+        page.wait_for_selector("#login-username")  # not signed in as the launcher
+        assert "lti_session" not in page.url
+    finally:
+        ctx.close()
+    # and the code was not spent: the launcher's own page could still swap it (nothing was sent)
+    assert TestClient(app).post("/api/v1/lti/session", json={"code": code}).status_code == 200
