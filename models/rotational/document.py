@@ -71,7 +71,7 @@ from models.rotational.components import (
     SpringDamper,
     Torque,
 )
-from models.rotational.solver import FORWARD, Model, ModelError, Result
+from models.rotational.solver import FORWARD, STUCK, Model, ModelError, Result
 # --------------------------------------------------------------------------------------------
 # Errors
 # --------------------------------------------------------------------------------------------
@@ -554,12 +554,31 @@ def _assemble(comps: list[_Comp], nodes: _Nodes, flange_loc: dict[str, tuple], e
     except (ModelError, ValueError) as err:
         errors.add(("connections",), f"the network cannot be simulated: {err}")
         return None, None, None
-    r = np.abs(mode.ratios)
-    if not (np.all(np.isfinite(mode.M)) and np.all(r[r > 0] <= MAX_RATIO) and np.all(r[r > 0] >= 1 / MAX_RATIO)):
+    modes = [mode]
+    if model.clutches:  # every clutch stuck joins the groups the gears make: their ratios multiply too
+        try:
+            with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+                modes.append(model._compile(tuple(STUCK for _ in model.clutches)))
+        except (ModelError, ValueError):
+            pass  # a clutch that can never stick (it would lock gears of other ratios): that mode never comes
+    if not all(_ratios_hold(m) for m in modes):
         errors.add(("connections",), f"the gears in series multiply to a ratio beyond {MAX_RATIO:g} (or below its "
                                      "inverse): the speeds would differ by more than the numbers can hold")
         return None, None, None
     return model, body, parts
+
+
+def _ratios_hold(mode) -> bool:
+    """The speed ratio between any two bodies a mode ties together stays within MAX_RATIO (compared with
+    each other, not with the group's root: a root in the middle of a gear train halves the exponent)."""
+    if not np.all(np.isfinite(mode.M)):
+        return False
+    for members in mode.groups:
+        r = np.abs(mode.ratios[members])
+        r = r[r > 0]
+        if r.size and not (np.all(np.isfinite(r)) and r.max() / r.min() <= MAX_RATIO):
+            return False
+    return True
 
 
 def _massless_nodes(comps: list[_Comp], body: dict[str, Any], parts: dict[str, Any], errors: _Errors) -> None:

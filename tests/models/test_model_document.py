@@ -277,6 +277,28 @@ def test_gears_in_series_beyond_the_numbers_are_refused():
     assert err.loc == ("connections",) and "multiply" in err.message
 
 
+def test_gear_ratios_are_compared_body_with_body_and_in_every_clutch_mode():
+    """Ratios measured from a group's root passed a train whose root sits in its middle (1e-8 .. 1e8
+    from the root, 1e16 end to end); and two chains of 1e8 each, joined by a clutch, are 1e16 apart
+    once it sticks."""
+    gear = lambda name: {"name": name, "type": "IdealGear", "parameters": {"ratio": 1e4}}  # noqa: E731
+    middle = [{"name": "J0", "type": "Inertia"}, gear("a1"), gear("a2"), {"name": "Ja", "type": "Inertia"},
+              gear("b1"), gear("b2"), {"name": "Jb", "type": "Inertia"}]
+    # J0 in the middle: Ja turns 1e8 times slower than J0, Jb 1e8 times faster
+    conns = [["Ja.flange_b", "a1.flange_a"], ["a1.flange_b", "a2.flange_a"], ["a2.flange_b", "J0.flange_a"],
+             ["J0.flange_b", "b1.flange_a"], ["b1.flange_b", "b2.flange_a"], ["b2.flange_b", "Jb.flange_a"]]
+    (err,) = errors_of({"components": middle, "connections": conns})
+    assert "multiply" in err.message
+    clutched = [{"name": "J1", "type": "Inertia"}, gear("c1"), gear("c2"), {"name": "J2", "type": "Inertia"},
+                {"name": "clutch", "type": "Clutch", "parameters": {"fn_max": 100.0, "normal_force": 1.0}},
+                {"name": "J3", "type": "Inertia"}, gear("d1"), gear("d2"), {"name": "J4", "type": "Inertia"}]
+    conns = [["J1.flange_b", "c1.flange_a"], ["c1.flange_b", "c2.flange_a"], ["c2.flange_b", "J2.flange_a"],
+             ["J2.flange_b", "clutch.flange_a"], ["clutch.flange_b", "J3.flange_a"],
+             ["J3.flange_b", "d1.flange_a"], ["d1.flange_b", "d2.flange_a"], ["d2.flange_b", "J4.flange_a"]]
+    (err,) = errors_of({"components": clutched, "connections": conns})
+    assert "multiply" in err.message
+
+
 def test_random_damage_to_valid_documents_is_always_a_named_problem_never_a_crash():
     """Seeded mutations (wrong types, NaN, huge and tiny numbers, deleted keys) of two valid documents:
     each compiles or raises DocumentInvalid; none raises anything else (that would be a 500)."""
