@@ -438,7 +438,7 @@ def _unit_kind(unit: str) -> str | None:
     """What the task's unit measures, for the slips it allows: angular_speed (rad/s, rpm), frequency
     (Hz), speed, angle (rad, deg), angle_ratio ((rad/s)/rad), acceleration, ratio (-, %), force (N, kN,
     Nm); None otherwise."""
-    if unit.strip() in ("", "-", "1"):
+    if unit.strip() in NO_UNIT:
         return "ratio"
     try:
         units = _parse_units(unit, False)
@@ -460,11 +460,11 @@ def _unit_kind(unit: str) -> str | None:
 _SLIP_RANK = {"none": 0, "named": 1, "10^n": 2, "combined": 3}
 
 
-def _slip_candidates(kind: str | None) -> list[tuple[float, str | None, str | None]]:
-    """(factor, hint text or None for a power of ten) of every slip to compare an answer with: 1 (no
-    unit slip), the named factors the unit allows, powers of ten, and a named factor times a power of
-    ten -- which, when it explains the answer best, is no single slip and gets no hint."""
-    out: list[tuple[float, str | None, str | None]] = [(1.0, None, "none")]
+def _slip_candidates(kind: str | None) -> list[tuple[float, str | None, str]]:
+    """(factor, hint text or None for a power of ten, the slip's category) of every slip to compare an
+    answer with: 1 (no unit slip), the named factors the unit allows, powers of ten, and a named factor
+    times a power of ten -- which, when it explains the answer best, is no single slip and gets no hint."""
+    out: list[tuple[float, str | None, str]] = [(1.0, None, "none")]
     for n in _POWERS_OF_TEN:
         out.append((10.0**n, None, "10^n"))
     for kinds, factor, too_big, too_small in _NAMED_SLIPS:

@@ -521,7 +521,7 @@ def _split_metrics(car: AwdCar, ref: Reference, patch, res: SimulationResult) ->
         return {**out, **{n: metric(n, None, note) for n in ("max_prop_speed_difference_split", "coupling_response_time")}}
     out["max_prop_speed_difference_split"] = metric("max_prop_speed_difference_split", np.abs(dw[on]).max())
     slipping = on & (np.abs(dw) >= 1.0)
-    peak = torque[on].max() if on.any() else 0.0
+    peak = torque[on].max()  # on.any(): checked above
     if not slipping.any() or peak <= 1.0:
         out["coupling_response_time"] = metric("coupling_response_time", None,
                                                "the slip speed stays below 1 rad/s" if not slipping.any()

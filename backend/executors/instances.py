@@ -37,8 +37,8 @@ QUEUE_OWNER = "queue"
 
 
 def retried_out_message(executions: int) -> str:
-    return (f"the server process running it stopped {executions} times (it was run again after the first); "
-            "submit it again")
+    again = " (it was run again after the first)" if executions > 1 else ""
+    return f"the server process running it stopped {executions} time(s){again}; submit it again"
 
 
 def take_over_orphaned_runs(sessionmaker_: sessionmaker[Session], settings: Settings, executor: Executor) -> dict[str, int]:

@@ -271,6 +271,5 @@ class Launch(MessageLaunch):
             raise LtiException("the id_token has several audiences and no azp (LTI 1.3 core 5.1.2 requires it)")
         if azp is not None and azp != self._registration.get_client_id():
             raise LtiException(f"azp {str(azp)[:200]!r} is not this tool's client id")
-        if isinstance(aud, list) and self._registration.get_client_id() not in aud:
-            raise LtiException("the tool's client id is not in aud")
+        # (the client id is in aud: the registration was found by the aud entry get_client_id picked)
         return self

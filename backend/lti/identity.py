@@ -98,22 +98,16 @@ def _clean_email(value: Any) -> str:
     return "" if accounts.email_problem(text) else text
 
 
-def new_password_hash() -> str:
-    """The password hash of an LTI account: one no password matches (the LMS signs them in; an admin
-    can still set a password with `vdlab user set-password`). Cheap: no Argon2 inside any transaction."""
-    return unusable_password_hash()
-
-
-def person(db: Session, platform: LtiPlatform, sub: str, name: Any, email: Any, role: str,
-           password_hash: str | None = None) -> User:
-    """The vdlab account of this LMS user (made now on first sight, with ``password_hash`` when given)."""
+def person(db: Session, platform: LtiPlatform, sub: str, name: Any, email: Any, role: str) -> User:
+    """The vdlab account of this LMS user (made now on first sight, with a password hash no password
+    matches: the LMS signs them in; an admin can still set one with `vdlab user set-password`)."""
     def linked() -> User | None:
         link = db.scalar(select(LtiUser).where(LtiUser.platform_id == platform.id, LtiUser.sub == sub))
         return None if link is None else db.get(User, link.user_id)
 
     def create() -> User:
         user = User(username=_username(db, platform, sub), name=_clean_name(name), email=_clean_email(email),
-                    role=global_role(role), password_hash=password_hash or new_password_hash(),
+                    role=global_role(role), password_hash=unusable_password_hash(),
                     must_change_password=False)
         db.add(user)
         db.flush()

@@ -41,7 +41,6 @@ class KeySetCache:
         self._errors: dict[str, LtiException] = {}  # url -> why its last fetch failed
         self._kid_refetch: dict[str, float] = {}  # url -> when an unknown kid last made it fetch again
         self._pool = ThreadPoolExecutor(max_workers=FETCH_THREADS, thread_name_prefix="vdlab-jwks")
-        self.fetches = 0  # how many times a key set was fetched (for tests and the log)
 
     def cached(self, url: str) -> dict | None:
         with self._lock:
@@ -80,7 +79,6 @@ class KeySetCache:
             self._inflight.pop(url, None)
 
     def _get(self, url: str, http: requests.Session) -> dict:
-        self.fetches += 1
         try:
             keys = self._download(url, http)
         except LtiException as exc:

@@ -114,9 +114,10 @@ def sync_roster(db: Session, course_id: int, http) -> dict[str, int]:
     Members the LMS reports as inactive are counted and left as they are (vdlab removes nobody:
     a teacher does that, keeping the student's submissions).
 
-    Nothing slow runs in a transaction: the LMS is asked, and the new accounts' password hashes are
-    computed, with none open (the transaction that read the course is committed first); then every
-    account and membership is written in one transaction, the caller's: all of the roster or none."""
+    Nothing slow runs in a transaction: the LMS is asked with none open (the transaction that read the
+    course is committed first); then every account and membership is written in one transaction, the
+    caller's: all of the roster or none. New accounts get a password hash no password matches
+    (``security.unusable_password_hash``: no Argon2 here at all)."""
     contexts = [c for c in db.scalars(select(LtiContext).where(LtiContext.course_id == course_id))
                 if c.memberships_url]
     if not contexts:
@@ -132,7 +133,6 @@ def sync_roster(db: Session, course_id: int, http) -> dict[str, int]:
             rosters.append((platform, nrps.get_members()))
         except (LtiException, requests.RequestException, ValueError) as exc:
             raise ApiError(502, f"the LMS roster service did not answer usefully: {exc}", code="lti_service") from None
-    hashes = _password_hashes_of_new_accounts(db, rosters)
     out = {"members": 0, "new_accounts": 0, "new_memberships": 0, "inactive": 0}
     for platform, members in rosters:
         for m in members:
@@ -145,30 +145,11 @@ def sync_roster(db: Session, course_id: int, http) -> dict[str, int]:
                 continue
             known = db.scalar(select(LtiUser.id).where(LtiUser.platform_id == platform.id, LtiUser.sub == sub))
             role = identity.course_role(m.get("roles") or [])
-            user = identity.person(db, platform, sub, m.get("name"), m.get("email"), role,
-                                   password_hash=hashes.get((platform.id, sub)))
+            user = identity.person(db, platform, sub, m.get("name"), m.get("email"), role)
             out["new_accounts"] += known is None
             out["new_memberships"] += identity.enrol(db, course_id, user, role)
     db.flush()
     return out
-
-
-def _active_subs(members: list[dict]) -> list[str]:
-    return [str(m.get("user_id")) for m in members if m.get("user_id") and str(m.get("status", "Active")) == "Active"]
-
-
-def _password_hashes_of_new_accounts(db: Session, rosters: list[tuple[LtiPlatform, list[dict]]]) -> dict[tuple[int, str], str]:
-    """{(platform id, sub): password hash} for the members with no account yet, computed after the
-    transaction that found them has ended (Argon2 takes a fraction of a second each: 200 new learners
-    held SQLite's write lock for a minute, and the heartbeat's commit failed with "database is locked")."""
-    new = []
-    for platform, members in rosters:
-        subs = _active_subs(members)
-        known = set(db.scalars(select(LtiUser.sub).where(LtiUser.platform_id == platform.id, LtiUser.sub.in_(subs)))) \
-            if subs else set()
-        new += [(platform.id, sub) for sub in dict.fromkeys(subs) if sub not in known]
-    db.commit()
-    return {key: identity.new_password_hash() for key in new}
 
 
 # --------------------------------------------------------------------------------------------

@@ -286,7 +286,7 @@ def corners_for_cycle(ref: Reference, *, junction_lateral: float = 4.0, bend_lat
     stops = ref.s[np.flatnonzero(still[1:] & ~still[:-1]) + 1]
     junctions: list[Corner] = []
     last_end = 20.0 - spacing
-    for k, stop in enumerate(stops):
+    for stop in stops:
         radius = JUNCTION_RADII[len(junctions) % len(JUNCTION_RADII)]
         c = _corner(float(stop) - 0.65 * (math.pi / 2) * radius, radius, math.pi / 2, 1)
         if c.s_start < last_end + spacing or _peak_lateral(s, v, c) > junction_lateral:
@@ -302,7 +302,6 @@ def corners_for_cycle(ref: Reference, *, junction_lateral: float = 4.0, bend_lat
         while pos + spacing < b:
             radius = BEND_RADII[0]
             for _ in range(3):  # the extent grows with the radius: settle it
-                c = _corner(pos, radius, bend_angle, 1)
                 radius = max(BEND_RADII[0], _peak_lateral(s, v, _corner(pos, radius, bend_angle, 1)) * radius / bend_lateral)
             c = _corner(pos, radius, bend_angle, 1)
             if radius <= BEND_RADII[1] and c.s_end + spacing <= b and _peak_lateral(s, v, c) <= bend_lateral * 1.001:

@@ -1,7 +1,7 @@
 """Modelica source out (and back in) for model documents: ``Modelica.Mechanics.Rotational`` (MSL 4.0).
 
 :func:`to_modelica` writes one ``model`` with a component per document component (the MSL class and
-parameter names of :data:`models.rotational.document.TYPES`), a ``Modelica.Blocks.Sources`` block per
+parameter names of :data:`models.rotational.catalog.TYPES`), a ``Modelica.Blocks.Sources`` block per
 signal (connected to the clutch's ``f_normalized`` or the torque's ``tau``), a ``connect`` per
 connection, the layout as ``Placement`` annotations and the experiment annotation. Every ``"$name"``
 value becomes a top-level ``parameter Real`` holding the value it had (the student's), whose description

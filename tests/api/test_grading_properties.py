@@ -71,12 +71,11 @@ def test_the_allowed_distance_does_not_depend_on_the_answer(t, rtol, atol, s):
 
 
 @PROPERTY
-@given(references, rtols, atols,
-       st.one_of(st.just(math.inf), st.just(-math.inf), st.just(math.nan), st.floats(allow_nan=True)))
+@given(references, rtols, atols, st.sampled_from([math.inf, -math.inf, math.nan]))
 def test_non_finite_never_grades_correct(t, rtol, atol, s):
-    if not math.isfinite(s):
-        assert not grade_numeric(s, t, rtol, atol, "N")["correct"]
-        assert not within(s, t, rtol, atol)
+    # every example non-finite (drawn from floats, most were finite and skipped)
+    assert not grade_numeric(s, t, rtol, atol, "N")["correct"]
+    assert not within(s, t, rtol, atol)
 
 
 @PROPERTY

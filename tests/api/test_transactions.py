@@ -95,13 +95,14 @@ def test_a_roster_sync_of_200_learners_succeeds_with_no_hash_inside_a_write_tran
     teacher, course_id = lms_course
     tracker = WriteTracker(app.state.sessionmaker.kw["bind"])
     hashed = []
-    real_hash = security.hash_password
+    real_hash = security._hasher.hash
 
-    def watched_hash(password: str) -> str:
+    def watched_hash(password: str, *args, **kwargs) -> str:
         hashed.append(bool(tracker.writing))
-        return real_hash(password)
+        return real_hash(password, *args, **kwargs)
 
-    monkeypatch.setattr(security, "hash_password", watched_hash)
+    # on the hasher itself: every Argon2 hash goes through it, whatever name a module imported
+    monkeypatch.setattr(security._hasher, "hash", watched_hash)
     try:
         r = teacher.post(f"{API}/courses/{course_id}/lti/roster-sync", headers=csrf(teacher))
     finally:

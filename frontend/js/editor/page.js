@@ -479,7 +479,10 @@ function editorPage(cfg) {
       try { if (model.dirty) localStorage.setItem(cfg.draftKey, JSON.stringify(model.doc)); } catch { /* storage full or off */ }
     }, 300);
   }
-  function dropDraft() { clearTimeout(draftTimer); if (cfg.draftKey) localStorage.removeItem(cfg.draftKey); }
+  function dropDraft() {
+    clearTimeout(draftTimer);
+    try { if (cfg.draftKey) localStorage.removeItem(cfg.draftKey); } catch { /* storage blocked: no draft was kept */ }
+  }
   function draftOffer() {
     if (!cfg.draftKey || readonly) return null;
     let draft = null;
