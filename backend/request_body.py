@@ -10,7 +10,10 @@ class got a 503 after the 10 s queue wait. Here, outside the gate, the body is r
 - a body that has not arrived within ``timeout_s`` is a 408 (and the connection is closed): the slow
   client held a connection and a buffer of at most ``max_bytes``, never a slot;
 - the app then gets the whole body from memory at once (every route reads JSON or a small CSV file in
-  full anyway), and later ``receive()`` calls (a disconnect) go to the server as before.
+  full anyway), and later ``receive()`` calls (a disconnect) go to the server as before;
+- the bodies being received at one time hold at most ``buffered_max`` bytes in all (default
+  BUFFERED_BODIES x ``max_bytes``): past it a request is a 503 with ``Retry-After`` (and its connection
+  closed), so a thousand connections each sending most of a megabyte slowly cannot hold a gigabyte.
 
 A request without a body (GET, ``Content-Length: 0``) passes straight through.
 """
@@ -24,12 +27,17 @@ from starlette.types import ASGIApp, Message, Receive, Scope, Send
 from backend import errors
 
 
+BUFFERED_BODIES = 64  # bodies of the largest size that may be in memory at once, being received
+
+
 class ReadBodyFirst:
     """ASGI middleware: the whole body is received (at most ``max_bytes``, within ``timeout_s``) before
     the wrapped app (the admission gate) sees the request."""
 
-    def __init__(self, app: ASGIApp, max_bytes: int, timeout_s: float):
+    def __init__(self, app: ASGIApp, max_bytes: int, timeout_s: float, buffered_max: int | None = None):
         self.app, self.max_bytes, self.timeout_s = app, max_bytes, timeout_s
+        self.buffered_max = BUFFERED_BODIES * max_bytes if buffered_max is None else buffered_max
+        self.buffered = 0  # bytes held by bodies being received now (one event loop: no lock)
 
     def _too_large(self) -> str:
         return f"request body over {self.max_bytes} bytes"
@@ -46,9 +54,15 @@ class ReadBodyFirst:
         if length in (b"", b"0") and b"transfer-encoding" not in headers:
             await self.app(scope, receive, send)  # no body to wait for
             return
+        held = [0]
         try:
             async with asyncio.timeout(self.timeout_s):
-                chunks = await self._receive_all(receive)
+                chunks = await self._receive_all(receive, held)
+        except _BuffersFull:
+            await errors.body(503, "busy", "the server is receiving too many request bodies at once; send it again "
+                                           "in a moment", headers={"Connection": "close", "Retry-After": "1"})(
+                scope, receive, send)
+            return
         except TimeoutError:
             message = (f"the request body did not arrive within {self.timeout_s:g} s "
                        "(VDLAB_REQUEST_BODY_TIMEOUT_S); send it again")
@@ -58,26 +72,37 @@ class ReadBodyFirst:
             await errors.body(413, "too_large", self._too_large(), headers={"Connection": "close"})(
                 scope, receive, send)
             return
+        finally:
+            self.buffered -= held[0]  # received in full (the app has it now) or given up
         if chunks is None:
             return  # the client went away while sending: nobody to answer
         await self.app(scope, _replay(b"".join(chunks), receive), send)
 
-    async def _receive_all(self, receive: Receive) -> list[bytes] | None:
-        chunks, received = [], 0
+    async def _receive_all(self, receive: Receive, held: list[int]) -> list[bytes] | None:
+        """The body's chunks (None: the client went away); ``held[0]`` counts what this request holds
+        of ``self.buffered``."""
+        chunks = []
         while True:
             message = await receive()
             if message["type"] == "http.disconnect":
                 return None
             chunk = message.get("body", b"")
-            received += len(chunk)
-            if received > self.max_bytes:
+            if held[0] + len(chunk) > self.max_bytes:
                 raise _BodyTooLarge
+            if self.buffered + len(chunk) > self.buffered_max:
+                raise _BuffersFull
+            held[0] += len(chunk)
+            self.buffered += len(chunk)
             chunks.append(chunk)
             if not message.get("more_body", False):
                 return chunks
 
 
 class _BodyTooLarge(Exception):
+    pass
+
+
+class _BuffersFull(Exception):
     pass
 
 
