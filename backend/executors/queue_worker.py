@@ -186,6 +186,10 @@ class QueueWorker:
     def __init__(self, settings: Settings, sessionmaker_: sessionmaker[Session], burst: bool = False):
         self.settings, self.sessionmaker, self.burst = settings, sessionmaker_, burst
         self.connection = connect(settings.queue_url)
+        # the lease's beats on a connection of their own that gives up within a beat: against a Redis that
+        # hangs, a beat on the shared one (10 s timeout) could come back after the lease had lapsed, and
+        # the fence (queue_lease_s - 2 x queue_beat_s after the last beat) with it
+        self.beat_connection = connect(settings.queue_url, timeout_s=settings.queue_beat_s)
         self.store = QueueStore(self.connection, settings.queue_name, self._new_id())
         self.processes = settings.workers
         self.stats = {"taken": 0, "retried": 0, "reclaimed": 0, "fenced": 0, "redis_errors": 0}
@@ -291,7 +295,7 @@ class QueueWorker:
     def beat(self) -> bool:
         keys = self.store.keys
         try:
-            pipe = self.connection.pipeline(transaction=False)
+            pipe = self.beat_connection.pipeline(transaction=False)
             pipe.set(keys.lease(keys.holder), "1", px=int(self.settings.queue_lease_s * 1000))
             pipe.sadd(keys.workers, keys.holder)
             pipe.execute()

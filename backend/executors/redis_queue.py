@@ -130,9 +130,10 @@ class Keys:
                 self.lease(h), self.workers]
 
 
-def connect(url: str) -> redis.Redis:
+def connect(url: str, timeout_s: float = 10.0) -> redis.Redis:
     # Short connect timeout: a submission must learn quickly that Redis is down (503), not hang.
-    return redis.Redis.from_url(url, socket_connect_timeout=3, socket_timeout=10, health_check_interval=30)
+    return redis.Redis.from_url(url, socket_connect_timeout=min(3.0, timeout_s), socket_timeout=timeout_s,
+                                health_check_interval=30)
 
 
 def member(run_id: int) -> str:
