@@ -379,7 +379,9 @@ def matrix_csv(result: Result, name: str) -> str:
 def dslin_stem(system: str) -> str:
     """The file stem of one system's dslin.mat: "dslin", or "dslin_T_p_0.4_s" for system "T_p 0.4 s"
     (a run with several systems downloads several files; each says which it holds)."""
-    slug = "".join(c if c.isalnum() or c in "._-" else "_" for c in system).strip("_")
+    # ASCII only: the name goes into a Content-Disposition header (latin-1), and frontend/js/views/matrices.js
+    # dslinStem makes the same name
+    slug = "".join(c if (c.isascii() and c.isalnum()) or c in "._-" else "_" for c in system).strip("_")
     return f"dslin_{slug}" if slug else "dslin"
 
 

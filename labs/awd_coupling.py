@@ -20,7 +20,7 @@ from pydantic import Field, field_validator, model_validator
 from labs.base import (TEXTS_DIR, Animation, Dataset, Experiment, ExperimentInputs, Lab, LabError, Metric,
                        MetricSpec, ParameterSet, Plot, ProgressFn, Result, Series, SignalSpec, Task, no_progress,
                        param)
-from models.cycles import (BUILTIN_CYCLES, Cycle, Reference, Route, builtin_cycle, corners_for_cycle,
+from models.cycles import (BUILTIN_CYCLES, JUNCTION_RADII, Cycle, Reference, Route, builtin_cycle, corners_for_cycle,
                            split_mu_patch, validate_cycle)
 from models.driveline import COUPLING_MODES, Coupling, Driveline, Engine, Gearbox, OpenDifferential
 from models.driveline import coupling_capacity, coupling_element
@@ -449,7 +449,7 @@ def _metrics(car: AwdCar, ref: Reference, route: Route, res: SimulationResult, w
     return m
 
 
-JUNCTION_RADIUS = 12.0  # m: corners up to this radius are junction turns (models.cycles.JUNCTION_RADII)
+JUNCTION_RADIUS = max(JUNCTION_RADII)  # m: corners up to this radius are junction turns
 JUNCTION_LOSSES = ("rear_diff", "coupling", "tyre_longitudinal", "tyre_lateral")
 
 
@@ -549,7 +549,7 @@ def split_stretch(ref: Reference, route: Route, t_start: float) -> tuple[float, 
     the same place, at rest, with the engine idling). The cycle's end if there is none."""
     t_out = ref.time_at_distance(route.patch.s_end)
     still = ref.v <= 1e-3
-    starts = np.flatnonzero(still[1:] & ~still[:-1]) + 1
+    starts = ref.stop_indices()
     later = starts[ref.t[starts] >= t_out + REJOIN_AFTER]
     if later.size == 0:
         return t_start, float(ref.t[-1])

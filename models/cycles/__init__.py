@@ -152,11 +152,15 @@ class Reference:
         s = np.concatenate([[0.0], np.cumsum(0.5 * (v[1:] + v[:-1]) * dt)])
         return cls(t, v, a, s, dt)
 
-    def stops(self, standstill: float = 1e-3) -> int:
-        """How many times the cycle comes to rest after moving (a standstill of any length: the
+    def stop_indices(self, standstill: float = 1e-3) -> np.ndarray:
+        """The samples where the cycle comes to rest after moving (a standstill of any length: the
         UDDS touches 0 km/h for a single second once)."""
         still = self.v <= standstill
-        return int(np.count_nonzero(still[1:] & ~still[:-1]))
+        return np.flatnonzero(still[1:] & ~still[:-1]) + 1
+
+    def stops(self, standstill: float = 1e-3) -> int:
+        """How many times the cycle comes to rest after moving (:meth:`stop_indices`)."""
+        return int(self.stop_indices(standstill).size)
 
     def at(self, t: float) -> tuple[float, float, float]:
         """(v, a, s) at time t (linear between grid points; held beyond the ends)."""
@@ -282,8 +286,7 @@ def corners_for_cycle(ref: Reference, *, junction_lateral: float = 4.0, bend_lat
     and right. Returns them ordered along the route."""
     keep = np.concatenate([[True], np.diff(ref.s) > 1e-9])
     s, v = ref.s[keep], ref.v[keep]
-    still = ref.v <= 1e-3
-    stops = ref.s[np.flatnonzero(still[1:] & ~still[:-1]) + 1]
+    stops = ref.s[ref.stop_indices()]
     junctions: list[Corner] = []
     last_end = 20.0 - spacing
     for stop in stops:
