@@ -231,6 +231,17 @@ class Login(OIDCLogin):
         return _Redirect(url, self._cookie_service)
 
 
+_fallback_key_sets: KeySetCache | None = None
+
+
+def _shared_key_sets() -> KeySetCache:
+    """One cache for launches made without the app's (a new one per launch had its own thread pool)."""
+    global _fallback_key_sets
+    if _fallback_key_sets is None:
+        _fallback_key_sets = KeySetCache()
+    return _fallback_key_sets
+
+
 class Launch(MessageLaunch):
     """pylti1p3's launch with the OIDC / LTI 1.3 token rules it leaves out (core 5.1.2, OIDC core 3.1.3.7):
 
@@ -243,11 +254,12 @@ class Launch(MessageLaunch):
     def __init__(self, *args: Any, key_sets: KeySetCache | None = None, **kwargs: Any):
         super().__init__(*args, **kwargs)
         self.set_jwt_verify_options({"verify_aud": False, "require": ["exp", "iat"]})  # aud: checked below
-        self._key_sets = key_sets or KeySetCache()
+        self._key_sets = key_sets  # None: a launch restored from storage (validated already, fetches nothing)
 
     def fetch_public_key(self, key_set_url: str) -> dict:  # type: ignore[override]
         """The platform's key set from the per-process cache (see keysets.py), not a fetch per launch."""
-        return self._key_sets.key_set(key_set_url, self._jwt.get("header", {}).get("kid"), self._requests_session)
+        cache = self._key_sets or _shared_key_sets()
+        return cache.key_set(key_set_url, self._jwt.get("header", {}).get("kid"), self._requests_session)
 
     def _get_request_param(self, key: str) -> Any:
         return self._request.get_param(key)
